@@ -1,0 +1,114 @@
+//! The crate's one error type. Every variant carries the context a user needs to fix the
+//! input: the file, the field or joint at fault, and what was expected.
+
+use std::path::PathBuf;
+
+/// Errors returned by clf. Panics are reserved for broken internal invariants.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// The URDF is not well-formed XML or not a URDF document.
+    #[error("{source_name}: malformed URDF: {message}")]
+    UrdfParse { source_name: String, message: String },
+
+    /// The URDF parsed, but its structure cannot be used as clf's serial arm.
+    #[error("{source_name}: {message}")]
+    UrdfStructure { source_name: String, message: String },
+
+    /// A joint on the path from the root to the tool is not revolute (or continuous).
+    #[error(
+        "{source_name}: joint '{joint}' is {kind}; clf needs a serial chain of 6 revolute joints \
+         from the root link to the tool link"
+    )]
+    UnsupportedJoint {
+        source_name: String,
+        joint: String,
+        kind: String,
+    },
+
+    /// The path from the root to the tool has the wrong number of revolute joints.
+    #[error(
+        "{source_name}: found {found} revolute joints between '{root}' and '{tool}' ({joints}); \
+         clf needs exactly 6"
+    )]
+    ChainLength {
+        source_name: String,
+        found: usize,
+        root: String,
+        tool: String,
+        joints: String,
+    },
+
+    /// A number in an input is NaN or infinite.
+    #[error("{context}: {field} is not finite ({value})")]
+    NonFinite {
+        context: String,
+        field: String,
+        value: f64,
+    },
+
+    /// An input has the wrong number of elements.
+    #[error("{what}: got {input} values, need {required}")]
+    SizeMismatch {
+        what: String,
+        input: usize,
+        required: usize,
+    },
+
+    /// A number could not be parsed.
+    #[error("{what}: cannot parse '{text}' as a number")]
+    Parse { what: String, text: String },
+
+    /// A joint angle is outside its limits.
+    #[error("joint '{joint}' at {position} rad is outside its limits [{min}, {max}]")]
+    OutOfLimit {
+        joint: String,
+        position: f64,
+        min: f64,
+        max: f64,
+    },
+
+    /// The arm's geometry is not UR-like, so the analytic inverse kinematics does not apply.
+    #[error("analytic UR inverse kinematics does not apply to this arm: {reason}")]
+    NotUrGeometry { reason: String },
+
+    /// A TOML file (scene or config) is not valid TOML or does not fit the schema.
+    #[error("{}: {message}", path.display())]
+    Toml { path: PathBuf, message: String },
+
+    /// A TOML file (scene or config) has a field with an invalid value.
+    #[error("{}: {field}: {message}", path.display())]
+    InvalidFile {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
+
+    /// A cLf was asked for with no goal (no cube in the scene).
+    #[error("the scene has no cube, so the cLf has no goal")]
+    NoGoals,
+
+    /// libtorch reported an error.
+    #[error("libtorch: {0}")]
+    Torch(String),
+}
+
+/// `Result` with clf's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,22 @@
+#![doc = include_str!("../README.md")]
+
+pub mod bench;
+pub mod clf;
+mod error;
+pub mod robot;
+pub mod scene;
+pub mod se3;
+pub mod torch_info;
+
+pub use error::{Error, Result};
+
+/// The home configuration: the gripper pointing straight down over the workspace side,
+/// θ = (0, −π/2, π/2, −π/2, −π/2, 0) rad.
+pub const HOME_THETA: [f64; 6] = [
+    0.0,
+    -std::f64::consts::FRAC_PI_2,
+    std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    0.0,
+];

@@ -1,0 +1,292 @@
+//! The `clf` command line: parses arguments and wires library calls together.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use serde_json::json;
+
+use clf::clf::{descend, ClfParams, DescentOptions, LabelJson, Labeller, PoseError};
+use clf::robot::{check_joint_angles, RobotModel, UrGeometry};
+use clf::scene::SceneSpec;
+use clf::se3::{pose_from_row_major, to_rows};
+
+#[derive(Parser)]
+#[command(name = "clf", version, about = "Learned control Lyapunov functions for visual reaching (Zhuang, Leitner, Mahony)")]
+struct Cli {
+    /// Robot URDF (default: the shipped models/ur5.urdf, embedded in the binary).
+    #[arg(long, global = true)]
+    urdf: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Kinematics of the arm, printed as JSON (metres, radians, row-major 4x4 matrices).
+    Kin {
+        #[command(subcommand)]
+        command: KinCommand,
+    },
+    /// cLf label (V, dV, nearest goal) of a scene at a joint configuration, as JSON.
+    Label {
+        /// Scene file (TOML) with [[cubes]].
+        #[arg(long)]
+        scene: PathBuf,
+        /// Joint angles, 6 comma-separated radians.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        theta: Vec<f64>,
+        /// η of the metric M = diag(1, η) (eq. 4).
+        #[arg(long, default_value_t = ClfParams::DEFAULT_ETA)]
+        eta: f64,
+        /// Use one grasp frame per cube instead of its four yaw-symmetric frames.
+        #[arg(long)]
+        no_symmetry: bool,
+    },
+    /// Main job until the servo exists: closed-loop descent on the exact cLf from a scene.
+    Demo {
+        /// Scene file (default: configs/scenes/demo.toml, embedded).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        #[arg(long, default_value_t = ClfParams::DEFAULT_ETA)]
+        eta: f64,
+        /// Control period (s).
+        #[arg(long, default_value_t = 0.02)]
+        dt: f64,
+        /// Simulated duration (s).
+        #[arg(long, default_value_t = 8.0)]
+        duration: f64,
+    },
+    /// Quick in-process benchmark of the hot paths.
+    Bench {
+        /// Print JSON: name -> nanoseconds per call, plus the thread count.
+        #[arg(long)]
+        json: bool,
+        /// Milliseconds per timing round.
+        #[arg(long, default_value_t = 40)]
+        round_ms: u64,
+    },
+    /// What libtorch this build links, and which devices it sees.
+    Info,
+}
+
+#[derive(Subcommand)]
+enum KinCommand {
+    /// Forward kinematics: {"joints": [six 4x4], "flange": 4x4, "tool": 4x4}.
+    Fk {
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        theta: Vec<f64>,
+    },
+    /// Velocity Jacobian of the tool frame {H}, rows (Ω, V): {"jacobian": 6x6}.
+    Jacobian {
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        theta: Vec<f64>,
+        #[arg(long, value_enum, default_value_t = JacobianFrame::Body)]
+        frame: JacobianFrame,
+    },
+    /// Analytic inverse kinematics: {"solutions": [[6 angles], ...]} within joint limits.
+    Ik {
+        /// 16 comma-separated numbers: the target pose as a row-major 4x4 matrix.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        pose: Vec<f64>,
+        #[arg(long, value_enum, default_value_t = IkFrame::Tool)]
+        frame: IkFrame,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum JacobianFrame {
+    /// J(θ) of the paper: twist of X_H expressed in {H}.
+    Body,
+    /// Angular velocity and tool-origin velocity in the base frame.
+    Base,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum IkFrame {
+    /// The pose is the tool frame {H}.
+    Tool,
+    /// The pose is UR's flange (tool0).
+    Flange,
+}
+
+const DEMO_SCENE: &str = include_str!("../configs/scenes/demo.toml");
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load_model(urdf: &Option<PathBuf>) -> Result<RobotModel> {
+    Ok(match urdf {
+        Some(p) => RobotModel::from_urdf_file(p)?,
+        None => RobotModel::ur5(),
+    })
+}
+
+fn print_json(v: &serde_json::Value) {
+    println!("{}", serde_json::to_string(v).expect("JSON values serialise"));
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let model = load_model(&cli.urdf)?;
+    let chain = &model.chain;
+    match cli.command {
+        Command::Kin { command } => match command {
+            KinCommand::Fk { theta } => {
+                let theta = check_joint_angles(&theta, "--theta")?;
+                let f = chain.forward_kinematics(&theta);
+                let joints: Vec<_> = f.joints_in_base.iter().map(to_rows).collect();
+                print_json(&json!({
+                    "joints": joints,
+                    "flange": to_rows(&f.flange_in_base),
+                    "tool": to_rows(&f.tool_in_base),
+                }));
+            }
+            KinCommand::Jacobian { theta, frame } => {
+                let theta = check_joint_angles(&theta, "--theta")?;
+                let j = match frame {
+                    JacobianFrame::Body => chain.jacobian_body(&theta),
+                    JacobianFrame::Base => chain.jacobian_base(&theta),
+                };
+                let rows: Vec<Vec<f64>> = j.row_iter().map(|r| r.iter().copied().collect()).collect();
+                print_json(&json!({ "jacobian": rows }));
+            }
+            KinCommand::Ik { pose, frame } => {
+                let pose = pose_from_row_major(&pose).context("--pose")?;
+                let ur = UrGeometry::from_chain(chain)?;
+                let sols = match frame {
+                    IkFrame::Tool => ur.solve_tool(&pose),
+                    IkFrame::Flange => ur.solve_flange(&pose),
+                };
+                let sols: Vec<Vec<f64>> = sols.iter().map(|q| q.iter().copied().collect()).collect();
+                print_json(&json!({ "solutions": sols }));
+            }
+        },
+        Command::Label {
+            scene,
+            theta,
+            eta,
+            no_symmetry,
+        } => {
+            let theta = check_joint_angles(&theta, "--theta")?;
+            let params = clf_params(eta)?;
+            let spec = SceneSpec::from_file(&scene)?;
+            let labeller = Labeller::new(chain.clone(), params, !no_symmetry);
+            let label = labeller
+                .label(&spec.cubes(), &theta)
+                .with_context(|| format!("{}", scene.display()))?;
+            print_json(&serde_json::to_value(LabelJson::from(&label))?);
+        }
+        Command::Demo {
+            scene,
+            eta,
+            dt,
+            duration,
+        } => demo(&model, scene, clf_params(eta)?, dt, duration)?,
+        Command::Bench { json, round_ms } => {
+            let results = clf::bench::run_kinematics(&model, Duration::from_millis(round_ms));
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            if json {
+                let mut m = serde_json::Map::new();
+                for r in &results {
+                    m.insert(r.name.clone(), json!(r.ns_per_call));
+                }
+                m.insert("threads".into(), json!(threads));
+                print_json(&serde_json::Value::Object(m));
+            } else {
+                println!("{:<16} {:>14}", "benchmark", "ns per call");
+                for r in &results {
+                    println!("{:<16} {:>14.1}", r.name, r.ns_per_call);
+                }
+                println!("({threads} threads available)");
+            }
+        }
+        Command::Info => print_json(&serde_json::to_value(clf::torch_info::torch_info())?),
+    }
+    Ok(())
+}
+
+fn clf_params(eta: f64) -> Result<ClfParams> {
+    anyhow::ensure!(eta.is_finite() && eta > 0.0, "--eta: {eta} must be a positive number");
+    Ok(ClfParams { eta })
+}
+
+fn demo(
+    model: &RobotModel,
+    scene: Option<PathBuf>,
+    params: ClfParams,
+    dt: f64,
+    duration: f64,
+) -> Result<()> {
+    anyhow::ensure!(dt > 0.0 && dt.is_finite(), "--dt: {dt} must be positive");
+    anyhow::ensure!(duration > 0.0 && duration.is_finite(), "--duration: {duration} must be positive");
+    let (spec, name) = match &scene {
+        Some(p) => (SceneSpec::from_file(p)?, p.display().to_string()),
+        None => (
+            SceneSpec::from_toml_str(DEMO_SCENE, std::path::Path::new("configs/scenes/demo.toml"))?,
+            "configs/scenes/demo.toml (built in)".to_string(),
+        ),
+    };
+    let chain = &model.chain;
+    let theta0 = spec
+        .start_theta()
+        .unwrap_or_else(|| clf::robot::JointAngles::from(clf::HOME_THETA));
+    let labeller = Labeller::new(chain.clone(), params, true);
+    let cubes = spec.cubes();
+    let goals = labeller.goals(&cubes);
+    anyhow::ensure!(!goals.is_empty(), "{name}: the scene has no cube");
+    let home = chain.forward_kinematics(&theta0).tool_in_base;
+    println!("clf demo: closed-loop descent on the exact multi-goal cLf (eq. 2, 3, 5)");
+    println!("robot {} ({} joints), scene {name}: {} cubes, η = {}", model.name, 6, cubes.len(), params.eta);
+    println!(
+        "start θ = {:.3?} rad, tool at ({:.3}, {:.3}, {:.3}) m",
+        theta0.as_slice(),
+        home.translation.x,
+        home.translation.y,
+        home.translation.z
+    );
+    let opts = DescentOptions {
+        dt,
+        max_steps: (duration / dt).ceil() as usize,
+        value_tolerance: 1e-8,
+        clamp_velocity: true,
+    };
+    let steps = descend(chain, &goals, &params, &theta0, &opts);
+    println!("{:>7} {:>11} {:>11} {:>9} {:>9} {:>9} {:>5}", "t (s)", "V", "V_eta", "mu", "|θ̇| r/s", "err cm", "cube");
+    let every = (steps.len() / 20).max(1);
+    for (k, s) in steps.iter().enumerate() {
+        if k % every != 0 && k + 1 != steps.len() {
+            continue;
+        }
+        let l = labeller.label_goals(&goals, &s.theta)?;
+        let e = PoseError::from_tool_in_goal(&l.tool_in_goal);
+        println!(
+            "{:>7.2} {:>11.3e} {:>11.3e} {:>9.3} {:>9.3} {:>9.3} {:>5}",
+            s.t,
+            s.value,
+            s.value_weighted,
+            clf::clf::mu(s.value),
+            s.theta_dot.norm(),
+            e.distance_cm(),
+            goals[s.goal].cube
+        );
+    }
+    let last = steps.last().context("descent produced no step")?;
+    let l = labeller.label_goals(&goals, &last.theta)?;
+    let e = PoseError::from_tool_in_goal(&l.tool_in_goal);
+    let monotone = steps.windows(2).all(|w| w[1].value_weighted <= w[0].value_weighted + 1e-12);
+    println!(
+        "final: cube {} reached, pose error x {:.3} y {:.3} z {:.3} cm, roll {:.3} pitch {:.3} yaw {:.3} deg; V_eta decreased monotonically: {monotone}",
+        l.cube, e.x_cm, e.y_cm, e.z_cm, e.roll_deg, e.pitch_deg, e.yaw_deg
+    );
+    println!("final θ = {:.4?} rad", last.theta.as_slice());
+    Ok(())
+}

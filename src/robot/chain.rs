@@ -1,0 +1,163 @@
+//! clf's own robot types. Nothing outside `robot::urdf` sees urdf-rs types.
+
+use nalgebra::{Unit, Vector3, Vector6};
+
+use crate::se3::Pose;
+use crate::{Error, Result};
+
+/// Joint angles θ ∈ R⁶ in radians, ordered from the base to the wrist.
+pub type JointAngles = Vector6<f64>;
+
+/// One revolute joint of the serial chain.
+#[derive(Debug, Clone)]
+pub struct ChainJoint {
+    /// The URDF joint name, e.g. `shoulder_pan_joint`.
+    pub name: String,
+    /// The URDF child link of this joint (its frame is joint frame X_i).
+    pub child_link: String,
+    /// Pose of the joint frame at θ_i = 0 relative to the previous joint frame (or the base
+    /// frame for the first joint), including any fixed joints in between.
+    pub origin: Pose,
+    /// Rotation axis, a unit vector in the joint frame.
+    pub axis: Unit<Vector3<f64>>,
+    /// `true` when `axis` is +z, which takes a faster path in forward kinematics.
+    pub(crate) axis_is_z: bool,
+    /// Lower and upper position limits (rad); ±∞ for continuous joints.
+    pub lower: f64,
+    pub upper: f64,
+    /// Velocity limit (rad/s); ∞ when the URDF gives none.
+    pub velocity_limit: f64,
+}
+
+/// A serial chain of six revolute joints from the base frame to the tool frame {H}.
+#[derive(Debug, Clone)]
+pub struct Chain {
+    pub base_link: String,
+    pub flange_link: String,
+    pub tool_link: String,
+    pub joints: [ChainJoint; 6],
+    /// Flange pose relative to joint frame 6 (fixed).
+    pub flange_in_joint6: Pose,
+    /// Tool frame {H} relative to the flange (fixed).
+    pub tool_in_flange: Pose,
+}
+
+/// A visual primitive, in the frame of the link it belongs to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Geometry {
+    /// Full edge lengths (m) along the link frame's x, y, z.
+    Box { size: [f64; 3] },
+    /// A cylinder along the link frame's z, centred on the origin.
+    Cylinder { radius: f64, length: f64 },
+    /// A capsule along z (cylinder of `length` with hemispherical caps).
+    Capsule { radius: f64, length: f64 },
+    Sphere { radius: f64 },
+    /// A mesh file; kept so users know it is there, but the renderer draws primitives only.
+    Mesh { filename: String, scale: [f64; 3] },
+}
+
+/// A coloured visual primitive placed in its link's frame.
+#[derive(Debug, Clone)]
+pub struct Visual {
+    pub link: String,
+    pub origin: Pose,
+    pub geometry: Geometry,
+    /// Linear RGBA in [0, 1]; a neutral grey when the URDF gives no colour.
+    pub rgba: [f64; 4],
+}
+
+/// A movable joint that hangs off the chain (a gripper finger): prismatic along `axis`.
+#[derive(Debug, Clone)]
+pub struct FingerJoint {
+    pub name: String,
+    /// Pose of the joint frame at q = 0 relative to the parent link's frame.
+    pub origin: Pose,
+    pub axis: Unit<Vector3<f64>>,
+    pub lower: f64,
+    pub upper: f64,
+    /// The joint it mimics (`q = multiplier · q_other + offset`), if any.
+    pub mimic: Option<(String, f64, f64)>,
+}
+
+/// Where a link sits: rigidly on a chain frame, possibly behind one finger joint.
+#[derive(Debug, Clone)]
+pub struct Attachment {
+    pub link: String,
+    /// 0 for the base frame, i ∈ 1..=6 for joint frame X_i.
+    pub chain_frame: usize,
+    /// Fixed pose of the link (or of the finger joint's parent link) in that chain frame.
+    pub offset: Pose,
+    /// A prismatic finger joint between `offset` and the link, if any.
+    pub finger: Option<FingerJoint>,
+}
+
+/// A robot loaded from a URDF: the kinematic chain plus what a renderer needs.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    pub name: String,
+    pub chain: Chain,
+    /// One entry per link that can be placed from the chain (every link, for a usable URDF).
+    pub attachments: Vec<Attachment>,
+    pub visuals: Vec<Visual>,
+}
+
+impl Chain {
+    /// The six joint names, base to wrist.
+    pub fn joint_names(&self) -> [&str; 6] {
+        std::array::from_fn(|i| self.joints[i].name.as_str())
+    }
+
+    /// Velocity limits (rad/s) of the six joints.
+    pub fn velocity_limits(&self) -> JointAngles {
+        JointAngles::from_fn(|i, _| self.joints[i].velocity_limit)
+    }
+
+    /// Checked θ: returns an error naming the joint when an angle is outside its limits.
+    pub fn check_limits(&self, theta: &JointAngles) -> Result<()> {
+        for (j, &q) in self.joints.iter().zip(theta.iter()) {
+            if !(j.lower..=j.upper).contains(&q) {
+                return Err(Error::OutOfLimit {
+                    joint: j.name.clone(),
+                    position: q,
+                    min: j.lower,
+                    max: j.upper,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// `true` when every angle is within its joint's limits.
+    pub fn within_limits(&self, theta: &JointAngles) -> bool {
+        self.joints
+            .iter()
+            .zip(theta.iter())
+            .all(|(j, &q)| q >= j.lower && q <= j.upper)
+    }
+
+    /// θ clamped into the joint limits.
+    pub fn clamp_to_limits(&self, theta: &JointAngles) -> JointAngles {
+        JointAngles::from_fn(|i, _| theta[i].clamp(self.joints[i].lower, self.joints[i].upper))
+    }
+}
+
+/// Checked conversion of user input to θ: exactly six finite numbers.
+pub fn check_joint_angles(values: &[f64], what: &str) -> Result<JointAngles> {
+    if values.len() != 6 {
+        return Err(Error::SizeMismatch {
+            what: what.to_string(),
+            input: values.len(),
+            required: 6,
+        });
+    }
+    for (i, v) in values.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(Error::NonFinite {
+                context: what.to_string(),
+                field: format!("theta[{i}]"),
+                value: *v,
+            });
+        }
+    }
+    Ok(JointAngles::from_column_slice(values))
+}
