@@ -124,7 +124,17 @@ impl UrGeometry {
         let a3 = q(point(3)).x - q(point(2)).x;
         let d4 = -q(point(4)).y;
         let d5 = d1 - q(point(5)).z;
-        let d6 = -q(frames.flange_in_base.translation.vector).y - d4;
+        // d6 is measured to the flange. Some URDFs put their flange link at the wrist centre
+        // (d6 = 0), which the θ5 step cannot use; then measure to the tool origin's foot on
+        // the joint-6 axis, or take a virtual 0.1 m. Any d6 ≠ 0 is exact: `flange_in_dh6`
+        // absorbs the difference.
+        let mut d6 = -q(frames.flange_in_base.translation.vector).y - d4;
+        if d6.abs() < 1e-3 {
+            d6 = -q(frames.tool_in_base.translation.vector).y - d4;
+        }
+        if d6.abs() < 1e-3 {
+            d6 = 0.1;
+        }
         let mut g = UrGeometry {
             d1,
             a2,

@@ -1,0 +1,135 @@
+//! The `clf` binary: JSON outputs a script can consume, and clear errors with non-zero exits.
+
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn clf(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_clf"))
+        .args(args)
+        .env_remove("LD_LIBRARY_PATH")
+        .output()
+        .expect("run clf")
+}
+
+fn ok_json(args: &[&str]) -> Value {
+    let out = clf(args);
+    assert!(out.status.success(), "clf {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+fn fails_with(args: &[&str], needle: &str) {
+    let out = clf(args);
+    assert!(!out.status.success(), "clf {args:?} should fail");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(needle), "stderr of clf {args:?} lacks '{needle}':\n{err}");
+}
+
+const HOME: &str = "0,-1.5707963267948966,1.5707963267948966,-1.5707963267948966,-1.5707963267948966,0";
+
+fn matrix(v: &Value) -> Vec<Vec<f64>> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn fk_prints_joints_flange_and_tool() {
+    let v = ok_json(&["kin", "fk", "--theta", "0,0,0,0,0,0"]);
+    assert_eq!(v["joints"].as_array().unwrap().len(), 6);
+    let flange = matrix(&v["flange"]);
+    assert_eq!(flange.len(), 4);
+    assert!((flange[0][3] - 0.81725).abs() < 1e-12 && (flange[1][3] - 0.19145).abs() < 1e-12);
+    let tool = matrix(&v["tool"]);
+    assert!((tool[1][3] - (0.19145 + 0.215)).abs() < 1e-12);
+}
+
+#[test]
+fn jacobian_in_both_frames() {
+    for frame in ["body", "base"] {
+        let v = ok_json(&["kin", "jacobian", "--theta", HOME, "--frame", frame]);
+        let j = matrix(&v["jacobian"]);
+        assert_eq!((j.len(), j[0].len()), (6, 6));
+    }
+}
+
+#[test]
+fn ik_of_fk_contains_the_start() {
+    let fk = ok_json(&["kin", "fk", "--theta", "0.3,-1.1,1.2,-1.7,-1.5,0.4"]);
+    let pose: Vec<String> = matrix(&fk["tool"]).iter().flatten().map(|x| format!("{x:.17}")).collect();
+    let pose = pose.join(",");
+    let v = ok_json(&["kin", "ik", "--pose", &pose]);
+    let sols = v["solutions"].as_array().unwrap();
+    assert!(!sols.is_empty() && sols.len() <= 8);
+    let start = [0.3, -1.1, 1.2, -1.7, -1.5, 0.4];
+    assert!(sols.iter().any(|s| {
+        s.as_array().unwrap().iter().zip(start).all(|(a, b)| (a.as_f64().unwrap() - b).abs() < 1e-6)
+    }));
+    let flange: Vec<String> = matrix(&fk["flange"]).iter().flatten().map(|x| format!("{x:.17}")).collect();
+    let v = ok_json(&["kin", "ik", "--pose", &flange.join(","), "--frame", "flange"]);
+    assert_eq!(v["solutions"].as_array().unwrap().len(), sols.len());
+}
+
+fn scene_file(text: &str) -> tempfile::NamedTempFile {
+    let mut f = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
+    std::io::Write::write_all(&mut f, text.as_bytes()).unwrap();
+    f
+}
+
+#[test]
+fn label_prints_v_gradient_goal_and_pose() {
+    let f = scene_file("[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 30\n\n[[cubes]]\nposition = [0.3, -0.3]\n");
+    let path = f.path().to_str().unwrap();
+    let v = ok_json(&["label", "--scene", path, "--theta", HOME]);
+    assert!(v["V"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["dV"].as_array().unwrap().len(), 6);
+    assert!(v["goal"].as_u64().unwrap() < 8);
+    assert_eq!(matrix(&v["goal_pose"]).len(), 4);
+    let single = ok_json(&["label", "--scene", path, "--theta", HOME, "--no-symmetry", "--eta", "1"]);
+    assert!(single["goal"].as_u64().unwrap() < 2);
+    assert_eq!(single["V"], single["V_eta"]);
+}
+
+#[test]
+fn bad_input_gives_clear_errors_and_a_failing_exit() {
+    fails_with(&["kin", "fk", "--theta", "0,0,0"], "--theta: got 3 values, need 6");
+    fails_with(&["kin", "fk", "--theta", "0,0,0,nan,0,0"], "theta[3] is not finite");
+    fails_with(&["kin", "fk", "--theta", "0,0,x,0,0,0"], "invalid value 'x'");
+    fails_with(&["kin", "ik", "--pose", "1,0,0"], "got 3 values, need 16");
+    fails_with(&["label", "--scene", "/nonexistent.toml", "--theta", HOME], "/nonexistent.toml");
+    let f = scene_file("[[cubes]]\nposition = [0.45, 0.1]\nyaw = 30\n");
+    fails_with(&["label", "--scene", f.path().to_str().unwrap(), "--theta", HOME], "unknown field `yaw`");
+    let f = scene_file("[[cubes]]\nposition = [0.45]\n");
+    fails_with(&["label", "--scene", f.path().to_str().unwrap(), "--theta", HOME], "position");
+    let f = scene_file("lighting = \"day\"\n");
+    fails_with(&["label", "--scene", f.path().to_str().unwrap(), "--theta", HOME], "no cube");
+    fails_with(&["kin", "fk", "--urdf", "/nonexistent.urdf", "--theta", HOME], "/nonexistent.urdf");
+    let bad = scene_file("<robot name='r'><link name='a'>");
+    fails_with(&["kin", "fk", "--urdf", bad.path().to_str().unwrap(), "--theta", HOME], "malformed URDF");
+}
+
+#[test]
+fn bench_json_names_every_hot_path() {
+    let v = ok_json(&["bench", "--json", "--round-ms", "2"]);
+    for k in ["fk", "jacobian_body", "ik_all", "g_theta", "label"] {
+        assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
+    }
+    assert!(v["threads"].as_u64().unwrap() >= 1);
+}
+
+#[test]
+fn demo_converges_and_runs_without_ld_library_path() {
+    let out = clf(&["demo", "--duration", "6"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("final: cube"), "{text}");
+}
+
+#[test]
+fn info_reports_a_working_libtorch() {
+    let v = ok_json(&["info"]);
+    assert_eq!(v["torch_version"], "2.13.0");
+    assert_eq!(v["smoke_sum"].as_f64().unwrap(), 6.5);
+}

@@ -1,0 +1,61 @@
+//! Shared fixtures for the integration tests: the shipped model, random joint angles, and an
+//! independent UR5 forward kinematics written straight from the published DH table.
+#![allow(dead_code)]
+
+use clf::robot::{JointAngles, RobotModel};
+use nalgebra::Matrix4;
+use rand::{Rng, SeedableRng};
+
+pub fn ur5() -> RobotModel {
+    RobotModel::ur5()
+}
+
+pub fn rng(seed: u64) -> rand_chacha::ChaCha8Rng {
+    rand_chacha::ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// Uniform θ in [−π, π]⁶ (inside every UR5 limit; the elbow's is ±π).
+pub fn random_theta(rng: &mut impl Rng) -> JointAngles {
+    JointAngles::from_fn(|_, _| rng.random_range(-std::f64::consts::PI..std::f64::consts::PI))
+}
+
+/// Published UR5 DH parameters (Universal Robots, "DH parameters for calculations of
+/// kinematics and dynamics").
+pub const D: [f64; 6] = [0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823];
+pub const A: [f64; 6] = [0.0, -0.425, -0.39225, 0.0, 0.0, 0.0];
+pub const ALPHA: [f64; 6] = [
+    std::f64::consts::FRAC_PI_2,
+    0.0,
+    0.0,
+    std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    0.0,
+];
+
+/// Flange (tool0) in ROS base_link from the DH product: Rz(π) · Π Rz(θ) Tz(d) Tx(a) Rx(α),
+/// with 4×4 matrices and no code shared with the crate.
+pub fn dh_flange_in_base_link(theta: &JointAngles) -> Matrix4<f64> {
+    let mut t = Matrix4::new(
+        -1.0, 0.0, 0.0, 0.0, //
+        0.0, -1.0, 0.0, 0.0, //
+        0.0, 0.0, 1.0, 0.0, //
+        0.0, 0.0, 0.0, 1.0,
+    );
+    for i in 0..6 {
+        let (st, ct) = theta[i].sin_cos();
+        let (sa, ca) = ALPHA[i].sin_cos();
+        let link = Matrix4::new(
+            ct, -st * ca, st * sa, A[i] * ct, //
+            st, ct * ca, -ct * sa, A[i] * st, //
+            0.0, sa, ca, D[i], //
+            0.0, 0.0, 0.0, 1.0,
+        );
+        t *= link;
+    }
+    t
+}
+
+/// The se(3) vee of a 4×4 matrix [[Ω]× V; 0 0] → (Ω, V).
+pub fn vee(m: &Matrix4<f64>) -> nalgebra::Vector6<f64> {
+    nalgebra::Vector6::new(m[(2, 1)], m[(0, 2)], m[(1, 0)], m[(0, 3)], m[(1, 3)], m[(2, 3)])
+}
