@@ -48,12 +48,28 @@ fn benches(c: &mut Criterion) {
         b.iter(|| black_box(ur.solve_tool(black_box(&poses[next()]))))
     });
     c.bench_function("g_theta", |b| {
-        b.iter(|| black_box(joint_descriptor(&chain.forward_kinematics(black_box(&ts[next()])))))
+        b.iter(|| {
+            black_box(joint_descriptor(
+                &chain.forward_kinematics(black_box(&ts[next()])),
+            ))
+        })
     });
     let cubes = [
-        Cube { position_xy: [0.4, -0.3], yaw: 0.3, edge: 0.05 },
-        Cube { position_xy: [0.5, 0.0], yaw: 1.1, edge: 0.05 },
-        Cube { position_xy: [0.6, 0.3], yaw: -0.4, edge: 0.05 },
+        Cube {
+            position_xy: [0.4, -0.3],
+            yaw: 0.3,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.5, 0.0],
+            yaw: 1.1,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.6, 0.3],
+            yaw: -0.4,
+            edge: 0.05,
+        },
     ];
     let goals = grasp_goals(&cubes, true);
     let params = ClfParams::default();

@@ -21,7 +21,7 @@ fn main() {
     while trials.len() < 200 {
         let cube = Cube {
             position_xy: [rng.random_range(0.25..0.65), rng.random_range(-0.5..0.5)],
-            yaw: rng.random_range(-3.14..3.14),
+            yaw: rng.random_range(-3.1..3.1),
             edge: 0.05,
         };
         let start = Pose::from_parts(
@@ -30,8 +30,11 @@ fn main() {
                 cube.position_xy[1] + rng.random_range(-0.25..0.25),
                 rng.random_range(0.15..0.45),
             ),
-            Rotation3::from_axis_angle(&Vector3::z_axis(), rng.random_range(-3.14..3.14))
-                * Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI + rng.random_range(-0.5..0.5))
+            Rotation3::from_axis_angle(&Vector3::z_axis(), rng.random_range(-3.1..3.1))
+                * Rotation3::from_axis_angle(
+                    &Vector3::x_axis(),
+                    std::f64::consts::PI + rng.random_range(-0.5..0.5),
+                )
                 * Rotation3::from_axis_angle(&Vector3::y_axis(), rng.random_range(-0.5..0.5)),
         );
         let home = JointAngles::from(clf::HOME_THETA);
@@ -39,10 +42,18 @@ fn main() {
             trials.push((cube, theta0));
         }
     }
-    println!("{:>6} {:>10} {:>10} {:>10} {:>8}", "eta", "median s", "p90 s", "max s", "reached");
+    println!(
+        "{:>6} {:>10} {:>10} {:>10} {:>8}",
+        "eta", "median s", "p90 s", "max s", "reached"
+    );
     for eta in [1.0, 3.0, 10.0, 20.0, 50.0, 100.0] {
         let params = ClfParams { eta };
-        let opts = DescentOptions { dt: 0.02, max_steps: 1000, value_tolerance: 0.0, clamp_velocity: true };
+        let opts = DescentOptions {
+            dt: 0.02,
+            max_steps: 1000,
+            value_tolerance: 0.0,
+            clamp_velocity: true,
+        };
         let mut times = Vec::new();
         for (cube, theta0) in &trials {
             let goals = grasp_goals(std::slice::from_ref(cube), true);
@@ -50,7 +61,10 @@ fn main() {
             let t = steps.iter().find(|s| {
                 let x = chain.tool_in_base(&s.theta);
                 let e = PoseError::from_tool_in_goal(&(goals[s.goal].goal_in_base.inverse() * x));
-                e.distance_cm() < 1.0 && e.roll_deg.abs() < 1.0 && e.pitch_deg.abs() < 1.0 && e.yaw_deg.abs() < 1.0
+                e.distance_cm() < 1.0
+                    && e.roll_deg.abs() < 1.0
+                    && e.pitch_deg.abs() < 1.0
+                    && e.yaw_deg.abs() < 1.0
             });
             times.push(t.map_or(f64::INFINITY, |s| s.t));
         }

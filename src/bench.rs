@@ -90,13 +90,27 @@ pub fn run_kinematics(model: &RobotModel, round: Duration) -> Vec<BenchResult> {
     push(
         "g_theta",
         time_ns(round, |i| {
-            black_box(joint_descriptor(&chain.forward_kinematics(black_box(&thetas[i % n]))));
+            black_box(joint_descriptor(
+                &chain.forward_kinematics(black_box(&thetas[i % n])),
+            ));
         }),
     );
     let cubes = [
-        Cube { position_xy: [0.4, -0.3], yaw: 0.3, edge: 0.05 },
-        Cube { position_xy: [0.5, 0.0], yaw: 1.1, edge: 0.05 },
-        Cube { position_xy: [0.6, 0.3], yaw: -0.4, edge: 0.05 },
+        Cube {
+            position_xy: [0.4, -0.3],
+            yaw: 0.3,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.5, 0.0],
+            yaw: 1.1,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.6, 0.3],
+            yaw: -0.4,
+            edge: 0.05,
+        },
     ];
     let labeller = Labeller::new(chain.clone(), Default::default(), true);
     let goals = grasp_goals(&cubes, true);

@@ -17,11 +17,17 @@ pub enum Error {
 
     /// The URDF is not well-formed XML or not a URDF document.
     #[error("{source_name}: malformed URDF: {message}")]
-    UrdfParse { source_name: String, message: String },
+    UrdfParse {
+        source_name: String,
+        message: String,
+    },
 
     /// The URDF parsed, but its structure cannot be used as clf's serial arm.
     #[error("{source_name}: {message}")]
-    UrdfStructure { source_name: String, message: String },
+    UrdfStructure {
+        source_name: String,
+        message: String,
+    },
 
     /// A joint on the path from the root to the tool is not revolute (or continuous).
     #[error(

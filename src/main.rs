@@ -14,7 +14,11 @@ use clf::scene::SceneSpec;
 use clf::se3::{pose_from_row_major, to_rows};
 
 #[derive(Parser)]
-#[command(name = "clf", version, about = "Learned control Lyapunov functions for visual reaching (Zhuang, Leitner, Mahony)")]
+#[command(
+    name = "clf",
+    version,
+    about = "Learned control Lyapunov functions for visual reaching (Zhuang, Leitner, Mahony)"
+)]
 struct Cli {
     /// Robot URDF (default: the shipped models/ur5.urdf, embedded in the binary).
     #[arg(long, global = true)]
@@ -132,7 +136,10 @@ fn load_model(urdf: &Option<PathBuf>) -> Result<RobotModel> {
 }
 
 fn print_json(v: &serde_json::Value) {
-    println!("{}", serde_json::to_string(v).expect("JSON values serialise"));
+    println!(
+        "{}",
+        serde_json::to_string(v).expect("JSON values serialise")
+    );
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -156,7 +163,8 @@ fn run(cli: Cli) -> Result<()> {
                     JacobianFrame::Body => chain.jacobian_body(&theta),
                     JacobianFrame::Base => chain.jacobian_base(&theta),
                 };
-                let rows: Vec<Vec<f64>> = j.row_iter().map(|r| r.iter().copied().collect()).collect();
+                let rows: Vec<Vec<f64>> =
+                    j.row_iter().map(|r| r.iter().copied().collect()).collect();
                 print_json(&json!({ "jacobian": rows }));
             }
             KinCommand::Ik { pose, frame } => {
@@ -166,7 +174,8 @@ fn run(cli: Cli) -> Result<()> {
                     IkFrame::Tool => ur.solve_tool(&pose),
                     IkFrame::Flange => ur.solve_flange(&pose),
                 };
-                let sols: Vec<Vec<f64>> = sols.iter().map(|q| q.iter().copied().collect()).collect();
+                let sols: Vec<Vec<f64>> =
+                    sols.iter().map(|q| q.iter().copied().collect()).collect();
                 print_json(&json!({ "solutions": sols }));
             }
         },
@@ -215,7 +224,10 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn clf_params(eta: f64) -> Result<ClfParams> {
-    anyhow::ensure!(eta.is_finite() && eta > 0.0, "--eta: {eta} must be a positive number");
+    anyhow::ensure!(
+        eta.is_finite() && eta > 0.0,
+        "--eta: {eta} must be a positive number"
+    );
     Ok(ClfParams { eta })
 }
 
@@ -227,7 +239,10 @@ fn demo(
     duration: f64,
 ) -> Result<()> {
     anyhow::ensure!(dt > 0.0 && dt.is_finite(), "--dt: {dt} must be positive");
-    anyhow::ensure!(duration > 0.0 && duration.is_finite(), "--duration: {duration} must be positive");
+    anyhow::ensure!(
+        duration > 0.0 && duration.is_finite(),
+        "--duration: {duration} must be positive"
+    );
     let (spec, name) = match &scene {
         Some(p) => (SceneSpec::from_file(p)?, p.display().to_string()),
         None => (
@@ -245,7 +260,13 @@ fn demo(
     anyhow::ensure!(!goals.is_empty(), "{name}: the scene has no cube");
     let home = chain.forward_kinematics(&theta0).tool_in_base;
     println!("clf demo: closed-loop descent on the exact multi-goal cLf (eq. 2, 3, 5)");
-    println!("robot {} ({} joints), scene {name}: {} cubes, η = {}", model.name, 6, cubes.len(), params.eta);
+    println!(
+        "robot {} ({} joints), scene {name}: {} cubes, η = {}",
+        model.name,
+        6,
+        cubes.len(),
+        params.eta
+    );
     println!(
         "start θ = {:.3?} rad, tool at ({:.3}, {:.3}, {:.3}) m",
         theta0.as_slice(),
@@ -260,7 +281,10 @@ fn demo(
         clamp_velocity: true,
     };
     let steps = descend(chain, &goals, &params, &theta0, &opts);
-    println!("{:>7} {:>11} {:>11} {:>9} {:>9} {:>9} {:>5}", "t (s)", "V", "V_eta", "mu", "|θ̇| r/s", "err cm", "cube");
+    println!(
+        "{:>7} {:>11} {:>11} {:>9} {:>9} {:>9} {:>5}",
+        "t (s)", "V", "V_eta", "mu", "|θ̇| r/s", "err cm", "cube"
+    );
     let every = (steps.len() / 20).max(1);
     for (k, s) in steps.iter().enumerate() {
         if k % every != 0 && k + 1 != steps.len() {
@@ -282,7 +306,9 @@ fn demo(
     let last = steps.last().context("descent produced no step")?;
     let l = labeller.label_goals(&goals, &last.theta)?;
     let e = PoseError::from_tool_in_goal(&l.tool_in_goal);
-    let monotone = steps.windows(2).all(|w| w[1].value_weighted <= w[0].value_weighted + 1e-12);
+    let monotone = steps
+        .windows(2)
+        .all(|w| w[1].value_weighted <= w[0].value_weighted + 1e-12);
     println!(
         "final: cube {} reached, pose error x {:.3} y {:.3} z {:.3} cm, roll {:.3} pitch {:.3} yaw {:.3} deg; V_eta decreased monotonically: {monotone}",
         l.cube, e.x_cm, e.y_cm, e.z_cm, e.roll_deg, e.pitch_deg, e.yaw_deg

@@ -92,11 +92,24 @@ pub fn pose_from_row_major(values: &[f64]) -> crate::Result<Pose> {
             text: format!("|R^T R - 1| = {orth:.3e}, det = {:.3}", r.determinant()),
         });
     }
-    let rot = Rotation3::from_matrix_eps(&r, 1e-12, 100, Rotation3::identity());
+    let rot = if orth < 1e-12 {
+        Rotation3::from_matrix_unchecked(r)
+    } else {
+        nearest_rotation(&r)
+    };
     Ok(Pose::from_parts(
         Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
         rot,
     ))
+}
+
+/// The rotation nearest to `m` in the Frobenius norm (polar decomposition by SVD).
+pub fn nearest_rotation(m: &Matrix3<f64>) -> Rotation3<f64> {
+    let svd = m.svd(true, true);
+    let (u, v_t) = (svd.u.expect("u requested"), svd.v_t.expect("v_t requested"));
+    let mut d = Matrix3::identity();
+    d[(2, 2)] = (u * v_t).determinant().signum();
+    Rotation3::from_matrix_unchecked(u * d * v_t)
 }
 
 /// Wraps an angle into (−π, π].
@@ -133,7 +146,11 @@ mod tests {
         let pose = pose_from_xyz_rpy([0.1, 0.2, -0.3], [0.4, -0.5, 2.0]);
         let flat: Vec<f64> = to_rows(&pose).iter().flatten().copied().collect();
         let back = pose_from_row_major(&flat).unwrap();
-        assert_relative_eq!(back.to_homogeneous(), pose.to_homogeneous(), epsilon = 1e-12);
+        assert_relative_eq!(
+            back.to_homogeneous(),
+            pose.to_homogeneous(),
+            epsilon = 1e-12
+        );
         assert!(pose_from_row_major(&flat[..15]).is_err());
         let mut bad = flat.clone();
         bad[0] = f64::NAN;

@@ -75,15 +75,41 @@ fn gradient_with_eta_is_the_exact_gradient_of_v_eta_and_not_of_v() {
         let goals = grasp_goals(&[random_cube(&mut rng)], false);
         let g = goals[0].goal_in_base;
         let eval = evaluate(chain, &theta, &goals, &ClfParams { eta }).unwrap();
-        let fd_weighted = fd_gradient(|t| clf_value_weighted(&chain.tool_in_base(t), &g, eta), &theta);
-        assert_relative_eq!(eval.gradient, fd_weighted, epsilon = 1e-5, max_relative = 1e-6);
+        let fd_weighted = fd_gradient(
+            |t| clf_value_weighted(&chain.tool_in_base(t), &g, eta),
+            &theta,
+        );
+        assert_relative_eq!(
+            eval.gradient,
+            fd_weighted,
+            epsilon = 1e-5,
+            max_relative = 1e-6
+        );
         // The documented difference: ∂^M V − ∇V = (η − 1) ∇‖p_A‖².
         let fd_v = fd_gradient(|t| clf_value(&chain.tool_in_base(t), &g), &theta);
-        let fd_p = fd_gradient(|t| chain.tool_in_base(t).inv_mul(&g).translation.vector.norm_squared(), &theta);
-        assert_relative_eq!(eval.gradient - fd_v, (eta - 1.0) * fd_p, epsilon = 1e-5, max_relative = 1e-5);
+        let fd_p = fd_gradient(
+            |t| {
+                chain
+                    .tool_in_base(t)
+                    .inv_mul(&g)
+                    .translation
+                    .vector
+                    .norm_squared()
+            },
+            &theta,
+        );
+        assert_relative_eq!(
+            eval.gradient - fd_v,
+            (eta - 1.0) * fd_p,
+            epsilon = 1e-5,
+            max_relative = 1e-5
+        );
         max_gap = max_gap.max((eval.gradient - fd_v).norm());
     }
-    assert!(max_gap > 1.0, "with η = 20 the gradient must differ from ∇V (gap {max_gap})");
+    assert!(
+        max_gap > 1.0,
+        "with η = 20 the gradient must differ from ∇V (gap {max_gap})"
+    );
 }
 
 #[test]
@@ -105,7 +131,12 @@ fn gradient_matches_the_trace_form_of_eq5() {
                 let xi = j.column(i).component_mul(&m);
                 -2.0 * ((a4 - Matrix4::identity()).transpose() * hat(&xi) * a4).trace()
             });
-            assert_relative_eq!(clf_gradient(&a, &j, eta), trace_form, epsilon = 1e-12, max_relative = 1e-10);
+            assert_relative_eq!(
+                clf_gradient(&a, &j, eta),
+                trace_form,
+                epsilon = 1e-12,
+                max_relative = 1e-10
+            );
         }
     }
 }
@@ -117,14 +148,25 @@ fn eq5_as_printed_is_not_the_gradient() {
     let model = ur5();
     let chain = &model.chain;
     let theta = JointAngles::new(0.3, -1.2, 1.4, -1.6, -1.4, 0.4);
-    let g = grasp_goals(&[Cube { position_xy: [0.5, 0.1], yaw: 0.4, edge: 0.05 }], false)[0].goal_in_base;
+    let g = grasp_goals(
+        &[Cube {
+            position_xy: [0.5, 0.1],
+            yaw: 0.4,
+            edge: 0.05,
+        }],
+        false,
+    )[0]
+    .goal_in_base;
     let a4 = chain.tool_in_base(&theta).inv_mul(&g).to_homogeneous();
     let j = chain.jacobian_body(&theta);
     let printed = Vector6::from_fn(|i, _| {
         2.0 * ((a4 - Matrix4::identity()).transpose() * hat(&j.column(i).into_owned())).trace()
     });
     let fd = fd_gradient(|t| clf_value(&chain.tool_in_base(t), &g), &theta);
-    assert!((printed - fd).norm() > 0.1 * fd.norm(), "printed {printed} vs fd {fd}");
+    assert!(
+        (printed - fd).norm() > 0.1 * fd.norm(),
+        "printed {printed} vs fd {fd}"
+    );
 }
 
 #[test]
@@ -156,16 +198,28 @@ fn a_small_step_of_the_velocity_law_decreases_v_eta() {
 
 #[test]
 fn goal_frames_point_down_and_are_yaw_symmetric() {
-    let cube = Cube { position_xy: [0.4, 0.2], yaw: 0.3, edge: 0.06 };
+    let cube = Cube {
+        position_xy: [0.4, 0.2],
+        yaw: 0.3,
+        edge: 0.06,
+    };
     let goals = grasp_goals(&[cube], true);
     assert_eq!(goals.len(), 4);
     for (k, g) in goals.iter().enumerate() {
         let r = g.goal_in_base.rotation.matrix();
-        assert_relative_eq!(r.column(2).into_owned(), nalgebra::Vector3::new(0.0, 0.0, -1.0), epsilon = 1e-12);
+        assert_relative_eq!(
+            r.column(2).into_owned(),
+            nalgebra::Vector3::new(0.0, 0.0, -1.0),
+            epsilon = 1e-12
+        );
         let yaw = cube.yaw + k as f64 * std::f64::consts::FRAC_PI_2;
         assert_relative_eq!(r[(0, 0)], yaw.cos(), epsilon = 1e-12);
         assert_relative_eq!(r[(1, 0)], yaw.sin(), epsilon = 1e-12);
-        assert_relative_eq!(g.goal_in_base.translation.vector, nalgebra::Vector3::new(0.4, 0.2, 0.03), epsilon = 1e-12);
+        assert_relative_eq!(
+            g.goal_in_base.translation.vector,
+            nalgebra::Vector3::new(0.4, 0.2, 0.03),
+            epsilon = 1e-12
+        );
         assert_eq!((g.cube, g.symmetry), (0, k as u8));
     }
     assert_eq!(grasp_goals(&[cube, cube], false).len(), 2);
@@ -175,11 +229,18 @@ fn goal_frames_point_down_and_are_yaw_symmetric() {
 fn v_is_zero_exactly_at_each_symmetric_goal() {
     let model = ur5();
     let ur = UrGeometry::from_chain(&model.chain).unwrap();
-    let cube = Cube { position_xy: [0.45, -0.1], yaw: 0.7, edge: 0.05 };
+    let cube = Cube {
+        position_xy: [0.45, -0.1],
+        yaw: 0.7,
+        edge: 0.05,
+    };
     let goals = grasp_goals(&[cube], true);
     let labeller = Labeller::new(model.chain.clone(), ClfParams::default(), true);
     for (k, g) in goals.iter().enumerate() {
-        let theta = ur.solve_tool(&g.goal_in_base).nearest(&JointAngles::from(clf::HOME_THETA)).unwrap();
+        let theta = ur
+            .solve_tool(&g.goal_in_base)
+            .nearest(&JointAngles::from(clf::HOME_THETA))
+            .unwrap();
         let l = labeller.label(&[cube], &theta).unwrap();
         assert!(l.value < 1e-16, "V at goal {k} is {}", l.value);
         assert_eq!(l.goal, k);
@@ -191,10 +252,17 @@ fn v_is_zero_exactly_at_each_symmetric_goal() {
 fn labeller_rejects_empty_scenes_and_nan() {
     let labeller = Labeller::new(ur5().chain, ClfParams::default(), true);
     let theta = JointAngles::from(clf::HOME_THETA);
-    assert!(matches!(labeller.label(&[], &theta), Err(clf::Error::NoGoals)));
+    assert!(matches!(
+        labeller.label(&[], &theta),
+        Err(clf::Error::NoGoals)
+    ));
     let mut bad = theta;
     bad[3] = f64::NAN;
-    let cube = Cube { position_xy: [0.4, 0.0], yaw: 0.0, edge: 0.05 };
+    let cube = Cube {
+        position_xy: [0.4, 0.0],
+        yaw: 0.0,
+        edge: 0.05,
+    };
     let err = labeller.label(&[cube], &bad).unwrap_err().to_string();
     assert!(err.contains("theta[3]"), "{err}");
 }
@@ -209,9 +277,13 @@ fn random_start(rng: &mut impl Rng, ur: &UrGeometry, near: [f64; 2]) -> Option<J
             rng.random_range(0.1..0.45),
         ),
         Rotation3::from_axis_angle(&Vector3::z_axis(), rng.random_range(-3.1..3.1))
-            * Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI + rng.random_range(-0.5..0.5)),
+            * Rotation3::from_axis_angle(
+                &Vector3::x_axis(),
+                std::f64::consts::PI + rng.random_range(-0.5..0.5),
+            ),
     );
-    ur.solve_tool(&pose).nearest(&JointAngles::from(clf::HOME_THETA))
+    ur.solve_tool(&pose)
+        .nearest(&JointAngles::from(clf::HOME_THETA))
 }
 
 #[test]
@@ -221,19 +293,35 @@ fn oracle_descent_converges_to_the_goal_with_v_decreasing() {
     let ur = UrGeometry::from_chain(chain).unwrap();
     let mut rng = rng(15);
     let params = ClfParams::default();
-    let opts = DescentOptions { dt: 0.02, max_steps: 1000, value_tolerance: 1e-7, clamp_velocity: true };
+    let opts = DescentOptions {
+        dt: 0.02,
+        max_steps: 1000,
+        value_tolerance: 1e-7,
+        clamp_velocity: true,
+    };
     let mut runs = 0;
     while runs < 40 {
         let cube = random_cube(&mut rng);
-        let Some(theta0) = random_start(&mut rng, &ur, cube.position_xy) else { continue };
+        let Some(theta0) = random_start(&mut rng, &ur, cube.position_xy) else {
+            continue;
+        };
         runs += 1;
         let goals = grasp_goals(&[cube], true);
         let steps = descend(chain, &goals, &params, &theta0, &opts);
         let last = steps.last().unwrap();
-        assert!(last.value < 1e-6, "run {runs}: V = {} after {} s", last.value, last.t);
+        assert!(
+            last.value < 1e-6,
+            "run {runs}: V = {} after {} s",
+            last.value,
+            last.t
+        );
         let switches = steps.windows(2).filter(|w| w[0].goal != w[1].goal).count();
         for w in steps.windows(2).filter(|w| w[0].goal == w[1].goal) {
-            assert!(w[1].value_weighted <= w[0].value_weighted * (1.0 + 1e-9), "V_eta rose at t = {}", w[0].t);
+            assert!(
+                w[1].value_weighted <= w[0].value_weighted * (1.0 + 1e-9),
+                "V_eta rose at t = {}",
+                w[0].t
+            );
         }
         assert!(switches <= 2, "{switches} goal switches");
     }
@@ -246,17 +334,36 @@ fn oracle_descent_with_three_cubes_reaches_one_of_them() {
     let ur = UrGeometry::from_chain(chain).unwrap();
     let mut rng = rng(16);
     let params = ClfParams::default();
-    let opts = DescentOptions { dt: 0.02, max_steps: 1000, value_tolerance: 1e-7, clamp_velocity: true };
+    let opts = DescentOptions {
+        dt: 0.02,
+        max_steps: 1000,
+        value_tolerance: 1e-7,
+        clamp_velocity: true,
+    };
     let mut reached = [0usize; 3];
     let mut runs = 0;
     while runs < 30 {
         let cubes = [
-            Cube { position_xy: [0.35, -0.35], yaw: rng.random_range(-3.0..3.0), edge: 0.05 },
-            Cube { position_xy: [0.55, 0.0], yaw: rng.random_range(-3.0..3.0), edge: 0.05 },
-            Cube { position_xy: [0.35, 0.35], yaw: rng.random_range(-3.0..3.0), edge: 0.05 },
+            Cube {
+                position_xy: [0.35, -0.35],
+                yaw: rng.random_range(-3.0..3.0),
+                edge: 0.05,
+            },
+            Cube {
+                position_xy: [0.55, 0.0],
+                yaw: rng.random_range(-3.0..3.0),
+                edge: 0.05,
+            },
+            Cube {
+                position_xy: [0.35, 0.35],
+                yaw: rng.random_range(-3.0..3.0),
+                edge: 0.05,
+            },
         ];
         let y = rng.random_range(-0.4..0.4);
-        let Some(theta0) = random_start(&mut rng, &ur, [0.45, y]) else { continue };
+        let Some(theta0) = random_start(&mut rng, &ur, [0.45, y]) else {
+            continue;
+        };
         runs += 1;
         let goals = grasp_goals(&cubes, true);
         let steps = descend(chain, &goals, &params, &theta0, &opts);
@@ -269,5 +376,8 @@ fn oracle_descent_with_three_cubes_reaches_one_of_them() {
         assert!(d < 1e-3, "tool {d} m from cube {cube}");
         reached[cube] += 1;
     }
-    assert!(reached.iter().filter(|&&n| n > 0).count() >= 2, "starts spread over the workspace reach different cubes: {reached:?}");
+    assert!(
+        reached.iter().filter(|&&n| n > 0).count() >= 2,
+        "starts spread over the workspace reach different cubes: {reached:?}"
+    );
 }

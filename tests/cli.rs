@@ -14,7 +14,11 @@ fn clf(args: &[&str]) -> Output {
 
 fn ok_json(args: &[&str]) -> Value {
     let out = clf(args);
-    assert!(out.status.success(), "clf {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "clf {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("stdout is JSON")
 }
 
@@ -22,16 +26,26 @@ fn fails_with(args: &[&str], needle: &str) {
     let out = clf(args);
     assert!(!out.status.success(), "clf {args:?} should fail");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains(needle), "stderr of clf {args:?} lacks '{needle}':\n{err}");
+    assert!(
+        err.contains(needle),
+        "stderr of clf {args:?} lacks '{needle}':\n{err}"
+    );
 }
 
-const HOME: &str = "0,-1.5707963267948966,1.5707963267948966,-1.5707963267948966,-1.5707963267948966,0";
+const HOME: &str =
+    "0,-1.5707963267948966,1.5707963267948966,-1.5707963267948966,-1.5707963267948966,0";
 
 fn matrix(v: &Value) -> Vec<Vec<f64>> {
     v.as_array()
         .unwrap()
         .iter()
-        .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
         .collect()
 }
 
@@ -58,17 +72,36 @@ fn jacobian_in_both_frames() {
 #[test]
 fn ik_of_fk_contains_the_start() {
     let fk = ok_json(&["kin", "fk", "--theta", "0.3,-1.1,1.2,-1.7,-1.5,0.4"]);
-    let pose: Vec<String> = matrix(&fk["tool"]).iter().flatten().map(|x| format!("{x:.17}")).collect();
+    let pose: Vec<String> = matrix(&fk["tool"])
+        .iter()
+        .flatten()
+        .map(|x| format!("{x:.17}"))
+        .collect();
     let pose = pose.join(",");
     let v = ok_json(&["kin", "ik", "--pose", &pose]);
     let sols = v["solutions"].as_array().unwrap();
     assert!(!sols.is_empty() && sols.len() <= 8);
     let start = [0.3, -1.1, 1.2, -1.7, -1.5, 0.4];
     assert!(sols.iter().any(|s| {
-        s.as_array().unwrap().iter().zip(start).all(|(a, b)| (a.as_f64().unwrap() - b).abs() < 1e-6)
+        s.as_array()
+            .unwrap()
+            .iter()
+            .zip(start)
+            .all(|(a, b)| (a.as_f64().unwrap() - b).abs() < 1e-6)
     }));
-    let flange: Vec<String> = matrix(&fk["flange"]).iter().flatten().map(|x| format!("{x:.17}")).collect();
-    let v = ok_json(&["kin", "ik", "--pose", &flange.join(","), "--frame", "flange"]);
+    let flange: Vec<String> = matrix(&fk["flange"])
+        .iter()
+        .flatten()
+        .map(|x| format!("{x:.17}"))
+        .collect();
+    let v = ok_json(&[
+        "kin",
+        "ik",
+        "--pose",
+        &flange.join(","),
+        "--frame",
+        "flange",
+    ]);
     assert_eq!(v["solutions"].as_array().unwrap().len(), sols.len());
 }
 
@@ -80,34 +113,97 @@ fn scene_file(text: &str) -> tempfile::NamedTempFile {
 
 #[test]
 fn label_prints_v_gradient_goal_and_pose() {
-    let f = scene_file("[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 30\n\n[[cubes]]\nposition = [0.3, -0.3]\n");
+    let f = scene_file(
+        "[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 30\n\n[[cubes]]\nposition = [0.3, -0.3]\n",
+    );
     let path = f.path().to_str().unwrap();
     let v = ok_json(&["label", "--scene", path, "--theta", HOME]);
     assert!(v["V"].as_f64().unwrap() > 0.0);
     assert_eq!(v["dV"].as_array().unwrap().len(), 6);
     assert!(v["goal"].as_u64().unwrap() < 8);
     assert_eq!(matrix(&v["goal_pose"]).len(), 4);
-    let single = ok_json(&["label", "--scene", path, "--theta", HOME, "--no-symmetry", "--eta", "1"]);
+    let single = ok_json(&[
+        "label",
+        "--scene",
+        path,
+        "--theta",
+        HOME,
+        "--no-symmetry",
+        "--eta",
+        "1",
+    ]);
     assert!(single["goal"].as_u64().unwrap() < 2);
     assert_eq!(single["V"], single["V_eta"]);
 }
 
 #[test]
 fn bad_input_gives_clear_errors_and_a_failing_exit() {
-    fails_with(&["kin", "fk", "--theta", "0,0,0"], "--theta: got 3 values, need 6");
-    fails_with(&["kin", "fk", "--theta", "0,0,0,nan,0,0"], "theta[3] is not finite");
-    fails_with(&["kin", "fk", "--theta", "0,0,x,0,0,0"], "invalid value 'x'");
+    fails_with(
+        &["kin", "fk", "--theta", "0,0,0"],
+        "--theta: got 3 values, need 6",
+    );
+    fails_with(
+        &["kin", "fk", "--theta", "0,0,0,nan,0,0"],
+        "theta[3] is not finite",
+    );
+    fails_with(
+        &["kin", "fk", "--theta", "0,0,x,0,0,0"],
+        "invalid value 'x'",
+    );
     fails_with(&["kin", "ik", "--pose", "1,0,0"], "got 3 values, need 16");
-    fails_with(&["label", "--scene", "/nonexistent.toml", "--theta", HOME], "/nonexistent.toml");
+    fails_with(
+        &["label", "--scene", "/nonexistent.toml", "--theta", HOME],
+        "/nonexistent.toml",
+    );
     let f = scene_file("[[cubes]]\nposition = [0.45, 0.1]\nyaw = 30\n");
-    fails_with(&["label", "--scene", f.path().to_str().unwrap(), "--theta", HOME], "unknown field `yaw`");
+    fails_with(
+        &[
+            "label",
+            "--scene",
+            f.path().to_str().unwrap(),
+            "--theta",
+            HOME,
+        ],
+        "unknown field `yaw`",
+    );
     let f = scene_file("[[cubes]]\nposition = [0.45]\n");
-    fails_with(&["label", "--scene", f.path().to_str().unwrap(), "--theta", HOME], "position");
+    fails_with(
+        &[
+            "label",
+            "--scene",
+            f.path().to_str().unwrap(),
+            "--theta",
+            HOME,
+        ],
+        "position",
+    );
     let f = scene_file("lighting = \"day\"\n");
-    fails_with(&["label", "--scene", f.path().to_str().unwrap(), "--theta", HOME], "no cube");
-    fails_with(&["kin", "fk", "--urdf", "/nonexistent.urdf", "--theta", HOME], "/nonexistent.urdf");
+    fails_with(
+        &[
+            "label",
+            "--scene",
+            f.path().to_str().unwrap(),
+            "--theta",
+            HOME,
+        ],
+        "no cube",
+    );
+    fails_with(
+        &["kin", "fk", "--urdf", "/nonexistent.urdf", "--theta", HOME],
+        "/nonexistent.urdf",
+    );
     let bad = scene_file("<robot name='r'><link name='a'>");
-    fails_with(&["kin", "fk", "--urdf", bad.path().to_str().unwrap(), "--theta", HOME], "malformed URDF");
+    fails_with(
+        &[
+            "kin",
+            "fk",
+            "--urdf",
+            bad.path().to_str().unwrap(),
+            "--theta",
+            HOME,
+        ],
+        "malformed URDF",
+    );
 }
 
 #[test]
@@ -122,7 +218,11 @@ fn bench_json_names_every_hot_path() {
 #[test]
 fn demo_converges_and_runs_without_ld_library_path() {
     let out = clf(&["demo", "--duration", "6"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("final: cube"), "{text}");
 }

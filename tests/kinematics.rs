@@ -28,7 +28,11 @@ fn fk_matches_independent_dh_product() {
     let mut rng = rng(1);
     for _ in 0..2000 {
         let theta = random_theta(&mut rng);
-        let got = model.chain.forward_kinematics(&theta).flange_in_base.to_homogeneous();
+        let got = model
+            .chain
+            .forward_kinematics(&theta)
+            .flange_in_base
+            .to_homogeneous();
         assert_relative_eq!(got, dh_flange_in_base_link(&theta), epsilon = 1e-12);
     }
 }
@@ -36,27 +40,53 @@ fn fk_matches_independent_dh_product() {
 #[test]
 fn home_points_the_gripper_straight_down_over_the_workspace() {
     let model = ur5();
-    let x_h = model.chain.tool_in_base(&JointAngles::from(clf::HOME_THETA));
+    let x_h = model
+        .chain
+        .tool_in_base(&JointAngles::from(clf::HOME_THETA));
     let z = x_h.rotation.matrix().column(2).into_owned();
     assert_relative_eq!(z, nalgebra::Vector3::new(0.0, 0.0, -1.0), epsilon = 1e-12);
-    assert!(x_h.translation.x > 0.25, "tool over the workspace side (+x): {}", x_h.translation);
+    assert!(
+        x_h.translation.x > 0.25,
+        "tool over the workspace side (+x): {}",
+        x_h.translation
+    );
     // {H} lies 0.215 m beyond the flange along the approach axis.
-    let flange = model.chain.forward_kinematics(&JointAngles::from(clf::HOME_THETA)).flange_in_base;
-    assert_relative_eq!(flange.translation.z - x_h.translation.z, 0.215, epsilon = 1e-12);
+    let flange = model
+        .chain
+        .forward_kinematics(&JointAngles::from(clf::HOME_THETA))
+        .flange_in_base;
+    assert_relative_eq!(
+        flange.translation.z - x_h.translation.z,
+        0.215,
+        epsilon = 1e-12
+    );
 }
 
 #[test]
 fn joint_frames_sit_on_their_axes() {
     // Joint 2's frame is on the shoulder axis at height d1; joint 1's z is vertical.
-    let f = ur5().chain.forward_kinematics(&JointAngles::new(0.3, -0.7, 1.1, 0.2, -0.4, 2.0));
+    let f = ur5()
+        .chain
+        .forward_kinematics(&JointAngles::new(0.3, -0.7, 1.1, 0.2, -0.4, 2.0));
     assert_relative_eq!(f.joints_in_base[0].translation.z, 0.089159, epsilon = 1e-12);
-    assert_relative_eq!(f.joints_in_base[1].translation.vector, f.joints_in_base[0].translation.vector, epsilon = 1e-12);
-    assert_relative_eq!(f.joints_in_base[0].rotation.matrix()[(2, 2)], 1.0, epsilon = 1e-12);
+    assert_relative_eq!(
+        f.joints_in_base[1].translation.vector,
+        f.joints_in_base[0].translation.vector,
+        epsilon = 1e-12
+    );
+    assert_relative_eq!(
+        f.joints_in_base[0].rotation.matrix()[(2, 2)],
+        1.0,
+        epsilon = 1e-12
+    );
 }
 
 /// Central differences of FK give the body twist X_H⁻¹ dX_H/dθ_i and the base-frame
 /// (ω, ṗ) of each joint.
-fn numeric_jacobians(model: &clf::robot::RobotModel, theta: &JointAngles) -> (Matrix6<f64>, Matrix6<f64>) {
+fn numeric_jacobians(
+    model: &clf::robot::RobotModel,
+    theta: &JointAngles,
+) -> (Matrix6<f64>, Matrix6<f64>) {
     let h = 1e-6;
     let x = model.chain.tool_in_base(theta).to_homogeneous();
     let x_inv = x.try_inverse().unwrap();
@@ -76,7 +106,14 @@ fn numeric_jacobians(model: &clf::robot::RobotModel, theta: &JointAngles) -> (Ma
         let w_hat = dr * r.transpose();
         base.set_column(
             i,
-            &nalgebra::Vector6::new(w_hat[(2, 1)], w_hat[(0, 2)], w_hat[(1, 0)], dx[(0, 3)], dx[(1, 3)], dx[(2, 3)]),
+            &nalgebra::Vector6::new(
+                w_hat[(2, 1)],
+                w_hat[(0, 2)],
+                w_hat[(1, 0)],
+                dx[(0, 3)],
+                dx[(1, 3)],
+                dx[(2, 3)],
+            ),
         );
     }
     (body, base)
@@ -98,23 +135,41 @@ fn jacobians_match_finite_differences() {
 fn body_and_base_jacobians_are_related_by_the_tool_rotation() {
     let model = ur5();
     let theta = JointAngles::new(0.2, -1.0, 1.3, -0.8, 0.5, 0.1);
-    let r = model.chain.tool_in_base(&theta).rotation.matrix().transpose();
+    let r = model
+        .chain
+        .tool_in_base(&theta)
+        .rotation
+        .matrix()
+        .transpose();
     let mut blk = Matrix6::zeros();
     blk.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
     blk.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
-    assert_relative_eq!(model.chain.jacobian_body(&theta), blk * model.chain.jacobian_base(&theta), epsilon = 1e-14);
+    assert_relative_eq!(
+        model.chain.jacobian_body(&theta),
+        blk * model.chain.jacobian_base(&theta),
+        epsilon = 1e-14
+    );
 }
 
 #[test]
 fn ur_geometry_measured_from_the_urdf_equals_published_dh() {
     let g = UrGeometry::from_chain(&ur5().chain).unwrap();
-    for (got, want) in [(g.d1, D[0]), (g.a2, A[1]), (g.a3, A[2]), (g.d4, D[3]), (g.d5, D[4]), (g.d6, D[5])] {
+    for (got, want) in [
+        (g.d1, D[0]),
+        (g.a2, A[1]),
+        (g.a3, A[2]),
+        (g.d4, D[3]),
+        (g.d5, D[4]),
+        (g.d6, D[5]),
+    ] {
         assert_relative_eq!(got, want, epsilon = 1e-12);
     }
 }
 
 fn same_angles_mod_2pi(a: &JointAngles, b: &JointAngles) -> bool {
-    a.iter().zip(b.iter()).all(|(x, y)| wrap_angle(x - y).abs() < 1e-6)
+    a.iter()
+        .zip(b.iter())
+        .all(|(x, y)| wrap_angle(x - y).abs() < 1e-6)
 }
 
 #[test]
@@ -131,8 +186,13 @@ fn ik_round_trip_every_solution_checked() {
         assert!(!sols.is_empty() && sols.len() <= 8);
         for q in sols.iter() {
             assert!(chain.within_limits(q), "solution outside limits: {q}");
-            let err = (chain.tool_in_base(q).to_homogeneous() - target.to_homogeneous()).abs().max();
-            assert!(err < 1e-8, "FK(IK) differs by {err:e} for θ = {theta}, solution {q}");
+            let err = (chain.tool_in_base(q).to_homogeneous() - target.to_homogeneous())
+                .abs()
+                .max();
+            assert!(
+                err < 1e-8,
+                "FK(IK) differs by {err:e} for θ = {theta}, solution {q}"
+            );
         }
         assert!(
             sols.iter().any(|q| same_angles_mod_2pi(q, &theta)),
@@ -142,14 +202,20 @@ fn ik_round_trip_every_solution_checked() {
         total += sols.len();
     }
     // Up to 8 solutions; some shoulder/wrist branches leave the workspace for far poses.
-    assert!(total as f64 / 3000.0 > 6.5, "mean solutions per pose {}", total as f64 / 3000.0);
+    assert!(
+        total as f64 / 3000.0 > 6.5,
+        "mean solutions per pose {}",
+        total as f64 / 3000.0
+    );
 }
 
 #[test]
 fn ik_of_an_unreachable_pose_is_empty() {
     let model = ur5();
     let ur = UrGeometry::from_chain(&model.chain).unwrap();
-    let mut far = model.chain.tool_in_base(&JointAngles::from(clf::HOME_THETA));
+    let mut far = model
+        .chain
+        .tool_in_base(&JointAngles::from(clf::HOME_THETA));
     far.translation.x += 2.0;
     assert!(ur.solve_tool(&far).is_empty());
 }
@@ -181,12 +247,21 @@ fn joint_descriptor_layout() {
         let p = f.joints_in_base[i].translation.vector;
         for c in 0..3 {
             for row in 0..3 {
-                assert_eq!(g[12 * i + 3 * c + row], r[(row, c)], "vec(R_{}) is column-major", i + 1);
+                assert_eq!(
+                    g[12 * i + 3 * c + row],
+                    r[(row, c)],
+                    "vec(R_{}) is column-major",
+                    i + 1
+                );
             }
             assert_eq!(g[12 * i + 9 + c], p[c]);
         }
         // The joint axis (z of the joint frame) is entries 6..9 of the block.
         let axis = f.joints_in_base[i].rotation * model.chain.joints[i].axis.into_inner();
-        assert_relative_eq!(nalgebra::Vector3::new(g[12 * i + 6], g[12 * i + 7], g[12 * i + 8]), axis, epsilon = 1e-15);
+        assert_relative_eq!(
+            nalgebra::Vector3::new(g[12 * i + 6], g[12 * i + 7], g[12 * i + 8]),
+            axis,
+            epsilon = 1e-15
+        );
     }
 }

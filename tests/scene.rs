@@ -36,14 +36,24 @@ fn round_trip_through_toml() {
 
 #[test]
 fn errors_name_the_file_and_field() {
-    let e = SceneSpec::from_toml_str("lighting = \"dusk\"\n", Path::new("l.toml")).unwrap_err().to_string();
+    let e = SceneSpec::from_toml_str("lighting = \"dusk\"\n", Path::new("l.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("l.toml:") && e.contains("dusk"), "{e}");
-    let e = SceneSpec::from_toml_str("start_theta = [0, 0, 0]\n", Path::new("t.toml")).unwrap_err().to_string();
+    let e = SceneSpec::from_toml_str("start_theta = [0, 0, 0]\n", Path::new("t.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("start_theta"), "{e}");
-    let e = SceneSpec::from_toml_str("cube_edge = -1.0\n", Path::new("e.toml")).unwrap_err().to_string();
+    let e = SceneSpec::from_toml_str("cube_edge = -1.0\n", Path::new("e.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("cube_edge"), "{e}");
-    let e = SceneSpec::from_toml_str("[[cubes]]\nposition = [nan, 0.1]\n", Path::new("n.toml")).unwrap_err().to_string();
+    let e = SceneSpec::from_toml_str("[[cubes]]\nposition = [nan, 0.1]\n", Path::new("n.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("cubes[0].position[0]"), "{e}");
-    let e = SceneSpec::from_file("/no/such/scene.toml").unwrap_err().to_string();
+    let e = SceneSpec::from_file("/no/such/scene.toml")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("/no/such/scene.toml"), "{e}");
 }

@@ -7,26 +7,59 @@ use clf::robot::{Geometry, JointAngles, RobotModel, UrGeometry};
 use clf::Error;
 use common::*;
 
-const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/ur5_classic.urdf");
+const FIXTURE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/fixtures/ur5_classic.urdf"
+);
 
 #[test]
 fn shipped_model_structure() {
     let m = ur5();
     assert_eq!(
         m.chain.joint_names(),
-        ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+        [
+            "shoulder_pan_joint",
+            "shoulder_lift_joint",
+            "elbow_joint",
+            "wrist_1_joint",
+            "wrist_2_joint",
+            "wrist_3_joint"
+        ]
     );
-    assert_eq!((m.chain.base_link.as_str(), m.chain.flange_link.as_str(), m.chain.tool_link.as_str()), ("base_link", "tool0", "tool_h"));
+    assert_eq!(
+        (
+            m.chain.base_link.as_str(),
+            m.chain.flange_link.as_str(),
+            m.chain.tool_link.as_str()
+        ),
+        ("base_link", "tool0", "tool_h")
+    );
     assert_relative_eq!(m.chain.tool_in_flange.translation.z, 0.215);
     // Every link can be placed, the fingers on prismatic joints with a 140 mm stroke.
     assert_eq!(m.attachments.len(), 12);
-    let fingers: Vec<_> = m.attachments.iter().filter_map(|a| a.finger.as_ref()).collect();
+    let fingers: Vec<_> = m
+        .attachments
+        .iter()
+        .filter_map(|a| a.finger.as_ref())
+        .collect();
     assert_eq!(fingers.len(), 2);
-    assert!(fingers.iter().all(|f| f.upper - f.lower == 0.07 && f.origin.translation.z == 0.18));
-    assert!(m.attachments.iter().all(|a| a.chain_frame == 6 || !a.link.contains("finger")));
+    assert!(fingers
+        .iter()
+        .all(|f| f.upper - f.lower == 0.07 && f.origin.translation.z == 0.18));
+    assert!(m
+        .attachments
+        .iter()
+        .all(|a| a.chain_frame == 6 || !a.link.contains("finger")));
     assert_eq!(m.visuals.len(), 17);
-    assert!(m.visuals.iter().all(|v| !matches!(v.geometry, Geometry::Mesh { .. })));
-    let blue = m.visuals.iter().find(|v| v.link == "shoulder_link").unwrap();
+    assert!(m
+        .visuals
+        .iter()
+        .all(|v| !matches!(v.geometry, Geometry::Mesh { .. })));
+    let blue = m
+        .visuals
+        .iter()
+        .find(|v| v.link == "shoulder_link")
+        .unwrap();
     assert_eq!(blue.rgba, [0.36, 0.62, 0.82, 1.0]);
 }
 
@@ -35,7 +68,10 @@ fn the_file_on_disk_is_the_embedded_model() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/ur5.urdf");
     let from_file = RobotModel::from_urdf_file(path).unwrap();
     let theta = JointAngles::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6);
-    assert_eq!(from_file.chain.tool_in_base(&theta), ur5().chain.tool_in_base(&theta));
+    assert_eq!(
+        from_file.chain.tool_in_base(&theta),
+        ur5().chain.tool_in_base(&theta)
+    );
 }
 
 #[test]
@@ -57,7 +93,9 @@ fn classic_layout_loads_and_its_ik_is_exact() {
         let sols = ur.solve_tool(&target);
         assert!(!sols.is_empty());
         for q in sols.iter() {
-            let err = (m.chain.tool_in_base(q).to_homogeneous() - target.to_homogeneous()).abs().max();
+            let err = (m.chain.tool_in_base(q).to_homogeneous() - target.to_homogeneous())
+                .abs()
+                .max();
             assert!(err < 1e-8, "{err:e}");
         }
     }
@@ -71,9 +109,13 @@ fn shipped_with(from: &str, to: &str) -> String {
 
 #[test]
 fn malformed_xml_is_a_parse_error_naming_the_source() {
-    let e = RobotModel::from_urdf_str("<robot name='x'><link name='a'>", "broken.urdf").unwrap_err();
+    let e =
+        RobotModel::from_urdf_str("<robot name='x'><link name='a'>", "broken.urdf").unwrap_err();
     assert!(matches!(e, Error::UrdfParse { .. }), "{e:?}");
-    assert!(e.to_string().starts_with("broken.urdf: malformed URDF"), "{e}");
+    assert!(
+        e.to_string().starts_with("broken.urdf: malformed URDF"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -83,7 +125,10 @@ fn a_prismatic_joint_in_the_chain_is_rejected_by_name() {
         "<joint name=\"elbow_joint\" type=\"prismatic\">",
     );
     let e = RobotModel::from_urdf_str(&text, "prismatic.urdf").unwrap_err();
-    assert!(matches!(e, Error::UnsupportedJoint { ref joint, .. } if joint == "elbow_joint"), "{e:?}");
+    assert!(
+        matches!(e, Error::UnsupportedJoint { ref joint, .. } if joint == "elbow_joint"),
+        "{e:?}"
+    );
     assert!(e.to_string().contains("'elbow_joint' is prismatic"), "{e}");
 }
 
@@ -103,23 +148,41 @@ fn nan_in_an_origin_is_rejected_with_the_joint_named() {
     let text = shipped_with("<origin xyz=\"-0.425 0 0\"", "<origin xyz=\"nan 0 0\"");
     let e = RobotModel::from_urdf_str(&text, "nan.urdf").unwrap_err();
     assert!(matches!(e, Error::NonFinite { .. }), "{e:?}");
-    assert!(e.to_string().contains("joint 'elbow_joint' origin xyz"), "{e}");
+    assert!(
+        e.to_string().contains("joint 'elbow_joint' origin xyz"),
+        "{e}"
+    );
 }
 
 #[test]
 fn undefined_links_and_missing_files_are_clear_errors() {
-    let text = shipped_with("<parent link=\"forearm_link\"/>", "<parent link=\"no_such_link\"/>");
+    let text = shipped_with(
+        "<parent link=\"forearm_link\"/>",
+        "<parent link=\"no_such_link\"/>",
+    );
     let e = RobotModel::from_urdf_str(&text, "dangling.urdf").unwrap_err();
-    assert!(e.to_string().contains("parent link 'no_such_link' is not defined"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("parent link 'no_such_link' is not defined"),
+        "{e}"
+    );
     let e = RobotModel::from_urdf_file("/nonexistent/arm.urdf").unwrap_err();
-    assert!(matches!(e, Error::Io { .. }) && e.to_string().contains("/nonexistent/arm.urdf"), "{e}");
+    assert!(
+        matches!(e, Error::Io { .. }) && e.to_string().contains("/nonexistent/arm.urdf"),
+        "{e}"
+    );
 }
 
 #[test]
 fn a_requested_tool_link_must_exist() {
-    let e = RobotModel::from_urdf_str_with_tool(clf::robot::UR5_URDF, "ur5", Some("nope")).unwrap_err();
-    assert!(e.to_string().contains("tool link 'nope' is not defined"), "{e}");
-    let m = RobotModel::from_urdf_str_with_tool(clf::robot::UR5_URDF, "ur5", Some("tool0")).unwrap();
+    let e =
+        RobotModel::from_urdf_str_with_tool(clf::robot::UR5_URDF, "ur5", Some("nope")).unwrap_err();
+    assert!(
+        e.to_string().contains("tool link 'nope' is not defined"),
+        "{e}"
+    );
+    let m =
+        RobotModel::from_urdf_str_with_tool(clf::robot::UR5_URDF, "ur5", Some("tool0")).unwrap();
     assert_eq!(m.chain.tool_in_flange, clf::se3::Pose::identity());
 }
 

@@ -69,7 +69,11 @@ pub fn clf_value_weighted(tool_in_base: &Pose, goal_in_base: &Pose, eta: f64) ->
 #[inline]
 pub fn clf_gradient(relative: &Pose, jacobian_body: &Matrix6<f64>, eta: f64) -> Vector6<f64> {
     let r = relative.rotation.matrix();
-    let c_omega = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let c_omega = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    );
     let p = relative.translation.vector;
     let c = Vector6::new(
         c_omega.x,

@@ -9,8 +9,7 @@ mod oracle;
 
 pub use goals::{grasp_goals, Cube, Goal, PoseError};
 pub use label::{Label, LabelJson, Labeller};
-pub use oracle::{descend, DescentOptions, DescentStep};
 pub use lyapunov::{
-    clf_gradient, clf_value, clf_value_weighted, evaluate, mu, velocity_command, ClfEval,
-    ClfParams,
+    clf_gradient, clf_value, clf_value_weighted, evaluate, mu, velocity_command, ClfEval, ClfParams,
 };
+pub use oracle::{descend, DescentOptions, DescentStep};

@@ -46,14 +46,27 @@ pub struct Chain {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Geometry {
     /// Full edge lengths (m) along the link frame's x, y, z.
-    Box { size: [f64; 3] },
+    Box {
+        size: [f64; 3],
+    },
     /// A cylinder along the link frame's z, centred on the origin.
-    Cylinder { radius: f64, length: f64 },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
     /// A capsule along z (cylinder of `length` with hemispherical caps).
-    Capsule { radius: f64, length: f64 },
-    Sphere { radius: f64 },
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
     /// A mesh file; kept so users know it is there, but the renderer draws primitives only.
-    Mesh { filename: String, scale: [f64; 3] },
+    Mesh {
+        filename: String,
+        scale: [f64; 3],
+    },
 }
 
 /// A coloured visual primitive placed in its link's frame.

@@ -96,7 +96,9 @@ impl UrGeometry {
     /// DH frame 6 in the DH base frame (the UR controller's forward kinematics).
     pub fn dh_forward(&self, theta: &JointAngles) -> Pose {
         let (d, a) = (self.d(), self.a());
-        (0..6).fold(Pose::identity(), |x, i| x * dh_link(theta[i], d[i], a[i], ALPHA[i]))
+        (0..6).fold(Pose::identity(), |x, i| {
+            x * dh_link(theta[i], d[i], a[i], ALPHA[i])
+        })
     }
 
     /// The chain's flange in its base frame, computed through the DH model.
@@ -144,7 +146,7 @@ impl UrGeometry {
             d6,
             dh_base_in_base: Pose::from_parts(
                 Translation3::from(origin),
-                Rotation3::from_matrix_eps(&r0, 1e-12, 50, Rotation3::identity()),
+                crate::se3::nearest_rotation(&r0),
             ),
             flange_in_dh6: Pose::identity(),
             tool_in_flange: chain.tool_in_flange,

@@ -78,7 +78,11 @@ fn axes_in_base(chain: &Chain, frames: &ChainFrames) -> [Vector3<f64>; 6] {
     std::array::from_fn(|i| {
         let j = &chain.joints[i];
         if j.axis_is_z {
-            frames.joints_in_base[i].rotation.matrix().column(2).into_owned()
+            frames.joints_in_base[i]
+                .rotation
+                .matrix()
+                .column(2)
+                .into_owned()
         } else {
             frames.joints_in_base[i].rotation * j.axis.into_inner()
         }
@@ -88,28 +92,28 @@ fn axes_in_base(chain: &Chain, frames: &ChainFrames) -> [Vector3<f64>; 6] {
 impl Chain {
     /// [`Chain::jacobian_base`] from frames already computed for the same θ.
     pub fn jacobian_base_at(&self, frames: &ChainFrames) -> Matrix6<f64> {
-    let axes = axes_in_base(self, frames);
-    let p_tool = frames.tool_in_base.translation.vector;
-    let mut jac = Matrix6::zeros();
-    for (i, a) in axes.iter().enumerate() {
-        let v = a.cross(&(p_tool - frames.joints_in_base[i].translation.vector));
-        jac.fixed_view_mut::<3, 1>(0, i).copy_from(a);
-        jac.fixed_view_mut::<3, 1>(3, i).copy_from(&v);
-    }
-    jac
+        let axes = axes_in_base(self, frames);
+        let p_tool = frames.tool_in_base.translation.vector;
+        let mut jac = Matrix6::zeros();
+        for (i, a) in axes.iter().enumerate() {
+            let v = a.cross(&(p_tool - frames.joints_in_base[i].translation.vector));
+            jac.fixed_view_mut::<3, 1>(0, i).copy_from(a);
+            jac.fixed_view_mut::<3, 1>(3, i).copy_from(&v);
+        }
+        jac
     }
 
     /// [`Chain::jacobian_body`] from frames already computed for the same θ.
     pub fn jacobian_body_at(&self, frames: &ChainFrames) -> Matrix6<f64> {
-    let axes = axes_in_base(self, frames);
-    let rt: Matrix3<f64> = frames.tool_in_base.rotation.matrix().transpose();
-    let p_tool = frames.tool_in_base.translation.vector;
-    let mut jac = Matrix6::zeros();
-    for (i, a) in axes.iter().enumerate() {
-        let v = a.cross(&(p_tool - frames.joints_in_base[i].translation.vector));
-        jac.fixed_view_mut::<3, 1>(0, i).copy_from(&(rt * a));
-        jac.fixed_view_mut::<3, 1>(3, i).copy_from(&(rt * v));
+        let axes = axes_in_base(self, frames);
+        let rt: Matrix3<f64> = frames.tool_in_base.rotation.matrix().transpose();
+        let p_tool = frames.tool_in_base.translation.vector;
+        let mut jac = Matrix6::zeros();
+        for (i, a) in axes.iter().enumerate() {
+            let v = a.cross(&(p_tool - frames.joints_in_base[i].translation.vector));
+            jac.fixed_view_mut::<3, 1>(0, i).copy_from(&(rt * a));
+            jac.fixed_view_mut::<3, 1>(3, i).copy_from(&(rt * v));
+        }
+        jac
     }
-    jac
-}
 }

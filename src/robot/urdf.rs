@@ -149,10 +149,15 @@ impl<'a> Converter<'a> {
         let mut best: Option<(usize, usize, &str)> = None;
         for l in &self.robot.links {
             let path = self.path_to(&l.name)?;
-            let kinds: Vec<&urdf_rs::JointType> =
-                path.iter().map(|&j| &self.robot.joints[j].joint_type).collect();
+            let kinds: Vec<&urdf_rs::JointType> = path
+                .iter()
+                .map(|&j| &self.robot.joints[j].joint_type)
+                .collect();
             use urdf_rs::JointType::*;
-            if kinds.iter().any(|k| !matches!(k, Revolute | Continuous | Fixed)) {
+            if kinds
+                .iter()
+                .any(|k| !matches!(k, Revolute | Continuous | Fixed))
+            {
                 continue;
             }
             let movable = kinds.iter().filter(|k| !matches!(k, Fixed)).count();
@@ -310,7 +315,11 @@ impl<'a> Converter<'a> {
                             lower: jt.limit.lower,
                             upper: jt.limit.upper,
                             mimic: jt.mimic.as_ref().map(|m| {
-                                (m.joint.clone(), m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0))
+                                (
+                                    m.joint.clone(),
+                                    m.multiplier.unwrap_or(1.0),
+                                    m.offset.unwrap_or(0.0),
+                                )
                             }),
                         })
                     }
@@ -407,7 +416,10 @@ fn check_joint_numbers(j: &urdf_rs::Joint, src: &str) -> Result<()> {
             return Err(non_finite(src, format!("joint '{}' {name}", j.name), v));
         }
     }
-    for (name, v) in [("limit lower", j.limit.lower), ("limit upper", j.limit.upper)] {
+    for (name, v) in [
+        ("limit lower", j.limit.lower),
+        ("limit upper", j.limit.upper),
+    ] {
         if v.is_nan() {
             return Err(non_finite(src, format!("joint '{}' {name}", j.name), v));
         }
@@ -417,7 +429,14 @@ fn check_joint_numbers(j: &urdf_rs::Joint, src: &str) -> Result<()> {
 
 fn check_link_numbers(l: &urdf_rs::Link, src: &str) -> Result<()> {
     for (k, v) in l.visual.iter().enumerate() {
-        let mut nums: Vec<f64> = v.origin.xyz.0.iter().chain(v.origin.rpy.0.iter()).copied().collect();
+        let mut nums: Vec<f64> = v
+            .origin
+            .xyz
+            .0
+            .iter()
+            .chain(v.origin.rpy.0.iter())
+            .copied()
+            .collect();
         match &v.geometry {
             urdf_rs::Geometry::Box { size } => nums.extend(size.0),
             urdf_rs::Geometry::Cylinder { radius, length }

@@ -82,21 +82,33 @@ impl SceneSpec {
         for (i, c) in self.cubes.iter().enumerate() {
             for (k, v) in c.position.iter().enumerate() {
                 if !v.is_finite() {
-                    return Err(invalid(format!("cubes[{i}].position[{k}]"), format!("{v} is not finite")));
+                    return Err(invalid(
+                        format!("cubes[{i}].position[{k}]"),
+                        format!("{v} is not finite"),
+                    ));
                 }
             }
             if !c.yaw_deg.is_finite() {
-                return Err(invalid(format!("cubes[{i}].yaw_deg"), format!("{} is not finite", c.yaw_deg)));
+                return Err(invalid(
+                    format!("cubes[{i}].yaw_deg"),
+                    format!("{} is not finite", c.yaw_deg),
+                ));
             }
         }
         if let Some(t) = &self.start_theta {
             if let Some(k) = t.iter().position(|v| !v.is_finite()) {
-                return Err(invalid(format!("start_theta[{k}]"), format!("{} is not finite", t[k])));
+                return Err(invalid(
+                    format!("start_theta[{k}]"),
+                    format!("{} is not finite", t[k]),
+                ));
             }
         }
         if let Some(e) = self.cube_edge {
             if !(e.is_finite() && e > 0.0 && e < 0.5) {
-                return Err(invalid("cube_edge".into(), format!("{e} m is not in (0, 0.5)")));
+                return Err(invalid(
+                    "cube_edge".into(),
+                    format!("{e} m is not in (0, 0.5)"),
+                ));
             }
         }
         Ok(())

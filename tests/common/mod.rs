@@ -45,10 +45,22 @@ pub fn dh_flange_in_base_link(theta: &JointAngles) -> Matrix4<f64> {
         let (st, ct) = theta[i].sin_cos();
         let (sa, ca) = ALPHA[i].sin_cos();
         let link = Matrix4::new(
-            ct, -st * ca, st * sa, A[i] * ct, //
-            st, ct * ca, -ct * sa, A[i] * st, //
-            0.0, sa, ca, D[i], //
-            0.0, 0.0, 0.0, 1.0,
+            ct,
+            -st * ca,
+            st * sa,
+            A[i] * ct, //
+            st,
+            ct * ca,
+            -ct * sa,
+            A[i] * st, //
+            0.0,
+            sa,
+            ca,
+            D[i], //
+            0.0,
+            0.0,
+            0.0,
+            1.0,
         );
         t *= link;
     }
@@ -57,5 +69,12 @@ pub fn dh_flange_in_base_link(theta: &JointAngles) -> Matrix4<f64> {
 
 /// The se(3) vee of a 4×4 matrix [[Ω]× V; 0 0] → (Ω, V).
 pub fn vee(m: &Matrix4<f64>) -> nalgebra::Vector6<f64> {
-    nalgebra::Vector6::new(m[(2, 1)], m[(0, 2)], m[(1, 0)], m[(0, 3)], m[(1, 3)], m[(2, 3)])
+    nalgebra::Vector6::new(
+        m[(2, 1)],
+        m[(0, 2)],
+        m[(1, 0)],
+        m[(0, 3)],
+        m[(1, 3)],
+        m[(2, 3)],
+    )
 }
