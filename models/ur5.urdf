@@ -134,7 +134,7 @@
     </visual>
     <visual>
       <origin xyz="0 -0.0473 0" rpy="1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.0375" length="0.0946"/></geometry>
+      <geometry><cylinder radius="0.034" length="0.0946"/></geometry>
       <material name="ur_grey"/>
     </visual>
     <collision>
@@ -159,7 +159,7 @@
     </visual>
     <visual>
       <origin xyz="0 0.041 0" rpy="1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.0375" length="0.082"/></geometry>
+      <geometry><cylinder radius="0.034" length="0.082"/></geometry>
       <material name="ur_grey"/>
     </visual>
     <collision>

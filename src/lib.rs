@@ -3,6 +3,8 @@
 pub mod bench;
 pub mod clf;
 mod error;
+pub mod io;
+pub mod render;
 pub mod robot;
 pub mod scene;
 pub mod se3;

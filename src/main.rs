@@ -63,6 +63,35 @@ enum Command {
         #[arg(long, default_value_t = 8.0)]
         duration: f64,
     },
+    /// Render a scene from the paper's camera: raw.png, global.png, local.png.
+    Render {
+        /// Scene file (TOML).
+        #[arg(long)]
+        scene: PathBuf,
+        /// Joint angles (default: the scene's start_theta, else home).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        theta: Option<Vec<f64>>,
+        /// Output folder (created).
+        #[arg(long)]
+        out: PathBuf,
+        /// Simulation config (world, camera, views); default: built in.
+        #[arg(long)]
+        sim: Option<PathBuf>,
+        /// Lighting preset (default: the scene's, else day).
+        #[arg(long, value_enum)]
+        lighting: Option<LightingArg>,
+        /// Randomise the appearance (training mode) with this seed; otherwise the preset.
+        #[arg(long)]
+        randomize: bool,
+        /// Seed of the noise and randomisation.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Scene files.
+    Scene {
+        #[command(subcommand)]
+        command: SceneCommand,
+    },
     /// Quick in-process benchmark of the hot paths.
     Bench {
         /// Print JSON: name -> nanoseconds per call, plus the thread count.
@@ -74,6 +103,38 @@ enum Command {
     },
     /// What libtorch this build links, and which devices it sees.
     Info,
+}
+
+#[derive(Subcommand)]
+enum SceneCommand {
+    /// Sample a random scene as in the paper (cubes present with p = 0.7, uniform
+    /// positions and yaws, no overlap) and write it as TOML.
+    Sample {
+        #[arg(long)]
+        seed: u64,
+        /// Output file (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long, value_enum, default_value_t = LightingArg::Day)]
+        lighting: LightingArg,
+        #[arg(long)]
+        sim: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LightingArg {
+    Day,
+    Night,
+}
+
+impl From<LightingArg> for clf::scene::Lighting {
+    fn from(l: LightingArg) -> Self {
+        match l {
+            LightingArg::Day => clf::scene::Lighting::Day,
+            LightingArg::Night => clf::scene::Lighting::Night,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -144,7 +205,7 @@ fn print_json(v: &serde_json::Value) {
 
 fn run(cli: Cli) -> Result<()> {
     let model = load_model(&cli.urdf)?;
-    let chain = &model.chain;
+    let chain = &model.chain.clone();
     match cli.command {
         Command::Kin { command } => match command {
             KinCommand::Fk { theta } => {
@@ -218,9 +279,120 @@ fn run(cli: Cli) -> Result<()> {
                 println!("({threads} threads available)");
             }
         }
+        Command::Render {
+            scene,
+            theta,
+            out,
+            sim,
+            lighting,
+            randomize,
+            seed,
+        } => render(model, &scene, theta, &out, sim, lighting, randomize, seed)?,
+        Command::Scene { command } => match command {
+            SceneCommand::Sample {
+                seed,
+                out,
+                lighting,
+                sim,
+            } => {
+                let cfg = load_sim(&sim)?;
+                let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+                let spec = cfg.world.sample_scene(&mut rng, lighting.into());
+                let text = format!(
+                    "# clf scene sample --seed {seed}\n{}",
+                    spec.to_toml_string()
+                );
+                match out {
+                    Some(p) => clf::io::write_atomic(&p, text.as_bytes())?,
+                    None => print!("{text}"),
+                }
+            }
+        },
         Command::Info => print_json(&serde_json::to_value(clf::torch_info::torch_info())?),
     }
     Ok(())
+}
+
+fn load_sim(sim: &Option<PathBuf>) -> Result<clf::render::SimConfig> {
+    Ok(match sim {
+        Some(p) => clf::render::SimConfig::from_file(p)?,
+        None => clf::render::SimConfig::default(),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render(
+    model: RobotModel,
+    scene: &std::path::Path,
+    theta: Option<Vec<f64>>,
+    out: &std::path::Path,
+    sim: Option<PathBuf>,
+    lighting: Option<LightingArg>,
+    randomize: bool,
+    seed: u64,
+) -> Result<()> {
+    use clf::render::{Appearance, SceneRenderer, SceneState, View};
+    let cfg = load_sim(&sim)?;
+    let spec = SceneSpec::from_file(scene)?;
+    let source = scene.display().to_string();
+    cfg.world.check_scene(&spec, &source)?;
+    let theta = match theta {
+        Some(t) => check_joint_angles(&t, "--theta")?,
+        None => spec
+            .start_theta()
+            .unwrap_or_else(|| clf::robot::JointAngles::from(clf::HOME_THETA)),
+    };
+    let lighting: clf::scene::Lighting = lighting
+        .map(Into::into)
+        .or(spec.lighting)
+        .unwrap_or_default();
+    let mut appearance = if randomize {
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+        Appearance::randomized(lighting, &mut rng)
+    } else {
+        Appearance::preset_seeded(lighting, seed)
+    };
+    if let Some(c) = spec.cube_color {
+        appearance.cube = c.map(|v| v as f32);
+    }
+    let renderer = SceneRenderer::new(model, cfg)?;
+    let cubes = spec.cubes_with_edge(renderer.config.world.cube_edge);
+    let state = SceneState {
+        theta: &theta,
+        cubes: &cubes,
+        gripper_opening: spec.gripper_opening.unwrap_or(0.07),
+        appearance: &appearance,
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("{}", out.display()))?;
+    let mut files = Vec::new();
+    for (view, name) in [
+        (View::Raw, "raw.png"),
+        (View::Global, "global.png"),
+        (View::Local, "local.png"),
+    ] {
+        let path = out.join(name);
+        renderer.render(&state, view).image.save_png(&path)?;
+        files.push(path.display().to_string());
+    }
+    let cam = &renderer.camera;
+    let project = |p: [f64; 3]| {
+        cam.project(&nalgebra::Point3::from(p))
+            .map(|uv| uv.to_vec())
+    };
+    let tool = chain_tool(&renderer.model, &theta);
+    print_json(&json!({
+        "tool_pixel": project(tool),
+        "cubes": cubes.iter().map(|c| project(c.centre())).collect::<Vec<_>>(),
+        "local_crop": renderer.local_crop_origin(&theta).map(|o| [o[0], o[1], renderer.config.views.local_crop as i64]),
+        "lighting": format!("{lighting:?}").to_lowercase(),
+        "files": files,
+    }));
+    Ok(())
+}
+
+fn chain_tool(model: &RobotModel, theta: &clf::robot::JointAngles) -> [f64; 3] {
+    let t = model.chain.tool_in_base(theta).translation.vector;
+    [t.x, t.y, t.z]
 }
 
 fn clf_params(eta: f64) -> Result<ClfParams> {

@@ -10,6 +10,8 @@
 //! yaw_deg = 30.0                   # rotation about the vertical, degrees
 //! ```
 
+mod world;
+
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -17,6 +19,8 @@ use serde::{Deserialize, Serialize};
 use crate::clf::Cube;
 use crate::robot::JointAngles;
 use crate::{Error, Result};
+
+pub use world::{cubes_overlap, WorldConfig};
 
 /// The default cube edge length (m).
 pub const DEFAULT_CUBE_EDGE: f64 = 0.05;
@@ -53,6 +57,12 @@ pub struct SceneSpec {
     pub start_theta: Option<[f64; 6]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cube_edge: Option<f64>,
+    /// Cube colour, linear RGB in [0, 1] (default: red).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cube_color: Option<[f64; 3]>,
+    /// Per-finger opening of the gripper (m, 0 closed .. 0.07 open; default open).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gripper_opening: Option<f64>,
 }
 
 impl SceneSpec {
@@ -103,6 +113,22 @@ impl SceneSpec {
                 ));
             }
         }
+        if let Some(c) = &self.cube_color {
+            if let Some(k) = c.iter().position(|v| !(0.0..=1.0).contains(v)) {
+                return Err(invalid(
+                    format!("cube_color[{k}]"),
+                    format!("{} is not in [0, 1]", c[k]),
+                ));
+            }
+        }
+        if let Some(q) = self.gripper_opening {
+            if !(0.0..=0.07).contains(&q) {
+                return Err(invalid(
+                    "gripper_opening".into(),
+                    format!("{q} m is not in [0, 0.07]"),
+                ));
+            }
+        }
         if let Some(e) = self.cube_edge {
             if !(e.is_finite() && e > 0.0 && e < 0.5) {
                 return Err(invalid(
@@ -116,7 +142,12 @@ impl SceneSpec {
 
     /// The cubes as cLf inputs (radians, metres).
     pub fn cubes(&self) -> Vec<Cube> {
-        let edge = self.cube_edge.unwrap_or(DEFAULT_CUBE_EDGE);
+        self.cubes_with_edge(DEFAULT_CUBE_EDGE)
+    }
+
+    /// The cubes, with `default_edge` where the file gives no `cube_edge`.
+    pub fn cubes_with_edge(&self, default_edge: f64) -> Vec<Cube> {
+        let edge = self.cube_edge.unwrap_or(default_edge);
         self.cubes
             .iter()
             .map(|c| Cube {

@@ -1,0 +1,133 @@
+//! Lighting and appearance: the `day` and `night` presets of the paper's experiments and a
+//! seeded randomisation for training (light, colours, sensor/texture noise, camera jitter).
+
+use nalgebra::{Rotation3, Translation3, Vector3};
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+
+use super::raster::Light;
+use crate::scene::Lighting;
+use crate::se3::Pose;
+
+/// Everything about how a scene looks, apart from its geometry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Appearance {
+    pub light: Light,
+    pub background: [u8; 3],
+    pub floor: [f32; 3],
+    pub table: [f32; 3],
+    pub cube: [f32; 3],
+    /// Per-channel multiplier on the URDF's link colours.
+    pub robot_tint: [f32; 3],
+    /// Amplitude of the per-pixel noise, in 0..255 units (0 = none).
+    pub noise_amplitude: f32,
+    pub noise_seed: u64,
+    /// Camera pose error (in the camera frame) applied when rendering; identity = nominal.
+    pub camera_jitter: Pose,
+}
+
+/// The default cube colour (a saturated red, linear RGB).
+pub const CUBE_COLOUR: [f32; 3] = [0.85, 0.12, 0.10];
+
+impl Appearance {
+    /// The fixed look of a lighting preset.
+    pub fn preset(lighting: Lighting) -> Self {
+        match lighting {
+            Lighting::Day => Appearance {
+                light: Light {
+                    towards_light: Vector3::new(0.35, 0.3, 1.0).normalize(),
+                    diffuse: 0.55,
+                    ambient: 0.5,
+                    tint: [1.0, 0.98, 0.95],
+                },
+                background: [196, 202, 210],
+                floor: [0.46, 0.46, 0.48],
+                table: [0.66, 0.56, 0.43],
+                cube: CUBE_COLOUR,
+                robot_tint: [1.0; 3],
+                noise_amplitude: 2.0,
+                noise_seed: 0,
+                camera_jitter: Pose::identity(),
+            },
+            Lighting::Night => Appearance {
+                light: Light {
+                    towards_light: Vector3::new(-0.15, 0.1, 1.0).normalize(),
+                    diffuse: 0.5,
+                    ambient: 0.2,
+                    tint: [1.0, 0.86, 0.66],
+                },
+                background: [38, 40, 52],
+                floor: [0.40, 0.40, 0.43],
+                table: [0.62, 0.52, 0.40],
+                cube: CUBE_COLOUR,
+                robot_tint: [1.0; 3],
+                noise_amplitude: 5.0,
+                noise_seed: 0,
+                camera_jitter: Pose::identity(),
+            },
+        }
+    }
+
+    /// The preset with only the noise seed set (deterministic evaluation renders).
+    pub fn preset_seeded(lighting: Lighting, seed: u64) -> Self {
+        Appearance {
+            noise_seed: seed,
+            ..Self::preset(lighting)
+        }
+    }
+
+    /// A randomised look around a preset, for training: light direction within ±20° and
+    /// intensities ×[0.8, 1.2]; floor, table and cube colours ±8 % per channel; link tint
+    /// ±5 %; noise amplitude ×[0.5, 2]; camera jitter N(0, 3 mm) per axis and N(0, 0.3°)
+    /// per axis of rotation.
+    pub fn randomized(lighting: Lighting, rng: &mut impl Rng) -> Self {
+        let mut a = Self::preset(lighting);
+        let tilt = Rotation3::from_euler_angles(
+            rng.random_range(-0.35..0.35f32),
+            rng.random_range(-0.35..0.35f32),
+            rng.random_range(-0.35..0.35f32),
+        );
+        a.light.towards_light = (tilt * a.light.towards_light).normalize();
+        a.light.diffuse *= rng.random_range(0.8..1.2);
+        a.light.ambient *= rng.random_range(0.8..1.2);
+        let jitter = |c: [f32; 3], s: f32, rng: &mut dyn rand::RngCore| {
+            c.map(|x| (x * rng.random_range(1.0 - s..1.0 + s)).clamp(0.0, 1.0))
+        };
+        a.floor = jitter(a.floor, 0.08, rng);
+        a.table = jitter(a.table, 0.08, rng);
+        a.cube = jitter(a.cube, 0.08, rng);
+        a.robot_tint = jitter([1.0; 3], 0.05, rng);
+        a.noise_amplitude *= rng.random_range(0.5..2.0);
+        a.noise_seed = rng.random();
+        let mm = Normal::new(0.0, 0.003).expect("valid normal");
+        let rad = Normal::new(0.0, 0.3f64.to_radians()).expect("valid normal");
+        a.camera_jitter = Pose::from_parts(
+            Translation3::new(mm.sample(rng), mm.sample(rng), mm.sample(rng)),
+            Rotation3::from_euler_angles(rad.sample(rng), rad.sample(rng), rad.sample(rng)),
+        );
+        a
+    }
+}
+
+/// Adds seeded per-pixel noise (uniform in ±amplitude, mostly luminance) in place.
+pub fn add_noise(data: &mut [u8], amplitude: f32, seed: u64) {
+    if amplitude <= 0.0 {
+        return;
+    }
+    for (i, px) in data.chunks_exact_mut(3).enumerate() {
+        let h = splitmix64(seed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let lum = ((h & 0xffff) as f32 / 32767.5 - 1.0) * amplitude;
+        for (c, v) in px.iter_mut().enumerate() {
+            let chroma = (((h >> (16 + 16 * c)) & 0xff) as f32 / 127.5 - 1.0) * 0.25 * amplitude;
+            *v = (*v as f32 + lum + chroma).round().clamp(0.0, 255.0) as u8;
+        }
+    }
+}
+
+#[inline]
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}

@@ -1,0 +1,18 @@
+//! The CPU renderer: the paper's second-person camera, a small explicit rasteriser, lighting
+//! presets and randomisation, and the raw, global and local views (sections III-D, IV).
+
+mod appearance;
+mod camera;
+mod image;
+mod mesh;
+mod raster;
+mod scene_renderer;
+
+pub use appearance::{add_noise, Appearance, CUBE_COLOUR};
+pub use camera::{Camera, CameraConfig};
+pub use image::RgbImage;
+pub use mesh::{Mesh, ROUND_SEGMENTS};
+pub use raster::{Framebuffer, Light, Material, NEAR};
+pub use scene_renderer::{
+    ids, Rendered, SceneRenderer, SceneState, SimConfig, View, ViewConfig, ViewMode,
+};

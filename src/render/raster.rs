@@ -1,0 +1,225 @@
+//! The rasteriser: triangles → colour, depth and object-id buffers.
+//!
+//! Pipeline of [`Framebuffer::draw_mesh`]: object → camera frame (rigid transform) → clip
+//! against the near plane → project (pinhole) → bounding box → barycentric edge functions →
+//! depth test on 1/z (perspective-correct) → Lambert + ambient shading interpolated from the
+//! vertices (Gouraud) → write.
+
+use nalgebra::Vector3;
+
+use super::camera::Camera;
+use super::image::RgbImage;
+use super::mesh::Mesh;
+use crate::se3::Pose;
+
+/// Near clipping distance along the optical axis (m).
+pub const NEAR: f32 = 0.01;
+
+/// A directional light plus ambient term, in the base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    /// Unit vector from the scene towards the light.
+    pub towards_light: Vector3<f32>,
+    /// Diffuse (Lambert) and ambient intensities, and the light's RGB tint.
+    pub diffuse: f32,
+    pub ambient: f32,
+    pub tint: [f32; 3],
+}
+
+/// What to draw a mesh with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Linear albedo in [0, 1].
+    pub albedo: [f32; 3],
+    /// Object id written to the id buffer (0 is the background).
+    pub id: u16,
+    /// Skip triangles facing away from the camera (closed meshes).
+    pub cull_back_faces: bool,
+}
+
+/// Colour (RGB8), depth (1/z, 0 = nothing) and object-id buffers of one image.
+#[derive(Debug, Clone)]
+pub struct Framebuffer {
+    pub width: usize,
+    pub height: usize,
+    pub color: Vec<u8>,
+    pub inv_depth: Vec<f32>,
+    pub ids: Vec<u16>,
+}
+
+#[derive(Clone, Copy)]
+struct ClipVertex {
+    p: Vector3<f32>, // camera frame
+    shade: Vector3<f32>,
+}
+
+impl Framebuffer {
+    /// A framebuffer cleared to `background`.
+    pub fn new(width: usize, height: usize, background: [u8; 3]) -> Self {
+        let mut color = Vec::with_capacity(width * height * 3);
+        for _ in 0..width * height {
+            color.extend_from_slice(&background);
+        }
+        Framebuffer {
+            width,
+            height,
+            color,
+            inv_depth: vec![0.0; width * height],
+            ids: vec![0; width * height],
+        }
+    }
+
+    /// The colour buffer as an image (moves, no copy).
+    pub fn into_image(self) -> RgbImage {
+        RgbImage {
+            width: self.width,
+            height: self.height,
+            data: self.color,
+        }
+    }
+
+    /// Draws `mesh` placed at `mesh_in_base`, seen by `camera`.
+    pub fn draw_mesh(
+        &mut self,
+        camera: &Camera,
+        mesh: &Mesh,
+        mesh_in_base: &Pose,
+        material: &Material,
+        light: &Light,
+    ) {
+        let cam_from_mesh = camera.camera_in_base.inverse() * mesh_in_base;
+        let r = cam_from_mesh.rotation.matrix().cast::<f32>();
+        let t = cam_from_mesh.translation.vector.cast::<f32>();
+        let r_base = mesh_in_base.rotation.matrix().cast::<f32>();
+        let albedo = Vector3::from(material.albedo);
+        let tint = Vector3::from(light.tint);
+        let verts: Vec<ClipVertex> = mesh
+            .positions
+            .iter()
+            .zip(&mesh.normals)
+            .map(|(p, n)| {
+                let lambert = (r_base * n).dot(&light.towards_light).max(0.0);
+                let k = light.ambient + light.diffuse * lambert;
+                ClipVertex {
+                    p: r * p + t,
+                    shade: albedo.component_mul(&tint) * k * 255.0,
+                }
+            })
+            .collect();
+        let cam = (
+            camera.fx as f32,
+            camera.fy as f32,
+            camera.cx as f32,
+            camera.cy as f32,
+        );
+        for tri in &mesh.triangles {
+            let v = [
+                verts[tri[0] as usize],
+                verts[tri[1] as usize],
+                verts[tri[2] as usize],
+            ];
+            if material.cull_back_faces {
+                // Back face: the triangle's outward normal points away from the optical centre.
+                let n = (v[1].p - v[0].p).cross(&(v[2].p - v[0].p));
+                if n.dot(&v[0].p) >= 0.0 {
+                    continue;
+                }
+            }
+            let inside = v.iter().filter(|x| x.p.z >= NEAR).count();
+            match inside {
+                3 => self.raster(cam, &v, material.id),
+                0 => {}
+                _ => {
+                    let poly = clip_near(&v);
+                    for k in 1..poly.len() - 1 {
+                        self.raster(cam, &[poly[0], poly[k], poly[k + 1]], material.id);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Rasterises one triangle that lies entirely in front of the near plane.
+    fn raster(&mut self, (fx, fy, cx, cy): (f32, f32, f32, f32), v: &[ClipVertex; 3], id: u16) {
+        // Screen position (pixels) and 1/z of each vertex.
+        let s: [[f32; 3]; 3] = std::array::from_fn(|i| {
+            let w = 1.0 / v[i].p.z;
+            [fx * v[i].p.x * w + cx, fy * v[i].p.y * w + cy, w]
+        });
+        let edge = |a: &[f32; 3], b: &[f32; 3], x: f32, y: f32| {
+            (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])
+        };
+        let area = edge(&s[0], &s[1], s[2][0], s[2][1]);
+        if area.abs() < 1e-12 {
+            return;
+        }
+        let inv_area = 1.0 / area;
+        let min_x = s.iter().map(|p| p[0]).fold(f32::INFINITY, f32::min);
+        let max_x = s.iter().map(|p| p[0]).fold(f32::NEG_INFINITY, f32::max);
+        let min_y = s.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+        let max_y = s.iter().map(|p| p[1]).fold(f32::NEG_INFINITY, f32::max);
+        // Pixels whose centres (x + 0.5, y + 0.5) may be covered.
+        let x0 = (min_x - 0.5).ceil().max(0.0) as i64;
+        let x1 = ((max_x - 0.5).floor() as i64).min(self.width as i64 - 1);
+        let y0 = (min_y - 0.5).ceil().max(0.0) as i64;
+        let y1 = ((max_y - 0.5).floor() as i64).min(self.height as i64 - 1);
+        if x0 > x1 || y0 > y1 {
+            return;
+        }
+        // Barycentric weights are affine in (x, y): b_i = a_i x + b_i y + c_i (normalised).
+        let coef = |a: &[f32; 3], b: &[f32; 3]| {
+            let ex = -(b[1] - a[1]) * inv_area;
+            let ey = (b[0] - a[0]) * inv_area;
+            let e0 = edge(a, b, 0.0, 0.0) * inv_area;
+            (ex, ey, e0)
+        };
+        let l = [coef(&s[1], &s[2]), coef(&s[2], &s[0]), coef(&s[0], &s[1])];
+        let w = [s[0][2], s[1][2], s[2][2]];
+        let sh = [v[0].shade, v[1].shade, v[2].shade];
+        for y in y0..=y1 {
+            let py = y as f32 + 0.5;
+            let px0 = x0 as f32 + 0.5;
+            let mut b = l.map(|(ex, ey, e0)| ex * px0 + ey * py + e0);
+            let db = l.map(|(ex, _, _)| ex);
+            let row = y as usize * self.width;
+            for x in x0..=x1 {
+                if b[0] >= 0.0 && b[1] >= 0.0 && b[2] >= 0.0 {
+                    let inv_z = b[0] * w[0] + b[1] * w[1] + b[2] * w[2];
+                    let i = row + x as usize;
+                    if inv_z > self.inv_depth[i] {
+                        self.inv_depth[i] = inv_z;
+                        self.ids[i] = id;
+                        let c = sh[0] * b[0] + sh[1] * b[1] + sh[2] * b[2];
+                        let o = 3 * i;
+                        self.color[o] = c.x.clamp(0.0, 255.0) as u8;
+                        self.color[o + 1] = c.y.clamp(0.0, 255.0) as u8;
+                        self.color[o + 2] = c.z.clamp(0.0, 255.0) as u8;
+                    }
+                }
+                b[0] += db[0];
+                b[1] += db[1];
+                b[2] += db[2];
+            }
+        }
+    }
+}
+
+/// Sutherland–Hodgman clip of a triangle against z ≥ NEAR (camera frame).
+fn clip_near(v: &[ClipVertex; 3]) -> Vec<ClipVertex> {
+    let mut out = Vec::with_capacity(4);
+    for i in 0..3 {
+        let (a, b) = (v[i], v[(i + 1) % 3]);
+        let (ina, inb) = (a.p.z >= NEAR, b.p.z >= NEAR);
+        if ina {
+            out.push(a);
+        }
+        if ina != inb {
+            let t = (NEAR - a.p.z) / (b.p.z - a.p.z);
+            out.push(ClipVertex {
+                p: a.p + (b.p - a.p) * t,
+                shade: a.shade + (b.shade - a.shade) * t,
+            });
+        }
+    }
+    out
+}
