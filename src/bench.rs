@@ -11,7 +11,9 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 use crate::clf::{grasp_goals, Cube, Labeller};
+use crate::render::{Appearance, SceneRenderer, SceneState, View};
 use crate::robot::{joint_descriptor, JointAngles, RobotModel, UrGeometry};
+use crate::scene::Lighting;
 
 /// One benchmark result.
 #[derive(Debug, Clone, Serialize)]
@@ -121,4 +123,46 @@ pub fn run_kinematics(model: &RobotModel, round: Duration) -> Vec<BenchResult> {
         }),
     );
     out
+}
+
+/// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene.
+pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
+    let cubes = [
+        Cube {
+            position_xy: [0.40, -0.30],
+            yaw: 0.35,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.55, 0.05],
+            yaw: -0.6,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.35, 0.35],
+            yaw: 1.05,
+            edge: 0.05,
+        },
+    ];
+    let theta = JointAngles::from(crate::HOME_THETA);
+    let appearance = Appearance::preset_seeded(Lighting::Day, 1);
+    let state = SceneState {
+        theta: &theta,
+        cubes: &cubes,
+        gripper_opening: 0.07,
+        appearance: &appearance,
+    };
+    [
+        ("render_raw", View::Raw),
+        ("render_global", View::Global),
+        ("render_local", View::Local),
+    ]
+    .into_iter()
+    .map(|(name, view)| BenchResult {
+        name: name.to_string(),
+        ns_per_call: time_ns(round, |_| {
+            black_box(renderer.render(black_box(&state), view));
+        }),
+    })
+    .collect()
 }

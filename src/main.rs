@@ -262,7 +262,11 @@ fn run(cli: Cli) -> Result<()> {
             duration,
         } => demo(&model, scene, clf_params(eta)?, dt, duration)?,
         Command::Bench { json, round_ms } => {
-            let results = clf::bench::run_kinematics(&model, Duration::from_millis(round_ms));
+            let round = Duration::from_millis(round_ms);
+            let mut results = clf::bench::run_kinematics(&model, round);
+            let renderer =
+                clf::render::SceneRenderer::new(model.clone(), clf::render::SimConfig::default())?;
+            results.extend(clf::bench::run_render(&renderer, round));
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
             if json {
                 let mut m = serde_json::Map::new();
@@ -272,9 +276,17 @@ fn run(cli: Cli) -> Result<()> {
                 m.insert("threads".into(), json!(threads));
                 print_json(&serde_json::Value::Object(m));
             } else {
-                println!("{:<16} {:>14}", "benchmark", "ns per call");
+                println!(
+                    "{:<16} {:>14} {:>14}",
+                    "benchmark", "ns per call", "calls per s"
+                );
                 for r in &results {
-                    println!("{:<16} {:>14.1}", r.name, r.ns_per_call);
+                    println!(
+                        "{:<16} {:>14.1} {:>14.1}",
+                        r.name,
+                        r.ns_per_call,
+                        1e9 / r.ns_per_call
+                    );
                 }
                 println!("({threads} threads available)");
             }

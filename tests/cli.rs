@@ -233,3 +233,72 @@ fn info_reports_a_working_libtorch() {
     assert_eq!(v["torch_version"], "2.13.0");
     assert_eq!(v["smoke_sum"].as_f64().unwrap(), 6.5);
 }
+
+#[test]
+fn render_writes_three_views_and_prints_projections() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    let sim = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/sim.toml");
+    let out = dir.path().to_str().unwrap();
+    let v = ok_json(&[
+        "render",
+        "--scene",
+        scene,
+        "--sim",
+        sim,
+        "--out",
+        out,
+        "--seed",
+        "3",
+        "--randomize",
+    ]);
+    let tool = v["tool_pixel"].as_array().unwrap();
+    assert!(tool[0].as_f64().unwrap() > 0.0 && tool[0].as_f64().unwrap() < 1280.0);
+    assert_eq!(v["cubes"].as_array().unwrap().len(), 3);
+    for (name, w, h) in [
+        ("raw.png", 1280, 768),
+        ("global.png", 224, 224),
+        ("local.png", 224, 224),
+    ] {
+        let img = image::open(dir.path().join(name)).unwrap();
+        assert_eq!((img.width(), img.height()), (w, h), "{name}");
+    }
+    let f = scene_file("[[cubes]]\nposition = [2.0, 0.0]\n");
+    fails_with(
+        &[
+            "render",
+            "--scene",
+            f.path().to_str().unwrap(),
+            "--out",
+            out,
+        ],
+        "off the table",
+    );
+}
+
+#[test]
+fn scene_sample_is_deterministic_and_valid() {
+    let a = clf(&["scene", "sample", "--seed", "11"]);
+    let b = clf(&["scene", "sample", "--seed", "11"]);
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    let text = String::from_utf8(a.stdout).unwrap();
+    let spec =
+        clf::scene::SceneSpec::from_toml_str(&text, std::path::Path::new("sampled.toml")).unwrap();
+    assert!(!spec.cubes.is_empty() && spec.cubes.len() <= 3);
+    clf::scene::WorldConfig::default()
+        .check_scene(&spec, "sampled.toml")
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.toml");
+    let out = clf(&[
+        "scene",
+        "sample",
+        "--seed",
+        "11",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert_eq!(std::fs::read_to_string(path).unwrap(), text);
+}

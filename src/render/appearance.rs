@@ -109,17 +109,24 @@ impl Appearance {
     }
 }
 
-/// Adds seeded per-pixel noise (uniform in ±amplitude, mostly luminance) in place.
+/// Adds seeded per-pixel noise in place: a luminance offset uniform in ±amplitude plus a
+/// chroma offset of a quarter of that per channel (0..255 units), from a hash of the seed and
+/// the pixel index (integer arithmetic, deterministic on every platform).
 pub fn add_noise(data: &mut [u8], amplitude: f32, seed: u64) {
     if amplitude <= 0.0 {
         return;
     }
+    // Fixed point: offsets in 1/256 units; amplitudes above 64 are clamped (i32 range).
+    let amp = (amplitude.min(64.0) * 256.0) as i32;
+    let key = splitmix64(seed);
     for (i, px) in data.chunks_exact_mut(3).enumerate() {
-        let h = splitmix64(seed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-        let lum = ((h & 0xffff) as f32 / 32767.5 - 1.0) * amplitude;
+        let h = ((i as u64) ^ key).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let h = (h ^ (h >> 29)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        let lum = (((h >> 48) as i32 - 32768) * amp) >> 15;
+        let bits = (h >> 8) as u32;
         for (c, v) in px.iter_mut().enumerate() {
-            let chroma = (((h >> (16 + 16 * c)) & 0xff) as f32 / 127.5 - 1.0) * 0.25 * amplitude;
-            *v = (*v as f32 + lum + chroma).round().clamp(0.0, 255.0) as u8;
+            let chroma = ((((bits >> (8 * c)) & 0xff) as i32 - 128) * amp) >> 9;
+            *v = ((((*v as i32) << 8) + lum + chroma + 128) >> 8).clamp(0, 255) as u8;
         }
     }
 }

@@ -57,6 +57,25 @@ impl RgbImage {
         }
         let (w, h) = (self.width / factor, self.height / factor);
         let mut out = RgbImage::new(w, h);
+        if factor == 2 {
+            // The common case, without index arithmetic per sample.
+            let stride = 3 * self.width;
+            for (y, orow) in out.data.chunks_exact_mut(3 * w).enumerate() {
+                let r0 = &self.data[2 * y * stride..(2 * y + 1) * stride];
+                let r1 = &self.data[(2 * y + 1) * stride..(2 * y + 2) * stride];
+                for ((o, a), b) in orow
+                    .chunks_exact_mut(3)
+                    .zip(r0.chunks_exact(6))
+                    .zip(r1.chunks_exact(6))
+                {
+                    for c in 0..3 {
+                        let sum = a[c] as u16 + a[c + 3] as u16 + b[c] as u16 + b[c + 3] as u16;
+                        o[c] = ((sum + 2) >> 2) as u8;
+                    }
+                }
+            }
+            return out;
+        }
         let norm = (factor * factor) as u32;
         for y in 0..h {
             for x in 0..w {

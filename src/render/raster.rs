@@ -56,17 +56,23 @@ struct ClipVertex {
 impl Framebuffer {
     /// A framebuffer cleared to `background`.
     pub fn new(width: usize, height: usize, background: [u8; 3]) -> Self {
-        let mut color = Vec::with_capacity(width * height * 3);
-        for _ in 0..width * height {
-            color.extend_from_slice(&background);
-        }
         Framebuffer {
             width,
             height,
-            color,
+            color: background.repeat(width * height),
             inv_depth: vec![0.0; width * height],
             ids: vec![0; width * height],
         }
+    }
+
+    /// The colour buffer as an image and the id buffer (moves, no copy).
+    pub fn into_parts(self) -> (RgbImage, Vec<u16>) {
+        let image = RgbImage {
+            width: self.width,
+            height: self.height,
+            data: self.color,
+        };
+        (image, self.ids)
     }
 
     /// The colour buffer as an image (moves, no copy).
@@ -176,24 +182,40 @@ impl Framebuffer {
         let l = [coef(&s[1], &s[2]), coef(&s[2], &s[0]), coef(&s[0], &s[1])];
         let w = [s[0][2], s[1][2], s[2][2]];
         let sh = [v[0].shade, v[1].shade, v[2].shade];
+        let flat = sh[0] == sh[1] && sh[1] == sh[2];
+        let flat_rgb = [sh[0].x, sh[0].y, sh[0].z].map(|x| x.clamp(0.0, 255.0) as u8);
+        let db = l.map(|(ex, _, _)| ex);
         for y in y0..=y1 {
             let py = y as f32 + 0.5;
-            let px0 = x0 as f32 + 0.5;
-            let mut b = l.map(|(ex, ey, e0)| ex * px0 + ey * py + e0);
-            let db = l.map(|(ex, _, _)| ex);
+            // Barycentrics at the centre of pixel 0 of this row; b_i(x) = b0_i + db_i (x + 0.5).
+            let b0 = l.map(|(ex, ey, e0)| ey * py + e0 + 0.5 * ex);
+            let Some((lo, hi)) = covered_span(b0, db, x0, x1) else {
+                continue;
+            };
             let row = y as usize * self.width;
-            for x in x0..=x1 {
+            let depth = &mut self.inv_depth[row + lo..=row + hi];
+            let idrow = &mut self.ids[row + lo..=row + hi];
+            let color = &mut self.color[3 * (row + lo)..3 * (row + hi + 1)];
+            let xf = lo as f32;
+            let mut b = [b0[0] + db[0] * xf, b0[1] + db[1] * xf, b0[2] + db[2] * xf];
+            for ((d, pid), rgb) in depth
+                .iter_mut()
+                .zip(idrow.iter_mut())
+                .zip(color.chunks_exact_mut(3))
+            {
                 if b[0] >= 0.0 && b[1] >= 0.0 && b[2] >= 0.0 {
                     let inv_z = b[0] * w[0] + b[1] * w[1] + b[2] * w[2];
-                    let i = row + x as usize;
-                    if inv_z > self.inv_depth[i] {
-                        self.inv_depth[i] = inv_z;
-                        self.ids[i] = id;
-                        let c = sh[0] * b[0] + sh[1] * b[1] + sh[2] * b[2];
-                        let o = 3 * i;
-                        self.color[o] = c.x.clamp(0.0, 255.0) as u8;
-                        self.color[o + 1] = c.y.clamp(0.0, 255.0) as u8;
-                        self.color[o + 2] = c.z.clamp(0.0, 255.0) as u8;
+                    if inv_z > *d {
+                        *d = inv_z;
+                        *pid = id;
+                        if flat {
+                            rgb.copy_from_slice(&flat_rgb);
+                        } else {
+                            let c = sh[0] * b[0] + sh[1] * b[1] + sh[2] * b[2];
+                            rgb[0] = c.x.clamp(0.0, 255.0) as u8;
+                            rgb[1] = c.y.clamp(0.0, 255.0) as u8;
+                            rgb[2] = c.z.clamp(0.0, 255.0) as u8;
+                        }
                     }
                 }
                 b[0] += db[0];
@@ -202,6 +224,24 @@ impl Framebuffer {
             }
         }
     }
+}
+
+/// The pixel columns of a row in [x0, x1] that may be inside the triangle, from the three
+/// affine barycentrics b_i(x) = b0_i + db_i x (one pixel of slack each side; the per-pixel
+/// test stays exact).
+#[inline]
+fn covered_span(b0: [f32; 3], db: [f32; 3], x0: i64, x1: i64) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (x0 as f32, x1 as f32);
+    for i in 0..3 {
+        if db[i] > 0.0 {
+            lo = lo.max((-b0[i] / db[i]).floor() - 1.0);
+        } else if db[i] < 0.0 {
+            hi = hi.min((-b0[i] / db[i]).ceil() + 1.0);
+        } else if b0[i] < 0.0 {
+            return None;
+        }
+    }
+    (lo <= hi).then_some((lo as usize, hi as usize))
 }
 
 /// Sutherland–Hodgman clip of a triangle against z ≥ NEAR (camera frame).

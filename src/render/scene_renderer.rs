@@ -299,46 +299,37 @@ impl SceneRenderer {
             id,
             cull_back_faces: true,
         };
-        fb.draw_mesh(
-            camera,
-            &self.floor,
-            &Pose::identity(),
-            &opaque(a.floor, ids::FLOOR),
-            &light,
-        );
-        fb.draw_mesh(
-            camera,
-            &self.table,
-            &Pose::identity(),
-            &opaque(a.table, ids::TABLE),
-            &light,
-        );
-        for (i, c) in state.cubes.iter().enumerate() {
-            let [x, y, z] = c.centre();
-            let pose = Pose::from_parts(
-                Translation3::new(x, y, z),
-                nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), c.yaw),
-            );
-            let scaled = scale_mesh(&self.cube, c.edge as f32);
-            fb.draw_mesh(
-                camera,
-                &scaled,
-                &pose,
-                &opaque(a.cube, ids::CUBE + i as u16),
-                &light,
-            );
-        }
+        // Front to back (robot, cubes, table, floor), so the depth test rejects hidden pixels
+        // before they are shaded.
         let poses = self.link_poses(state.theta, state.gripper_opening);
         for p in &self.parts {
             let albedo = [0, 1, 2].map(|k| (p.albedo[k] * a.robot_tint[k]).min(1.0));
-            fb.draw_mesh(
-                camera,
-                &p.mesh,
-                &poses[p.attachment],
-                &opaque(albedo, ids::ROBOT + p.attachment as u16),
-                &light,
-            );
+            let m = opaque(albedo, ids::ROBOT + p.attachment as u16);
+            fb.draw_mesh(camera, &p.mesh, &poses[p.attachment], &m, &light);
         }
+        for (i, c) in state.cubes.iter().enumerate() {
+            let [x, y, z] = c.centre();
+            let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), c.yaw);
+            let pose = Pose::from_parts(Translation3::new(x, y, z), yaw);
+            let scaled = scale_mesh(&self.cube, c.edge as f32);
+            let m = opaque(a.cube, ids::CUBE + i as u16);
+            fb.draw_mesh(camera, &scaled, &pose, &m, &light);
+        }
+        let id = Pose::identity();
+        fb.draw_mesh(
+            camera,
+            &self.table,
+            &id,
+            &opaque(a.table, ids::TABLE),
+            &light,
+        );
+        fb.draw_mesh(
+            camera,
+            &self.floor,
+            &id,
+            &opaque(a.floor, ids::FLOOR),
+            &light,
+        );
         fb
     }
 
@@ -346,81 +337,54 @@ impl SceneRenderer {
     pub fn render(&self, state: &SceneState, view: View) -> Rendered {
         let cam = self.actual_camera(state.appearance);
         let v = &self.config.views;
-        let s = v.supersample;
-        let (n, w, h) = (v.size, cam.width as f64, cam.height as f64);
-        let finish =
-            |fb: Framebuffer, factor: usize, camera: Camera, mask: Option<([f64; 2], f64)>| {
-                let ids_width = fb.width;
-                let ids = fb.ids.clone();
-                let mut image = fb.into_image();
-                if let Some((origin, scale)) = mask {
-                    mask_outside_raw(&mut image, origin, scale, cam.width, cam.height);
-                }
-                let mut image = image.downsample_box(factor);
-                add_noise(
-                    &mut image.data,
-                    state.appearance.noise_amplitude,
-                    state.appearance.noise_seed,
-                );
-                Rendered {
-                    image,
-                    ids,
-                    ids_width,
-                    camera,
-                }
-            };
-        match (view, v.mode) {
-            (View::Raw, _) => finish(self.draw(state, &cam), 1, cam, None),
+        let (s, n) = (v.supersample, v.size);
+        let crop_origin = || self.local_crop_origin(state.theta).unwrap_or([0, 0]);
+        // The camera to draw with, and how its image becomes the view.
+        let (camera, post) = match (view, v.mode) {
+            (View::Raw, _) => (cam, Post::None),
             (View::Global, ViewMode::Direct) => {
-                let c = cam.crop(0.0, 0.0, w, h, s * n, s * n);
-                finish(self.draw(state, &c), s, c, None)
+                let (w, h) = (cam.width as f64, cam.height as f64);
+                (cam.crop(0.0, 0.0, w, h, s * n, s * n), Post::Downsample)
             }
             (View::Local, ViewMode::Direct) => {
-                let o = self.local_crop_origin(state.theta).unwrap_or([0, 0]);
+                let o = crop_origin().map(|x| x as f64);
                 let size = v.local_crop as f64;
-                let c = cam.crop(o[0] as f64, o[1] as f64, size, size, s * n, s * n);
-                finish(
-                    self.draw(state, &c),
-                    s,
-                    c,
-                    Some(([o[0] as f64, o[1] as f64], size / (s * n) as f64)),
-                )
+                let c = cam.crop(o[0], o[1], size, size, s * n, s * n);
+                (c, Post::MaskDownsample(o, size / (s * n) as f64))
             }
-            (View::Global, ViewMode::FromRaw) => {
-                let raw = self.draw(state, &cam);
-                let (ids, ids_width) = (raw.ids.clone(), raw.width);
-                let mut image = raw.into_image().resize_area(n, n);
-                add_noise(
-                    &mut image.data,
-                    state.appearance.noise_amplitude,
-                    state.appearance.noise_seed,
-                );
-                Rendered {
-                    image,
-                    ids,
-                    ids_width,
-                    camera: cam,
-                }
+            (View::Global, ViewMode::FromRaw) => (cam, Post::ResizeArea),
+            (View::Local, ViewMode::FromRaw) => (cam, Post::CropUpscale(crop_origin())),
+        };
+        let (mut image, ids) = self.draw(state, &camera).into_parts();
+        let ids_width = camera.width;
+        image = match post {
+            Post::None => image,
+            Post::Downsample => image.downsample_box(s),
+            Post::MaskDownsample(origin, scale) => {
+                mask_outside_raw(&mut image, origin, scale, cam.width, cam.height);
+                image.downsample_box(s)
             }
-            (View::Local, ViewMode::FromRaw) => {
-                let raw = self.draw(state, &cam);
-                let (ids, ids_width) = (raw.ids.clone(), raw.width);
-                let o = self.local_crop_origin(state.theta).unwrap_or([0, 0]);
-                let mut image = raw.into_image().crop_upscale(o[0], o[1], v.local_crop, n);
-                add_noise(
-                    &mut image.data,
-                    state.appearance.noise_amplitude,
-                    state.appearance.noise_seed,
-                );
-                Rendered {
-                    image,
-                    ids,
-                    ids_width,
-                    camera: cam,
-                }
-            }
+            Post::ResizeArea => image.resize_area(n, n),
+            Post::CropUpscale(o) => image.crop_upscale(o[0], o[1], v.local_crop, n),
+        };
+        let a = state.appearance;
+        add_noise(&mut image.data, a.noise_amplitude, a.noise_seed);
+        Rendered {
+            image,
+            ids,
+            ids_width,
+            camera,
         }
     }
+}
+
+/// What turns a drawn image into a view.
+enum Post {
+    None,
+    Downsample,
+    MaskDownsample([f64; 2], f64),
+    ResizeArea,
+    CropUpscale([i64; 2]),
 }
 
 /// The unit cube scaled to edge `e`.

@@ -1,0 +1,41 @@
+//! Criterion benches of the renderer: the raw 1280 × 768 frame, the global N = 224 view and
+//! the local view, for the three-cube demo scene at home, one thread.
+//!
+//! `cargo bench --bench render`
+
+use std::hint::black_box;
+
+use clf::render::{Appearance, SceneRenderer, SceneState, View};
+use clf::robot::JointAngles;
+use clf::scene::{Lighting, SceneSpec};
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn benches(c: &mut Criterion) {
+    let renderer = SceneRenderer::ur5_default().unwrap();
+    let spec = SceneSpec::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/scenes/demo.toml"
+    ))
+    .unwrap();
+    let cubes = spec.cubes();
+    let theta = JointAngles::from(clf::HOME_THETA);
+    let appearance = Appearance::preset_seeded(Lighting::Day, 1);
+    let state = SceneState {
+        theta: &theta,
+        cubes: &cubes,
+        gripper_opening: 0.07,
+        appearance: &appearance,
+    };
+    for (name, view) in [
+        ("render_raw_1280x768", View::Raw),
+        ("render_global_224", View::Global),
+        ("render_local_224", View::Local),
+    ] {
+        c.bench_function(name, |b| {
+            b.iter(|| black_box(renderer.render(black_box(&state), view)))
+        });
+    }
+}
+
+criterion_group!(render, benches);
+criterion_main!(render);
