@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod clf;
+pub mod dataset;
 mod error;
 pub mod io;
 pub mod render;

@@ -302,3 +302,110 @@ fn scene_sample_is_deterministic_and_valid() {
     assert!(out.status.success());
     assert_eq!(std::fs::read_to_string(path).unwrap(), text);
 }
+
+#[test]
+fn gen_dataset_resume_slices_inspect_and_verify() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
+    let out = dir.path().join("g");
+    let o = out.to_str().unwrap();
+    let v = ok_json(&[
+        "gen-dataset",
+        "--config",
+        cfg,
+        "--out",
+        o,
+        "--samples",
+        "20",
+        "--seed",
+        "4",
+    ]);
+    assert_eq!(
+        (v["samples"].as_u64(), v["shards"].as_u64()),
+        (Some(20), Some(2))
+    );
+    fails_with(
+        &[
+            "gen-dataset",
+            "--config",
+            cfg,
+            "--out",
+            o,
+            "--samples",
+            "20",
+            "--seed",
+            "4",
+        ],
+        "--resume",
+    );
+    let v = ok_json(&[
+        "gen-dataset",
+        "--config",
+        cfg,
+        "--out",
+        o,
+        "--samples",
+        "20",
+        "--seed",
+        "4",
+        "--resume",
+    ]);
+    assert_eq!(v["new_samples"].as_u64(), Some(0));
+    fails_with(
+        &[
+            "gen-dataset",
+            "--config",
+            cfg,
+            "--out",
+            o,
+            "--samples",
+            "20",
+            "--seed",
+            "5",
+            "--resume",
+        ],
+        "another dataset",
+    );
+    let v = ok_json(&["dataset", "inspect", o]);
+    assert_eq!(v["samples"].as_u64(), Some(20));
+    assert!(out.join("preview.png").exists());
+    ok_json(&["dataset", "verify", o]);
+    // Two slices into one folder, then merge.
+    let s = dir.path().join("s");
+    let so = s.to_str().unwrap();
+    for k in ["0/2", "1/2"] {
+        ok_json(&[
+            "gen-dataset",
+            "--config",
+            cfg,
+            "--out",
+            so,
+            "--view",
+            "local",
+            "--shard",
+            k,
+        ]);
+    }
+    let v = ok_json(&["dataset", "merge", so]);
+    assert_eq!(v["samples"].as_u64(), Some(24));
+    fails_with(
+        &[
+            "gen-dataset",
+            "--config",
+            cfg,
+            "--out",
+            so,
+            "--shard",
+            "2/2",
+        ],
+        "0 <= k < n",
+    );
+    fails_with(
+        &["gen-dataset", "--config", cfg, "--out", so, "--shard", "x"],
+        "is not k/n",
+    );
+    fails_with(
+        &["gen-dataset", "--config", "/no/such.toml", "--out", so],
+        "/no/such.toml",
+    );
+}

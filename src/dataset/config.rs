@@ -1,0 +1,207 @@
+//! Dataset configs (`configs/paper.toml`, `configs/cpu.toml`, `configs/tiny.toml`).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::clf::ClfParams;
+use crate::render::{CameraConfig, ViewConfig};
+use crate::scene::{Lighting, WorldConfig};
+use crate::{Error, Result};
+
+/// Which view a dataset holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ViewKind {
+    Global,
+    Local,
+}
+
+/// End-effector pose sampling around a target cube (section IV-A).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSampling {
+    /// σ (m) of the zero-mean normal whose absolute value gives half of the radii.
+    pub sigma: f64,
+    /// Upper bound (m) of the uniform distribution that gives the other half of the radii.
+    pub r_max: f64,
+    /// Fraction of radii drawn from |N(0, σ)| (the paper: one half).
+    pub normal_fraction: f64,
+    /// Bounds (degrees) of the uniform roll and pitch of the tool frame about the
+    /// straight-down orientation; below 90° the gripper always points downward.
+    pub roll_max_deg: f64,
+    pub pitch_max_deg: f64,
+    /// Bound (degrees) of the uniform yaw about the vertical.
+    pub yaw_max_deg: f64,
+}
+
+/// What to generate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetSection {
+    /// Samples of the global and of the local dataset.
+    pub global_samples: usize,
+    pub local_samples: usize,
+    /// Samples per shard file.
+    pub shard_size: usize,
+    /// Poses per scenario (each targets the scenario's cubes in turn).
+    pub poses_per_scene: usize,
+    pub seed: u64,
+    /// Lighting presets drawn uniformly per scene.
+    pub lighting: Vec<Lighting>,
+    /// Randomise the appearance per sample (light, colours, noise, camera jitter).
+    pub randomize: bool,
+    /// Gripper opening per finger while reaching (m).
+    pub gripper_opening: f64,
+    /// Minimum height (m) above the table top of every joint frame origin.
+    pub min_joint_height: f64,
+    /// Use each cube's four yaw-symmetric grasp frames in the labels.
+    pub symmetric_goals: bool,
+}
+
+/// A whole dataset config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetConfig {
+    pub dataset: DatasetSection,
+    pub global: PoseSampling,
+    pub local: PoseSampling,
+    #[serde(default)]
+    pub clf: ClfSection,
+    #[serde(default)]
+    pub world: WorldConfig,
+    #[serde(default)]
+    pub camera: CameraConfig,
+    #[serde(default)]
+    pub views: ViewConfig,
+}
+
+/// cLf parameters of the labels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClfSection {
+    pub eta: f64,
+}
+
+impl Default for ClfSection {
+    fn default() -> Self {
+        ClfSection {
+            eta: ClfParams::DEFAULT_ETA,
+        }
+    }
+}
+
+impl DatasetConfig {
+    /// Reads and validates a config file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates config TOML; `path` names it in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
+        let cfg: DatasetConfig = toml::from_str(text).map_err(|e| Error::Toml {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        cfg.validate(path)?;
+        Ok(cfg)
+    }
+
+    fn validate(&self, path: &Path) -> Result<()> {
+        let bad = |field: &str, message: String| Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: field.to_string(),
+            message,
+        };
+        let d = &self.dataset;
+        if d.global_samples == 0 && d.local_samples == 0 {
+            return Err(bad(
+                "dataset.global_samples",
+                "both sample counts are zero".into(),
+            ));
+        }
+        if d.shard_size == 0 {
+            return Err(bad("dataset.shard_size", "must be at least 1".into()));
+        }
+        if d.poses_per_scene == 0 {
+            return Err(bad("dataset.poses_per_scene", "must be at least 1".into()));
+        }
+        if d.lighting.is_empty() {
+            return Err(bad("dataset.lighting", "name at least one preset".into()));
+        }
+        if !(0.0..=0.07).contains(&d.gripper_opening) {
+            return Err(bad(
+                "dataset.gripper_opening",
+                format!("{} m is not in [0, 0.07]", d.gripper_opening),
+            ));
+        }
+        if !d.min_joint_height.is_finite() {
+            return Err(bad("dataset.min_joint_height", "must be finite".into()));
+        }
+        for (name, s) in [("global", &self.global), ("local", &self.local)] {
+            let pos = |v: f64| v.is_finite() && v > 0.0;
+            if !pos(s.sigma) {
+                return Err(bad(
+                    &format!("{name}.sigma"),
+                    format!("{} m must be positive", s.sigma),
+                ));
+            }
+            if !pos(s.r_max) {
+                return Err(bad(
+                    &format!("{name}.r_max"),
+                    format!("{} m must be positive", s.r_max),
+                ));
+            }
+            if !(0.0..=1.0).contains(&s.normal_fraction) {
+                return Err(bad(
+                    &format!("{name}.normal_fraction"),
+                    format!("{} is not in [0, 1]", s.normal_fraction),
+                ));
+            }
+            for (f, v) in [
+                ("roll_max_deg", s.roll_max_deg),
+                ("pitch_max_deg", s.pitch_max_deg),
+            ] {
+                if !(0.0..90.0).contains(&v) {
+                    return Err(bad(
+                        &format!("{name}.{f}"),
+                        format!("{v}° is not in [0, 90): the gripper must point downward"),
+                    ));
+                }
+            }
+            if !(0.0..=180.0).contains(&s.yaw_max_deg) {
+                return Err(bad(
+                    &format!("{name}.yaw_max_deg"),
+                    format!("{}° is not in [0, 180]", s.yaw_max_deg),
+                ));
+            }
+        }
+        if !(self.clf.eta.is_finite() && self.clf.eta > 0.0) {
+            return Err(bad("clf.eta", format!("{} must be positive", self.clf.eta)));
+        }
+        Ok(())
+    }
+
+    /// Sample count of a view.
+    pub fn samples(&self, view: ViewKind) -> usize {
+        match view {
+            ViewKind::Global => self.dataset.global_samples,
+            ViewKind::Local => self.dataset.local_samples,
+        }
+    }
+
+    /// Pose sampling of a view.
+    pub fn sampling(&self, view: ViewKind) -> &PoseSampling {
+        match view {
+            ViewKind::Global => &self.global,
+            ViewKind::Local => &self.local,
+        }
+    }
+
+    /// The config as canonical JSON (what the manifest stores and the hash covers).
+    pub fn canonical_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("configs serialise")
+    }
+}

@@ -1,0 +1,23 @@
+//! Datasets (section IV-A): the paper's sampling of scenarios and end-effector poses, labels
+//! from the exact cLf, images from the renderer, sharded safetensors files with a manifest.
+
+mod config;
+mod generate;
+mod inspect;
+mod reader;
+mod sampling;
+mod shard;
+
+pub use config::{ClfSection, DatasetConfig, DatasetSection, PoseSampling, ViewKind};
+pub use generate::{
+    config_hash, generate, merge_slices, GenerateOptions, GenerateReport, SampleContext,
+};
+pub use inspect::{inspect, InspectReport};
+pub use reader::Dataset;
+pub use sampling::{
+    arm_above_table, draw_pose, draw_tool_pose, scenario, stream_rng, PoseDraw, Scenario,
+};
+pub use shard::{
+    decode_shard, encode_shard, read_shard, sha256_hex, shard_file_name, Manifest, Sample,
+    ShardData, ShardEntry, FORMAT,
+};

@@ -1,0 +1,153 @@
+//! The paper's sampling of scenarios and end-effector poses (section IV-A).
+//!
+//! A dataset is a sequence of samples; sample i belongs to scenario s = i / poses_per_scene
+//! and is the j = i mod poses_per_scene-th pose of it, targeting cube j mod (cubes in s).
+//! Every random draw comes from a ChaCha8 stream seeded by (seed, view, s) or (seed, view,
+//! i), so a sample's content depends only on the config, the seed and its index: byte-
+//! identical whatever the number of threads or shards.
+
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::{Rotation3, Translation3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use super::config::{DatasetConfig, PoseSampling, ViewKind};
+use crate::clf::Cube;
+use crate::robot::{Chain, JointAngles, UrGeometry};
+use crate::scene::Lighting;
+use crate::se3::Pose;
+
+/// One scenario: the cubes and the lighting preset.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub index: u64,
+    pub cubes: Vec<Cube>,
+    pub lighting: Lighting,
+}
+
+/// One sampled arm configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct PoseDraw {
+    pub tool_in_base: Pose,
+    pub theta: JointAngles,
+    /// The cube the pose was sampled around.
+    pub target_cube: usize,
+    /// Draws rejected (no IK solution within limits, or the arm too low) before this one.
+    pub rejected: u32,
+}
+
+/// A deterministic RNG for a (seed, stream, index) triple.
+pub fn stream_rng(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    rng.set_word_pos(u128::from(index) << 20);
+    rng
+}
+
+const SCENE_STREAM: u64 = 1;
+const POSE_STREAM: u64 = 2;
+const LOOK_STREAM: u64 = 3;
+
+fn view_tag(view: ViewKind) -> u64 {
+    match view {
+        ViewKind::Global => 0,
+        ViewKind::Local => 1 << 32,
+    }
+}
+
+/// The scenario of index `s` (cubes as in the paper, lighting uniform over the presets).
+pub fn scenario(cfg: &DatasetConfig, view: ViewKind, s: u64) -> Scenario {
+    let mut rng = stream_rng(cfg.dataset.seed, SCENE_STREAM | view_tag(view), s);
+    let cubes = cfg.world.sample_cubes(&mut rng);
+    let lighting = cfg.dataset.lighting[rng.random_range(0..cfg.dataset.lighting.len())];
+    Scenario {
+        index: s,
+        cubes,
+        lighting,
+    }
+}
+
+/// The RNG of sample `i`'s appearance randomisation.
+pub fn appearance_rng(cfg: &DatasetConfig, view: ViewKind, i: u64) -> ChaCha8Rng {
+    stream_rng(cfg.dataset.seed, LOOK_STREAM | view_tag(view), i)
+}
+
+/// A tool pose around `cube`: position uniform on the upper half-sphere of a radius drawn
+/// from |N(0, σ)| (with probability `normal_fraction`) or U[0, r_max]; orientation
+/// Rz(yaw) Ry(pitch) Rx(roll) · Rx(π) (straight down, tilted), each angle uniform within its
+/// bound.
+pub fn draw_tool_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose {
+    let r = if rng.random_bool(s.normal_fraction) {
+        Normal::new(0.0, s.sigma)
+            .expect("σ > 0 validated")
+            .sample(rng)
+            .abs()
+    } else {
+        rng.random_range(0.0..=s.r_max)
+    };
+    let z: f64 = rng.random_range(0.0..=1.0);
+    let phi: f64 = rng.random_range(0.0..TAU);
+    let rho = (1.0 - z * z).max(0.0).sqrt();
+    let dir = Vector3::new(rho * phi.cos(), rho * phi.sin(), z);
+    let c = Vector3::from(cube.centre());
+    let p = c + dir * r;
+    let uniform = |max_deg: f64, rng: &mut dyn rand::RngCore| {
+        let m = max_deg.to_radians();
+        if m > 0.0 {
+            rng.random_range(-m..=m)
+        } else {
+            0.0
+        }
+    };
+    let roll = uniform(s.roll_max_deg, rng);
+    let pitch = uniform(s.pitch_max_deg, rng);
+    let yaw = uniform(s.yaw_max_deg, rng);
+    let r = Rotation3::from_euler_angles(roll, pitch, yaw)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
+    Pose::from_parts(Translation3::from(p), r)
+}
+
+/// Whether θ keeps every joint frame origin at least `min_height` above the table top and the
+/// tool above it.
+pub fn arm_above_table(chain: &Chain, theta: &JointAngles, min_height: f64) -> bool {
+    let f = chain.forward_kinematics(theta);
+    f.joints_in_base[1..]
+        .iter()
+        .all(|x| x.translation.z >= min_height)
+        && f.tool_in_base.translation.z > 0.0
+}
+
+/// Sample `j` of scenario `scene`: draws tool poses around the target cube until one has an
+/// IK solution within the joint limits with the arm above the table; θ is the solution
+/// nearest the home pose. Gives up after 10 000 draws (`None`; the config is unusable).
+pub fn draw_pose(
+    cfg: &DatasetConfig,
+    view: ViewKind,
+    chain: &Chain,
+    ur: &UrGeometry,
+    scene: &Scenario,
+    sample_index: u64,
+    j: usize,
+) -> Option<PoseDraw> {
+    let target_cube = j % scene.cubes.len();
+    let mut rng = stream_rng(cfg.dataset.seed, POSE_STREAM | view_tag(view), sample_index);
+    let home = JointAngles::from(crate::HOME_THETA);
+    for rejected in 0..10_000u32 {
+        let tool_in_base = draw_tool_pose(cfg.sampling(view), &scene.cubes[target_cube], &mut rng);
+        let Some(theta) = ur.solve_tool(&tool_in_base).nearest(&home) else {
+            continue;
+        };
+        if !arm_above_table(chain, &theta, cfg.dataset.min_joint_height) {
+            continue;
+        }
+        return Some(PoseDraw {
+            tool_in_base,
+            theta,
+            target_cube,
+            rejected,
+        });
+    }
+    None
+}
