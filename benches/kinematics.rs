@@ -5,7 +5,7 @@
 
 use std::hint::black_box;
 
-use clf::clf::{evaluate, grasp_goals, ClfParams, Cube};
+use clf::clf::{evaluate, grasp_goals, ClfParams};
 use clf::robot::{joint_descriptor, JointAngles, RobotModel, UrGeometry};
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::{Rng, SeedableRng};
@@ -54,23 +54,7 @@ fn benches(c: &mut Criterion) {
             ))
         })
     });
-    let cubes = [
-        Cube {
-            position_xy: [0.4, -0.3],
-            yaw: 0.3,
-            edge: 0.05,
-        },
-        Cube {
-            position_xy: [0.5, 0.0],
-            yaw: 1.1,
-            edge: 0.05,
-        },
-        Cube {
-            position_xy: [0.6, 0.3],
-            yaw: -0.4,
-            edge: 0.05,
-        },
-    ];
+    let cubes = clf::bench::benchmark_cubes();
     let goals = grasp_goals(&cubes, true);
     let params = ClfParams::default();
     c.bench_function("clf_value_gradient_3cubes_x4", |b| {

@@ -15,6 +15,27 @@ use crate::render::{Appearance, SceneRenderer, SceneState, View};
 use crate::robot::{joint_descriptor, JointAngles, RobotModel, UrGeometry};
 use crate::scene::Lighting;
 
+/// The three-cube scene every benchmark uses (across the workspace, different yaws).
+pub fn benchmark_cubes() -> [Cube; 3] {
+    [
+        Cube {
+            position_xy: [0.40, -0.30],
+            yaw: 0.35,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.55, 0.05],
+            yaw: -0.6,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.35, 0.35],
+            yaw: 1.05,
+            edge: 0.05,
+        },
+    ]
+}
+
 /// One benchmark result.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchResult {
@@ -97,23 +118,7 @@ pub fn run_kinematics(model: &RobotModel, round: Duration) -> Vec<BenchResult> {
             ));
         }),
     );
-    let cubes = [
-        Cube {
-            position_xy: [0.4, -0.3],
-            yaw: 0.3,
-            edge: 0.05,
-        },
-        Cube {
-            position_xy: [0.5, 0.0],
-            yaw: 1.1,
-            edge: 0.05,
-        },
-        Cube {
-            position_xy: [0.6, 0.3],
-            yaw: -0.4,
-            edge: 0.05,
-        },
-    ];
+    let cubes = benchmark_cubes();
     let labeller = Labeller::new(chain.clone(), Default::default(), true);
     let goals = grasp_goals(&cubes, true);
     push(
@@ -127,23 +132,7 @@ pub fn run_kinematics(model: &RobotModel, round: Duration) -> Vec<BenchResult> {
 
 /// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene.
 pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
-    let cubes = [
-        Cube {
-            position_xy: [0.40, -0.30],
-            yaw: 0.35,
-            edge: 0.05,
-        },
-        Cube {
-            position_xy: [0.55, 0.05],
-            yaw: -0.6,
-            edge: 0.05,
-        },
-        Cube {
-            position_xy: [0.35, 0.35],
-            yaw: 1.05,
-            edge: 0.05,
-        },
-    ];
+    let cubes = benchmark_cubes();
     let theta = JointAngles::from(crate::HOME_THETA);
     let appearance = Appearance::preset_seeded(Lighting::Day, 1);
     let state = SceneState {

@@ -155,39 +155,27 @@ fn bad_input_gives_clear_errors_and_a_failing_exit() {
         &["label", "--scene", "/nonexistent.toml", "--theta", HOME],
         "/nonexistent.toml",
     );
-    let f = scene_file("[[cubes]]\nposition = [0.45, 0.1]\nyaw = 30\n");
-    fails_with(
-        &[
-            "label",
-            "--scene",
-            f.path().to_str().unwrap(),
-            "--theta",
-            HOME,
-        ],
-        "unknown field `yaw`",
-    );
-    let f = scene_file("[[cubes]]\nposition = [0.45]\n");
-    fails_with(
-        &[
-            "label",
-            "--scene",
-            f.path().to_str().unwrap(),
-            "--theta",
-            HOME,
-        ],
-        "position",
-    );
-    let f = scene_file("lighting = \"day\"\n");
-    fails_with(
-        &[
-            "label",
-            "--scene",
-            f.path().to_str().unwrap(),
-            "--theta",
-            HOME,
-        ],
-        "no cube",
-    );
+    // Scene files that parse as TOML but are not valid scenes.
+    for (text, needle) in [
+        (
+            "[[cubes]]\nposition = [0.45, 0.1]\nyaw = 30\n",
+            "unknown field `yaw`",
+        ),
+        ("[[cubes]]\nposition = [0.45]\n", "position"),
+        ("lighting = \"day\"\n", "no cube"),
+    ] {
+        let f = scene_file(text);
+        fails_with(
+            &[
+                "label",
+                "--scene",
+                f.path().to_str().unwrap(),
+                "--theta",
+                HOME,
+            ],
+            needle,
+        );
+    }
     fails_with(
         &["kin", "fk", "--urdf", "/nonexistent.urdf", "--theta", HOME],
         "/nonexistent.urdf",
@@ -309,63 +297,28 @@ fn gen_dataset_resume_slices_inspect_and_verify() {
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
     let out = dir.path().join("g");
     let o = out.to_str().unwrap();
-    let v = ok_json(&[
-        "gen-dataset",
-        "--config",
-        cfg,
-        "--out",
-        o,
-        "--samples",
-        "20",
-        "--seed",
-        "4",
-    ]);
+    let gen = |extra: &[&'static str]| -> Vec<&str> {
+        let mut a = vec![
+            "gen-dataset",
+            "--config",
+            cfg,
+            "--out",
+            o,
+            "--samples",
+            "20",
+        ];
+        a.extend_from_slice(extra);
+        a
+    };
+    let v = ok_json(&gen(&["--seed", "4"]));
     assert_eq!(
         (v["samples"].as_u64(), v["shards"].as_u64()),
         (Some(20), Some(2))
     );
-    fails_with(
-        &[
-            "gen-dataset",
-            "--config",
-            cfg,
-            "--out",
-            o,
-            "--samples",
-            "20",
-            "--seed",
-            "4",
-        ],
-        "--resume",
-    );
-    let v = ok_json(&[
-        "gen-dataset",
-        "--config",
-        cfg,
-        "--out",
-        o,
-        "--samples",
-        "20",
-        "--seed",
-        "4",
-        "--resume",
-    ]);
+    fails_with(&gen(&["--seed", "4"]), "--resume");
+    let v = ok_json(&gen(&["--seed", "4", "--resume"]));
     assert_eq!(v["new_samples"].as_u64(), Some(0));
-    fails_with(
-        &[
-            "gen-dataset",
-            "--config",
-            cfg,
-            "--out",
-            o,
-            "--samples",
-            "20",
-            "--seed",
-            "5",
-            "--resume",
-        ],
-        "another dataset",
-    );
+    fails_with(&gen(&["--seed", "5", "--resume"]), "another dataset");
     let v = ok_json(&["dataset", "inspect", o]);
     assert_eq!(v["samples"].as_u64(), Some(20));
     assert!(out.join("preview.png").exists());
