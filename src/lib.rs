@@ -4,12 +4,15 @@ pub mod bench;
 pub mod clf;
 pub mod dataset;
 mod error;
+pub mod eval;
 pub mod io;
+pub mod net;
 pub mod render;
 pub mod robot;
 pub mod scene;
 pub mod se3;
 pub mod torch_info;
+pub mod train;
 
 pub use error::{Error, Result};
 

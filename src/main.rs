@@ -125,6 +125,45 @@ enum Command {
         #[command(subcommand)]
         command: DatasetCommand,
     },
+    /// Train one cLf regressor (global or local, as the dataset says) on libtorch.
+    Train {
+        /// Training config (configs/train_cpu.toml, configs/train_paper.toml, ...).
+        #[arg(long)]
+        config: PathBuf,
+        /// Dataset folder (from `clf gen-dataset`).
+        #[arg(long)]
+        data: PathBuf,
+        /// Output folder: last/best checkpoints, metrics.jsonl, loss.png.
+        #[arg(long)]
+        out: PathBuf,
+        /// Siamese regression: L = ℓ_D + γ ℓ_C (eq. 10); without it γ = 0 (vanilla).
+        #[arg(long)]
+        siamese: bool,
+        /// Continue the run in --out exactly where it stopped.
+        #[arg(long)]
+        resume: bool,
+        /// Torchvision-named ResNet18 weights (safetensors or .ot) for the trunk.
+        #[arg(long)]
+        pretrained: Option<PathBuf>,
+        /// Override the config's maximum number of epochs.
+        #[arg(long)]
+        epochs: Option<usize>,
+    },
+    /// Evaluate models: `--table1` gives the paper's Table I on the held-out 10 %.
+    Eval {
+        /// Table I: RMSE and mean relative error of V̂ and ∂V̂.
+        #[arg(long)]
+        table1: bool,
+        /// Dataset folder.
+        #[arg(long)]
+        data: PathBuf,
+        /// Checkpoints (`best.safetensors` of a training run); repeat for several.
+        #[arg(long = "model", required = true)]
+        models: Vec<PathBuf>,
+        /// Where to write table1.json and table1.md.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Quick in-process benchmark of the hot paths.
     Bench {
         /// Print JSON: name -> nanoseconds per call, plus the thread count.
@@ -462,6 +501,60 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
         },
+        Command::Train {
+            config,
+            data,
+            out,
+            siamese,
+            resume,
+            pretrained,
+            epochs,
+        } => {
+            let cfg = clf::train::TrainConfig::from_file(&config)?;
+            let opts = clf::train::TrainOptions {
+                data,
+                out: out.clone(),
+                siamese,
+                resume,
+                pretrained,
+                epochs,
+                progress: true,
+            };
+            let r = clf::train::train(&cfg, &opts)?;
+            print_json(&json!({
+                "out": out.display().to_string(),
+                "epochs": r.state.epoch,
+                "best_epoch": r.state.best_epoch,
+                "best_eval_loss": r.state.best_eval_loss,
+                "stopped_early": r.state.stopped_early,
+                "best": r.best.display().to_string(),
+                "last_epoch": r.history.last(),
+            }));
+        }
+        Command::Eval {
+            table1,
+            data,
+            models,
+            out,
+        } => {
+            anyhow::ensure!(
+                table1,
+                "choose a table: --table1 (Table II comes with the servo)"
+            );
+            let rows = clf::eval::table1(&data, &models)?;
+            println!("{}", clf::eval::table1_markdown(&rows));
+            if let Some(dir) = out {
+                std::fs::create_dir_all(&dir).with_context(|| format!("{}", dir.display()))?;
+                clf::io::write_atomic(
+                    &dir.join("table1.json"),
+                    serde_json::to_string_pretty(&rows)?.as_bytes(),
+                )?;
+                clf::io::write_atomic(
+                    &dir.join("table1.md"),
+                    clf::eval::table1_markdown(&rows).as_bytes(),
+                )?;
+            }
+        }
         Command::Info => print_json(&serde_json::to_value(clf::torch_info::torch_info())?),
     }
     Ok(())

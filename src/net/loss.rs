@@ -1,0 +1,69 @@
+//! The losses of section III-B/C: ℓ_D (eq. 8), ℓ_C (eq. 9) and L = ℓ_D + γ ℓ_C (eq. 10).
+
+use serde::{Deserialize, Serialize};
+use tch::{Kind, Tensor};
+
+use super::model::ClfNet;
+
+/// Loss weights.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LossWeights {
+    /// α and β of eq. (8) (paper: 1 and 6).
+    pub alpha: f64,
+    pub beta: f64,
+    /// γ of eq. (10) (paper: 0.5 global, 0.1 local; 0 = vanilla regression).
+    pub gamma: f64,
+    /// Δθ of the Siamese perturbation (rad; paper: 0.05).
+    pub delta_theta: f64,
+}
+
+/// The loss and its parts, each a scalar tensor.
+#[derive(Debug)]
+pub struct LossParts {
+    pub total: Tensor,
+    pub data: Tensor,
+    pub consistency: Tensor,
+    /// Network outputs at the unperturbed θ, [B, 7].
+    pub outputs: Tensor,
+}
+
+/// Computes L for a batch. `images` [B, 3, N, N]; `g7` [7B, 72] from
+/// [`super::siamese_descriptors`]; `value` [B]; `gradient` [B, 6].
+///
+/// The backbone runs once per image; its features are repeated for the 7 joint vectors and
+/// the FC head runs on all 7B rows in one pass (section III-C). ℓ_C is always computed (it is
+/// logged for vanilla models too); with γ = 0 it does not enter the gradient.
+pub fn clf_loss(
+    net: &ClfNet,
+    images: &Tensor,
+    g7: &Tensor,
+    value: &Tensor,
+    gradient: &Tensor,
+    w: &LossWeights,
+    train: bool,
+) -> LossParts {
+    let b = images.size()[0];
+    let features = net.features(images, train);
+    let out = net.head(&features.repeat([7, 1]), g7).view([7, b, 7]);
+    let base = out.get(0);
+    let v_hat = base.select(1, 0);
+    let dv_hat = base.narrow(1, 1, 6);
+    let data = (&v_hat - value).square().mean(Kind::Float) * w.alpha
+        + (&dv_hat - gradient).square().mean(Kind::Float) * w.beta;
+    // Finite differences (V̂(θ + Δθ e_i) − V̂(θ)) / Δθ, [B, 6].
+    let v_pert = out.narrow(0, 1, 6).select(2, 0).transpose(0, 1);
+    let fd = (v_pert - v_hat.unsqueeze(1)) / w.delta_theta;
+    let consistency = (&dv_hat - fd).square().mean(Kind::Float);
+    let total = if w.gamma == 0.0 {
+        data.shallow_clone()
+    } else {
+        &data + &consistency * w.gamma
+    };
+    LossParts {
+        total,
+        data,
+        consistency,
+        outputs: base,
+    }
+}

@@ -1,0 +1,136 @@
+//! The cLf regressor of Fig. 2: image features f̃_φ(I) and the joint-angle decoder g̃(θ), both
+//! L2-normalised and concatenated, then FC 2048 – ReLU – FC 1024 – ReLU – FC 7 (eq. 6).
+//! Output 0 is V̂, outputs 1..6 are ∂V̂.
+
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, FuncT};
+use tch::{Kind, Tensor};
+
+use super::resnet::{resnet18_trunk, stage_channels};
+use crate::robot::{joint_descriptor, Chain, JointAngles, JOINT_DESCRIPTOR_LEN};
+
+/// Architecture options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Width multiplier of the ResNet18 trunk (1 = the paper's; 0.25 = 16 channels in the
+    /// first stage).
+    pub width: f64,
+    /// Hidden sizes of the regressor (paper: 2048, 1024).
+    pub hidden: [i64; 2],
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            width: 1.0,
+            hidden: [2048, 1024],
+        }
+    }
+}
+
+/// ImageNet normalisation used by torchvision's ResNet weights.
+const MEAN: [f64; 3] = [0.485, 0.456, 0.406];
+const STD: [f64; 3] = [0.229, 0.224, 0.225];
+
+/// The network. Build it under a `VarStore` root; trunk parameters sit at the root with
+/// torchvision names, the regressor under `head.fc1`, `head.fc2`, `head.fc3`.
+#[derive(Debug)]
+pub struct ClfNet {
+    trunk: FuncT<'static>,
+    fc1: nn::Linear,
+    fc2: nn::Linear,
+    fc3: nn::Linear,
+    pub feature_dim: i64,
+}
+
+impl ClfNet {
+    pub fn new(root: &nn::Path, cfg: &ModelConfig) -> Self {
+        let feature_dim = stage_channels(cfg.width)[3];
+        let head = root / "head";
+        let input = feature_dim + JOINT_DESCRIPTOR_LEN as i64;
+        ClfNet {
+            trunk: resnet18_trunk(root, cfg.width),
+            fc1: nn::linear(&head / "fc1", input, cfg.hidden[0], Default::default()),
+            fc2: nn::linear(
+                &head / "fc2",
+                cfg.hidden[0],
+                cfg.hidden[1],
+                Default::default(),
+            ),
+            fc3: nn::linear(&head / "fc3", cfg.hidden[1], 7, Default::default()),
+            feature_dim,
+        }
+    }
+
+    /// u8 images [B, N, N, 3] (HWC, as stored) → normalised float [B, 3, N, N] on `device`.
+    pub fn prepare_images(images_u8: &Tensor, device: tch::Device) -> Tensor {
+        let x = images_u8
+            .to_device(device)
+            .permute([0, 3, 1, 2])
+            .to_kind(Kind::Float)
+            / 255.0;
+        let mean = Tensor::from_slice(&MEAN)
+            .to_kind(Kind::Float)
+            .to_device(device)
+            .view([1, 3, 1, 1]);
+        let std = Tensor::from_slice(&STD)
+            .to_kind(Kind::Float)
+            .to_device(device)
+            .view([1, 3, 1, 1]);
+        (x - mean) / std
+    }
+
+    /// f̃_φ(I): L2-normalised image features [B, F].
+    pub fn features(&self, images: &Tensor, train: bool) -> Tensor {
+        l2_normalise(&images.apply_t(&self.trunk, train))
+    }
+
+    /// h_ψ(f̃, g̃) of eq. (6): normalised features [R, F] and raw g(θ) [R, 72] → [R, 7].
+    pub fn head(&self, features: &Tensor, g: &Tensor) -> Tensor {
+        Tensor::cat(&[features.shallow_clone(), l2_normalise(g)], 1)
+            .apply(&self.fc1)
+            .relu()
+            .apply(&self.fc2)
+            .relu()
+            .apply(&self.fc3)
+    }
+
+    /// Full forward pass: images [B, 3, N, N] and g(θ) [B, 72] → [B, 7].
+    pub fn forward(&self, images: &Tensor, g: &Tensor, train: bool) -> Tensor {
+        self.head(&self.features(images, train), g)
+    }
+}
+
+fn l2_normalise(x: &Tensor) -> Tensor {
+    x / x.norm_scalaropt_dim(2, [1], true).clamp_min(1e-12)
+}
+
+/// g(θ) for a batch of joint vectors: [B, 72] float.
+pub fn joint_descriptors(chain: &Chain, thetas: &[[f32; 6]]) -> Tensor {
+    let mut flat = Vec::with_capacity(thetas.len() * JOINT_DESCRIPTOR_LEN);
+    for t in thetas {
+        let theta = JointAngles::from(t.map(f64::from));
+        flat.extend(
+            joint_descriptor(&chain.forward_kinematics(&theta))
+                .iter()
+                .map(|&x| x as f32),
+        );
+    }
+    Tensor::from_slice(&flat).view([thetas.len() as i64, JOINT_DESCRIPTOR_LEN as i64])
+}
+
+/// The 7 stacked joint descriptors of the Siamese regressor (section III-C): rows
+/// [i·B .. (i+1)·B) hold g(θ_k + Δθ e_i) for i = 1..6, rows [0, B) hold g(θ_k). Shape [7B, 72].
+pub fn siamese_descriptors(chain: &Chain, thetas: &[[f32; 6]], delta_theta: f64) -> Tensor {
+    let mut all: Vec<[f32; 6]> = Vec::with_capacity(7 * thetas.len());
+    all.extend_from_slice(thetas);
+    for i in 0..6 {
+        all.extend(thetas.iter().map(|t| {
+            let mut p = *t;
+            p[i] = (f64::from(p[i]) + delta_theta) as f32;
+            p
+        }));
+    }
+    joint_descriptors(chain, &all)
+}

@@ -1,0 +1,78 @@
+//! ResNet18 without its last FC layer (section III-A, "feature extractor"), with a width
+//! multiplier. Parameter paths follow torchvision (`conv1`, `bn1`, `layer1.0.conv1`,
+//! `layer2.0.downsample.0`, ...), so ImageNet weights converted from torchvision load at
+//! width 1.
+
+use tch::nn::{self, Conv2D, FuncT, ModuleT};
+
+fn conv2d(p: nn::Path, c_in: i64, c_out: i64, ksize: i64, padding: i64, stride: i64) -> Conv2D {
+    let cfg = nn::ConvConfig {
+        stride,
+        padding,
+        bias: false,
+        ..Default::default()
+    };
+    nn::conv2d(p, c_in, c_out, ksize, cfg)
+}
+
+fn downsample(p: nn::Path, c_in: i64, c_out: i64, stride: i64) -> nn::SequentialT {
+    if stride != 1 || c_in != c_out {
+        nn::seq_t()
+            .add(conv2d(&p / "0", c_in, c_out, 1, 0, stride))
+            .add(nn::batch_norm2d(&p / "1", c_out, Default::default()))
+    } else {
+        nn::seq_t()
+    }
+}
+
+fn basic_block(p: nn::Path, c_in: i64, c_out: i64, stride: i64) -> impl ModuleT {
+    let conv1 = conv2d(&p / "conv1", c_in, c_out, 3, 1, stride);
+    let bn1 = nn::batch_norm2d(&p / "bn1", c_out, Default::default());
+    let conv2 = conv2d(&p / "conv2", c_out, c_out, 3, 1, 1);
+    let bn2 = nn::batch_norm2d(&p / "bn2", c_out, Default::default());
+    let down = downsample(&p / "downsample", c_in, c_out, stride);
+    nn::func_t(move |xs, train| {
+        let ys = xs
+            .apply(&conv1)
+            .apply_t(&bn1, train)
+            .relu()
+            .apply(&conv2)
+            .apply_t(&bn2, train);
+        (xs.apply_t(&down, train) + ys).relu()
+    })
+}
+
+fn basic_layer(p: nn::Path, c_in: i64, c_out: i64, stride: i64) -> nn::SequentialT {
+    nn::seq_t()
+        .add(basic_block(&p / "0", c_in, c_out, stride))
+        .add(basic_block(&p / "1", c_out, c_out, 1))
+}
+
+/// Channels of the four stages at a width multiplier (64, 128, 256, 512 at width 1).
+pub fn stage_channels(width: f64) -> [i64; 4] {
+    [64, 128, 256, 512].map(|c| ((c as f64 * width).round() as i64).max(1))
+}
+
+/// The ResNet18 trunk: [B, 3, N, N] float → [B, 512·width] features (after global average
+/// pooling).
+pub fn resnet18_trunk(p: &nn::Path, width: f64) -> FuncT<'static> {
+    let [c1, c2, c3, c4] = stage_channels(width);
+    let conv1 = conv2d(p / "conv1", 3, c1, 7, 3, 2);
+    let bn1 = nn::batch_norm2d(p / "bn1", c1, Default::default());
+    let layer1 = basic_layer(p / "layer1", c1, c1, 1);
+    let layer2 = basic_layer(p / "layer2", c1, c2, 2);
+    let layer3 = basic_layer(p / "layer3", c2, c3, 2);
+    let layer4 = basic_layer(p / "layer4", c3, c4, 2);
+    nn::func_t(move |xs, train| {
+        xs.apply(&conv1)
+            .apply_t(&bn1, train)
+            .relu()
+            .max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false)
+            .apply_t(&layer1, train)
+            .apply_t(&layer2, train)
+            .apply_t(&layer3, train)
+            .apply_t(&layer4, train)
+            .adaptive_avg_pool2d([1, 1])
+            .flat_view()
+    })
+}

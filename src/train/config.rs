@@ -1,0 +1,146 @@
+//! Training configs (`configs/train_cpu.toml`, `configs/train_paper.toml`, `configs/train_tiny.toml`).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::augment::AugmentConfig;
+use crate::net::ModelConfig;
+use crate::{Error, Result};
+
+/// Loss settings (eqs. 8–10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LossConfig {
+    pub alpha: f64,
+    pub beta: f64,
+    /// γ for global and local models trained with `--siamese` (paper: 0.5, 0.1).
+    pub gamma_global: f64,
+    pub gamma_local: f64,
+    pub delta_theta: f64,
+    /// Regress V̂ on V_η (the function whose exact gradient the ∂V labels are; consistent
+    /// with the Siamese constraint) or on the unweighted V of eq. (2).
+    pub value_target: ValueTarget,
+}
+
+/// Which value label V̂ learns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ValueTarget {
+    VEta,
+    V,
+}
+
+/// Optimisation settings (section IV-B).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimConfig {
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub lr: f64,
+    /// Multiply the learning rate by this when the evaluation loss has not improved for
+    /// `lr_patience` epochs (paper: halve after 5).
+    pub lr_factor: f64,
+    pub lr_patience: usize,
+    /// Stop when the evaluation loss has not improved for this many epochs.
+    pub early_stop_patience: usize,
+    pub eval_fraction: f64,
+    pub seed: u64,
+    /// CPU threads for libtorch (0 = libtorch's default).
+    pub threads: usize,
+    /// Batches the loader thread prepares ahead.
+    pub prefetch: usize,
+}
+
+/// A training config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub model: ModelConfig,
+    /// Image side the model expects (the dataset must match).
+    pub input_size: usize,
+    pub loss: LossConfig,
+    pub train: OptimConfig,
+    #[serde(default)]
+    pub augment: AugmentConfig,
+}
+
+impl TrainConfig {
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let cfg: TrainConfig = toml::from_str(&text).map_err(|e| Error::Toml {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        cfg.validate(path)?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let bad = |field: &str, message: String| Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
+        if !(self.model.width > 0.0 && self.model.width <= 4.0) {
+            return Err(bad(
+                "model.width",
+                format!("{} is not in (0, 4]", self.model.width),
+            ));
+        }
+        if self.model.hidden.iter().any(|&h| h <= 0) {
+            return Err(bad("model.hidden", "sizes must be positive".into()));
+        }
+        if self.input_size < 16 {
+            return Err(bad(
+                "input_size",
+                format!("{} px is too small (>= 16)", self.input_size),
+            ));
+        }
+        let t = &self.train;
+        if t.epochs == 0 || t.batch_size < 2 {
+            return Err(bad(
+                "train.batch_size",
+                "epochs >= 1 and batch_size >= 2 are needed".into(),
+            ));
+        }
+        if !(t.lr > 0.0 && t.lr.is_finite() && t.lr_factor > 0.0 && t.lr_factor < 1.0) {
+            return Err(bad(
+                "train.lr",
+                "lr must be positive and lr_factor in (0, 1)".into(),
+            ));
+        }
+        if !(t.eval_fraction > 0.0 && t.eval_fraction < 1.0) {
+            return Err(bad(
+                "train.eval_fraction",
+                format!("{} is not in (0, 1)", t.eval_fraction),
+            ));
+        }
+        let l = &self.loss;
+        for (f, v) in [
+            ("loss.alpha", l.alpha),
+            ("loss.beta", l.beta),
+            ("loss.gamma_global", l.gamma_global),
+            ("loss.gamma_local", l.gamma_local),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(bad(f, format!("{v} must be a non-negative number")));
+            }
+        }
+        if !(l.delta_theta > 0.0 && l.delta_theta < 1.0) {
+            return Err(bad(
+                "loss.delta_theta",
+                format!("{} rad is not in (0, 1)", l.delta_theta),
+            ));
+        }
+        let a = &self.augment;
+        if !(a.crop_fraction > 0.0 && a.crop_fraction <= 1.0) {
+            return Err(bad(
+                "augment.crop_fraction",
+                format!("{} is not in (0, 1]", a.crop_fraction),
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,147 @@
+//! Batches from a dataset on a background thread: shards streamed one at a time, samples
+//! split 90 / 10 by scene, shuffled per epoch, augmented, with the Siamese joint descriptors
+//! computed ahead, so loading overlaps the training step.
+
+use std::sync::mpsc::{sync_channel, Receiver};
+use std::thread::JoinHandle;
+
+use rand::seq::SliceRandom;
+use tch::Tensor;
+
+use super::augment::{augment, AugmentConfig};
+use crate::dataset::{stream_rng, Dataset};
+use crate::net::siamese_descriptors;
+use crate::robot::Chain;
+use crate::Result;
+
+/// A sample waiting for its batch: image, θ, value target, ∂V target.
+type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6]);
+
+/// One batch, ready for the network.
+pub struct Batch {
+    /// u8 [B, N, N, 3].
+    pub images: Tensor,
+    pub thetas: Vec<[f32; 6]>,
+    /// [B] and [B, 6] targets.
+    pub value: Tensor,
+    pub gradient: Tensor,
+    /// [7B, 72] joint descriptors (θ, then θ + Δθ e_i).
+    pub g7: Tensor,
+}
+
+/// Which samples a pass reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Split {
+    Train,
+    Eval,
+}
+
+/// Whether a scene is held out for evaluation (a fixed hash of the scene index).
+pub fn is_eval_scene(scene: i64, eval_fraction: f64, seed: u64) -> bool {
+    let mut z = (scene as u64) ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    (z % 10_000) < (eval_fraction * 10_000.0) as u64
+}
+
+/// What the loader thread needs.
+#[derive(Clone)]
+pub struct LoaderSpec {
+    pub dataset: Dataset,
+    pub chain: Chain,
+    pub split: Split,
+    pub batch_size: usize,
+    pub eval_fraction: f64,
+    pub seed: u64,
+    pub epoch: u64,
+    pub augment: Option<AugmentConfig>,
+    pub delta_theta: f64,
+    /// Train on V_η (consistent with the ∂V labels) instead of V.
+    pub value_is_weighted: bool,
+}
+
+/// Starts the loader; batches arrive on the receiver, `Err` on a bad shard. Dropping the
+/// receiver stops the thread.
+pub fn spawn(spec: LoaderSpec, prefetch: usize) -> (Receiver<Result<Batch>>, JoinHandle<()>) {
+    let (tx, rx) = sync_channel(prefetch.max(1));
+    let handle = std::thread::spawn(move || {
+        let _ = produce(&spec, |b| tx.send(b).is_ok());
+    });
+    (rx, handle)
+}
+
+fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Option<()> {
+    let ds = &spec.dataset;
+    let mut rng = stream_rng(spec.seed, 7, spec.epoch);
+    let mut order: Vec<usize> = (0..ds.manifest.shards.len()).collect();
+    if spec.split == Split::Train {
+        order.shuffle(&mut rng);
+    }
+    let n = ds.manifest.image_size;
+    let px = n * n * 3;
+    let mut pending: Vec<Pending> = Vec::new();
+    let flush = |pending: &mut Vec<Pending>, emit: &mut dyn FnMut(Result<Batch>) -> bool| -> bool {
+        if pending.is_empty() {
+            return true;
+        }
+        let b = pending.len() as i64;
+        let mut images = Vec::with_capacity(pending.len() * px);
+        let (mut thetas, mut v, mut dv) = (Vec::new(), Vec::new(), Vec::new());
+        for (img, t, val, g) in pending.drain(..) {
+            images.extend_from_slice(&img);
+            thetas.push(t);
+            v.push(val);
+            dv.extend_from_slice(&g);
+        }
+        let batch = Batch {
+            images: Tensor::from_slice(&images).view([b, n as i64, n as i64, 3]),
+            g7: siamese_descriptors(&spec.chain, &thetas, spec.delta_theta),
+            thetas,
+            value: Tensor::from_slice(&v),
+            gradient: Tensor::from_slice(&dv).view([b, 6]),
+        };
+        emit(Ok(batch))
+    };
+    for k in order {
+        let d = match ds.shard(k) {
+            Ok(d) => d,
+            Err(e) => {
+                emit(Err(e));
+                return None;
+            }
+        };
+        let mut idx: Vec<usize> = (0..d.len)
+            .filter(|&i| {
+                is_eval_scene(d.scene_index[i], spec.eval_fraction, spec.seed)
+                    == (spec.split == Split::Eval)
+            })
+            .collect();
+        if spec.split == Split::Train {
+            idx.shuffle(&mut rng);
+        }
+        for i in idx {
+            let image = match &spec.augment {
+                Some(cfg) if cfg.enabled => {
+                    let mut out = vec![0u8; px];
+                    let mut arng =
+                        stream_rng(spec.seed ^ 0x5a5a, spec.epoch, d.sample_index[i] as u64);
+                    augment(d.image(i), n, cfg, &mut arng, &mut out);
+                    out
+                }
+                _ => d.image(i).to_vec(),
+            };
+            let value = if spec.value_is_weighted {
+                d.value_weighted[i]
+            } else {
+                d.value[i]
+            };
+            pending.push((image, d.theta(i), value, d.gradient(i)));
+            if pending.len() == spec.batch_size && !flush(&mut pending, &mut emit) {
+                return None;
+            }
+        }
+    }
+    flush(&mut pending, &mut emit);
+    Some(())
+}

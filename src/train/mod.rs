@@ -1,0 +1,19 @@
+//! Training (section IV-B): augmentation, a prefetching loader, Adam, the loop with the
+//! plateau schedule, checkpoints with exact resume, metrics and the loss plot.
+
+mod adam;
+mod augment;
+mod config;
+mod loader;
+mod plot;
+mod trainer;
+
+pub use adam::Adam;
+pub use augment::{augment, AugmentConfig};
+pub use config::{LossConfig, OptimConfig, TrainConfig, ValueTarget};
+pub use loader::{is_eval_scene, spawn as spawn_loader, Batch, LoaderSpec, Split};
+pub use plot::loss_plot;
+pub use trainer::{
+    evaluate, load_pretrained_trunk, load_weights, meta_path, train, CheckpointMeta, EpochMetrics,
+    EvalMetrics, TrainOptions, TrainReport, TrainState, CHECKPOINT_FORMAT,
+};

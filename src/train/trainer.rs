@@ -1,0 +1,519 @@
+//! `clf train`: the training loop of section IV-B with checkpoints, exact resume, metrics and
+//! a loss plot.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use tch::{nn, Device, Kind, Tensor};
+
+use super::adam::Adam;
+use super::config::{TrainConfig, ValueTarget};
+use super::loader::{spawn, LoaderSpec, Split};
+use crate::dataset::{Dataset, ViewKind};
+use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
+use crate::robot::RobotModel;
+use crate::{Error, Result};
+
+/// Format tag of checkpoint metadata.
+pub const CHECKPOINT_FORMAT: &str = "clf-checkpoint-1";
+
+/// What to train.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    pub data: PathBuf,
+    pub out: PathBuf,
+    pub siamese: bool,
+    pub resume: bool,
+    pub pretrained: Option<PathBuf>,
+    pub epochs: Option<usize>,
+    pub progress: bool,
+}
+
+/// Evaluation metrics on a split (Table I and the losses).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct EvalMetrics {
+    pub samples: usize,
+    pub loss: f64,
+    pub data_loss: f64,
+    pub consistency_loss: f64,
+    pub rmse_v: f64,
+    pub rmse_dv: f64,
+    pub mre_v: f64,
+    pub mre_dv: f64,
+}
+
+/// One epoch's line of metrics.jsonl.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EpochMetrics {
+    pub epoch: usize,
+    pub lr: f64,
+    pub train_loss: f64,
+    pub train_data_loss: f64,
+    pub train_consistency_loss: f64,
+    pub train_samples_per_s: f64,
+    pub eval: EvalMetrics,
+    pub seconds: f64,
+}
+
+/// Trainer state saved with each checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TrainState {
+    /// Epochs completed.
+    pub epoch: usize,
+    pub lr: f64,
+    pub best_eval_loss: f64,
+    pub best_epoch: usize,
+    pub epochs_since_lr_change: usize,
+    pub epochs_since_best: usize,
+    pub adam_step: i64,
+    pub stopped_early: bool,
+}
+
+/// Checkpoint metadata (`<name>.json` beside `<name>.safetensors`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    pub format: String,
+    pub model: ModelConfig,
+    pub input_size: usize,
+    pub view: ViewKind,
+    pub siamese: bool,
+    pub weights: LossWeights,
+    pub value_target: ValueTarget,
+    pub train_config: TrainConfig,
+    pub dataset: String,
+    pub dataset_config_hash: String,
+    pub state: TrainState,
+    pub metrics: Option<EpochMetrics>,
+    pub git_commit: Option<String>,
+    pub crate_version: String,
+}
+
+impl CheckpointMeta {
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let m: CheckpointMeta = serde_json::from_str(&text).map_err(|e| Error::InvalidFile {
+            path: path.into(),
+            field: "checkpoint".into(),
+            message: e.to_string(),
+        })?;
+        if m.format != CHECKPOINT_FORMAT {
+            return Err(Error::InvalidFile {
+                path: path.into(),
+                field: "format".into(),
+                message: format!("'{}' is not {CHECKPOINT_FORMAT}", m.format),
+            });
+        }
+        Ok(m)
+    }
+}
+
+/// The JSON beside a checkpoint's weights.
+pub fn meta_path(weights: &Path) -> PathBuf {
+    weights.with_extension("json")
+}
+
+/// Loads weights into a var store, naming any parameter that is missing or has another shape.
+pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
+    let tensors = Tensor::read_safetensors(path)
+        .map_err(|e| Error::Torch(format!("{}: {e}", path.display())))?;
+    let file: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
+    for (name, mut var) in vs.variables() {
+        let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
+            path: path.into(),
+            field: name.clone(),
+            message: "missing: the checkpoint is of another architecture".into(),
+        })?;
+        if src.size() != var.size() {
+            return Err(Error::InvalidFile {
+                path: path.into(),
+                field: name.clone(),
+                message: format!(
+                    "shape {:?}, the model has {:?} (another architecture)",
+                    src.size(),
+                    var.size()
+                ),
+            });
+        }
+        tch::no_grad(|| var.copy_(&src.to_device(var.device()).to_kind(var.kind())));
+    }
+    Ok(())
+}
+
+/// Loads torchvision-named trunk weights (e.g. ImageNet ResNet18 converted to safetensors or
+/// .ot); the regressor keeps its initialisation. Returns how many tensors were loaded.
+pub fn load_pretrained_trunk(vs: &mut nn::VarStore, path: &Path) -> Result<usize> {
+    let tensors = if path.extension().is_some_and(|e| e == "safetensors") {
+        Tensor::read_safetensors(path)
+    } else {
+        Tensor::load_multi(path)
+    }
+    .map_err(|e| Error::Torch(format!("{}: {e}", path.display())))?;
+    let file: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
+    let mut loaded = 0;
+    for (name, mut var) in vs.variables() {
+        if name.starts_with("head.") {
+            continue;
+        }
+        let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
+            path: path.into(),
+            field: name.clone(),
+            message: "missing from the pretrained weights".into(),
+        })?;
+        if src.size() != var.size() {
+            return Err(Error::InvalidFile {
+                path: path.into(),
+                field: name.clone(),
+                message: format!(
+                    "shape {:?}, the model has {:?} (width must be 1 for ImageNet weights)",
+                    src.size(),
+                    var.size()
+                ),
+            });
+        }
+        tch::no_grad(|| var.copy_(&src.to_kind(var.kind())));
+        loaded += 1;
+    }
+    Ok(loaded)
+}
+
+fn save_atomic_weights(vs: &nn::VarStore, path: &Path) -> Result<()> {
+    let tmp = path.with_file_name(format!(
+        "tmp-{}",
+        path.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("w.safetensors")
+    ));
+    vs.save(&tmp)
+        .map_err(|e| Error::Torch(format!("{}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+fn git_commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// Evaluates `net` on a split of `ds` (no augmentation, eval-mode batch norm).
+pub fn evaluate(
+    net: &ClfNet,
+    ds: &Dataset,
+    chain: &crate::robot::Chain,
+    cfg: &TrainConfig,
+    w: &LossWeights,
+    device: Device,
+    split: Split,
+) -> Result<EvalMetrics> {
+    let spec = LoaderSpec {
+        dataset: ds.clone(),
+        chain: chain.clone(),
+        split,
+        batch_size: cfg.train.batch_size,
+        eval_fraction: cfg.train.eval_fraction,
+        seed: cfg.train.seed,
+        epoch: 0,
+        augment: None,
+        delta_theta: w.delta_theta,
+        value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
+    };
+    let (rx, handle) = spawn(spec, cfg.train.prefetch);
+    let mut m = EvalMetrics::default();
+    let (mut se_v, mut se_dv, mut re_v, mut re_dv) = (0.0, 0.0, 0.0, 0.0);
+    tch::no_grad(|| -> Result<()> {
+        for batch in rx {
+            let b = batch?;
+            let n = b.thetas.len();
+            let images = ClfNet::prepare_images(&b.images, device);
+            let (v, dv) = (b.value.to_device(device), b.gradient.to_device(device));
+            let parts = clf_loss(net, &images, &b.g7.to_device(device), &v, &dv, w, false);
+            m.loss += parts.total.double_value(&[]) * n as f64;
+            m.data_loss += parts.data.double_value(&[]) * n as f64;
+            m.consistency_loss += parts.consistency.double_value(&[]) * n as f64;
+            let out = parts.outputs;
+            let ev = out.select(1, 0) - &v;
+            let edv = out.narrow(1, 1, 6) - &dv;
+            se_v += ev.square().sum(Kind::Double).double_value(&[]);
+            se_dv += edv.square().sum(Kind::Double).double_value(&[]);
+            re_v += (ev.abs() / v.abs().clamp_min(1e-6))
+                .sum(Kind::Double)
+                .double_value(&[]);
+            let dn = edv.norm_scalaropt_dim(2, [1], false)
+                / dv.norm_scalaropt_dim(2, [1], false).clamp_min(1e-6);
+            re_dv += dn.sum(Kind::Double).double_value(&[]);
+            m.samples += n;
+        }
+        Ok(())
+    })?;
+    let _ = handle.join();
+    let n = m.samples.max(1) as f64;
+    m.loss /= n;
+    m.data_loss /= n;
+    m.consistency_loss /= n;
+    m.rmse_v = (se_v / n).sqrt();
+    m.rmse_dv = (se_dv / (6.0 * n)).sqrt();
+    m.mre_v = re_v / n;
+    m.mre_dv = re_dv / n;
+    Ok(m)
+}
+
+/// The outcome of a training run.
+#[derive(Debug, Clone)]
+pub struct TrainReport {
+    pub state: TrainState,
+    pub history: Vec<EpochMetrics>,
+    pub best: PathBuf,
+    pub last: PathBuf,
+}
+
+/// Trains one model (global or local, as the dataset says).
+pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
+    let ds = Dataset::open(&opts.data)?;
+    let m = &ds.manifest;
+    if m.image_size != cfg.input_size {
+        return Err(Error::InvalidFile {
+            path: opts.data.join("manifest.json"),
+            field: "image_size".into(),
+            message: format!(
+                "the dataset's images are {0}×{0} px, the training config expects input_size = {1}",
+                m.image_size, cfg.input_size
+            ),
+        });
+    }
+    if cfg.train.threads > 0 {
+        tch::set_num_threads(cfg.train.threads as i32);
+    }
+    let device = Device::cuda_if_available();
+    let gamma = if opts.siamese {
+        match m.view {
+            ViewKind::Global => cfg.loss.gamma_global,
+            ViewKind::Local => cfg.loss.gamma_local,
+        }
+    } else {
+        0.0
+    };
+    let weights = LossWeights {
+        alpha: cfg.loss.alpha,
+        beta: cfg.loss.beta,
+        gamma,
+        delta_theta: cfg.loss.delta_theta,
+    };
+    let epochs = opts.epochs.unwrap_or(cfg.train.epochs);
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    let last = opts.out.join("last.safetensors");
+    let best = opts.out.join("best.safetensors");
+    let adam_path = opts.out.join("last.adam.safetensors");
+    let metrics_path = opts.out.join("metrics.jsonl");
+
+    tch::manual_seed(cfg.train.seed as i64);
+    let mut vs = nn::VarStore::new(device);
+    let net = ClfNet::new(&vs.root(), &cfg.model);
+    let mut adam = Adam::new(&vs, cfg.train.lr);
+    let chain = RobotModel::ur5().chain;
+    let mut history: Vec<EpochMetrics> = Vec::new();
+    let mut state = TrainState {
+        epoch: 0,
+        lr: cfg.train.lr,
+        best_eval_loss: f64::INFINITY,
+        best_epoch: 0,
+        epochs_since_lr_change: 0,
+        epochs_since_best: 0,
+        adam_step: 0,
+        stopped_early: false,
+    };
+    if opts.resume && last.exists() {
+        let meta = CheckpointMeta::from_file(&meta_path(&last))?;
+        if meta.siamese != opts.siamese
+            || meta.model != cfg.model
+            || meta.dataset_config_hash != m.config_hash
+        {
+            return Err(Error::InvalidFile { path: meta_path(&last), field: "checkpoint".into(), message: "was trained with another config, dataset or --siamese setting; use another --out".into() });
+        }
+        load_weights(&mut vs, &last)?;
+        adam.load(&adam_path, meta.state.adam_step)?;
+        state = meta.state.clone();
+        adam.lr = state.lr;
+        // Keep the metrics of completed epochs only.
+        if let Ok(text) = std::fs::read_to_string(&metrics_path) {
+            history = text
+                .lines()
+                .filter_map(|l| serde_json::from_str::<EpochMetrics>(l).ok())
+                .filter(|e| e.epoch <= state.epoch)
+                .collect();
+        }
+    } else {
+        if last.exists() && !opts.resume {
+            return Err(Error::InvalidFile {
+                path: last.clone(),
+                field: "--out".into(),
+                message: "holds a checkpoint; pass --resume to continue it or use another folder"
+                    .into(),
+            });
+        }
+        if let Some(p) = &opts.pretrained {
+            load_pretrained_trunk(&mut vs, p)?;
+        }
+    }
+    rewrite_metrics(&metrics_path, &history)?;
+
+    let meta_for = |state: &TrainState, metrics: Option<&EpochMetrics>| CheckpointMeta {
+        format: CHECKPOINT_FORMAT.into(),
+        model: cfg.model.clone(),
+        input_size: cfg.input_size,
+        view: m.view,
+        siamese: opts.siamese,
+        weights,
+        value_target: cfg.loss.value_target,
+        train_config: cfg.clone(),
+        dataset: opts.data.display().to_string(),
+        dataset_config_hash: m.config_hash.clone(),
+        state: state.clone(),
+        metrics: metrics.cloned(),
+        git_commit: git_commit(),
+        crate_version: env!("CARGO_PKG_VERSION").into(),
+    };
+
+    while state.epoch < epochs && !state.stopped_early {
+        let epoch = state.epoch + 1;
+        let t0 = Instant::now();
+        let spec = LoaderSpec {
+            dataset: ds.clone(),
+            chain: chain.clone(),
+            split: Split::Train,
+            batch_size: cfg.train.batch_size,
+            eval_fraction: cfg.train.eval_fraction,
+            seed: cfg.train.seed,
+            epoch: epoch as u64,
+            augment: Some(cfg.augment.clone()),
+            delta_theta: weights.delta_theta,
+            value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
+        };
+        let (rx, handle) = spawn(spec, cfg.train.prefetch);
+        let bar = if opts.progress {
+            indicatif::ProgressBar::new(ds.len() as u64)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        bar.set_style(indicatif::ProgressStyle::with_template("epoch {prefix} [{elapsed_precise}] {wide_bar} {pos}/{len}  {per_sec}  ETA {eta}  {msg}").expect("template"));
+        bar.set_prefix(format!("{epoch}/{epochs}"));
+        let (mut sum, mut sum_d, mut sum_c, mut n) = (0.0, 0.0, 0.0, 0usize);
+        for batch in rx {
+            let b = batch?;
+            let bs = b.thetas.len();
+            if bs < 2 {
+                continue; // batch norm needs two samples in training mode
+            }
+            let images = ClfNet::prepare_images(&b.images, device);
+            let parts = clf_loss(
+                &net,
+                &images,
+                &b.g7.to_device(device),
+                &b.value.to_device(device),
+                &b.gradient.to_device(device),
+                &weights,
+                true,
+            );
+            let loss = parts.total.double_value(&[]);
+            if !loss.is_finite() {
+                return Err(Error::InvalidFile {
+                    path: opts.out.clone(),
+                    field: "loss".into(),
+                    message: format!("the loss became {loss} in epoch {epoch}; training stopped, the last good checkpoint is {}", last.display()),
+                });
+            }
+            adam.zero_grad();
+            parts.total.backward();
+            adam.step();
+            sum += loss * bs as f64;
+            sum_d += parts.data.double_value(&[]) * bs as f64;
+            sum_c += parts.consistency.double_value(&[]) * bs as f64;
+            n += bs;
+            bar.inc(bs as u64);
+            bar.set_message(format!("loss {:.4}", sum / n as f64));
+        }
+        let _ = handle.join();
+        let train_seconds = t0.elapsed().as_secs_f64();
+        bar.finish_and_clear();
+        let eval = evaluate(&net, &ds, &chain, cfg, &weights, device, Split::Eval)?;
+        let nf = n.max(1) as f64;
+        let em = EpochMetrics {
+            epoch,
+            lr: adam.lr,
+            train_loss: sum / nf,
+            train_data_loss: sum_d / nf,
+            train_consistency_loss: sum_c / nf,
+            train_samples_per_s: n as f64 / train_seconds,
+            eval,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        // Plateau schedule on the evaluation loss.
+        state.epoch = epoch;
+        if em.eval.loss < state.best_eval_loss {
+            state.best_eval_loss = em.eval.loss;
+            state.best_epoch = epoch;
+            state.epochs_since_best = 0;
+            state.epochs_since_lr_change = 0;
+        } else {
+            state.epochs_since_best += 1;
+            state.epochs_since_lr_change += 1;
+            if state.epochs_since_lr_change >= cfg.train.lr_patience {
+                adam.lr *= cfg.train.lr_factor;
+                state.epochs_since_lr_change = 0;
+            }
+            if state.epochs_since_best >= cfg.train.early_stop_patience {
+                state.stopped_early = true;
+            }
+        }
+        state.lr = adam.lr;
+        state.adam_step = adam.step;
+        // Checkpoint: weights and optimizer first, the JSON that points at them last.
+        save_atomic_weights(&vs, &last)?;
+        adam.save(&opts.out.join("tmp-last.adam.safetensors"))?;
+        std::fs::rename(opts.out.join("tmp-last.adam.safetensors"), &adam_path)
+            .map_err(|e| Error::io(&adam_path, e))?;
+        if state.best_epoch == epoch {
+            save_atomic_weights(&vs, &best)?;
+            crate::io::write_atomic(
+                &meta_path(&best),
+                serde_json::to_string_pretty(&meta_for(&state, Some(&em)))
+                    .expect("json")
+                    .as_bytes(),
+            )?;
+        }
+        crate::io::write_atomic(
+            &meta_path(&last),
+            serde_json::to_string_pretty(&meta_for(&state, Some(&em)))
+                .expect("json")
+                .as_bytes(),
+        )?;
+        history.push(em.clone());
+        rewrite_metrics(&metrics_path, &history)?;
+        super::plot::loss_plot(&history).save_png(opts.out.join("loss.png"))?;
+        if opts.progress {
+            eprintln!(
+                "epoch {epoch}: train {:.4} (ℓ_D {:.4}, ℓ_C {:.4}) eval {:.4} RMSE V {:.3} dV {:.3}  lr {:.1e}  {:.0} samples/s",
+                em.train_loss, em.train_data_loss, em.train_consistency_loss, em.eval.loss, em.eval.rmse_v, em.eval.rmse_dv, em.lr, em.train_samples_per_s
+            );
+        }
+    }
+    Ok(TrainReport {
+        state,
+        history,
+        best,
+        last,
+    })
+}
+
+fn rewrite_metrics(path: &Path, history: &[EpochMetrics]) -> Result<()> {
+    let mut text = Vec::new();
+    for e in history {
+        writeln!(text, "{}", serde_json::to_string(e).expect("json")).expect("vec write");
+    }
+    crate::io::write_atomic(path, &text)
+}

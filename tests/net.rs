@@ -1,0 +1,155 @@
+//! The network: torchvision-compatible trunk, the Siamese loss against a direct computation,
+//! and γ = 0 really being vanilla regression.
+
+mod common;
+
+use clf::net::{
+    clf_loss, joint_descriptors, siamese_descriptors, ClfNet, LossWeights, ModelConfig,
+};
+use tch::{nn, Device, Kind, Tensor};
+
+fn small() -> ModelConfig {
+    ModelConfig {
+        width: 0.125,
+        hidden: [64, 32],
+    }
+}
+
+#[test]
+fn trunk_matches_torchvision_resnet18() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let _net = ClfNet::new(&vs.root(), &ModelConfig::default());
+    let vars = vs.variables();
+    let trunk: i64 = vs
+        .trainable_variables()
+        .iter()
+        .map(|t| t.numel() as i64)
+        .sum::<i64>()
+        - vars
+            .iter()
+            .filter(|(k, _)| k.starts_with("head."))
+            .map(|(_, t)| t.numel() as i64)
+            .sum::<i64>();
+    // torchvision resnet18: 11 689 512 parameters, of which 513 000 in its final fc layer.
+    assert_eq!(trunk, 11_176_512);
+    for (name, shape) in [
+        ("conv1.weight", vec![64, 3, 7, 7]),
+        ("bn1.running_mean", vec![64]),
+        ("layer1.0.conv1.weight", vec![64, 64, 3, 3]),
+        ("layer2.0.downsample.0.weight", vec![128, 64, 1, 1]),
+        ("layer2.0.downsample.1.running_var", vec![128]),
+        ("layer4.1.conv2.weight", vec![512, 512, 3, 3]),
+        ("layer4.1.bn2.bias", vec![512]),
+        ("head.fc1.weight", vec![2048, 512 + 72]),
+        ("head.fc3.bias", vec![7]),
+    ] {
+        let t = vars
+            .get(name)
+            .unwrap_or_else(|| panic!("no parameter {name}"));
+        assert_eq!(t.size(), shape, "{name}");
+    }
+    assert!(!vars.contains_key("fc.weight"));
+}
+
+fn batch(b: usize) -> (Tensor, Vec<[f32; 6]>, Tensor, Tensor) {
+    tch::manual_seed(3);
+    let images = Tensor::randn([b as i64, 3, 32, 32], (Kind::Float, Device::Cpu));
+    let mut rng = common::rng(4);
+    let thetas: Vec<[f32; 6]> = (0..b)
+        .map(|_| common::random_theta(&mut rng).map(|x| x as f32).into())
+        .collect();
+    let v = Tensor::rand([b as i64], (Kind::Float, Device::Cpu));
+    let dv = Tensor::randn([b as i64, 6], (Kind::Float, Device::Cpu));
+    (images, thetas, v, dv)
+}
+
+#[test]
+fn consistency_loss_equals_seven_separate_passes() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new(&vs.root(), &small());
+    let chain = common::ur5().chain;
+    let (images, thetas, v, dv) = batch(5);
+    let w = LossWeights {
+        alpha: 1.0,
+        beta: 6.0,
+        gamma: 0.5,
+        delta_theta: 0.05,
+    };
+    let parts = clf_loss(
+        &net,
+        &images,
+        &siamese_descriptors(&chain, &thetas, 0.05),
+        &v,
+        &dv,
+        &w,
+        false,
+    );
+    let base = net.forward(&images, &joint_descriptors(&chain, &thetas), false);
+    let mut direct = 0.0;
+    for i in 0..6 {
+        let pert: Vec<[f32; 6]> = thetas
+            .iter()
+            .map(|t| {
+                let mut p = *t;
+                p[i] += 0.05;
+                p
+            })
+            .collect();
+        let out = net.forward(&images, &joint_descriptors(&chain, &pert), false);
+        let fd = (out.select(1, 0) - base.select(1, 0)) / 0.05;
+        let d: f64 = (base.select(1, 1 + i as i64) - fd)
+            .square()
+            .sum(Kind::Float)
+            .double_value(&[]);
+        direct += d;
+    }
+    direct /= 6.0 * 5.0;
+    let got = parts.consistency.double_value(&[]);
+    assert!(
+        (got - direct).abs() < 1e-4 * direct.max(1e-6),
+        "{got} vs {direct}"
+    );
+    let data = ((base.select(1, 0) - &v).square().mean(Kind::Float)
+        + (base.narrow(1, 1, 6) - &dv).square().mean(Kind::Float) * 6.0)
+        .double_value(&[]);
+    assert!((parts.data.double_value(&[]) - data).abs() < 1e-5 * data);
+    let total = parts.total.double_value(&[]);
+    assert!((total - (data + 0.5 * direct)).abs() < 1e-4 * total);
+}
+
+#[test]
+fn with_gamma_zero_the_gradient_ignores_the_consistency_term() {
+    let chain = common::ur5().chain;
+    let (images, thetas, v, dv) = batch(4);
+    let g7 = siamese_descriptors(&chain, &thetas, 0.05);
+    let grads = |gamma: f64, data_only: bool| {
+        tch::manual_seed(11);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = ClfNet::new(&vs.root(), &small());
+        let w = LossWeights {
+            alpha: 1.0,
+            beta: 6.0,
+            gamma,
+            delta_theta: 0.05,
+        };
+        let p = clf_loss(&net, &images, &g7, &v, &dv, &w, true);
+        if data_only {
+            p.data.backward()
+        } else {
+            p.total.backward()
+        }
+        vs.trainable_variables()
+            .iter()
+            .map(|t| t.grad().flatten(0, -1))
+            .collect::<Vec<_>>()
+    };
+    let (a, b, c) = (grads(0.0, false), grads(0.0, true), grads(0.5, false));
+    let diff = |x: &[Tensor], y: &[Tensor]| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| (p - q).abs().max().double_value(&[]))
+            .fold(0.0, f64::max)
+    };
+    assert_eq!(diff(&a, &b), 0.0);
+    assert!(diff(&a, &c) > 1e-6);
+}

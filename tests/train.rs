@@ -1,0 +1,242 @@
+//! Training: it learns, checkpoints round-trip, resume is exact, bad input is refused.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+use clf::net::{joint_descriptors, ClfNet};
+use clf::train::{
+    augment, load_weights, train, AugmentConfig, EpochMetrics, TrainConfig, TrainOptions,
+};
+use tch::{nn, Device, Tensor};
+
+const TINY_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
+const TINY_TRAIN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
+
+fn dataset(dir: &Path, samples: usize) -> PathBuf {
+    let mut cfg = DatasetConfig::from_file(TINY_DATA).unwrap();
+    cfg.dataset.global_samples = samples;
+    cfg.dataset.shard_size = 64;
+    let out = dir.join("data");
+    let opts = GenerateOptions {
+        view: ViewKind::Global,
+        out: out.clone(),
+        resume: false,
+        slice: None,
+        progress: false,
+        max_new_shards: None,
+    };
+    generate(&cfg, &opts).unwrap();
+    out
+}
+
+fn opts(data: &Path, out: &Path, epochs: usize) -> TrainOptions {
+    TrainOptions {
+        data: data.to_path_buf(),
+        out: out.to_path_buf(),
+        siamese: true,
+        resume: false,
+        pretrained: None,
+        epochs: Some(epochs),
+        progress: false,
+    }
+}
+
+#[test]
+fn training_reduces_the_evaluation_loss() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 480);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let r = train(&cfg, &opts(&data, &dir.path().join("run"), 8)).unwrap();
+    let first = r.history.first().unwrap().eval.loss;
+    let best = r
+        .history
+        .iter()
+        .map(|e| e.eval.loss)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        best < 0.8 * first,
+        "eval loss {first:.3} -> best {best:.3}: not a substantial improvement"
+    );
+    assert!(r
+        .history
+        .iter()
+        .all(|e| e.eval.samples > 0 && e.eval.samples < 480));
+    // Outputs written.
+    for f in [
+        "best.safetensors",
+        "best.json",
+        "last.safetensors",
+        "last.json",
+        "last.adam.safetensors",
+        "metrics.jsonl",
+        "loss.png",
+    ] {
+        assert!(dir.path().join("run").join(f).exists(), "{f}");
+    }
+    let lines = std::fs::read_to_string(dir.path().join("run/metrics.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 8);
+}
+
+#[test]
+fn checkpoint_round_trip_gives_identical_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 96);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let run = dir.path().join("run");
+    train(&cfg, &opts(&data, &run, 1)).unwrap();
+    let chain = common::ur5().chain;
+    let thetas = vec![
+        [0.1f32, -1.2, 1.3, -1.6, -1.5, 0.2],
+        [0.4, -1.0, 1.1, -1.9, -1.4, -0.3],
+    ];
+    tch::manual_seed(9);
+    let images = Tensor::randn([2, 3, 32, 32], (tch::Kind::Float, Device::Cpu));
+    let outputs = |path: &Path| {
+        let mut vs = nn::VarStore::new(Device::Cpu);
+        let net = ClfNet::new(&vs.root(), &cfg.model);
+        load_weights(&mut vs, path).unwrap();
+        net.forward(&images, &joint_descriptors(&chain, &thetas), false)
+    };
+    let a = outputs(&run.join("last.safetensors"));
+    let b = outputs(&run.join("last.safetensors"));
+    assert!(a.abs().sum(tch::Kind::Double).double_value(&[]) > 0.0);
+    assert!(a.equal(&b));
+    // A model of another architecture refuses the checkpoint, naming the parameter.
+    let mut other = cfg.model.clone();
+    other.width = 0.25;
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let _ = ClfNet::new(&vs.root(), &other);
+    let e = load_weights(&mut vs, &run.join("last.safetensors"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("another architecture") && e.contains("last.safetensors"),
+        "{e}"
+    );
+}
+
+#[test]
+fn resume_gives_the_same_next_epoch_as_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 160);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let whole = train(&cfg, &opts(&data, &dir.path().join("whole"), 3)).unwrap();
+    let part = dir.path().join("part");
+    train(&cfg, &opts(&data, &part, 2)).unwrap();
+    // Without --resume an existing run is refused.
+    assert!(train(&cfg, &opts(&data, &part, 3))
+        .unwrap_err()
+        .to_string()
+        .contains("--resume"));
+    let mut o = opts(&data, &part, 3);
+    o.resume = true;
+    let resumed = train(&cfg, &o).unwrap();
+    let (a, b): (&EpochMetrics, &EpochMetrics) = (&whole.history[2], &resumed.history[2]);
+    assert_eq!(resumed.history.len(), 3);
+    assert!(
+        (a.train_loss - b.train_loss).abs() <= 1e-9 * a.train_loss,
+        "{} vs {}",
+        a.train_loss,
+        b.train_loss
+    );
+    assert!(
+        (a.eval.loss - b.eval.loss).abs() <= 1e-9 * a.eval.loss,
+        "{} vs {}",
+        a.eval.loss,
+        b.eval.loss
+    );
+}
+
+#[test]
+fn bad_inputs_are_refused_with_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 64);
+    // Wrong image size for the config.
+    let mut cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    cfg.input_size = 48;
+    let e = train(&cfg, &opts(&data, &dir.path().join("a"), 1))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("32×32") && e.contains("input_size = 48"), "{e}");
+    // NaN: a checkpoint whose weights are NaN stops training with a message, and the
+    // checkpoint files are left as they were.
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let run = dir.path().join("nan");
+    train(&cfg, &opts(&data, &run, 1)).unwrap();
+    let w = run.join("last.safetensors");
+    let tensors: Vec<(String, Tensor)> = Tensor::read_safetensors(&w).unwrap();
+    let poisoned: Vec<(String, Tensor)> = tensors
+        .into_iter()
+        .map(|(n, t)| {
+            if n == "head.fc3.bias" {
+                (n, t.fill(f64::NAN))
+            } else {
+                (n, t)
+            }
+        })
+        .collect();
+    Tensor::write_safetensors(&poisoned, &w).unwrap();
+    let before = std::fs::read(&w).unwrap();
+    let mut o = opts(&data, &run, 2);
+    o.resume = true;
+    let e = train(&cfg, &o).unwrap_err().to_string();
+    assert!(
+        e.contains("the loss became NaN") && e.contains("last good checkpoint"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&w).unwrap(), before);
+    // Bad config values.
+    let text = std::fs::read_to_string(TINY_TRAIN).unwrap();
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, text.replacen("batch_size = 16", "batch_size = 1", 1)).unwrap();
+    assert!(TrainConfig::from_file(&path)
+        .unwrap_err()
+        .to_string()
+        .contains("train.batch_size"));
+    std::fs::write(&path, text.replacen("[model]", "[model]\ndepth = 34", 1)).unwrap();
+    assert!(TrainConfig::from_file(&path)
+        .unwrap_err()
+        .to_string()
+        .contains("unknown field `depth`"));
+}
+
+#[test]
+fn augmentation_is_the_identity_when_neutral_and_bounded_otherwise() {
+    let mut rng = common::rng(1);
+    let n = 24;
+    let src: Vec<u8> = (0..n * n * 3).map(|i| ((i * 37) % 251) as u8).collect();
+    let neutral = AugmentConfig {
+        enabled: true,
+        crop_fraction: 1.0,
+        rotation_deg: 0.0,
+        brightness: 0.0,
+        contrast: 0.0,
+        saturation: 0.0,
+        hue: 0.0,
+    };
+    let mut out = vec![0u8; src.len()];
+    augment(&src, n, &neutral, &mut rng, &mut out);
+    let max_diff = src
+        .iter()
+        .zip(&out)
+        .map(|(a, b)| (*a as i32 - *b as i32).abs())
+        .max()
+        .unwrap();
+    assert!(
+        max_diff <= 1,
+        "neutral augmentation changed pixels by {max_diff}"
+    );
+    // Brightness alone scales the mean by at most 10 %.
+    let bright = AugmentConfig {
+        brightness: 0.1,
+        ..neutral
+    };
+    let mean = |v: &[u8]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+    for _ in 0..20 {
+        augment(&src, n, &bright, &mut rng, &mut out);
+        let r = mean(&out) / mean(&src);
+        assert!((0.89..=1.11).contains(&r), "{r}");
+    }
+}
