@@ -155,3 +155,66 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
     })
     .collect()
 }
+
+/// Network benchmarks: one Siamese training step (forward, ℓ_D + γ ℓ_C, backward, Adam) of
+/// the quarter-width ResNet18 at N = 128, batch 32, on synthetic inputs; and one batch-1
+/// forward pass of the same network (`infer_global`).
+pub fn run_network(round: Duration) -> Vec<BenchResult> {
+    use crate::net::{clf_loss, siamese_descriptors, ClfNet, LossWeights, ModelConfig};
+    use crate::policy::Policy;
+    use tch::{nn, Device, Kind, Tensor};
+    let model = ModelConfig {
+        width: 0.25,
+        hidden: [2048, 1024],
+    };
+    let device = Device::Cpu;
+    tch::manual_seed(0);
+    let vs = nn::VarStore::new(device);
+    let net = ClfNet::new(&vs.root(), &model);
+    let mut adam = crate::train::Adam::new(&vs, 1e-3);
+    let chain = RobotModel::ur5().chain;
+    let b = 32;
+    let images = Tensor::randint(255, [b, 128, 128, 3], (Kind::Uint8, device));
+    let thetas: Vec<[f32; 6]> = (0..b)
+        .map(|k| [0.01 * k as f32, -1.2, 1.3, -1.6, -1.5, 0.2])
+        .collect();
+    let g7 = siamese_descriptors(&chain, &thetas, 0.05);
+    let v = Tensor::rand([b], (Kind::Float, device));
+    let dv = Tensor::randn([b, 6], (Kind::Float, device));
+    let w = LossWeights {
+        alpha: 1.0,
+        beta: 6.0,
+        gamma: 0.5,
+        delta_theta: 0.05,
+    };
+    let mut step = || {
+        let x = ClfNet::prepare_images(&images, device);
+        let parts = clf_loss(&net, &x, &g7, &v, &dv, &w, true);
+        adam.zero_grad();
+        parts.total.backward();
+        adam.step();
+    };
+    for _ in 0..2 {
+        step(); // warm-up
+    }
+    let train_ns = time_ns(round, |_| step());
+    let policy = Policy::untrained(&model, 128, device);
+    let image = crate::render::RgbImage::new(128, 128);
+    let theta = JointAngles::from(crate::HOME_THETA);
+    for _ in 0..3 {
+        let _ = policy.infer(&image, &theta);
+    }
+    let infer_ns = time_ns(round, |_| {
+        black_box(policy.infer(&image, &theta).ok());
+    });
+    vec![
+        BenchResult {
+            name: "train_step".into(),
+            ns_per_call: train_ns,
+        },
+        BenchResult {
+            name: "infer_global".into(),
+            ns_per_call: infer_ns,
+        },
+    ]
+}

@@ -7,6 +7,7 @@ mod error;
 pub mod eval;
 pub mod io;
 pub mod net;
+pub mod policy;
 pub mod render;
 pub mod robot;
 pub mod scene;

@@ -172,6 +172,9 @@ enum Command {
         /// Milliseconds per timing round.
         #[arg(long, default_value_t = 40)]
         round_ms: u64,
+        /// libtorch CPU threads for the network benchmarks (0 = libtorch's default).
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
     },
     /// What libtorch this build links, and which devices it sees.
     Info,
@@ -357,12 +360,20 @@ fn run(cli: Cli) -> Result<()> {
             dt,
             duration,
         } => demo(&model, scene, clf_params(eta)?, dt, duration)?,
-        Command::Bench { json, round_ms } => {
+        Command::Bench {
+            json,
+            round_ms,
+            threads: threads_arg,
+        } => {
             let round = Duration::from_millis(round_ms);
             let mut results = clf::bench::run_kinematics(&model, round);
             let renderer =
                 clf::render::SceneRenderer::new(model.clone(), clf::render::SimConfig::default())?;
             results.extend(clf::bench::run_render(&renderer, round));
+            if threads_arg > 0 {
+                tch::set_num_threads(threads_arg as i32);
+            }
+            results.extend(clf::bench::run_network(round));
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
             if json {
                 let mut m = serde_json::Map::new();

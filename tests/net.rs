@@ -52,14 +52,19 @@ fn trunk_matches_torchvision_resnet18() {
 }
 
 fn batch(b: usize) -> (Tensor, Vec<[f32; 6]>, Tensor, Tensor) {
-    tch::manual_seed(3);
-    let images = Tensor::randn([b as i64, 3, 32, 32], (Kind::Float, Device::Cpu));
+    let images = clf::net::with_torch_seed(3, || {
+        Tensor::randn([b as i64, 3, 32, 32], (Kind::Float, Device::Cpu))
+    });
     let mut rng = common::rng(4);
     let thetas: Vec<[f32; 6]> = (0..b)
         .map(|_| common::random_theta(&mut rng).map(|x| x as f32).into())
         .collect();
-    let v = Tensor::rand([b as i64], (Kind::Float, Device::Cpu));
-    let dv = Tensor::randn([b as i64, 6], (Kind::Float, Device::Cpu));
+    let (v, dv) = clf::net::with_torch_seed(5, || {
+        (
+            Tensor::rand([b as i64], (Kind::Float, Device::Cpu)),
+            Tensor::randn([b as i64, 6], (Kind::Float, Device::Cpu)),
+        )
+    });
     (images, thetas, v, dv)
 }
 
@@ -122,10 +127,14 @@ fn with_gamma_zero_the_gradient_ignores_the_consistency_term() {
     let chain = common::ur5().chain;
     let (images, thetas, v, dv) = batch(4);
     let g7 = siamese_descriptors(&chain, &thetas, 0.05);
+    // One network for all three (tests run in parallel and share libtorch's global RNG, so
+    // re-seeding is not enough to rebuild the same weights).
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new(&vs.root(), &small());
     let grads = |gamma: f64, data_only: bool| {
-        tch::manual_seed(11);
-        let vs = nn::VarStore::new(Device::Cpu);
-        let net = ClfNet::new(&vs.root(), &small());
+        for mut t in vs.trainable_variables() {
+            t.zero_grad();
+        }
         let w = LossWeights {
             alpha: 1.0,
             beta: 6.0,
@@ -140,7 +149,7 @@ fn with_gamma_zero_the_gradient_ignores_the_consistency_term() {
         }
         vs.trainable_variables()
             .iter()
-            .map(|t| t.grad().flatten(0, -1))
+            .map(|t| t.grad().flatten(0, -1).copy())
             .collect::<Vec<_>>()
     };
     let (a, b, c) = (grads(0.0, false), grads(0.0, true), grads(0.5, false));

@@ -91,8 +91,9 @@ fn checkpoint_round_trip_gives_identical_outputs() {
         [0.1f32, -1.2, 1.3, -1.6, -1.5, 0.2],
         [0.4, -1.0, 1.1, -1.9, -1.4, -0.3],
     ];
-    tch::manual_seed(9);
-    let images = Tensor::randn([2, 3, 32, 32], (tch::Kind::Float, Device::Cpu));
+    let images = clf::net::with_torch_seed(9, || {
+        Tensor::randn([2, 3, 32, 32], (tch::Kind::Float, Device::Cpu))
+    });
     let outputs = |path: &Path| {
         let mut vs = nn::VarStore::new(Device::Cpu);
         let net = ClfNet::new(&vs.root(), &cfg.model);

@@ -45,7 +45,7 @@ pub fn clf_loss(
 ) -> LossParts {
     let b = images.size()[0];
     let features = net.features(images, train);
-    let out = net.head(&features.repeat([7, 1]), g7).view([7, b, 7]);
+    let out = net.head_shared(&features, g7, 7).view([7, b, 7]);
     let base = out.get(0);
     let v_hat = base.select(1, 0);
     let dv_hat = base.narrow(1, 1, 6);

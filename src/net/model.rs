@@ -45,7 +45,21 @@ pub struct ClfNet {
 }
 
 impl ClfNet {
+    /// Builds the network; its initial weights come from libtorch's global generator, drawn
+    /// under [`super::torch_rng_lock`] so no concurrent draw interleaves.
     pub fn new(root: &nn::Path, cfg: &ModelConfig) -> Self {
+        let _guard = super::torch_rng_lock();
+        Self::build(root, cfg)
+    }
+
+    /// Builds the network with initial weights from seed `seed` (reproducible).
+    pub fn new_seeded(root: &nn::Path, cfg: &ModelConfig, seed: u64) -> Self {
+        let _guard = super::torch_rng_lock();
+        tch::manual_seed(seed as i64);
+        Self::build(root, cfg)
+    }
+
+    fn build(root: &nn::Path, cfg: &ModelConfig) -> Self {
         let feature_dim = stage_channels(cfg.width)[3];
         let head = root / "head";
         let input = feature_dim + JOINT_DESCRIPTOR_LEN as i64;
@@ -90,6 +104,25 @@ impl ClfNet {
     pub fn head(&self, features: &Tensor, g: &Tensor) -> Tensor {
         Tensor::cat(&[features.shallow_clone(), l2_normalise(g)], 1)
             .apply(&self.fc1)
+            .relu()
+            .apply(&self.fc2)
+            .relu()
+            .apply(&self.fc3)
+    }
+
+    /// The head for `copies` joint vectors per image, sharing the image features: features
+    /// [B, F], g [copies·B, 72] (block i holds the i-th joint vector of every image) →
+    /// [copies·B, 7]. Identical to `head(features.repeat([copies, 1]), g)`, but the image part
+    /// of FC1 is computed once per image: FC1(f ⊕ g) = W_f f + W_g g + b.
+    pub fn head_shared(&self, features: &Tensor, g: &Tensor, copies: i64) -> Tensor {
+        let f_dim = self.feature_dim;
+        let w = &self.fc1.ws;
+        let from_image = features.matmul(&w.narrow(1, 0, f_dim).tr());
+        let mut from_joints = l2_normalise(g).matmul(&w.narrow(1, f_dim, w.size()[1] - f_dim).tr());
+        if let Some(b) = &self.fc1.bs {
+            from_joints = from_joints + b;
+        }
+        (from_image.repeat([copies, 1]) + from_joints)
             .relu()
             .apply(&self.fc2)
             .relu()

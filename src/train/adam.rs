@@ -56,22 +56,33 @@ impl Adam {
         }
     }
 
-    /// One update with the current gradients.
+    /// One update with the current gradients (which it overwrites: they are zeroed before
+    /// the next backward pass anyway). In-place, fused ops, one temporary per tensor:
+    /// m ← lerp(m, g, 1 − β1); v ← β2 v + (1 − β2) g²; p ← p − lr/c1 · m / (√(v/c2) + ε).
     pub fn step(&mut self) {
         self.step += 1;
         let (b1, b2) = (self.beta1, self.beta2);
         let c1 = 1.0 - b1.powi(self.step as i32);
         let c2 = 1.0 - b2.powi(self.step as i32);
+        let step_size = self.lr / c1;
+        // denom·(−1/step_size) = √v · k1 + k2, so that p += m / denom' is the update.
+        let k1 = -1.0 / (step_size * c2.sqrt());
+        let k2 = -self.eps / step_size;
+        let sqrt_one_minus_b2 = (1.0 - b2).sqrt();
         tch::no_grad(|| {
             for ((p, m), v) in self.params.iter_mut().zip(&mut self.m).zip(&mut self.v) {
-                let g = p.grad();
+                let mut g = p.grad();
                 if !g.defined() {
                     continue;
                 }
-                let _ = m.g_mul_scalar_(b1).g_add_(&(&g * (1.0 - b1)));
-                let _ = v.g_mul_scalar_(b2).g_add_(&(g.square() * (1.0 - b2)));
-                let denom = (&*v / c2).sqrt() + self.eps;
-                let _ = p.g_sub_(&(&*m / &denom * (self.lr / c1)));
+                let _ = m.lerp_(&g, 1.0 - b1);
+                let _ = g.g_mul_scalar_(sqrt_one_minus_b2);
+                let _ = v.g_mul_scalar_(b2);
+                let _ = v.addcmul_(&g, &g);
+                let mut denom = v.sqrt();
+                let _ = denom.g_mul_scalar_(k1);
+                let _ = denom.g_add_scalar_(k2);
+                let _ = p.addcdiv_(m, &denom);
             }
         });
     }

@@ -311,9 +311,8 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     let adam_path = opts.out.join("last.adam.safetensors");
     let metrics_path = opts.out.join("metrics.jsonl");
 
-    tch::manual_seed(cfg.train.seed as i64);
     let mut vs = nn::VarStore::new(device);
-    let net = ClfNet::new(&vs.root(), &cfg.model);
+    let net = ClfNet::new_seeded(&vs.root(), &cfg.model, cfg.train.seed);
     let mut adam = Adam::new(&vs, cfg.train.lr);
     let chain = RobotModel::ur5().chain;
     let mut history: Vec<EpochMetrics> = Vec::new();

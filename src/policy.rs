@@ -1,0 +1,99 @@
+//! The inference API for the servo: a trained checkpoint mapping (image, θ) → (V̂, ∂V̂).
+
+use std::path::Path;
+
+use tch::{nn, Device, Kind, Tensor};
+
+use crate::dataset::ViewKind;
+use crate::net::{joint_descriptors, ClfNet, ModelConfig};
+use crate::render::RgbImage;
+use crate::robot::{Chain, JointAngles, RobotModel};
+use crate::train::{load_weights, meta_path, CheckpointMeta};
+use crate::{Error, Result};
+
+/// A network's estimate at one (image, θ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// V̂.
+    pub value: f64,
+    /// ∂V̂ (rad⁻¹).
+    pub gradient: [f64; 6],
+}
+
+/// A loaded cLf regressor in evaluation mode.
+pub struct Policy {
+    net: ClfNet,
+    _vs: nn::VarStore,
+    chain: Chain,
+    device: Device,
+    pub input_size: usize,
+    pub view: Option<ViewKind>,
+}
+
+impl Policy {
+    /// Loads `best.safetensors` (or any checkpoint) with its JSON.
+    pub fn load(weights: &Path) -> Result<Self> {
+        let meta = CheckpointMeta::from_file(&meta_path(weights))?;
+        let device = Device::cuda_if_available();
+        let mut vs = nn::VarStore::new(device);
+        let net = ClfNet::new(&vs.root(), &meta.model);
+        load_weights(&mut vs, weights)?;
+        Ok(Policy {
+            net,
+            _vs: vs,
+            chain: RobotModel::ur5().chain,
+            device,
+            input_size: meta.input_size,
+            view: Some(meta.view),
+        })
+    }
+
+    /// A randomly initialised network (benchmarks).
+    pub fn untrained(model: &ModelConfig, input_size: usize, device: Device) -> Self {
+        let vs = nn::VarStore::new(device);
+        let net = ClfNet::new(&vs.root(), model);
+        Policy {
+            net,
+            _vs: vs,
+            chain: RobotModel::ur5().chain,
+            device,
+            input_size,
+            view: None,
+        }
+    }
+
+    /// One batch-1 forward pass: V̂ and ∂V̂ for an N × N RGB8 image taken at θ.
+    pub fn infer(&self, image: &RgbImage, theta: &JointAngles) -> Result<Estimate> {
+        if image.width != self.input_size || image.height != self.input_size {
+            return Err(Error::SizeMismatch {
+                what: "policy input image side".into(),
+                input: image.width,
+                required: self.input_size,
+            });
+        }
+        let n = self.input_size as i64;
+        let out = tch::no_grad(|| {
+            let img = Tensor::from_slice(&image.data).view([1, n, n, 3]);
+            let x = ClfNet::prepare_images(&img, self.device);
+            let t: [f32; 6] = theta.map(|v| v as f32).into();
+            let g = joint_descriptors(&self.chain, &[t]).to_device(self.device);
+            self.net
+                .forward(&x, &g, false)
+                .to_kind(Kind::Double)
+                .to_device(Device::Cpu)
+        });
+        let v: Vec<f64> =
+            Vec::<f64>::try_from(out.view([7])).map_err(|e| Error::Torch(e.to_string()))?;
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(Error::NonFinite {
+                context: "network output".into(),
+                field: "V̂ or ∂V̂".into(),
+                value: f64::NAN,
+            });
+        }
+        Ok(Estimate {
+            value: v[0],
+            gradient: [v[1], v[2], v[3], v[4], v[5], v[6]],
+        })
+    }
+}
