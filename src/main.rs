@@ -175,6 +175,14 @@ enum Command {
         /// libtorch CPU threads for the network benchmarks (0 = libtorch's default).
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Which groups to run.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "kinematics,render,network"
+        )]
+        suite: Vec<BenchSuite>,
     },
     /// What libtorch this build links, and which devices it sees.
     Info,
@@ -213,6 +221,13 @@ enum DatasetCommand {
     Merge { dir: PathBuf },
     /// Check every shard against the manifest's checksums.
     Verify { dir: PathBuf },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BenchSuite {
+    Kinematics,
+    Render,
+    Network,
 }
 
 #[derive(Clone, Copy, ValueEnum)]

@@ -196,8 +196,24 @@ fn bad_input_gives_clear_errors_and_a_failing_exit() {
 
 #[test]
 fn bench_json_names_every_hot_path() {
-    let v = ok_json(&["bench", "--json", "--round-ms", "2"]);
-    for k in ["fk", "jacobian_body", "ik_all", "g_theta", "label"] {
+    let v = ok_json(&[
+        "bench",
+        "--json",
+        "--round-ms",
+        "2",
+        "--suite",
+        "kinematics,render",
+    ]);
+    for k in [
+        "fk",
+        "jacobian_body",
+        "ik_all",
+        "g_theta",
+        "label",
+        "render_raw",
+        "render_global",
+        "render_local",
+    ] {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
     }
     assert!(v["threads"].as_u64().unwrap() >= 1);

@@ -162,3 +162,51 @@ fn with_gamma_zero_the_gradient_ignores_the_consistency_term() {
     assert_eq!(diff(&a, &b), 0.0);
     assert!(diff(&a, &c) > 1e-6);
 }
+
+#[test]
+fn torchvision_resnet18_weights_load_and_compute_the_same_features() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = dir.path().join("tv.safetensors");
+    let check = dir.path().join("check.safetensors");
+    let py = concat!(env!("CARGO_MANIFEST_DIR"), "/.deps/venv/bin/python");
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scripts/convert_torchvision_resnet18.py"
+    );
+    let out = std::process::Command::new(py)
+        .args([
+            script,
+            "--random",
+            weights.to_str().unwrap(),
+            "--check",
+            check.to_str().unwrap(),
+        ])
+        .output()
+        .expect("the venv from scripts/setup has torchvision");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new(&vs.root(), &ModelConfig::default());
+    let loaded = clf::train::load_pretrained_trunk(&mut vs, &weights).unwrap();
+    assert_eq!(
+        loaded, 100,
+        "every trunk tensor (weights, biases, running statistics)"
+    );
+    let t: std::collections::HashMap<String, Tensor> = Tensor::read_safetensors(&check)
+        .unwrap()
+        .into_iter()
+        .collect();
+    let ours = net.features(&t["input"], false);
+    let diff = (&ours - &t["features"]).abs().max().double_value(&[]);
+    assert!(diff < 1e-5, "clf and torchvision trunks differ by {diff}");
+    // A width-1/4 trunk cannot take ImageNet weights: a clear error.
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let _ = ClfNet::new(&vs.root(), &small());
+    let e = clf::train::load_pretrained_trunk(&mut vs, &weights)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("width must be 1"), "{e}");
+}

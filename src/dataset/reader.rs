@@ -67,6 +67,13 @@ impl Dataset {
         read_shard(&self.dir.join(&e.file), Some(&e.sha256))
     }
 
+    /// Reads shard `k` without computing its checksum (sizes were checked at open); for
+    /// repeated passes after a verified one.
+    pub fn shard_unverified(&self, k: usize) -> Result<ShardData> {
+        let e = &self.manifest.shards[k];
+        read_shard(&self.dir.join(&e.file), None)
+    }
+
     /// Streams the shards in order.
     pub fn shards(&self) -> impl Iterator<Item = Result<ShardData>> + '_ {
         (0..self.manifest.shards.len()).map(|k| self.shard(k))

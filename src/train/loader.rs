@@ -59,6 +59,8 @@ pub struct LoaderSpec {
     pub delta_theta: f64,
     /// Train on V_η (consistent with the ∂V labels) instead of V.
     pub value_is_weighted: bool,
+    /// Check each shard's SHA-256 (the trainer does in its first epoch and evaluation only).
+    pub verify_checksums: bool,
 }
 
 /// Starts the loader; batches arrive on the receiver, `Err` on a bad shard. Dropping the
@@ -104,7 +106,11 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
         emit(Ok(batch))
     };
     for k in order {
-        let d = match ds.shard(k) {
+        let d = match if spec.verify_checksums {
+            ds.shard(k)
+        } else {
+            ds.shard_unverified(k)
+        } {
             Ok(d) => d,
             Err(e) => {
                 emit(Err(e));

@@ -222,6 +222,7 @@ pub fn evaluate(
         augment: None,
         delta_theta: w.delta_theta,
         value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
+        verify_checksums: false,
     };
     let (rx, handle) = spawn(spec, cfg.train.prefetch);
     let mut m = EvalMetrics::default();
@@ -378,6 +379,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         crate_version: env!("CARGO_PKG_VERSION").into(),
     };
 
+    let state_first_epoch = state.epoch + 1;
     while state.epoch < epochs && !state.stopped_early {
         let epoch = state.epoch + 1;
         let t0 = Instant::now();
@@ -392,6 +394,8 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             augment: Some(cfg.augment.clone()),
             delta_theta: weights.delta_theta,
             value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
+            // The first epoch of a run checks every shard; later passes trust it.
+            verify_checksums: epoch == state_first_epoch,
         };
         let (rx, handle) = spawn(spec, cfg.train.prefetch);
         let bar = if opts.progress {
