@@ -379,16 +379,24 @@ fn run(cli: Cli) -> Result<()> {
             json,
             round_ms,
             threads: threads_arg,
+            suite,
         } => {
             let round = Duration::from_millis(round_ms);
-            let mut results = clf::bench::run_kinematics(&model, round);
-            let renderer =
-                clf::render::SceneRenderer::new(model.clone(), clf::render::SimConfig::default())?;
-            results.extend(clf::bench::run_render(&renderer, round));
-            if threads_arg > 0 {
-                tch::set_num_threads(threads_arg as i32);
+            let mut results = Vec::new();
+            if suite.contains(&BenchSuite::Kinematics) {
+                results.extend(clf::bench::run_kinematics(&model, round));
             }
-            results.extend(clf::bench::run_network(round));
+            if suite.contains(&BenchSuite::Render) {
+                let sim = clf::render::SimConfig::default();
+                let renderer = clf::render::SceneRenderer::new(model.clone(), sim)?;
+                results.extend(clf::bench::run_render(&renderer, round));
+            }
+            if suite.contains(&BenchSuite::Network) {
+                if threads_arg > 0 {
+                    tch::set_num_threads(threads_arg as i32);
+                }
+                results.extend(clf::bench::run_network(round));
+            }
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
             if json {
                 let mut m = serde_json::Map::new();

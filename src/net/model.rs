@@ -120,7 +120,7 @@ impl ClfNet {
         let from_image = features.matmul(&w.narrow(1, 0, f_dim).tr());
         let mut from_joints = l2_normalise(g).matmul(&w.narrow(1, f_dim, w.size()[1] - f_dim).tr());
         if let Some(b) = &self.fc1.bs {
-            from_joints = from_joints + b;
+            from_joints += b;
         }
         (from_image.repeat([copies, 1]) + from_joints)
             .relu()
