@@ -3,6 +3,7 @@
 
 mod appearance;
 mod camera;
+mod font;
 mod image;
 mod mesh;
 mod raster;
@@ -10,6 +11,7 @@ mod scene_renderer;
 
 pub use appearance::{add_noise, Appearance, CUBE_COLOUR};
 pub use camera::{Camera, CameraConfig};
+pub use font::{draw_text, text_width};
 pub use image::RgbImage;
 pub use mesh::{Mesh, ROUND_SEGMENTS};
 pub use raster::{Framebuffer, Light, Material, NEAR};

@@ -1,13 +1,15 @@
 //! The loss-curve PNG: log-scale losses per epoch (train blue, evaluation orange, the
-//! evaluation ℓ_C grey) on a light grid, drawn with the project's image type.
+//! evaluation ℓ_C grey) on a light grid with labelled decades and epochs, drawn with the
+//! project's image type and bitmap font.
 
-use crate::render::RgbImage;
+use crate::render::{draw_text, text_width, RgbImage};
 
 use super::trainer::EpochMetrics;
 
 const W: usize = 640;
 const H: usize = 360;
-const PAD: usize = 30;
+const PAD: usize = 48;
+const GREY: [u8; 3] = [60, 60, 60];
 
 fn put(img: &mut RgbImage, x: i64, y: i64, rgb: [u8; 3]) {
     if x >= 0 && y >= 0 && (x as usize) < img.width && (y as usize) < img.height {
@@ -71,6 +73,34 @@ pub fn loss_plot(history: &[EpochMetrics]) -> RgbImage {
             ((W - PAD) as f64, y),
             [225, 225, 225],
         );
+        let label = format!("1e{d}");
+        let lw = text_width(&label, 1);
+        draw_text(&mut img, PAD as i64 - 6 - lw, y as i64 - 3, &label, 1, GREY);
+    }
+    for i in [0, n / 2, n] {
+        let label = format!("{}", i + 1);
+        let x = x_of(i) as i64 - text_width(&label, 1) / 2;
+        draw_text(&mut img, x, (H - PAD) as i64 + 6, &label, 1, GREY);
+    }
+    draw_text(
+        &mut img,
+        (W / 2) as i64 - 15,
+        (H - PAD) as i64 + 20,
+        "epoch",
+        1,
+        GREY,
+    );
+    draw_text(&mut img, 8, 8, "loss (log)", 1, GREY);
+    let mut lx = (W - PAD) as i64 - 200;
+    let legend = [
+        ("train", [31, 119, 180]),
+        ("eval", [255, 127, 14]),
+        ("eval lC", [150, 150, 150]),
+    ];
+    for (name, rgb) in legend {
+        line(&mut img, (lx as f64, 12.0), (lx as f64 + 14.0, 12.0), rgb);
+        draw_text(&mut img, lx + 18, 9, name, 1, GREY);
+        lx += 24 + text_width(name, 1);
     }
     for (a, b) in [
         ((PAD, PAD), (PAD, H - PAD)),
