@@ -81,6 +81,28 @@ def main():
         loss.backward()
         opt.step()
 
+    import sys
+    if "--breakdown" in sys.argv:
+        tf = tb = ta = 0.0
+        for k in range(12):
+            t0 = time.perf_counter()
+            x = (images.permute(0, 3, 1, 2).float() / 255.0 - mean) / std
+            f = net.features(x)
+            out = net.head(f.repeat(7, 1), g7).view(7, b, 7)
+            base = out[0]
+            ld = (base[:, 0] - v).pow(2).mean() + 6.0 * (base[:, 1:] - dv).pow(2).mean()
+            fd = (out[1:, :, 0].t() - base[:, :1]) / 0.05
+            loss = ld + 0.5 * (base[:, 1:] - fd).pow(2).mean()
+            t1 = time.perf_counter()
+            opt.zero_grad()
+            loss.backward()
+            t2 = time.perf_counter()
+            opt.step()
+            t3 = time.perf_counter()
+            if k >= 2:
+                tf, tb, ta = tf + t1 - t0, tb + t2 - t1, ta + t3 - t2
+        print(f"forward {tf * 100:.1f} ms, backward {tb * 100:.1f} ms, adam {ta * 100:.1f} ms")
+        return
     for _ in range(2):
         step()
     times = []
