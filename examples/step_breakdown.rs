@@ -10,18 +10,28 @@ use tch::{nn, Device, Kind, Tensor};
 
 fn main() {
     tch::set_num_threads(2);
-    let model = ModelConfig { width: 0.25, hidden: [2048, 1024] };
+    let model = ModelConfig {
+        width: 0.25,
+        hidden: [2048, 1024],
+    };
     let vs = nn::VarStore::new(Device::Cpu);
     let net = ClfNet::new_seeded(&vs.root(), &model, 0);
     let mut adam = clf::train::Adam::new(&vs, 1e-3);
     let chain = clf::robot::RobotModel::ur5().chain;
     let b = 32;
     let images = Tensor::randint(255, [b, 128, 128, 3], (Kind::Uint8, Device::Cpu));
-    let thetas: Vec<[f32; 6]> = (0..b).map(|k| [0.01 * k as f32, -1.2, 1.3, -1.6, -1.5, 0.2]).collect();
+    let thetas: Vec<[f32; 6]> = (0..b)
+        .map(|k| [0.01 * k as f32, -1.2, 1.3, -1.6, -1.5, 0.2])
+        .collect();
     let g7 = siamese_descriptors(&chain, &thetas, 0.05);
     let v = Tensor::rand([b], (Kind::Float, Device::Cpu));
     let dv = Tensor::randn([b, 6], (Kind::Float, Device::Cpu));
-    let w = LossWeights { alpha: 1.0, beta: 6.0, gamma: 0.5, delta_theta: 0.05 };
+    let w = LossWeights {
+        alpha: 1.0,
+        beta: 6.0,
+        gamma: 0.5,
+        delta_theta: 0.05,
+    };
     let (mut tf, mut tb, mut ta) = (0.0, 0.0, 0.0);
     for k in 0..12 {
         let t0 = Instant::now();
@@ -39,5 +49,10 @@ fn main() {
             ta += (t3 - t2).as_secs_f64();
         }
     }
-    println!("forward {:.1} ms, backward {:.1} ms, adam {:.1} ms", tf * 100.0, tb * 100.0, ta * 100.0);
+    println!(
+        "forward {:.1} ms, backward {:.1} ms, adam {:.1} ms",
+        tf * 100.0,
+        tb * 100.0,
+        ta * 100.0
+    );
 }

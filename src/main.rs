@@ -576,18 +576,15 @@ fn run(cli: Cli) -> Result<()> {
                 "choose a table: --table1 (Table II comes with the servo)"
             );
             let rows = clf::eval::table1(&data, &models)?;
-            println!("{}", clf::eval::table1_markdown(&rows));
+            let table = clf::eval::table1_markdown(&rows);
+            // Files first: printing to a closed pipe (`| head`) must not lose them.
             if let Some(dir) = out {
                 std::fs::create_dir_all(&dir).with_context(|| format!("{}", dir.display()))?;
-                clf::io::write_atomic(
-                    &dir.join("table1.json"),
-                    serde_json::to_string_pretty(&rows)?.as_bytes(),
-                )?;
-                clf::io::write_atomic(
-                    &dir.join("table1.md"),
-                    clf::eval::table1_markdown(&rows).as_bytes(),
-                )?;
+                let json = serde_json::to_string_pretty(&rows)?;
+                clf::io::write_atomic(&dir.join("table1.json"), json.as_bytes())?;
+                clf::io::write_atomic(&dir.join("table1.md"), table.as_bytes())?;
             }
+            println!("{table}");
         }
         Command::Info => print_json(&serde_json::to_value(clf::torch_info::torch_info())?),
     }

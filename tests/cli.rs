@@ -378,3 +378,70 @@ fn gen_dataset_resume_slices_inspect_and_verify() {
         "/no/such.toml",
     );
 }
+
+#[test]
+fn train_then_eval_table1() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("d");
+    let run = dir.path().join("r");
+    let report = dir.path().join("rep");
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
+    let tcfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
+    let (d, r, o) = (
+        data.to_str().unwrap(),
+        run.to_str().unwrap(),
+        report.to_str().unwrap(),
+    );
+    ok_json(&[
+        "gen-dataset",
+        "--config",
+        cfg,
+        "--out",
+        d,
+        "--samples",
+        "64",
+    ]);
+    let v = ok_json(&[
+        "train",
+        "--config",
+        tcfg,
+        "--data",
+        d,
+        "--out",
+        r,
+        "--siamese",
+        "--epochs",
+        "2",
+    ]);
+    assert_eq!(v["epochs"].as_u64(), Some(2));
+    let best = run.join("best.safetensors");
+    let out = clf(&[
+        "eval",
+        "--table1",
+        "--data",
+        d,
+        "--model",
+        best.to_str().unwrap(),
+        "--out",
+        o,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("| global | Siam. |"), "{text}");
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("table1.json")).unwrap())
+            .unwrap();
+    assert!(rows[0]["metrics"]["rmse_v"].as_f64().unwrap() > 0.0);
+    fails_with(
+        &["train", "--config", tcfg, "--data", d, "--out", r],
+        "--resume",
+    );
+    fails_with(
+        &["eval", "--data", d, "--model", best.to_str().unwrap()],
+        "--table1",
+    );
+}
