@@ -114,68 +114,76 @@ pub fn meta_path(weights: &Path) -> PathBuf {
     weights.with_extension("json")
 }
 
-/// Loads weights into a var store, naming any parameter that is missing or has another shape.
-pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
-    let tensors = Tensor::read_safetensors(path)
-        .map_err(|e| Error::Torch(format!("{}: {e}", path.display())))?;
-    let file: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
+/// Reads named tensors from a safetensors (or libtorch `.ot`) file.
+fn read_named(path: &Path) -> Result<std::collections::HashMap<String, Tensor>> {
+    let tensors = if path.extension().is_some_and(|e| e == "ot") {
+        Tensor::load_multi(path)
+    } else {
+        Tensor::read_safetensors(path)
+    }
+    .map_err(|e| Error::Torch(format!("{}: {e}", path.display())))?;
+    Ok(tensors.into_iter().collect())
+}
+
+/// Copies the file's tensors into the var store's variables whose names pass `wanted`;
+/// a missing name or another shape is an error naming the parameter. Returns the count.
+fn copy_named(
+    vs: &mut nn::VarStore,
+    path: &Path,
+    wanted: impl Fn(&str) -> bool,
+    missing: &str,
+    shape_hint: &str,
+) -> Result<usize> {
+    let file = read_named(path)?;
+    let mut copied = 0;
     for (name, mut var) in vs.variables() {
+        if !wanted(&name) {
+            continue;
+        }
         let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
             path: path.into(),
             field: name.clone(),
-            message: "missing: the checkpoint is of another architecture".into(),
+            message: missing.to_string(),
         })?;
         if src.size() != var.size() {
             return Err(Error::InvalidFile {
                 path: path.into(),
                 field: name.clone(),
                 message: format!(
-                    "shape {:?}, the model has {:?} (another architecture)",
+                    "shape {:?}, the model has {:?} ({shape_hint})",
                     src.size(),
                     var.size()
                 ),
             });
         }
         tch::no_grad(|| var.copy_(&src.to_device(var.device()).to_kind(var.kind())));
+        copied += 1;
     }
-    Ok(())
+    Ok(copied)
+}
+
+/// Loads weights into a var store, naming any parameter that is missing or has another shape.
+pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
+    copy_named(
+        vs,
+        path,
+        |_| true,
+        "missing: the checkpoint is of another architecture",
+        "another architecture",
+    )
+    .map(|_| ())
 }
 
 /// Loads torchvision-named trunk weights (e.g. ImageNet ResNet18 converted to safetensors or
 /// .ot); the regressor keeps its initialisation. Returns how many tensors were loaded.
 pub fn load_pretrained_trunk(vs: &mut nn::VarStore, path: &Path) -> Result<usize> {
-    let tensors = if path.extension().is_some_and(|e| e == "safetensors") {
-        Tensor::read_safetensors(path)
-    } else {
-        Tensor::load_multi(path)
-    }
-    .map_err(|e| Error::Torch(format!("{}: {e}", path.display())))?;
-    let file: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
-    let mut loaded = 0;
-    for (name, mut var) in vs.variables() {
-        if name.starts_with("head.") {
-            continue;
-        }
-        let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
-            path: path.into(),
-            field: name.clone(),
-            message: "missing from the pretrained weights".into(),
-        })?;
-        if src.size() != var.size() {
-            return Err(Error::InvalidFile {
-                path: path.into(),
-                field: name.clone(),
-                message: format!(
-                    "shape {:?}, the model has {:?} (width must be 1 for ImageNet weights)",
-                    src.size(),
-                    var.size()
-                ),
-            });
-        }
-        tch::no_grad(|| var.copy_(&src.to_kind(var.kind())));
-        loaded += 1;
-    }
-    Ok(loaded)
+    copy_named(
+        vs,
+        path,
+        |n| !n.starts_with("head."),
+        "missing from the pretrained weights",
+        "width must be 1 for ImageNet weights",
+    )
 }
 
 fn save_atomic_weights(vs: &nn::VarStore, path: &Path) -> Result<()> {
