@@ -54,9 +54,11 @@ fn main() {
         p.total.backward();
         adam.step();
     };
-    // Pre-load the batches, then time the bare steps.
+    // Pre-load the batches (timing the loader alone), then time the bare steps.
+    let t = Instant::now();
     let (rx, h) = spawn_loader(spec(1), 4);
     let pre: Vec<_> = rx.iter().take(batches).map(|b| b.unwrap()).collect();
+    let loader_alone = t.elapsed().as_secs_f64();
     drop(h);
     step(&pre[0]);
     let t = Instant::now();
@@ -72,6 +74,10 @@ fn main() {
     }
     let looped = t.elapsed().as_secs_f64();
     let samples = (batches * cfg.train.batch_size) as f64;
+    println!(
+        "loader alone: {:.1} ms per batch (one thread)",
+        1e3 * loader_alone / batches as f64
+    );
     println!(
         "bare step: {:.1} samples/s; loop with loader: {:.1} samples/s; ratio {:.1} %",
         samples / bare,

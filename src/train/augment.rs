@@ -73,9 +73,10 @@ pub fn augment(src: &[u8], n: usize, cfg: &AugmentConfig, rng: &mut impl Rng, ou
             let dx = (x as f32 + 0.5 - half) * scale;
             let sx = cx + ca * dx - sa * dy - 0.5;
             let sy = cy + sa * dx + ca * dy - 0.5;
-            let (x0, y0) = (sx.floor(), sy.floor());
-            let (tx, ty) = (sx - x0, sy - y0);
-            let (xi, yi) = (x0 as i64, y0 as i64);
+            // floor() without a libm call (baseline x86-64 has no SSE4.1 rounding): the
+            // coordinates are > −16, so shift, truncate, shift back.
+            let (xi, yi) = ((sx + 16.0) as i64 - 16, (sy + 16.0) as i64 - 16);
+            let (tx, ty) = (sx - xi as f32, sy - yi as f32);
             let (p00, p10, p01, p11) = (
                 px(xi, yi),
                 px(xi + 1, yi),
@@ -89,7 +90,7 @@ pub fn augment(src: &[u8], n: usize, cfg: &AugmentConfig, rng: &mut impl Rng, ou
                     + ty * ((1.0 - tx) * src[p01 + k] as f32 + tx * src[p11 + k] as f32);
                 let v = (v * bright).clamp(0.0, 255.0);
                 lum += wk * v;
-                out[o + k] = v.round() as u8;
+                out[o + k] = (v + 0.5) as u8; // round half up; v >= 0
             }
             lum_sum += lum as f64;
         }
@@ -109,7 +110,7 @@ pub fn augment(src: &[u8], n: usize, cfg: &AugmentConfig, rng: &mut impl Rng, ou
             yv - 1.106 * i2 + 1.703 * q2,
         ];
         for (d, v) in p.iter_mut().zip(rgb) {
-            *d = v.round().clamp(0.0, 255.0) as u8;
+            *d = (v.clamp(0.0, 255.0) + 0.5) as u8;
         }
     }
 }
