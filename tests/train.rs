@@ -241,3 +241,32 @@ fn augmentation_is_the_identity_when_neutral_and_bounded_otherwise() {
         assert!((0.89..=1.11).contains(&r), "{r}");
     }
 }
+
+#[test]
+fn hue_and_saturation_jitter_keep_grey_pixels_grey() {
+    let mut rng = common::rng(2);
+    let n = 16;
+    let src: Vec<u8> = (0..n * n)
+        .flat_map(|i| {
+            let g = (i % 200) as u8 + 20;
+            [g, g, g]
+        })
+        .collect();
+    let cfg = AugmentConfig {
+        enabled: true,
+        crop_fraction: 1.0,
+        rotation_deg: 0.0,
+        brightness: 0.0,
+        contrast: 0.0,
+        saturation: 0.1,
+        hue: 0.1,
+    };
+    let mut out = vec![0u8; src.len()];
+    for _ in 0..10 {
+        augment(&src, n, &cfg, &mut rng, &mut out);
+        for p in out.chunks_exact(3) {
+            let (lo, hi) = (p.iter().min().unwrap(), p.iter().max().unwrap());
+            assert!(hi - lo <= 1, "grey pixel became {p:?}");
+        }
+    }
+}

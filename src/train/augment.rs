@@ -88,29 +88,46 @@ pub fn augment(src: &[u8], n: usize, cfg: &AugmentConfig, rng: &mut impl Rng, ou
             for (k, wk) in [0.299f32, 0.587, 0.114].into_iter().enumerate() {
                 let v = (1.0 - ty) * ((1.0 - tx) * src[p00 + k] as f32 + tx * src[p10 + k] as f32)
                     + ty * ((1.0 - tx) * src[p01 + k] as f32 + tx * src[p11 + k] as f32);
-                let v = (v * bright).clamp(0.0, 255.0);
                 lum += wk * v;
                 out[o + k] = (v + 0.5) as u8; // round half up; v >= 0
             }
             lum_sum += lum as f64;
         }
     }
-    let mean = (lum_sum / (n * n) as f64) as f32;
-    // Pass 2: contrast about the mean grey, saturation about the pixel's grey, hue as a
-    // rotation of the chroma plane (YIQ).
+    // Pass 2: brightness, contrast about the mean grey, saturation and hue (a rotation of
+    // the YIQ chroma plane) are all linear, so they compose into one affine map p ↦ M p + c,
+    // applied with a single clamp at the end.
+    let mean = bright * (lum_sum / (n * n) as f64) as f32;
+    let to_yiq = [
+        [0.299f32, 0.587, 0.114],
+        [0.596, -0.274, -0.322],
+        [0.211, -0.523, 0.312],
+    ];
+    // The exact inverse of `to_yiq` (so the neutral map is the identity).
+    let inv = nalgebra::Matrix3::from_fn(|i, j| to_yiq[i][j])
+        .try_inverse()
+        .expect("YIQ is invertible");
+    let from_yiq: [[f32; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| inv[(i, j)]));
+    let chroma = [
+        [1.0f32, 0.0, 0.0],
+        [0.0, ch * sat, -sh * sat],
+        [0.0, sh * sat, ch * sat],
+    ];
+    let mul = |a: &[[f32; 3]; 3], b: &[[f32; 3]; 3]| -> [[f32; 3]; 3] {
+        std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+    };
+    let colour = mul(&from_yiq, &mul(&chroma, &to_yiq));
+    // p' = colour · (contrast · bright · p + (1 − contrast) · mean · 1)
+    let m: [[f32; 3]; 3] =
+        std::array::from_fn(|i| std::array::from_fn(|j| colour[i][j] * contrast * bright));
+    let c: [f32; 3] = std::array::from_fn(|i| {
+        (1.0 - contrast) * mean * (colour[i][0] + colour[i][1] + colour[i][2])
+    });
     for p in out[..3 * n * n].chunks_exact_mut(3) {
-        let q = [p[0], p[1], p[2]].map(|v| (v as f32 - mean) * contrast + mean);
-        let yv = 0.299 * q[0] + 0.587 * q[1] + 0.114 * q[2];
-        let iv = (0.596 * q[0] - 0.274 * q[1] - 0.322 * q[2]) * sat;
-        let qv = (0.211 * q[0] - 0.523 * q[1] + 0.312 * q[2]) * sat;
-        let (i2, q2) = (ch * iv - sh * qv, sh * iv + ch * qv);
-        let rgb = [
-            yv + 0.956 * i2 + 0.621 * q2,
-            yv - 0.272 * i2 - 0.647 * q2,
-            yv - 1.106 * i2 + 1.703 * q2,
-        ];
-        for (d, v) in p.iter_mut().zip(rgb) {
-            *d = (v.clamp(0.0, 255.0) + 0.5) as u8;
+        let q = [p[0] as f32, p[1] as f32, p[2] as f32];
+        for i in 0..3 {
+            let v = m[i][0] * q[0] + m[i][1] * q[1] + m[i][2] * q[2] + c[i];
+            p[i] = (v.clamp(0.0, 255.0) + 0.5) as u8;
         }
     }
 }
