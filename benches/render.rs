@@ -1,5 +1,5 @@
 //! Criterion benches of the renderer: the raw 1280 × 768 frame, the global N = 224 view and
-//! the local view, for the three-cube demo scene at home, one thread.
+//! the local view, for the benchmark three-cube scene at home, one thread.
 //!
 //! `cargo bench --bench render`
 
@@ -7,17 +7,12 @@ use std::hint::black_box;
 
 use clf::render::{Appearance, SceneRenderer, SceneState, View};
 use clf::robot::JointAngles;
-use clf::scene::{Lighting, SceneSpec};
+use clf::scene::Lighting;
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn benches(c: &mut Criterion) {
     let renderer = SceneRenderer::ur5_default().unwrap();
-    let spec = SceneSpec::from_file(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/configs/scenes/demo.toml"
-    ))
-    .unwrap();
-    let cubes = spec.cubes();
+    let cubes = clf::bench::benchmark_cubes();
     let theta = JointAngles::from(clf::HOME_THETA);
     let appearance = Appearance::preset_seeded(Lighting::Day, 1);
     let state = SceneState {

@@ -68,7 +68,7 @@ def main():
     g7 = torch.randn(7 * b, 72)
     v, dv = torch.rand(b), torch.randn(b, 6)
 
-    def step():
+    def forward():
         x = (images.permute(0, 3, 1, 2).float() / 255.0 - mean) / std
         f = net.features(x)
         out = net.head(f.repeat(7, 1), g7).view(7, b, 7)
@@ -76,7 +76,10 @@ def main():
         ld = (base[:, 0] - v).pow(2).mean() + 6.0 * (base[:, 1:] - dv).pow(2).mean()
         fd = (out[1:, :, 0].t() - base[:, :1]) / 0.05
         lc = (base[:, 1:] - fd).pow(2).mean()
-        loss = ld + 0.5 * lc
+        return ld + 0.5 * lc
+
+    def step():
+        loss = forward()
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -86,13 +89,7 @@ def main():
         tf = tb = ta = 0.0
         for k in range(12):
             t0 = time.perf_counter()
-            x = (images.permute(0, 3, 1, 2).float() / 255.0 - mean) / std
-            f = net.features(x)
-            out = net.head(f.repeat(7, 1), g7).view(7, b, 7)
-            base = out[0]
-            ld = (base[:, 0] - v).pow(2).mean() + 6.0 * (base[:, 1:] - dv).pow(2).mean()
-            fd = (out[1:, :, 0].t() - base[:, :1]) / 0.05
-            loss = ld + 0.5 * (base[:, 1:] - fd).pow(2).mean()
+            loss = forward()
             t1 = time.perf_counter()
             opt.zero_grad()
             loss.backward()

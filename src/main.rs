@@ -772,13 +772,18 @@ fn demo(
     let last = steps.last().context("descent produced no step")?;
     let l = labeller.label_goals(&goals, &last.theta)?;
     let e = PoseError::from_tool_in_goal(&l.tool_in_goal);
+    // V_η descends monotonically while the nearest goal stays the same (eq. 3); where the
+    // min of eq. (2) switches goal, the function being descended changes.
+    let switches = steps.windows(2).filter(|w| w[0].goal != w[1].goal).count();
     let monotone = steps
         .windows(2)
+        .filter(|w| w[0].goal == w[1].goal)
         .all(|w| w[1].value_weighted <= w[0].value_weighted + 1e-12);
     println!(
-        "final: cube {} reached, pose error x {:.3} y {:.3} z {:.3} cm, roll {:.3} pitch {:.3} yaw {:.3} deg; V_eta decreased monotonically: {monotone}",
+        "final: cube {} reached, pose error x {:.3} y {:.3} z {:.3} cm, roll {:.3} pitch {:.3} yaw {:.3} deg",
         l.cube, e.x_cm, e.y_cm, e.z_cm, e.roll_deg, e.pitch_deg, e.yaw_deg
     );
+    println!("V_eta decreased at every step with the same nearest goal: {monotone}; nearest-goal switches: {switches}");
     println!("final θ = {:.4?} rad", last.theta.as_slice());
     Ok(())
 }
