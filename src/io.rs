@@ -20,3 +20,28 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
 }
+
+/// Reads a JSON file of type `T` whose `format` field must equal `format`; errors name the
+/// file and say what is wrong (`what` names the document, e.g. "manifest").
+pub fn read_tagged_json<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    what: &str,
+    format: &str,
+    format_of: impl Fn(&T) -> &str,
+) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let value: T = serde_json::from_str(&text).map_err(|e| Error::InvalidFile {
+        path: path.to_path_buf(),
+        field: what.to_string(),
+        message: e.to_string(),
+    })?;
+    let got = format_of(&value);
+    if got != format {
+        return Err(Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: "format".into(),
+            message: format!("'{got}' is not {format}"),
+        });
+    }
+    Ok(value)
+}

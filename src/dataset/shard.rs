@@ -316,19 +316,6 @@ pub fn manifest_path(dir: &Path, slice: Option<(usize, usize)>) -> PathBuf {
 impl Manifest {
     /// Reads a manifest file.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let m: Manifest = serde_json::from_str(&text).map_err(|e| Error::InvalidFile {
-            path: path.to_path_buf(),
-            field: "manifest".into(),
-            message: e.to_string(),
-        })?;
-        if m.format != FORMAT {
-            return Err(Error::InvalidFile {
-                path: path.to_path_buf(),
-                field: "format".into(),
-                message: format!("'{}' is not {FORMAT}", m.format),
-            });
-        }
-        Ok(m)
+        crate::io::read_tagged_json(path, "manifest", FORMAT, |m: &Manifest| &m.format)
     }
 }

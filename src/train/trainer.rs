@@ -91,21 +91,14 @@ pub struct CheckpointMeta {
 }
 
 impl CheckpointMeta {
+    /// Reads a checkpoint's JSON.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let m: CheckpointMeta = serde_json::from_str(&text).map_err(|e| Error::InvalidFile {
-            path: path.into(),
-            field: "checkpoint".into(),
-            message: e.to_string(),
-        })?;
-        if m.format != CHECKPOINT_FORMAT {
-            return Err(Error::InvalidFile {
-                path: path.into(),
-                field: "format".into(),
-                message: format!("'{}' is not {CHECKPOINT_FORMAT}", m.format),
-            });
-        }
-        Ok(m)
+        crate::io::read_tagged_json(
+            path,
+            "checkpoint",
+            CHECKPOINT_FORMAT,
+            |m: &CheckpointMeta| &m.format,
+        )
     }
 }
 
