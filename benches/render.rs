@@ -5,22 +5,13 @@
 
 use std::hint::black_box;
 
-use clf::render::{Appearance, SceneRenderer, SceneState, View};
-use clf::robot::JointAngles;
-use clf::scene::Lighting;
+use clf::render::{SceneRenderer, View};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn benches(c: &mut Criterion) {
     let renderer = SceneRenderer::ur5_default().unwrap();
-    let cubes = clf::bench::benchmark_cubes();
-    let theta = JointAngles::from(clf::HOME_THETA);
-    let appearance = Appearance::preset_seeded(Lighting::Day, 1);
-    let state = SceneState {
-        theta: &theta,
-        cubes: &cubes,
-        gripper_opening: 0.07,
-        appearance: &appearance,
-    };
+    let inputs = clf::bench::RenderBenchInputs::default();
+    let state = inputs.state();
     for (name, view) in [
         ("render_raw_1280x768", View::Raw),
         ("render_global_224", View::Global),

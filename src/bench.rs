@@ -130,17 +130,40 @@ pub fn run_kinematics(model: &RobotModel, round: Duration) -> Vec<BenchResult> {
     out
 }
 
+/// The inputs every render benchmark draws: the benchmark cubes, the arm at home, day
+/// preset with noise seed 1, gripper open.
+pub struct RenderBenchInputs {
+    pub theta: JointAngles,
+    pub cubes: [Cube; 3],
+    pub appearance: Appearance,
+}
+
+impl Default for RenderBenchInputs {
+    fn default() -> Self {
+        RenderBenchInputs {
+            theta: JointAngles::from(crate::HOME_THETA),
+            cubes: benchmark_cubes(),
+            appearance: Appearance::preset_seeded(Lighting::Day, 1),
+        }
+    }
+}
+
+impl RenderBenchInputs {
+    /// The scene state to render.
+    pub fn state(&self) -> SceneState<'_> {
+        SceneState {
+            theta: &self.theta,
+            cubes: &self.cubes,
+            gripper_opening: 0.07,
+            appearance: &self.appearance,
+        }
+    }
+}
+
 /// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene.
 pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
-    let cubes = benchmark_cubes();
-    let theta = JointAngles::from(crate::HOME_THETA);
-    let appearance = Appearance::preset_seeded(Lighting::Day, 1);
-    let state = SceneState {
-        theta: &theta,
-        cubes: &cubes,
-        gripper_opening: 0.07,
-        appearance: &appearance,
-    };
+    let inputs = RenderBenchInputs::default();
+    let state = inputs.state();
     [
         ("render_raw", View::Raw),
         ("render_global", View::Global),

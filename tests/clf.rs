@@ -286,6 +286,14 @@ fn random_start(rng: &mut impl Rng, ur: &UrGeometry, near: [f64; 2]) -> Option<J
         .nearest(&JointAngles::from(clf::HOME_THETA))
 }
 
+/// 50 Hz, up to 20 s, stop below V = 1e-7, joint velocity limits on.
+const ORACLE_OPTS: DescentOptions = DescentOptions {
+    dt: 0.02,
+    max_steps: 1000,
+    value_tolerance: 1e-7,
+    clamp_velocity: true,
+};
+
 #[test]
 fn oracle_descent_converges_to_the_goal_with_v_decreasing() {
     let model = ur5();
@@ -293,12 +301,7 @@ fn oracle_descent_converges_to_the_goal_with_v_decreasing() {
     let ur = UrGeometry::from_chain(chain).unwrap();
     let mut rng = rng(15);
     let params = ClfParams::default();
-    let opts = DescentOptions {
-        dt: 0.02,
-        max_steps: 1000,
-        value_tolerance: 1e-7,
-        clamp_velocity: true,
-    };
+    let opts = ORACLE_OPTS;
     let mut runs = 0;
     while runs < 40 {
         let cube = random_cube(&mut rng);
@@ -334,12 +337,7 @@ fn oracle_descent_with_three_cubes_reaches_one_of_them() {
     let ur = UrGeometry::from_chain(chain).unwrap();
     let mut rng = rng(16);
     let params = ClfParams::default();
-    let opts = DescentOptions {
-        dt: 0.02,
-        max_steps: 1000,
-        value_tolerance: 1e-7,
-        clamp_velocity: true,
-    };
+    let opts = ORACLE_OPTS;
     let mut reached = [0usize; 3];
     let mut runs = 0;
     while runs < 30 {
