@@ -15,7 +15,7 @@
 
   Gripper: coupling and body on the flange; two fingers on prismatic joints along the flange's
   x axis, each 0..0.07 m from the centre (140 mm stroke); tool_h is the tool frame {H}: the
-  centre between the finger pads, 0.215 m along the flange's z, x along the closing direction,
+  centre between the finger pads, 0.225 m along the flange's z, x along the closing direction,
   z along the approach direction.
 
   Geometry primitives are sized like the real links (radii 0.075 .. 0.0375 m).
@@ -267,7 +267,7 @@
   <joint name="tool_h_joint" type="fixed">
     <parent link="gripper_base_link"/>
     <child link="tool_h"/>
-    <origin xyz="0 0 0.215" rpy="0 0 0"/>
+    <origin xyz="0 0 0.225" rpy="0 0 0"/>
   </joint>
   <!-- {H}: the tool frame of the paper, between the finger pads -->
   <link name="tool_h"/>

@@ -241,3 +241,61 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
         },
     ]
 }
+
+/// One control step of `clf servo` with untrained networks of the CPU config (quarter width,
+/// 128 px) and of the paper config (full width, 224 px): rendering the view(s), inference and
+/// the control law. `servo_step_global` runs the global network only (before the hot swap),
+/// `servo_step_both` the global and the local network (after it, as the paper runs them in
+/// parallel). 1e9 / ns is the achievable closed-loop rate.
+pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
+    use crate::net::ModelConfig;
+    use crate::policy::Policy;
+    use crate::render::SimConfig;
+    use crate::servo::{command, Network, NetworkPolicy, Observation, ServoPolicy};
+    let model = RobotModel::ur5();
+    let cubes = benchmark_cubes();
+    let appearance = Appearance::preset(Lighting::Day);
+    let theta = JointAngles::from(crate::HOME_THETA);
+    let mut out = Vec::new();
+    for (tag, width, size) in [("", 0.25, 128usize), ("_paper", 1.0, 224)] {
+        let cfg = ModelConfig {
+            width,
+            hidden: [2048, 1024],
+        };
+        let mut sim = SimConfig::default();
+        sim.views.size = size;
+        let part = || -> crate::Result<(Policy, SceneRenderer)> {
+            Ok((
+                Policy::untrained(&cfg, size, tch::Device::cuda_if_available()),
+                SceneRenderer::new(model.clone(), sim.clone())?,
+            ))
+        };
+        let mut policy = NetworkPolicy::from_parts(part()?, part()?);
+        let obs = Observation {
+            t: 0.0,
+            theta: &theta,
+            cubes: &cubes,
+            appearance: &appearance,
+            gripper_opening: 0.07,
+        };
+        let mut step = |both: bool| {
+            let g = policy.estimate(Network::Global, &obs).expect("finite");
+            let mut cmd = command(&g);
+            if both {
+                let l = policy.estimate(Network::Local, &obs).expect("finite");
+                cmd += command(&l);
+            }
+            black_box(cmd);
+        };
+        for _ in 0..2 {
+            step(true);
+        }
+        for (name, both) in [("servo_step_global", false), ("servo_step_both", true)] {
+            out.push(BenchResult {
+                name: format!("{name}{tag}"),
+                ns_per_call: time_ns(round, |_| step(both)),
+            });
+        }
+    }
+    Ok(out)
+}

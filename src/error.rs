@@ -105,6 +105,10 @@ pub enum Error {
     /// libtorch reported an error.
     #[error("libtorch: {0}")]
     Torch(String),
+
+    /// An image or animation could not be encoded.
+    #[error("image encoding: {0}")]
+    Encode(String),
 }
 
 /// `Result` with clf's [`Error`].

@@ -12,6 +12,7 @@ pub mod render;
 pub mod robot;
 pub mod scene;
 pub mod se3;
+pub mod servo;
 pub mod torch_info;
 pub mod train;
 

@@ -164,6 +164,54 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Closed-loop reaching and grasping: θ̇ = −μ ∂V̂ (eq. 3) with the global → local hot swap.
+    /// Writes trace.jsonl, summary.json, clf.png, servo.gif and scene.toml to --out.
+    Servo {
+        /// Run in simulation (the rendered camera and a simulated arm).
+        #[arg(long, required = true)]
+        sim: bool,
+        /// `network` (needs --global and --local) or `oracle` (the exact cLf).
+        #[arg(long, value_enum, default_value_t = PolicyArg::Network)]
+        policy: PolicyArg,
+        /// Global network checkpoint (best.safetensors of `clf train` on global views).
+        #[arg(long)]
+        global: Option<PathBuf>,
+        /// Local network checkpoint.
+        #[arg(long)]
+        local: Option<PathBuf>,
+        /// Scene file (TOML, may hold [[events]]).
+        #[arg(long, conflicts_with = "scene_seed")]
+        scene: Option<PathBuf>,
+        /// A random scene (1–3 cubes as in the paper) from this seed.
+        #[arg(long = "seed")]
+        scene_seed: Option<u64>,
+        /// Start from a random pose above the workspace instead of the scene's start_theta.
+        #[arg(long)]
+        random_start: bool,
+        /// Servo settings (default: built in, as configs/servo.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Simulation config (world, camera, views).
+        #[arg(long)]
+        sim_config: Option<PathBuf>,
+        /// Control period in seconds, or `auto` (simulated time follows the loop's wall time).
+        #[arg(long)]
+        period: Option<String>,
+        /// Timeout (simulated s).
+        #[arg(long)]
+        timeout: Option<f64>,
+        #[arg(long, value_enum)]
+        lighting: Option<LightingArg>,
+        /// Seed of the camera noise (and of the random start).
+        #[arg(long, default_value_t = 0)]
+        noise_seed: u64,
+        /// Skip servo.gif.
+        #[arg(long)]
+        no_animation: bool,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Quick in-process benchmark of the hot paths.
     Bench {
         /// Print JSON: name -> nanoseconds per call, plus the thread count.
@@ -180,12 +228,18 @@ enum Command {
             long,
             value_enum,
             value_delimiter = ',',
-            default_value = "kinematics,render,network"
+            default_value = "kinematics,render,network,servo"
         )]
         suite: Vec<BenchSuite>,
     },
     /// What libtorch this build links, and which devices it sees.
     Info,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PolicyArg {
+    Network,
+    Oracle,
 }
 
 #[derive(Subcommand)]
@@ -228,6 +282,7 @@ enum BenchSuite {
     Kinematics,
     Render,
     Network,
+    Servo,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -397,6 +452,12 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 results.extend(clf::bench::run_network(round));
             }
+            if suite.contains(&BenchSuite::Servo) {
+                if threads_arg > 0 {
+                    tch::set_num_threads(threads_arg as i32);
+                }
+                results.extend(clf::bench::run_servo(round)?);
+            }
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
             if json {
                 let mut m = serde_json::Map::new();
@@ -407,12 +468,12 @@ fn run(cli: Cli) -> Result<()> {
                 print_json(&serde_json::Value::Object(m));
             } else {
                 println!(
-                    "{:<16} {:>14} {:>14}",
+                    "{:<24} {:>14} {:>14}",
                     "benchmark", "ns per call", "calls per s"
                 );
                 for r in &results {
                     println!(
-                        "{:<16} {:>14.1} {:>14.1}",
+                        "{:<24} {:>14.1} {:>14.1}",
                         r.name,
                         r.ns_per_call,
                         1e9 / r.ns_per_call
@@ -585,6 +646,80 @@ fn run(cli: Cli) -> Result<()> {
                 clf::io::write_atomic(&dir.join("table1.md"), table.as_bytes())?;
             }
             println!("{table}");
+        }
+        Command::Servo {
+            sim: _,
+            policy,
+            global,
+            local,
+            scene,
+            scene_seed,
+            random_start,
+            config,
+            sim_config,
+            period,
+            timeout,
+            lighting,
+            noise_seed,
+            no_animation,
+            out,
+        } => {
+            let mut cfg = match &config {
+                Some(p) => clf::servo::ServoConfig::from_file(p)?,
+                None => clf::servo::ServoConfig::default(),
+            };
+            if let Some(p) = period {
+                cfg.control.period_s =
+                    match p.as_str() {
+                        "auto" => clf::servo::Period::Auto(clf::servo::AutoPeriod::Auto),
+                        s => clf::servo::Period::Fixed(s.parse().with_context(|| {
+                            format!("--period: '{s}' is not a number or 'auto'")
+                        })?),
+                    };
+            }
+            if let Some(t) = timeout {
+                cfg.control.timeout_s = t;
+            }
+            cfg.validate(std::path::Path::new("command line (--period, --timeout)"))?;
+            let policy = match policy {
+                PolicyArg::Oracle => clf::servo::PolicyChoice::Oracle,
+                PolicyArg::Network => clf::servo::PolicyChoice::Network {
+                    global: global.context("--policy network needs --global CHECKPOINT")?,
+                    local: local.context("--policy network needs --local CHECKPOINT")?,
+                },
+            };
+            let scene = match (scene, scene_seed) {
+                (Some(p), _) => clf::servo::SceneChoice::File(p),
+                (None, Some(s)) => clf::servo::SceneChoice::Seed(s),
+                (None, None) => anyhow::bail!("give a scene: --scene FILE or --seed N"),
+            };
+            let opts = clf::servo::ServoOptions {
+                policy,
+                scene,
+                random_start,
+                lighting: lighting.map(Into::into),
+                seed: noise_seed,
+                config: cfg,
+                sim: load_sim(&sim_config)?,
+                sim_views_binding: sim_config.is_some(),
+                out: out.clone(),
+                animate: !no_animation,
+                progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            };
+            let (episode, files) = clf::servo::run_servo(&opts)?;
+            let s = &episode.summary;
+            println!("{}", serde_json::to_string_pretty(s)?);
+            eprintln!(
+                "wrote {}, {}, {}{}",
+                files.trace.display(),
+                files.summary.display(),
+                files.plot.display(),
+                files
+                    .animation
+                    .map(|p| format!(", {}", p.display()))
+                    .unwrap_or_default()
+            );
+            anyhow::ensure!(!s.error, "{}", s.reason);
         }
         Command::Info => print_json(&serde_json::to_value(clf::torch_info::torch_info())?),
     }

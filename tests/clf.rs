@@ -379,3 +379,40 @@ fn oracle_descent_with_three_cubes_reaches_one_of_them() {
         "starts spread over the workspace reach different cubes: {reached:?}"
     );
 }
+
+#[test]
+fn the_goal_minimises_v_eta_which_is_eq2_at_eta_one() {
+    let model = ur5();
+    let chain = &model.chain;
+    let mut rng = rng(31);
+    let mut differ = 0;
+    for _ in 0..300 {
+        let theta = random_theta(&mut rng);
+        let cubes: Vec<Cube> = (0..3).map(|_| random_cube(&mut rng)).collect();
+        let goals = grasp_goals(&cubes, true);
+        let x_h = chain.tool_in_base(&theta);
+        let v_eta: Vec<f64> = goals
+            .iter()
+            .map(|g| clf_value_weighted(&x_h, &g.goal_in_base, 20.0))
+            .collect();
+        let v: Vec<f64> = goals
+            .iter()
+            .map(|g| clf_value(&x_h, &g.goal_in_base))
+            .collect();
+        let e = evaluate(chain, &theta, &goals, &ClfParams { eta: 20.0 }).unwrap();
+        let min_eta = v_eta.iter().copied().fold(f64::INFINITY, f64::min);
+        assert_eq!(e.value_weighted, min_eta);
+        assert_eq!(e.value, v[e.goal]);
+        let argmin_v = (0..v.len()).min_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
+        if argmin_v != e.goal {
+            differ += 1;
+        }
+        // At η = 1 both are eq. (2)'s V = min_j V_j.
+        let e1 = evaluate(chain, &theta, &goals, &ClfParams { eta: 1.0 }).unwrap();
+        let min_v = v.iter().copied().fold(f64::INFINITY, f64::min);
+        assert_relative_eq!(e1.value, min_v, epsilon = 1e-12);
+        assert_relative_eq!(e1.value_weighted, min_v, epsilon = 1e-12);
+    }
+    // Orientation would pick another goal than V_η in a good share of random poses.
+    assert!(differ > 30, "{differ}");
+}

@@ -57,7 +57,7 @@ fn fk_prints_joints_flange_and_tool() {
     assert_eq!(flange.len(), 4);
     assert!((flange[0][3] - 0.81725).abs() < 1e-12 && (flange[1][3] - 0.19145).abs() < 1e-12);
     let tool = matrix(&v["tool"]);
-    assert!((tool[1][3] - (0.19145 + 0.215)).abs() < 1e-12);
+    assert!((tool[1][3] - (0.19145 + 0.225)).abs() < 1e-12);
 }
 
 #[test]

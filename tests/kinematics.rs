@@ -50,14 +50,14 @@ fn home_points_the_gripper_straight_down_over_the_workspace() {
         "tool over the workspace side (+x): {}",
         x_h.translation
     );
-    // {H} lies 0.215 m beyond the flange along the approach axis.
+    // {H} lies 0.225 m beyond the flange along the approach axis.
     let flange = model
         .chain
         .forward_kinematics(&JointAngles::from(clf::HOME_THETA))
         .flange_in_base;
     assert_relative_eq!(
         flange.translation.z - x_h.translation.z,
-        0.215,
+        0.225,
         epsilon = 1e-12
     );
 }

@@ -214,7 +214,7 @@ fn same_scene_theta_and_seed_give_byte_identical_images() {
     assert_eq!(a, GOLDEN, "rendered images changed: {a:#x?}");
 }
 
-const GOLDEN: [u64; 3] = [0x8907d74df5f93564, 0xfc484b80dd9d04a8, 0x25c519d895e664c2];
+const GOLDEN: [u64; 3] = [0x8907d74df5f93564, 0xfc484b80dd9d04a8, 0x1cedc107b4f9c688];
 
 #[test]
 fn direct_views_match_the_papers_resize_and_crop() {

@@ -34,7 +34,7 @@ fn shipped_model_structure() {
         ),
         ("base_link", "tool0", "tool_h")
     );
-    assert_relative_eq!(m.chain.tool_in_flange.translation.z, 0.215);
+    assert_relative_eq!(m.chain.tool_in_flange.translation.z, 0.225);
     // Every link can be placed, the fingers on prismatic joints with a 140 mm stroke.
     assert_eq!(m.attachments.len(), 12);
     let fingers: Vec<_> = m

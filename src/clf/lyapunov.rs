@@ -17,6 +17,13 @@
 //! η). At η = 1 it is the gradient of V; for η ≠ 1 it is the gradient of V_η, not of V. The
 //! velocity law θ̇ = −μ ∂^M V therefore descends V_η monotonically (V̇_η = −μ‖∂^M V‖²) and
 //! reaches the same goals. [`ClfEval`] reports both V and V_η.
+//!
+//! **Which goal.** The multi-goal cLf is V_η = min_j V_η,j: the minimum of eq. (2) taken over
+//! the same weighted function whose gradient eq. (5) gives, so the descended function is one
+//! continuous cLf and V̇_η ≤ 0 holds across goal changes too. At η = 1 this is the paper's
+//! V = min_j V_j exactly. (Taking the minimum over the unweighted V_j while descending V_η
+//! would let orientation pick the goal: 1 m of position weighs like one 33° rotation in V, so
+//! a well-aligned cube half a metre away would beat a nearby one turned by 30°.)
 
 use nalgebra::{Matrix6, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -89,13 +96,13 @@ pub fn clf_gradient(relative: &Pose, jacobian_body: &Matrix6<f64>, eta: f64) -> 
 /// The cLf at one θ: value, gradient and the goal that attains the minimum.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClfEval {
-    /// V = min_j V_j (eq. 2), unweighted.
+    /// V_j* (eq. 2's Frobenius form, unweighted) of the selected goal j*.
     pub value: f64,
-    /// V_η of the same goal (equals `value` at η = 1).
+    /// V_η = min_j V_η,j, the cLf being descended (equals `value` at η = 1).
     pub value_weighted: f64,
     /// ∂^M_θ V (eq. 5 with the metric M), rad⁻¹.
     pub gradient: Vector6<f64>,
-    /// j* = argmin_j V_j, an index into the goal list.
+    /// j* = argmin_j V_η,j, an index into the goal list.
     pub goal: usize,
     /// ᴴX_{G_j*} = X_H⁻¹ X_{G_j*}.
     pub goal_in_tool: Pose,
@@ -104,7 +111,7 @@ pub struct ClfEval {
 /// Evaluates the multi-goal cLf at θ. `None` when `goals` is empty.
 ///
 /// One forward-kinematics pass and one body Jacobian serve every goal; the minimum is taken
-/// over the unweighted V_j as in eq. (2).
+/// over V_η,j (see the module docs, "Which goal"; at η = 1 this is eq. (2)).
 pub fn evaluate(
     chain: &Chain,
     theta: &JointAngles,
@@ -116,14 +123,14 @@ pub fn evaluate(
     let (goal, value) = goals
         .iter()
         .enumerate()
-        .map(|(j, g)| (j, clf_value(&x_h, &g.goal_in_base)))
+        .map(|(j, g)| (j, clf_value_weighted(&x_h, &g.goal_in_base, params.eta)))
         .min_by(|a, b| a.1.total_cmp(&b.1))?;
     let relative = x_h.inv_mul(&goals[goal].goal_in_base);
     let jac = chain.jacobian_body_at(&frames);
     let gradient = clf_gradient(&relative, &jac, params.eta);
     Some(ClfEval {
-        value,
-        value_weighted: clf_value_weighted(&x_h, &goals[goal].goal_in_base, params.eta),
+        value: clf_value(&x_h, &goals[goal].goal_in_base),
+        value_weighted: value,
         gradient,
         goal,
         goal_in_tool: relative,

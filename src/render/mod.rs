@@ -6,6 +6,7 @@ mod camera;
 mod font;
 mod image;
 mod mesh;
+mod plot;
 mod raster;
 mod scene_renderer;
 
@@ -14,6 +15,7 @@ pub use camera::{Camera, CameraConfig};
 pub use font::{draw_text, text_width};
 pub use image::RgbImage;
 pub use mesh::{Mesh, ROUND_SEGMENTS};
+pub use plot::{line, put, Chart, Series};
 pub use raster::{Framebuffer, Light, Material, NEAR};
 pub use scene_renderer::{
     ids, Rendered, SceneRenderer, SceneState, SimConfig, View, ViewConfig, ViewMode,

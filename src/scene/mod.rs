@@ -8,8 +8,15 @@
 //! [[cubes]]
 //! position = [0.45, 0.10]          # m, robot base frame; the cube rests on the table (z = 0)
 //! yaw_deg = 30.0                   # rotation about the vertical, degrees
+//!
+//! [[events]]                       # optional: change the scene while the servo runs
+//! t = 2.0                          # simulated seconds
+//! action = "move"                  # "move" | "remove" | "add" (see `events`)
+//! cube = 0
+//! position = [0.50, 0.20]
 //! ```
 
+mod events;
 mod world;
 
 use std::path::Path;
@@ -20,6 +27,7 @@ use crate::clf::Cube;
 use crate::robot::JointAngles;
 use crate::{Error, Result};
 
+pub use events::{event_order, AppliedEvent, DynamicScene, EventAction, SceneEvent};
 pub use world::{cubes_overlap, WorldConfig};
 
 /// The default cube edge length (m).
@@ -63,6 +71,9 @@ pub struct SceneSpec {
     /// Per-finger opening of the gripper (m, 0 closed .. 0.07 open; default open).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gripper_opening: Option<f64>,
+    /// Scheduled changes (servo only): move, remove or add cubes at simulated times.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<SceneEvent>,
 }
 
 impl SceneSpec {
@@ -128,6 +139,9 @@ impl SceneSpec {
                     format!("{q} m is not in [0, 0.07]"),
                 ));
             }
+        }
+        if let Some((k, field, message)) = events::check_events(self.cubes.len(), &self.events) {
+            return Err(invalid(format!("events[{k}].{field}"), message));
         }
         if let Some(e) = self.cube_edge {
             if !(e.is_finite() && e > 0.0 && e < 0.5) {

@@ -166,9 +166,30 @@ impl WorldConfig {
         Ok(())
     }
 
-    /// Checks a scene against the world: every cube on the table, no two overlapping.
+    /// Checks a scene against the world: every cube on the table, no two overlapping, at the
+    /// start and after each of its `[[events]]`.
     pub fn check_scene(&self, scene: &SceneSpec, source: &str) -> Result<()> {
         let cubes = scene.cubes_with_edge(self.cube_edge);
+        let ids: Vec<usize> = (0..cubes.len()).collect();
+        self.check_cubes(&cubes, &ids, source, &|i| format!("cubes[{i}].position"))?;
+        let mut dynamic = super::DynamicScene::new(scene, self.cube_edge);
+        for (k, e) in scene.events.iter().enumerate() {
+            dynamic.advance(e.t);
+            let (cubes, ids) = dynamic.cubes();
+            self.check_cubes(&cubes, &ids, source, &|_| format!("events[{k}].position"))?;
+        }
+        Ok(())
+    }
+
+    /// Every cube on the table and no two overlapping; `ids` are the cubes' scene ids (for
+    /// messages) and `field` names the file field at fault for cube id i.
+    fn check_cubes(
+        &self,
+        cubes: &[Cube],
+        ids: &[usize],
+        source: &str,
+        field: &dyn Fn(usize) -> String,
+    ) -> Result<()> {
         for (i, c) in cubes.iter().enumerate() {
             for p in footprint(c) {
                 if p[0] < self.table_x[0]
@@ -178,10 +199,10 @@ impl WorldConfig {
                 {
                     return Err(Error::InvalidFile {
                         path: source.into(),
-                        field: format!("cubes[{i}].position"),
+                        field: field(ids[i]),
                         message: format!(
-                            "cube at ({:.3}, {:.3}) m is off the table (x in {:?}, y in {:?})",
-                            c.position_xy[0], c.position_xy[1], self.table_x, self.table_y
+                            "cube {} at ({:.3}, {:.3}) m is off the table (x in {:?}, y in {:?})",
+                            ids[i], c.position_xy[0], c.position_xy[1], self.table_x, self.table_y
                         ),
                     });
                 }
@@ -190,8 +211,8 @@ impl WorldConfig {
                 if cubes_overlap(c, d) {
                     return Err(Error::InvalidFile {
                         path: source.into(),
-                        field: format!("cubes[{i}].position"),
-                        message: format!("cube {i} overlaps cube {j}"),
+                        field: field(ids[i]),
+                        message: format!("cube {} overlaps cube {}", ids[i], ids[j]),
                     });
                 }
             }

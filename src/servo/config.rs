@@ -1,0 +1,313 @@
+//! Servo settings (`configs/servo.toml`): control period, hot swap, termination, progress
+//! monitoring and the grasp criterion. Every key is optional; the defaults are documented
+//! where they are chosen.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// The control period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Period {
+    /// A fixed period (s): deterministic, used by evaluations and tests.
+    Fixed(f64),
+    /// `"auto"`: each step advances simulated time by the wall time the step took (render +
+    /// networks + control), never less than `min_period_s`: the loop runs as fast as this
+    /// machine allows and the arm moves as it would in real time.
+    Auto(AutoPeriod),
+}
+
+/// The string `"auto"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AutoPeriod {
+    Auto,
+}
+
+/// `[control]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// `"auto"` or seconds.
+    pub period_s: Period,
+    /// Floor of the automatic period (s): 0.008 s is the UR CB3 controller's 125 Hz, faster
+    /// commands would not reach the arm.
+    pub min_period_s: f64,
+    /// Give up after this much simulated time (s): outcome `timeout`.
+    pub timeout_s: f64,
+    /// Fraction of the URDF joint velocity limits the command may use; a faster command is
+    /// scaled down uniformly (keeping its direction, so the cLf still decreases).
+    pub velocity_scale: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        ControlConfig {
+            period_s: Period::Auto(AutoPeriod::Auto),
+            min_period_s: 0.008,
+            timeout_s: 20.0,
+            velocity_scale: 1.0,
+        }
+    }
+}
+
+/// `[hotswap]` (section III-D).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HotSwapConfig {
+    /// Switch from the global to the local network when the global V̂ falls below ζ.
+    pub zeta: f64,
+    /// Stay on the local network while its V̂ ≤ ζ + ρ.
+    pub rho: f64,
+    /// Blend the two networks' commands linearly over this time after a switch (s).
+    pub blend_s: f64,
+    /// `false`: never switch (global network only).
+    pub enabled: bool,
+}
+
+impl Default for HotSwapConfig {
+    /// ζ = 0.05, ρ = 0.02 on the V_η scale (η = 20). V_η ≥ η‖p_A‖², so below ζ + ρ = 0.07 the
+    /// tool is within 5.9 cm of the goal; the 130-pixel local crop, centred on the tool,
+    /// spans ±9.4 cm at the workspace's nearest point to the camera (±12 cm at the farthest),
+    /// so the whole cube top stays in the local view from every workspace corner, and 85 % of
+    /// the local dataset's radii lie within 5.9 cm (README "Servo" derives these; a test
+    /// checks the crop containment).
+    fn default() -> Self {
+        HotSwapConfig {
+            zeta: 0.05,
+            rho: 0.02,
+            blend_s: 0.2,
+            enabled: true,
+        }
+    }
+}
+
+/// `[termination]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerminationConfig {
+    /// Converged: V̂ below this …
+    pub converge_value: f64,
+    /// … while the tool has stayed within `settle_mm` and `settle_deg` of where it was over
+    /// the last `settle_s` seconds.
+    pub settle_s: f64,
+    pub settle_mm: f64,
+    pub settle_deg: f64,
+    /// Diverged: V̂ rose over every window of `diverge_window_s` for `diverge_time_s` on end,
+    /// each time by more than `diverge_margin` + `diverge_relative` · V̂ at the window start.
+    pub diverge_window_s: f64,
+    pub diverge_time_s: f64,
+    pub diverge_margin: f64,
+    pub diverge_relative: f64,
+    /// The tool must stay below this height above the table (m) …
+    pub max_tool_height: f64,
+    /// … and the fingertips no lower than this below the table top (m): deeper is a collision.
+    pub max_table_penetration: f64,
+}
+
+impl Default for TerminationConfig {
+    fn default() -> Self {
+        TerminationConfig {
+            converge_value: 0.05,
+            settle_s: 0.4,
+            settle_mm: 2.0,
+            settle_deg: 1.0,
+            diverge_window_s: 0.5,
+            diverge_time_s: 1.0,
+            diverge_margin: 0.02,
+            diverge_relative: 0.1,
+            max_tool_height: 1.0,
+            max_table_penetration: 0.01,
+        }
+    }
+}
+
+/// `[monitor]`: the cLf as a live progress measure (the paper's third contribution).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MonitorConfig {
+    /// Compare V̂'s change over this window (s) …
+    pub window_s: f64,
+    /// … with the decrease eq. (3) predicts, Σ ∂V̂·θ̇ dt; "no progress" when V̂ fell by less
+    /// than this fraction of the prediction.
+    pub min_fraction: f64,
+    /// Ignore windows whose predicted decrease is below this (nothing to achieve).
+    pub min_predicted: f64,
+    /// Also "no progress" when V̂ is above `termination.converge_value` and fell by less than
+    /// this fraction of itself over the window: stuck at a spurious minimum of V̂.
+    pub stall_fraction: f64,
+}
+
+impl Default for MonitorConfig {
+    fn default() -> Self {
+        MonitorConfig {
+            window_s: 0.5,
+            min_fraction: 0.25,
+            min_predicted: 0.01,
+            stall_fraction: 0.01,
+        }
+    }
+}
+
+/// `[grasp]`: when a closed gripper holds the cube (see [`super::grasp`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraspConfig {
+    /// Largest angle between the closing axis and the normal of the nearest cube face (deg):
+    /// the fingers square the cube up below this, slip off a corner above it.
+    pub max_axis_angle_deg: f64,
+    /// Largest tilt of the approach axis from vertical (deg).
+    pub max_tilt_deg: f64,
+    /// Least overlap of cube and finger pads across the pads (m) and along them (m).
+    pub min_width_overlap: f64,
+    pub min_depth_overlap: f64,
+    /// Clearance each open finger needs beside the cube (m).
+    pub clearance: f64,
+    /// Finger speed when closing (m/s, the URDF's 0.1 m/s).
+    pub close_speed: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        GraspConfig {
+            max_axis_angle_deg: 15.0,
+            max_tilt_deg: 20.0,
+            min_width_overlap: 0.015,
+            min_depth_overlap: 0.015,
+            clearance: 0.002,
+            close_speed: 0.1,
+        }
+    }
+}
+
+/// Output settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Frames per second of the animation (simulated time).
+    pub animation_fps: f64,
+    /// Width of the animation frames (px; the raw frame scaled down).
+    pub animation_width: usize,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig {
+            animation_fps: 10.0,
+            animation_width: 480,
+        }
+    }
+}
+
+/// The whole servo config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoConfig {
+    pub control: ControlConfig,
+    pub hotswap: HotSwapConfig,
+    pub termination: TerminationConfig,
+    pub monitor: MonitorConfig,
+    pub grasp: GraspConfig,
+    pub output: OutputConfig,
+}
+
+impl ServoConfig {
+    /// Reads and validates a TOML file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates; `path` names the source in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
+        let cfg: ServoConfig = toml::from_str(text).map_err(|e| Error::Toml {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        cfg.validate(path)?;
+        Ok(cfg)
+    }
+
+    /// Every number finite and in range; errors name the field.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let c = &self.control;
+        let h = &self.hotswap;
+        let t = &self.termination;
+        let m = &self.monitor;
+        let g = &self.grasp;
+        let positive: Vec<(&str, f64)> = vec![
+            ("control.min_period_s", c.min_period_s),
+            ("control.timeout_s", c.timeout_s),
+            ("control.velocity_scale", c.velocity_scale),
+            ("hotswap.zeta", h.zeta),
+            ("termination.converge_value", t.converge_value),
+            ("termination.settle_s", t.settle_s),
+            ("termination.settle_mm", t.settle_mm),
+            ("termination.settle_deg", t.settle_deg),
+            ("termination.diverge_window_s", t.diverge_window_s),
+            ("termination.diverge_time_s", t.diverge_time_s),
+            ("termination.max_tool_height", t.max_tool_height),
+            ("monitor.window_s", m.window_s),
+            ("grasp.max_axis_angle_deg", g.max_axis_angle_deg),
+            ("grasp.max_tilt_deg", g.max_tilt_deg),
+            ("grasp.close_speed", g.close_speed),
+            ("output.animation_fps", self.output.animation_fps),
+        ];
+        let non_negative: Vec<(&str, f64)> = vec![
+            ("hotswap.rho", h.rho),
+            ("hotswap.blend_s", h.blend_s),
+            ("termination.diverge_margin", t.diverge_margin),
+            ("termination.diverge_relative", t.diverge_relative),
+            ("termination.max_table_penetration", t.max_table_penetration),
+            ("monitor.min_fraction", m.min_fraction),
+            ("monitor.min_predicted", m.min_predicted),
+            ("monitor.stall_fraction", m.stall_fraction),
+            ("grasp.min_width_overlap", g.min_width_overlap),
+            ("grasp.min_depth_overlap", g.min_depth_overlap),
+            ("grasp.clearance", g.clearance),
+        ];
+        let bad = |field: &str, message: String| Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(field, format!("{v} must be a finite number > 0")));
+            }
+        }
+        for (field, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(field, format!("{v} must be a finite number >= 0")));
+            }
+        }
+        if let Period::Fixed(p) = c.period_s {
+            if !(p.is_finite() && p > 0.0 && p <= 0.5) {
+                return Err(bad(
+                    "control.period_s",
+                    format!("{p} s must be \"auto\" or in (0, 0.5]"),
+                ));
+            }
+        }
+        if c.velocity_scale > 1.0 {
+            return Err(bad(
+                "control.velocity_scale",
+                format!(
+                    "{} exceeds the joint velocity limits (max 1)",
+                    c.velocity_scale
+                ),
+            ));
+        }
+        if self.output.animation_width < 32 {
+            return Err(bad(
+                "output.animation_width",
+                format!("{} px is too small (min 32)", self.output.animation_width),
+            ));
+        }
+        Ok(())
+    }
+}

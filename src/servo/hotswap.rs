@@ -1,0 +1,94 @@
+//! The global → local hot swap of section III-D, with hysteresis and a blended hand-over.
+
+use serde::Serialize;
+
+use super::config::HotSwapConfig;
+
+/// Which network drives the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Network {
+    Global,
+    Local,
+}
+
+/// A switch between networks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Switch {
+    /// Simulated time (s).
+    pub t: f64,
+    pub to: Network,
+    /// The V̂ that triggered it.
+    pub value: f64,
+}
+
+/// The switching rule. Start on the global network; switch to the local network when the
+/// global V̂ < ζ; stay local while the local V̂ ≤ ζ + ρ, back to global above it (the paper's
+/// small hysteresis ρ > 0, so noise in V̂ near ζ does not make the networks chatter).
+#[derive(Debug, Clone)]
+pub struct HotSwap {
+    pub zeta: f64,
+    pub rho: f64,
+    /// Length of the blended hand-over (s).
+    pub blend_s: f64,
+    pub enabled: bool,
+    active: Network,
+    last_switch: Option<Switch>,
+}
+
+impl HotSwap {
+    pub fn new(cfg: &HotSwapConfig) -> Self {
+        HotSwap {
+            zeta: cfg.zeta,
+            rho: cfg.rho,
+            blend_s: cfg.blend_s,
+            enabled: cfg.enabled,
+            active: Network::Global,
+            last_switch: None,
+        }
+    }
+
+    /// The network in control.
+    pub fn active(&self) -> Network {
+        self.active
+    }
+
+    /// Feeds the active network's V̂ at time `t`; returns the switch it causes, if any.
+    pub fn update(&mut self, t: f64, value_active: f64) -> Option<Switch> {
+        if !self.enabled {
+            return None;
+        }
+        let to = match self.active {
+            Network::Global if value_active < self.zeta => Network::Local,
+            Network::Local if value_active > self.zeta + self.rho => Network::Global,
+            _ => return None,
+        };
+        self.active = to;
+        let s = Switch {
+            t,
+            to,
+            value: value_active,
+        };
+        self.last_switch = Some(s);
+        Some(s)
+    }
+
+    /// During a hand-over, the network being left and the weight w ∈ (0, 1) of the new
+    /// one's command: θ̇ = (1 − w) θ̇_old + w θ̇_new, w rising linearly over `blend_s`.
+    /// `None` outside a hand-over.
+    pub fn blend(&self, t: f64) -> Option<(Network, f64)> {
+        let s = self.last_switch?;
+        if self.blend_s <= 0.0 {
+            return None;
+        }
+        let w = (t - s.t) / self.blend_s;
+        if w >= 1.0 {
+            return None;
+        }
+        let from = match s.to {
+            Network::Global => Network::Local,
+            Network::Local => Network::Global,
+        };
+        Some((from, w.max(0.0)))
+    }
+}

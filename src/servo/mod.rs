@@ -1,0 +1,25 @@
+//! Closed-loop reaching and grasping in simulation (sections II-C, III-D, V): the servo loop
+//! θ̇ = −μ ∂V̂ (eq. 3) on estimates from the trained networks or the exact cLf, the
+//! global → local hot swap with hysteresis, termination and safety checks, the cLf as a live
+//! progress measure, the grasp criterion, dynamic scenes, and the episode's outputs.
+
+mod config;
+mod episode;
+mod grasp;
+mod hotswap;
+mod output;
+mod policy;
+mod session;
+
+pub use config::{
+    AutoPeriod, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig, OutputConfig, Period,
+    ServoConfig, TerminationConfig,
+};
+pub use episode::{
+    run_episode, Episode, EpisodeSetup, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
+};
+pub use grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
+pub use hotswap::{HotSwap, Network, Switch};
+pub use output::{animation_frames, clf_plot, encode_gif, write_episode, OutputFiles};
+pub use policy::{command, NetworkPolicy, Observation, OraclePolicy, PolicyTiming, ServoPolicy};
+pub use session::{random_start, run_servo, PolicyChoice, SceneChoice, ServoOptions};

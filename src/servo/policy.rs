@@ -1,0 +1,209 @@
+//! Where the servo's (V̂, ∂V̂) come from: the trained networks looking at rendered views, or
+//! the exact cLf of the true cube poses (the oracle), behind one trait.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector6;
+
+use super::hotswap::Network;
+use crate::clf::{evaluate, grasp_goals, ClfParams, Cube};
+use crate::dataset::ViewKind;
+use crate::policy::{Estimate, Policy};
+use crate::render::{Appearance, SceneRenderer, SceneState, SimConfig, View};
+use crate::robot::{Chain, JointAngles, RobotModel};
+use crate::train::ValueTarget;
+use crate::{Error, Result};
+
+/// What the policy may look at in one control step. The oracle reads the true cubes; a
+/// network policy only the rendered camera image and θ.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// Simulated time (s).
+    pub t: f64,
+    pub theta: &'a JointAngles,
+    /// The cubes as they are now (true poses).
+    pub cubes: &'a [Cube],
+    pub appearance: &'a Appearance,
+    /// Per-finger gripper opening (m).
+    pub gripper_opening: f64,
+}
+
+/// Time spent per network in a policy (render and inference), for the rate breakdown.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PolicyTiming {
+    pub render: Duration,
+    pub infer: Duration,
+    pub calls: usize,
+}
+
+/// A source of cLf estimates for the servo.
+pub trait ServoPolicy {
+    /// A short name for reports (`oracle`, `network`).
+    fn name(&self) -> &str;
+    /// V̂ and ∂V̂ (rad⁻¹) at the observation, from the given network's view.
+    fn estimate(&mut self, network: Network, obs: &Observation) -> Result<Estimate>;
+    /// Accumulated timings of the two networks (global, local), if the policy measures them.
+    fn timing(&self) -> Option<[PolicyTiming; 2]> {
+        None
+    }
+}
+
+/// The exact multi-goal cLf of the true cube poses (eqs. 2, 5): the upper bound of what a
+/// learned cLf can do, and a test of the loop itself. Both "networks" are the same oracle.
+pub struct OraclePolicy {
+    pub chain: Chain,
+    pub params: ClfParams,
+    /// Each cube's four yaw-symmetric grasp frames (as the datasets' labels).
+    pub symmetric: bool,
+    /// Which value V̂ reports: V_η (what the default networks learn) or V.
+    pub value: ValueTarget,
+}
+
+impl OraclePolicy {
+    /// The UR5 with η = 20, symmetric goals and V̂ = V_η (the datasets' defaults).
+    pub fn ur5() -> Self {
+        OraclePolicy {
+            chain: RobotModel::ur5().chain,
+            params: ClfParams::default(),
+            symmetric: true,
+            value: ValueTarget::VEta,
+        }
+    }
+}
+
+impl ServoPolicy for OraclePolicy {
+    fn name(&self) -> &str {
+        "oracle"
+    }
+
+    fn estimate(&mut self, _network: Network, obs: &Observation) -> Result<Estimate> {
+        let goals = grasp_goals(obs.cubes, self.symmetric);
+        let e = evaluate(&self.chain, obs.theta, &goals, &self.params).ok_or(Error::NoGoals)?;
+        let value = match self.value {
+            ValueTarget::VEta => e.value_weighted,
+            ValueTarget::V => e.value,
+        };
+        Ok(Estimate {
+            value,
+            gradient: e.gradient.into(),
+        })
+    }
+}
+
+/// The trained global and local networks, each fed its view rendered for the current θ.
+pub struct NetworkPolicy {
+    global: (Policy, SceneRenderer),
+    local: (Policy, SceneRenderer),
+    timing: [PolicyTiming; 2],
+}
+
+impl NetworkPolicy {
+    /// Loads the two checkpoints and makes a renderer for each at its input size. Errors when
+    /// a checkpoint is missing, was trained on the other view, or was trained at another image
+    /// size than `required_size` (the views a sim config asks for), when given.
+    pub fn load(
+        global: &Path,
+        local: &Path,
+        model: &RobotModel,
+        sim: &SimConfig,
+        required_size: Option<usize>,
+    ) -> Result<Self> {
+        let open = |path: &Path, want: ViewKind| -> Result<(Policy, SceneRenderer)> {
+            if !path.exists() {
+                return Err(Error::io(
+                    path,
+                    std::io::Error::new(std::io::ErrorKind::NotFound, "checkpoint not found"),
+                ));
+            }
+            let policy = Policy::load(path)?;
+            if policy.view != Some(want) {
+                return Err(Error::InvalidFile {
+                    path: path.to_path_buf(),
+                    field: "view".into(),
+                    message: format!(
+                        "checkpoint was trained on {:?} views; expected {want:?}",
+                        policy.view
+                    ),
+                });
+            }
+            if let Some(n) = required_size.filter(|&n| n != policy.input_size) {
+                return Err(Error::InvalidFile {
+                    path: path.to_path_buf(),
+                    field: "input_size".into(),
+                    message: format!(
+                        "checkpoint was trained on {0} x {0} images but the sim config's views.size is {n}",
+                        policy.input_size
+                    ),
+                });
+            }
+            let mut cfg = sim.clone();
+            cfg.views.size = policy.input_size;
+            let renderer = SceneRenderer::new(model.clone(), cfg)?;
+            Ok((policy, renderer))
+        };
+        Ok(NetworkPolicy {
+            global: open(global, ViewKind::Global)?,
+            local: open(local, ViewKind::Local)?,
+            timing: [PolicyTiming::default(); 2],
+        })
+    }
+
+    /// Two already-loaded networks (benchmarks, tests).
+    pub fn from_parts(global: (Policy, SceneRenderer), local: (Policy, SceneRenderer)) -> Self {
+        NetworkPolicy {
+            global,
+            local,
+            timing: [PolicyTiming::default(); 2],
+        }
+    }
+
+    /// The network's input size and its renderer's view size.
+    pub fn input_sizes(&self) -> [usize; 2] {
+        [self.global.0.input_size, self.local.0.input_size]
+    }
+}
+
+impl ServoPolicy for NetworkPolicy {
+    fn name(&self) -> &str {
+        "network"
+    }
+
+    fn estimate(&mut self, network: Network, obs: &Observation) -> Result<Estimate> {
+        let (k, (policy, renderer), view) = match network {
+            Network::Global => (0, &self.global, View::Global),
+            Network::Local => (1, &self.local, View::Local),
+        };
+        let state = SceneState {
+            theta: obs.theta,
+            cubes: obs.cubes,
+            gripper_opening: obs.gripper_opening,
+            appearance: obs.appearance,
+        };
+        let t0 = Instant::now();
+        let image = renderer.render(&state, view).image;
+        let t1 = Instant::now();
+        let estimate = policy.infer(&image, obs.theta).map_err(|e| match e {
+            Error::NonFinite { .. } => Error::NonFinite {
+                context: format!("{network:?} network output at t = {:.3} s", obs.t),
+                field: "V̂ or ∂V̂".into(),
+                value: f64::NAN,
+            },
+            e => e,
+        })?;
+        let timing = &mut self.timing[k];
+        timing.render += t1 - t0;
+        timing.infer += t1.elapsed();
+        timing.calls += 1;
+        Ok(estimate)
+    }
+
+    fn timing(&self) -> Option<[PolicyTiming; 2]> {
+        Some(self.timing)
+    }
+}
+
+/// θ̇ = −μ ∂V̂ with μ = min(1/V̂, 1) (eq. 3), for an estimate.
+pub fn command(estimate: &Estimate) -> Vector6<f64> {
+    crate::clf::velocity_command(estimate.value, &Vector6::from(estimate.gradient))
+}

@@ -1,0 +1,205 @@
+//! `clf servo --sim`: everything between the command line and [`run_episode`] — loading the
+//! policy, the scene (file or seed) and the start pose, the live terminal line, and the
+//! outputs.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Rotation3, Translation3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::config::ServoConfig;
+use super::episode::{run_episode, Episode, EpisodeSetup, Observer, TraceRow};
+use super::output::{write_episode, OutputFiles};
+use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
+use crate::render::{Appearance, SceneRenderer, SimConfig};
+use crate::robot::{JointAngles, RobotModel, UrGeometry};
+use crate::scene::{Lighting, SceneSpec};
+use crate::se3::Pose;
+use crate::{Error, Result};
+
+/// Which policy drives the arm.
+#[derive(Debug, Clone)]
+pub enum PolicyChoice {
+    Oracle,
+    Network { global: PathBuf, local: PathBuf },
+}
+
+/// Where the scene comes from.
+#[derive(Debug, Clone)]
+pub enum SceneChoice {
+    File(PathBuf),
+    /// A random scene as in the paper's trials (1–3 cubes), from this seed.
+    Seed(u64),
+}
+
+/// Everything `clf servo --sim` needs.
+#[derive(Debug, Clone)]
+pub struct ServoOptions {
+    pub policy: PolicyChoice,
+    pub scene: SceneChoice,
+    /// Start from a random pose above the workspace (seeded by `seed`) instead of the
+    /// scene's `start_theta` / home.
+    pub random_start: bool,
+    /// Lighting override (default: the scene's; random scenes draw day or night).
+    pub lighting: Option<Lighting>,
+    /// Seed of the camera noise, of random scenes and random starts.
+    pub seed: u64,
+    pub config: ServoConfig,
+    pub sim: SimConfig,
+    /// `true` when `sim` came from a file: its `views.size` must then match the checkpoints;
+    /// otherwise the views follow the checkpoints' input sizes.
+    pub sim_views_binding: bool,
+    pub out: PathBuf,
+    pub animate: bool,
+    /// Show the live terminal line.
+    pub progress: bool,
+}
+
+/// Runs one episode and writes its outputs (plus scene.toml, the scene it ran on).
+pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
+    let model = RobotModel::ur5();
+    let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?;
+    let world = &opts.sim.world;
+    let mut scene = match &opts.scene {
+        SceneChoice::File(p) => {
+            let spec = SceneSpec::from_file(p)?;
+            world.check_scene(&spec, &p.display().to_string())?;
+            spec
+        }
+        SceneChoice::Seed(s) => {
+            let mut rng = ChaCha8Rng::seed_from_u64(*s);
+            let lighting = if rng.random_bool(0.5) {
+                Lighting::Day
+            } else {
+                Lighting::Night
+            };
+            world.sample_scene(&mut rng, lighting)
+        }
+    };
+    if let Some(l) = opts.lighting {
+        scene.lighting = Some(l);
+    }
+    let start = if opts.random_start {
+        random_start(
+            &model,
+            &mut ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5eed_57a7),
+        )?
+    } else {
+        let s = scene
+            .start_theta()
+            .unwrap_or_else(|| JointAngles::from(crate::HOME_THETA));
+        model.chain.check_limits(&s)?;
+        s
+    };
+    scene.start_theta = Some(start.into());
+    let mut policy: Box<dyn ServoPolicy> = match &opts.policy {
+        PolicyChoice::Oracle => Box::new(OraclePolicy::ur5()),
+        PolicyChoice::Network { global, local } => {
+            let size = opts.sim_views_binding.then_some(opts.sim.views.size);
+            Box::new(NetworkPolicy::load(global, local, &model, &opts.sim, size)?)
+        }
+    };
+    let appearance = Appearance::preset_seeded(scene.lighting.unwrap_or_default(), opts.seed);
+    let setup = EpisodeSetup {
+        model: &model,
+        world,
+        camera: &renderer.camera,
+        scene: &scene,
+        start,
+        appearance,
+        config: &opts.config,
+    };
+    let mut live = LiveLine::new(opts.progress, opts.config.control.timeout_s);
+    let episode = run_episode(&setup, policy.as_mut(), &mut live)?;
+    live.finish();
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    crate::io::write_atomic(
+        &opts.out.join("scene.toml"),
+        scene.to_toml_string().as_bytes(),
+    )?;
+    let files = write_episode(
+        &opts.out,
+        &episode,
+        &scene,
+        &renderer,
+        &appearance,
+        &opts.config,
+        opts.animate,
+    )?;
+    Ok((episode, files))
+}
+
+/// A random start: the tool 20–45 cm above the table over the workspace's middle, pointing
+/// down within 15° with a random yaw, solved by IK (nearest the home pose, inside the joint
+/// limits, the arm above the table).
+pub fn random_start(model: &RobotModel, rng: &mut impl Rng) -> Result<JointAngles> {
+    let ur = UrGeometry::from_chain(&model.chain)?;
+    let home = JointAngles::from(crate::HOME_THETA);
+    for _ in 0..10_000 {
+        let p = Translation3::new(
+            rng.random_range(0.30..=0.60),
+            rng.random_range(-0.35..=0.35),
+            rng.random_range(0.20..=0.45),
+        );
+        let tilt = |rng: &mut dyn rand::RngCore| rng.random_range(-15f64..=15.0).to_radians();
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), rng.random_range(-1.6..=1.6))
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI + tilt(rng))
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), tilt(rng));
+        let Some(theta) = ur.solve_tool(&Pose::from_parts(p, r)).nearest(&home) else {
+            continue;
+        };
+        if model.chain.within_limits(&theta)
+            && crate::dataset::arm_above_table(&model.chain, &theta, 0.05)
+        {
+            return Ok(theta);
+        }
+    }
+    Err(Error::InvalidFile {
+        path: Path::new("random start").into(),
+        field: "pose".into(),
+        message: "no reachable start pose in 10 000 draws".into(),
+    })
+}
+
+/// The live terminal line: a bar over simulated time with t, V̂, the active network and the
+/// achieved rate; notes (switches, events, "no progress") printed above it.
+struct LiveLine {
+    bar: indicatif::ProgressBar,
+    steps: usize,
+}
+
+impl LiveLine {
+    fn new(show: bool, timeout_s: f64) -> Self {
+        let bar = if show {
+            indicatif::ProgressBar::new((timeout_s * 1000.0) as u64)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("servo [{elapsed_precise}] {wide_bar} {msg}")
+                .expect("template"),
+        );
+        LiveLine { bar, steps: 0 }
+    }
+
+    fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl Observer for LiveLine {
+    fn step(&mut self, row: &TraceRow) {
+        self.steps += 1;
+        self.bar.set_position((row.t * 1000.0) as u64);
+        let hz = self.steps as f64 / row.wall_s.max(1e-9);
+        self.bar.set_message(format!(
+            "t {:6.2} s  V̂ {:8.4}  V {:8.4}  {:?}  {hz:5.0} Hz",
+            row.t, row.value_hat, row.value_true, row.network
+        ));
+    }
+
+    fn note(&mut self, t: f64, message: &str) {
+        self.bar.println(format!("[t {t:6.2} s] {message}"));
+    }
+}

@@ -1,0 +1,650 @@
+//! The closed-loop servo: the oracle converges and grasps, the hot swap switches exactly as
+//! scripted, divergence and non-finite outputs stop the arm, dynamic scenes are followed, the
+//! grasp criterion and the hot-swap threshold hold geometrically, bad input is refused.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use clf::clf::Cube;
+use clf::policy::Estimate;
+use clf::render::{Appearance, Camera, CameraConfig, SceneRenderer, SimConfig};
+use clf::robot::{JointAngles, RobotModel};
+use clf::scene::{Lighting, SceneSpec, WorldConfig};
+use clf::servo::{
+    check_grasp, run_episode, EpisodeSetup, GraspConfig, GripperGeometry, HotSwap, HotSwapConfig,
+    Network, Observation, OraclePolicy, Outcome, Period, ServoConfig, ServoPolicy,
+};
+use clf::Error;
+use nalgebra::{Point3, Rotation3, Translation3, Vector3};
+use rand::Rng;
+
+fn fixed_config() -> ServoConfig {
+    let mut cfg = ServoConfig::default();
+    cfg.control.period_s = Period::Fixed(0.02);
+    cfg
+}
+
+struct Rig {
+    model: RobotModel,
+    world: WorldConfig,
+    camera: Camera,
+}
+
+impl Rig {
+    fn new() -> Self {
+        Rig {
+            model: RobotModel::ur5(),
+            world: WorldConfig::default(),
+            camera: Camera::from_config(&CameraConfig::default()),
+        }
+    }
+
+    fn run(
+        &self,
+        scene: &SceneSpec,
+        start: JointAngles,
+        cfg: &ServoConfig,
+        policy: &mut dyn ServoPolicy,
+    ) -> clf::servo::Episode {
+        let setup = EpisodeSetup {
+            model: &self.model,
+            world: &self.world,
+            camera: &self.camera,
+            scene,
+            start,
+            appearance: Appearance::preset(Lighting::Day),
+            config: cfg,
+        };
+        run_episode(&setup, policy, &mut ()).unwrap()
+    }
+}
+
+fn scene_of(cubes: &[([f64; 2], f64)], events: &str) -> SceneSpec {
+    let mut text = String::new();
+    for (p, yaw) in cubes {
+        text += &format!(
+            "[[cubes]]\nposition = [{}, {}]\nyaw_deg = {yaw}\n",
+            p[0], p[1]
+        );
+    }
+    text += events;
+    SceneSpec::from_toml_str(&text, Path::new("test.toml")).unwrap()
+}
+
+fn home() -> JointAngles {
+    JointAngles::from(clf::HOME_THETA)
+}
+
+#[test]
+fn oracle_converges_and_grasps_from_twenty_random_starts_and_scenes() {
+    let rig = Rig::new();
+    let cfg = fixed_config();
+    let mut rng = common::rng(11);
+    for trial in 0..20 {
+        let want = 1 + trial % 3;
+        let cubes = loop {
+            let c = rig.world.sample_cubes(&mut rng);
+            if c.len() == want {
+                break c;
+            }
+        };
+        let spec: Vec<([f64; 2], f64)> = cubes
+            .iter()
+            .map(|c| (c.position_xy, c.yaw.to_degrees()))
+            .collect();
+        let scene = scene_of(&spec, "");
+        let start = clf::servo::random_start(&rig.model, &mut rng).unwrap();
+        let ep = rig.run(&scene, start, &cfg, &mut OraclePolicy::ur5());
+        let s = &ep.summary;
+        assert_eq!(
+            s.outcome,
+            Outcome::Grasped,
+            "trial {trial} ({want} cubes): {}",
+            s.reason
+        );
+        let e = s.pose_error.unwrap();
+        assert!(
+            e.distance_cm() < 1.0 && e.yaw_deg.abs() < 2.0,
+            "trial {trial}: {e:?}"
+        );
+        // V_η = V̂ (oracle) never rises while the nearest goal stays the same.
+        for w in ep.trace.windows(2) {
+            if w[0].goal == w[1].goal && w[1].phase == clf::servo::Phase::Reach {
+                assert!(
+                    w[1].value_true_eta <= w[0].value_true_eta + 1e-9,
+                    "trial {trial} t {}",
+                    w[1].t
+                );
+            }
+        }
+        assert!(s.switches.iter().any(|sw| sw.to == Network::Local));
+    }
+}
+
+#[test]
+fn hysteresis_switches_exactly_as_scripted() {
+    let mut swap = HotSwap::new(&HotSwapConfig {
+        zeta: 0.1,
+        rho: 0.05,
+        blend_s: 0.0,
+        enabled: true,
+    });
+    // V̂ of the active network at t = 0, 1, 2, …
+    let script = [
+        0.5, 0.2, 0.11, 0.1, 0.099, 0.12, 0.15, 0.149, 0.151, 0.12, 0.09, 0.2, 0.05,
+    ];
+    let mut switches = Vec::new();
+    let mut active = Vec::new();
+    for (k, v) in script.iter().enumerate() {
+        if let Some(s) = swap.update(k as f64, *v) {
+            switches.push((k, s.to));
+        }
+        active.push(swap.active());
+    }
+    // 0.1 is not < ζ; 0.099 is. 0.15 and 0.149 are ≤ ζ + ρ; 0.151 is not. 0.12 on global
+    // stays global (not < ζ); 0.09 switches; 0.2 switches back; 0.05 switches again.
+    assert_eq!(
+        switches,
+        vec![
+            (4, Network::Local),
+            (8, Network::Global),
+            (10, Network::Local),
+            (11, Network::Global),
+            (12, Network::Local),
+        ]
+    );
+    assert_eq!(active[7], Network::Local);
+    assert_eq!(active[9], Network::Global);
+    let mut off = HotSwap::new(&HotSwapConfig {
+        enabled: false,
+        ..HotSwapConfig::default()
+    });
+    assert!(script.iter().all(|v| off.update(0.0, *v).is_none()));
+}
+
+#[test]
+fn blend_weights_rise_linearly_over_the_hand_over() {
+    let mut swap = HotSwap::new(&HotSwapConfig {
+        zeta: 0.1,
+        rho: 0.05,
+        blend_s: 0.2,
+        enabled: true,
+    });
+    assert!(swap.blend(0.0).is_none());
+    swap.update(1.0, 0.05).unwrap();
+    let (from, w) = swap.blend(1.05).unwrap();
+    assert_eq!(from, Network::Global);
+    assert!((w - 0.25).abs() < 1e-12);
+    assert!(swap.blend(1.21).is_none());
+}
+
+/// The oracle's estimate with the gradient reversed: drives the arm up the cLf.
+struct PushAway(OraclePolicy);
+
+impl ServoPolicy for PushAway {
+    fn name(&self) -> &str {
+        "push-away"
+    }
+    fn estimate(&mut self, n: Network, obs: &Observation) -> clf::Result<Estimate> {
+        let mut e = self.0.estimate(n, obs)?;
+        e.gradient = e.gradient.map(|g| -g);
+        Ok(e)
+    }
+}
+
+#[test]
+fn a_policy_that_pushes_away_is_stopped_as_divergent() {
+    let rig = Rig::new();
+    let scene = scene_of(&[([0.45, 0.1], 0.0)], "");
+    let mut cfg = fixed_config();
+    cfg.control.timeout_s = 30.0;
+    // At full speed the arm leaves the camera view before V̂ has risen for long.
+    let fast = rig.run(&scene, home(), &cfg, &mut PushAway(OraclePolicy::ur5()));
+    assert_eq!(
+        fast.summary.outcome,
+        Outcome::Diverged,
+        "{}",
+        fast.summary.reason
+    );
+    // Slowly, the rising V̂ itself triggers the stop, and the progress monitor flags it
+    // before that.
+    cfg.control.velocity_scale = 0.05;
+    let ep = rig.run(&scene, home(), &cfg, &mut PushAway(OraclePolicy::ur5()));
+    let s = &ep.summary;
+    assert_eq!(s.outcome, Outcome::Diverged, "{}", s.reason);
+    assert!(s.reason.contains("V̂ rose"), "{}", s.reason);
+    let t_div = cfg.termination.diverge_window_s + cfg.termination.diverge_time_s;
+    assert!(s.sim_time_s < t_div + 0.1, "{}", s.sim_time_s);
+    let first_flag = ep.trace.iter().find(|r| r.no_progress).map(|r| r.t);
+    assert!(
+        first_flag.is_some_and(|t| t < s.sim_time_s),
+        "{first_flag:?}"
+    );
+}
+
+/// Returns NaN after `after` calls.
+struct NanAfter(OraclePolicy, usize);
+
+impl ServoPolicy for NanAfter {
+    fn name(&self) -> &str {
+        "nan"
+    }
+    fn estimate(&mut self, n: Network, obs: &Observation) -> clf::Result<Estimate> {
+        if self.1 == 0 {
+            return Err(Error::NonFinite {
+                context: "network output".into(),
+                field: "V̂".into(),
+                value: f64::NAN,
+            });
+        }
+        self.1 -= 1;
+        self.0.estimate(n, obs)
+    }
+}
+
+#[test]
+fn a_non_finite_output_stops_the_arm_at_once_with_a_message() {
+    let rig = Rig::new();
+    let scene = scene_of(&[([0.45, 0.1], 0.0)], "");
+    let ep = rig.run(
+        &scene,
+        home(),
+        &fixed_config(),
+        &mut NanAfter(OraclePolicy::ur5(), 5),
+    );
+    let s = &ep.summary;
+    assert_eq!(s.outcome, Outcome::Stopped);
+    assert!(s.error);
+    assert!(s.reason.contains("not finite"), "{}", s.reason);
+    assert_eq!(s.steps, 5);
+}
+
+#[test]
+fn removing_the_approached_cube_sends_the_arm_to_the_other() {
+    let rig = Rig::new();
+    // Home is nearest to cube 0; remove it at 1 s.
+    let cubes = [([0.45, 0.12], 10.0), ([0.40, -0.35], -20.0)];
+    let plain = rig.run(
+        &scene_of(&cubes, ""),
+        home(),
+        &fixed_config(),
+        &mut OraclePolicy::ur5(),
+    );
+    assert_eq!(plain.summary.cube, Some(0));
+    let events = "[[events]]\nt = 1.0\naction = \"remove\"\ncube = 0\n";
+    let ep = rig.run(
+        &scene_of(&cubes, events),
+        home(),
+        &fixed_config(),
+        &mut OraclePolicy::ur5(),
+    );
+    let s = &ep.summary;
+    assert_eq!(s.outcome, Outcome::Grasped, "{}", s.reason);
+    assert_eq!(s.cube, Some(1));
+    assert_eq!(s.events.len(), 1);
+    assert!(ep.trace.iter().any(|r| r.t < 1.0 && r.cube == 0));
+    assert!(ep.trace.iter().all(|r| r.t < 1.0 || r.cube == 1));
+}
+
+#[test]
+fn moving_the_cube_is_followed_to_its_new_place() {
+    let rig = Rig::new();
+    let events = "[[events]]\nt = 0.3\naction = \"move\"\ncube = 0\nposition = [0.35, -0.25]\nyaw_deg = 40.0\n";
+    let ep = rig.run(
+        &scene_of(&[([0.50, 0.15], 0.0)], events),
+        home(),
+        &fixed_config(),
+        &mut OraclePolicy::ur5(),
+    );
+    let s = &ep.summary;
+    assert_eq!(s.outcome, Outcome::Grasped, "{}", s.reason);
+    assert!(s.sim_time_s > 0.3);
+    let last = ep.trace.last().unwrap();
+    assert!(
+        (last.tool_xyz[0] - 0.35).abs() < 0.01 && (last.tool_xyz[1] + 0.25).abs() < 0.01,
+        "{:?}",
+        last.tool_xyz
+    );
+    // The true V jumps at the move; the servo does not call it divergence.
+    let before = ep.trace.iter().rev().find(|r| r.t < 0.3).unwrap();
+    let after = ep.trace.iter().find(|r| r.t >= 0.3).unwrap();
+    assert!(after.value_true_eta > 3.0 * before.value_true_eta);
+    // The cLf knows no obstacles: moved once the fingers are down at the first cube, the
+    // descent to the new goal sweeps them through the table, which is caught and stopped.
+    let late = events.replace("t = 0.3", "t = 0.6");
+    let ep = rig.run(
+        &scene_of(&[([0.50, 0.15], 0.0)], &late),
+        home(),
+        &fixed_config(),
+        &mut OraclePolicy::ur5(),
+    );
+    assert_eq!(ep.summary.outcome, Outcome::Diverged);
+    assert!(
+        ep.summary.reason.contains("hit the table"),
+        "{}",
+        ep.summary.reason
+    );
+}
+
+#[test]
+fn removing_the_last_cube_stops_the_arm() {
+    let rig = Rig::new();
+    let events = "[[events]]\nt = 0.5\naction = \"remove\"\ncube = 0\n";
+    let ep = rig.run(
+        &scene_of(&[([0.45, 0.1], 0.0)], events),
+        home(),
+        &fixed_config(),
+        &mut OraclePolicy::ur5(),
+    );
+    assert_eq!(ep.summary.outcome, Outcome::Stopped);
+    assert!(!ep.summary.error);
+    assert!(ep.summary.reason.contains("no cube"));
+    assert!((ep.summary.sim_time_s - 0.5).abs() < 0.03);
+}
+
+#[test]
+fn an_added_cube_nearer_the_tool_becomes_the_goal() {
+    let rig = Rig::new();
+    let events = "[[events]]\nt = 0.1\naction = \"add\"\nposition = [0.47, -0.02]\nyaw_deg = 5.0\n";
+    let ep = rig.run(
+        &scene_of(&[([0.35, -0.40], 0.0)], events),
+        home(),
+        &fixed_config(),
+        &mut OraclePolicy::ur5(),
+    );
+    assert_eq!(
+        ep.summary.outcome,
+        Outcome::Grasped,
+        "{}",
+        ep.summary.reason
+    );
+    assert_eq!(ep.summary.cube, Some(1));
+}
+
+fn tool_at(cube: &Cube, dx: [f64; 3], yaw_deg: f64, tilt_deg: f64) -> clf::se3::Pose {
+    let [x, y, z] = cube.centre();
+    let r = Rotation3::from_axis_angle(&Vector3::z_axis(), cube.yaw + yaw_deg.to_radians())
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), tilt_deg.to_radians());
+    clf::se3::Pose::from_parts(Translation3::new(x + dx[0], y + dx[1], z + dx[2]), r)
+}
+
+#[test]
+fn grasp_criterion_accepts_the_goal_and_rejects_each_kind_of_miss() {
+    let model = RobotModel::ur5();
+    let g = GripperGeometry::from_model(&model).unwrap();
+    // From the URDF: 70 mm stroke per finger, 35 mm pads ending 10 mm beyond {H}.
+    assert!((g.max_opening - 0.07).abs() < 1e-9);
+    assert!((g.pad_half_width - 0.0175).abs() < 1e-9);
+    assert!((g.pad_z[1] - 0.01).abs() < 1e-9 && (g.pad_z[0] + 0.10).abs() < 1e-9);
+    let cfg = GraspConfig::default();
+    let cube = Cube {
+        position_xy: [0.45, 0.1],
+        yaw: 0.4,
+        edge: 0.05,
+    };
+    let check = |dx: [f64; 3], yaw: f64, tilt: f64| {
+        check_grasp(&g, &cfg, 0.01, &tool_at(&cube, dx, yaw, tilt), &cube)
+    };
+    let ok = check([0.0; 3], 0.0, 0.0);
+    assert!(ok.success, "{:?}", ok.reasons);
+    assert!((ok.closed_opening_m - 0.025).abs() < 1e-9);
+    assert!((ok.width_overlap_m - 0.035).abs() < 1e-9);
+    // Symmetric: 90° off is as good as aligned; 10° is within tolerance, 30° is not.
+    assert!(check([0.0; 3], 90.0, 0.0).success);
+    assert!(check([0.0; 3], 10.0, 0.0).success);
+    let yaw = check([0.0; 3], 30.0, 0.0);
+    assert!(
+        !yaw.success && yaw.reasons[0].contains("closing axis"),
+        "{:?}",
+        yaw.reasons
+    );
+    assert!((yaw.axis_angle_deg - 30.0).abs() < 1e-6);
+    // 3 cm across the pads (along the tool's y) leaves 12.5 mm of overlap.
+    let (s, c) = (cube.yaw.sin(), cube.yaw.cos());
+    let across = check([-0.03 * s, 0.03 * c, 0.0], 0.0, 0.0);
+    assert!(!across.success, "{:?}", across);
+    assert!((across.width_overlap_m - 0.0125).abs() < 1e-6);
+    // 5 cm off along the closing axis: a finger lands on the cube.
+    let along = check([0.05 * c, 0.05 * s, 0.0], 0.0, 0.0);
+    assert!(
+        along.reasons.iter().any(|r| r.contains("lands on")),
+        "{:?}",
+        along.reasons
+    );
+    // 4.5 cm too high: the pads barely reach the cube's top.
+    let high = check([0.0, 0.0, 0.045], 0.0, 0.0);
+    assert!(
+        high.reasons.iter().any(|r| r.contains("depth")),
+        "{:?}",
+        high.reasons
+    );
+    // 3 cm too low: fingertips 1.5 cm into the table.
+    let low = check([0.0, 0.0, -0.03], 0.0, 0.0);
+    assert!(
+        low.reasons.iter().any(|r| r.contains("table")),
+        "{:?}",
+        low.reasons
+    );
+    assert!((low.fingertip_height_m + 0.015).abs() < 1e-6);
+    let tilted = check([0.0; 3], 0.0, 25.0);
+    assert!(
+        tilted.reasons.iter().any(|r| r.contains("tilted")),
+        "{:?}",
+        tilted.reasons
+    );
+}
+
+#[test]
+fn below_zeta_plus_rho_the_cube_is_inside_the_local_crop() {
+    // V_η ≥ η‖p_A‖², so V_η ≤ ζ + ρ bounds the tool–goal distance; at that distance in any
+    // direction, from any workspace corner, the cube centre must project inside the crop
+    // (centred on the projected tool point) with half a cube edge to spare.
+    let hs = HotSwapConfig::default();
+    let eta = clf::clf::ClfParams::DEFAULT_ETA;
+    let r = ((hs.zeta + hs.rho) / eta).sqrt();
+    let sim = SimConfig::default();
+    let camera = Camera::from_config(&sim.camera);
+    let w = WorldConfig::default();
+    let half_crop = sim.views.local_crop as f64 / 2.0;
+    let mut rng = common::rng(3);
+    let mut worst: f64 = 0.0;
+    for &x in &w.workspace_x {
+        for &y in &w.workspace_y {
+            let c = Point3::new(x, y, 0.025);
+            let uc = camera.project(&c).unwrap();
+            for _ in 0..500 {
+                let d = Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(0.0..1.0),
+                )
+                .normalize();
+                let tool = c + d * r;
+                let ut = camera.project(&tool).unwrap();
+                // Pixels of half a cube edge at this depth.
+                let depth = (c - Point3::from(sim.camera.position)).norm();
+                let margin = 0.025 * camera.fy / depth;
+                let off = (uc[0] - ut[0]).abs().max((uc[1] - ut[1]).abs()) + margin;
+                worst = worst.max(off);
+            }
+        }
+    }
+    assert!(worst < half_crop, "worst {worst:.1} px of {half_crop}");
+}
+
+#[test]
+fn the_shipped_servo_config_is_the_built_in_default() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/servo.toml");
+    assert_eq!(
+        ServoConfig::from_file(path).unwrap(),
+        ServoConfig::default()
+    );
+}
+
+#[test]
+fn bad_servo_configs_and_scene_events_are_refused_naming_the_field() {
+    let err = |text: &str| {
+        ServoConfig::from_toml_str(text, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string()
+    };
+    assert!(err("[hotswap]\nzeta = -1.0\n").contains("hotswap.zeta"));
+    assert!(err("[control]\nperiod_s = 0.0\n").contains("control.period_s"));
+    assert!(err("[control]\nperiod_s = \"fast\"\n").contains("s.toml"));
+    assert!(err("[control]\nvelocity_scale = 2.0\n").contains("velocity_scale"));
+    assert!(err("[grasp]\nmax_tilt = 3.0\n").contains("unknown field"));
+    let scene_err = |events: &str| {
+        let text = format!("[[cubes]]\nposition = [0.45, 0.1]\n{events}");
+        SceneSpec::from_toml_str(&text, Path::new("scene.toml"))
+            .unwrap_err()
+            .to_string()
+    };
+    let e = scene_err("[[events]]\nt = 1.0\naction = \"remove\"\ncube = 0\n[[events]]\nt = 2.0\naction = \"move\"\ncube = 0\nposition = [0.4, 0.0]\n");
+    assert!(e.contains("events[1].cube") && e.contains("removed"), "{e}");
+    let e = scene_err("[[events]]\nt = 1.0\naction = \"move\"\ncube = 3\nposition = [0.4, 0.0]\n");
+    assert!(
+        e.contains("events[0].cube") && e.contains("does not exist"),
+        "{e}"
+    );
+    let e = scene_err("[[events]]\nt = 1.0\naction = \"add\"\n");
+    assert!(e.contains("events[0].position"), "{e}");
+    let e = scene_err("[[events]]\nt = -1.0\naction = \"add\"\nposition = [0.4, 0.0]\n");
+    assert!(e.contains("events[0].t"), "{e}");
+    let e = scene_err("[[events]]\nt = 1.0\naction = \"jump\"\n");
+    assert!(e.contains("scene.toml"), "{e}");
+    // An added cube with the next id can be moved later; a move onto another cube or off
+    // the table is caught by the world check.
+    let text = "[[cubes]]\nposition = [0.45, 0.1]\n[[events]]\nt = 1.0\naction = \"add\"\nposition = [0.4, -0.3]\n[[events]]\nt = 2.0\naction = \"move\"\ncube = 1\nposition = [0.45, 0.12]\n";
+    let spec = SceneSpec::from_toml_str(text, Path::new("scene.toml")).unwrap();
+    let e = WorldConfig::default()
+        .check_scene(&spec, "scene.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("events[1].position") && e.contains("overlaps"),
+        "{e}"
+    );
+}
+
+// --- The network policy end to end (tiny checkpoints trained in seconds). ---
+
+fn tiny_checkpoints(dir: &Path) -> (PathBuf, PathBuf) {
+    use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+    use clf::train::{train, TrainOptions};
+    let data_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
+    let train_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
+    let mut out = Vec::new();
+    for (view, name) in [(ViewKind::Global, "global"), (ViewKind::Local, "local")] {
+        let cfg = DatasetConfig::from_file(data_cfg).unwrap();
+        let data = dir.join(format!("data-{name}"));
+        generate(
+            &cfg,
+            &GenerateOptions {
+                view,
+                out: data.clone(),
+                resume: false,
+                slice: None,
+                progress: false,
+                max_new_shards: None,
+            },
+        )
+        .unwrap();
+        let run = dir.join(format!("run-{name}"));
+        let tcfg = clf::train::TrainConfig::from_file(train_cfg).unwrap();
+        train(
+            &tcfg,
+            &TrainOptions {
+                data,
+                out: run.clone(),
+                siamese: true,
+                resume: false,
+                pretrained: None,
+                epochs: Some(1),
+                progress: false,
+            },
+        )
+        .unwrap();
+        out.push(run.join("best.safetensors"));
+    }
+    (out[0].clone(), out[1].clone())
+}
+
+#[test]
+fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (global, local) = tiny_checkpoints(dir.path());
+    let scene_path = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene_path,
+        "[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 10.0\n",
+    )
+    .unwrap();
+    let mut cfg = fixed_config();
+    cfg.control.timeout_s = 1.0;
+    let opts =
+        |global: &Path, local: &Path, sim: SimConfig, binding: bool| clf::servo::ServoOptions {
+            policy: clf::servo::PolicyChoice::Network {
+                global: global.to_path_buf(),
+                local: local.to_path_buf(),
+            },
+            scene: clf::servo::SceneChoice::File(scene_path.clone()),
+            random_start: false,
+            lighting: None,
+            seed: 0,
+            config: cfg.clone(),
+            sim,
+            sim_views_binding: binding,
+            out: dir.path().join("servo"),
+            animate: true,
+            progress: false,
+        };
+    let (ep, files) =
+        clf::servo::run_servo(&opts(&global, &local, SimConfig::default(), false)).unwrap();
+    let s = &ep.summary;
+    assert_eq!(s.policy, "network");
+    assert!(s.steps > 10 && s.rate_hz > 0.0);
+    let timing = s.timing.unwrap();
+    assert!(timing.global_infer_ms > 0.0 && timing.global_render_ms > 0.0);
+    assert!(ep.trace.iter().all(|r| r.value_global.is_finite()));
+    for f in [&files.trace, &files.summary, &files.plot] {
+        assert!(std::fs::metadata(f).unwrap().len() > 0, "{}", f.display());
+    }
+    let gif = std::fs::read(files.animation.unwrap()).unwrap();
+    assert_eq!(&gif[..6], b"GIF89a");
+    let lines = std::fs::read_to_string(&files.trace).unwrap();
+    assert_eq!(lines.lines().count(), ep.trace.len());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&files.summary).unwrap()).unwrap();
+    for k in [
+        "outcome",
+        "pose_error",
+        "steps",
+        "sim_time_s",
+        "wall_time_s",
+        "rate_hz",
+    ] {
+        assert!(!summary[k].is_null(), "{k}");
+    }
+
+    let fail = |o: clf::servo::ServoOptions| clf::servo::run_servo(&o).unwrap_err().to_string();
+    let missing = dir.path().join("nope.safetensors");
+    let e = fail(opts(&missing, &local, SimConfig::default(), false));
+    assert!(
+        e.contains("nope.safetensors") && e.contains("not found"),
+        "{e}"
+    );
+    let e = fail(opts(&local, &global, SimConfig::default(), false));
+    assert!(e.contains("view") && e.contains("Local"), "{e}");
+    // A sim config that asks for 224 px views refuses the 32 px checkpoints.
+    let e = fail(opts(&global, &local, SimConfig::default(), true));
+    assert!(e.contains("input_size") && e.contains("32 x 32"), "{e}");
+    let mut bad = opts(&global, &local, SimConfig::default(), false);
+    let bad_scene = dir.path().join("bad.toml");
+    std::fs::write(&bad_scene, "[[cubes]]\nposition = [0.45, 9.0]\n").unwrap();
+    bad.scene = clf::servo::SceneChoice::File(bad_scene);
+    let e = fail(bad);
+    assert!(e.contains("bad.toml") && e.contains("off the table"), "{e}");
+    let _ = SceneRenderer::ur5_default().unwrap();
+}
