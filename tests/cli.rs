@@ -445,3 +445,98 @@ fn train_then_eval_table1() {
         "--table1",
     );
 }
+
+#[test]
+fn servo_with_the_oracle_grasps_and_writes_its_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("servo");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    let v = ok_json(&[
+        "servo",
+        "--sim",
+        "--policy",
+        "oracle",
+        "--scene",
+        scene,
+        "--period",
+        "0.02",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(v["outcome"], "grasped");
+    assert!(v["pose_error"]["x_cm"].as_f64().unwrap().abs() < 1.0);
+    for f in [
+        "trace.jsonl",
+        "summary.json",
+        "clf.png",
+        "servo.gif",
+        "final.png",
+        "scene.toml",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // The written scene replays to the same result.
+    let again = ok_json(&[
+        "servo",
+        "--sim",
+        "--policy",
+        "oracle",
+        "--scene",
+        out.join("scene.toml").to_str().unwrap(),
+        "--period",
+        "0.02",
+        "--no-animation",
+        "--out",
+        dir.path().join("again").to_str().unwrap(),
+    ]);
+    assert_eq!(again["steps"], v["steps"]);
+}
+
+#[test]
+fn servo_refuses_missing_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    fails_with(
+        &["servo", "--sim", "--scene", scene, "--out", out],
+        "--global",
+    );
+    fails_with(
+        &["servo", "--sim", "--policy", "oracle", "--out", out],
+        "--scene",
+    );
+    fails_with(
+        &[
+            "servo", "--sim", "--policy", "oracle", "--scene", scene, "--period", "x", "--out", out,
+        ],
+        "--period",
+    );
+    fails_with(
+        &[
+            "servo",
+            "--sim",
+            "--policy",
+            "oracle",
+            "--scene",
+            "nope.toml",
+            "--out",
+            out,
+        ],
+        "nope.toml",
+    );
+    fails_with(
+        &[
+            "servo",
+            "--sim",
+            "--global",
+            "g.safetensors",
+            "--local",
+            "l.safetensors",
+            "--scene",
+            scene,
+            "--out",
+            out,
+        ],
+        "g.safetensors",
+    );
+}
