@@ -149,18 +149,50 @@ enum Command {
         #[arg(long)]
         epochs: Option<usize>,
     },
-    /// Evaluate models: `--table1` gives the paper's Table I on the held-out 10 %.
+    /// Evaluate: `--table1` (learning results on the held-out 10 %) and `--table2` (the
+    /// grasping trials in simulation: Siamese vs vanilla, the oracle as upper bound).
     Eval {
         /// Table I: RMSE and mean relative error of V̂ and ∂V̂.
         #[arg(long)]
         table1: bool,
-        /// Dataset folder.
+        /// Table II: grasp success and pose error over the trial protocol.
         #[arg(long)]
-        data: PathBuf,
-        /// Checkpoints (`best.safetensors` of a training run); repeat for several.
-        #[arg(long = "model", required = true)]
+        table2: bool,
+        /// Dataset folder (Table I).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Checkpoints for Table I (`best.safetensors` of a training run); repeat for several.
+        #[arg(long = "model")]
         models: Vec<PathBuf>,
-        /// Where to write table1.json and table1.md.
+        /// Table II: the Siamese global and local checkpoints.
+        #[arg(long, requires = "siamese_local")]
+        siamese_global: Option<PathBuf>,
+        #[arg(long, requires = "siamese_global")]
+        siamese_local: Option<PathBuf>,
+        /// Table II: the vanilla (γ = 0) global and local checkpoints.
+        #[arg(long, requires = "vanilla_local")]
+        vanilla_global: Option<PathBuf>,
+        #[arg(long, requires = "vanilla_global")]
+        vanilla_local: Option<PathBuf>,
+        /// Table II: number of trials per condition (a multiple of 3).
+        #[arg(long, default_value_t = 60)]
+        trials: usize,
+        /// Table II: lighting conditions, each a set of the same trials.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "day,night")]
+        lighting: Vec<LightingArg>,
+        /// Table II: seed of the trials (scenes and start poses).
+        #[arg(long, default_value_t = 2019)]
+        seed: u64,
+        /// Table II: control period (s).
+        #[arg(long, default_value_t = 1.0 / 35.0)]
+        period: f64,
+        /// Table II: servo settings (default: built in).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Table II: worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Where to write table1.{json,md} / table2.{json,md,png} and failures/.
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -628,24 +660,69 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Eval {
             table1,
+            table2,
             data,
             models,
+            siamese_global,
+            siamese_local,
+            vanilla_global,
+            vanilla_local,
+            trials,
+            lighting,
+            seed,
+            period,
+            config,
+            threads,
             out,
         } => {
-            anyhow::ensure!(
-                table1,
-                "choose a table: --table1 (Table II comes with the servo)"
-            );
-            let rows = clf::eval::table1(&data, &models)?;
-            let table = clf::eval::table1_markdown(&rows);
-            // Files first: printing to a closed pipe (`| head`) must not lose them.
-            if let Some(dir) = out {
-                std::fs::create_dir_all(&dir).with_context(|| format!("{}", dir.display()))?;
-                let json = serde_json::to_string_pretty(&rows)?;
-                clf::io::write_atomic(&dir.join("table1.json"), json.as_bytes())?;
-                clf::io::write_atomic(&dir.join("table1.md"), table.as_bytes())?;
+            anyhow::ensure!(table1 || table2, "choose a table: --table1 and/or --table2");
+            if table1 {
+                let data = data.context("--table1 needs --data DATASET")?;
+                anyhow::ensure!(
+                    !models.is_empty(),
+                    "--table1 needs --model CHECKPOINT (repeatable)"
+                );
+                let rows = clf::eval::table1(&data, &models)?;
+                let table = clf::eval::table1_markdown(&rows);
+                // Files first: printing to a closed pipe (`| head`) must not lose them.
+                if let Some(dir) = &out {
+                    std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+                    let json = serde_json::to_string_pretty(&rows)?;
+                    clf::io::write_atomic(&dir.join("table1.json"), json.as_bytes())?;
+                    clf::io::write_atomic(&dir.join("table1.md"), table.as_bytes())?;
+                }
+                println!("{table}");
             }
-            println!("{table}");
+            if table2 {
+                let out = out.context("--table2 needs --out DIR")?;
+                let mut cfg = match &config {
+                    Some(p) => clf::servo::ServoConfig::from_file(p)?,
+                    None => clf::servo::ServoConfig::default(),
+                };
+                cfg.control.period_s = clf::servo::Period::Fixed(period);
+                cfg.validate(std::path::Path::new("--period"))?;
+                let opts = clf::eval::Table2Options {
+                    siamese: siamese_global.zip(siamese_local),
+                    vanilla: vanilla_global.zip(vanilla_local),
+                    trials,
+                    lighting: lighting.into_iter().map(Into::into).collect(),
+                    seed,
+                    config: cfg,
+                    sim: clf::render::SimConfig::default(),
+                    out: out.clone(),
+                    threads: threads.unwrap_or_else(|| {
+                        std::thread::available_parallelism().map_or(1, |n| n.get())
+                    }),
+                    progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                };
+                let t = clf::eval::table2(&opts)?;
+                println!("{}", clf::eval::table2_markdown(&t));
+                eprintln!(
+                    "wrote {}/table2.json, table2.md, table2.png ({:.0} s)",
+                    out.display(),
+                    t.wall_time_s
+                );
+            }
         }
         Command::Servo {
             sim: _,

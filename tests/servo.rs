@@ -4,7 +4,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use clf::clf::Cube;
 use clf::policy::Estimate;
@@ -530,51 +530,10 @@ fn bad_servo_configs_and_scene_events_are_refused_naming_the_field() {
 
 // --- The network policy end to end (tiny checkpoints trained in seconds). ---
 
-fn tiny_checkpoints(dir: &Path) -> (PathBuf, PathBuf) {
-    use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
-    use clf::train::{train, TrainOptions};
-    let data_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
-    let train_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
-    let mut out = Vec::new();
-    for (view, name) in [(ViewKind::Global, "global"), (ViewKind::Local, "local")] {
-        let cfg = DatasetConfig::from_file(data_cfg).unwrap();
-        let data = dir.join(format!("data-{name}"));
-        generate(
-            &cfg,
-            &GenerateOptions {
-                view,
-                out: data.clone(),
-                resume: false,
-                slice: None,
-                progress: false,
-                max_new_shards: None,
-            },
-        )
-        .unwrap();
-        let run = dir.join(format!("run-{name}"));
-        let tcfg = clf::train::TrainConfig::from_file(train_cfg).unwrap();
-        train(
-            &tcfg,
-            &TrainOptions {
-                data,
-                out: run.clone(),
-                siamese: true,
-                resume: false,
-                pretrained: None,
-                epochs: Some(1),
-                progress: false,
-            },
-        )
-        .unwrap();
-        out.push(run.join("best.safetensors"));
-    }
-    (out[0].clone(), out[1].clone())
-}
-
 #[test]
 fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let (global, local) = tiny_checkpoints(dir.path());
+    let (global, local) = common::tiny_checkpoints(dir.path(), true);
     let scene_path = dir.path().join("scene.toml");
     std::fs::write(
         &scene_path,

@@ -232,6 +232,12 @@ impl WorldConfig {
                 break n;
             }
         };
+        self.place_cubes(rng, count)
+    }
+
+    /// `count` cubes, position uniform in the workspace, yaw uniform, no overlap (overlapping
+    /// draws are redrawn).
+    pub fn place_cubes(&self, rng: &mut impl Rng, count: usize) -> Vec<Cube> {
         let mut cubes: Vec<Cube> = Vec::with_capacity(count);
         while cubes.len() < count {
             let c = Cube {

@@ -78,3 +78,52 @@ pub fn vee(m: &Matrix4<f64>) -> nalgebra::Vector6<f64> {
         m[(2, 3)],
     )
 }
+
+/// Global and local checkpoints of the tiny config, trained for one epoch on tiny datasets
+/// (seconds): for end-to-end tests of the network policy.
+pub fn tiny_checkpoints(
+    dir: &std::path::Path,
+    siamese: bool,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+    use clf::train::{train, TrainOptions};
+    let data_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
+    let train_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
+    let mut out = Vec::new();
+    for (view, name) in [(ViewKind::Global, "global"), (ViewKind::Local, "local")] {
+        let cfg = DatasetConfig::from_file(data_cfg).unwrap();
+        let data = dir.join(format!("data-{name}"));
+        let tag = if siamese { "siamese" } else { "vanilla" };
+        if !data.join("manifest.json").exists() {
+            generate(
+                &cfg,
+                &GenerateOptions {
+                    view,
+                    out: data.clone(),
+                    resume: false,
+                    slice: None,
+                    progress: false,
+                    max_new_shards: None,
+                },
+            )
+            .unwrap();
+        }
+        let run = dir.join(format!("run-{name}-{tag}"));
+        let tcfg = clf::train::TrainConfig::from_file(train_cfg).unwrap();
+        train(
+            &tcfg,
+            &TrainOptions {
+                data,
+                out: run.clone(),
+                siamese,
+                resume: false,
+                pretrained: None,
+                epochs: Some(1),
+                progress: false,
+            },
+        )
+        .unwrap();
+        out.push(run.join("best.safetensors"));
+    }
+    (out[0].clone(), out[1].clone())
+}

@@ -1,4 +1,4 @@
-//! Evaluation: the paper's Table I (learning results on the held-out 10 %).
+//! The paper's Table I: learning results on the held-out 10 %.
 
 use std::path::{Path, PathBuf};
 

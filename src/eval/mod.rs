@@ -1,0 +1,13 @@
+//! Evaluation: the paper's Table I (learning results on the held-out 10 %) and Table II (the
+//! grasping experiments: Siamese against vanilla regression, with the oracle as upper bound).
+
+mod stats;
+mod table1;
+mod table2;
+
+pub use stats::{binomial_sd, mean_sd, welch_t_test, TTest};
+pub use table1::{table1, table1_markdown, Table1Row};
+pub use table2::{
+    table2, table2_figure, table2_markdown, trial_setup, Comparison, MethodResult, PoseErrorStats,
+    Table2, Table2Options, TrialResult, TrialSpec,
+};

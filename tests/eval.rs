@@ -1,0 +1,209 @@
+//! The Table II harness: statistics against hand-computed values, the trial protocol, and the
+//! oracle's 100 % on a shortened protocol (the full 60 trials run in `scripts/reproduce`).
+
+mod common;
+
+use std::path::Path;
+
+use approx::assert_relative_eq;
+use clf::eval::{binomial_sd, mean_sd, table2, trial_setup, welch_t_test, Table2Options};
+use clf::render::SimConfig;
+use clf::robot::RobotModel;
+use clf::scene::Lighting;
+use clf::servo::{Period, ServoConfig};
+
+#[test]
+fn binomial_sd_matches_the_papers_figures() {
+    // 24/30 → 80 ± 7.3 %; 47/60 → 78.3 ± 5.3 %; 27/60 → 45 ± 6.4 % (the paper's rounding).
+    assert_relative_eq!(
+        binomial_sd(24, 30),
+        (0.8f64 * 0.2 / 30.0).sqrt(),
+        epsilon = 1e-15
+    );
+    assert!((binomial_sd(24, 30) - 0.0730).abs() < 5e-5);
+    assert!((binomial_sd(27, 60) - 0.0642).abs() < 5e-5);
+    assert_eq!(binomial_sd(60, 60), 0.0);
+    assert!(binomial_sd(0, 0).is_nan());
+}
+
+#[test]
+fn mean_and_sample_sd() {
+    let (m, s) = mean_sd(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]);
+    assert_relative_eq!(m, 5.0);
+    assert_relative_eq!(s, (32.0f64 / 7.0).sqrt(), epsilon = 1e-12);
+    assert!(mean_sd(&[]).0.is_nan());
+    assert!(mean_sd(&[1.0]).1.is_nan());
+}
+
+#[test]
+fn welch_t_test_matches_hand_computed_values() {
+    // [1,1,1,0] vs [1,0,0,0]: t = 0.5 / √(0.25/4 + 0.25/4) = √2, df = 6, p = 0.20703
+    // (numerical integration of the t density).
+    let r = welch_t_test(&[1.0, 1.0, 1.0, 0.0], &[1.0, 0.0, 0.0, 0.0]);
+    assert_relative_eq!(r.t, 2f64.sqrt(), epsilon = 1e-12);
+    assert_relative_eq!(r.df, 6.0, epsilon = 1e-12);
+    assert!((r.p_value - 0.207_031).abs() < 1e-5, "{}", r.p_value);
+    // 57/60 vs 45/60 (the paper's simulation rates): t = 3.1690, df = 87.09, p = 0.002111.
+    let ones =
+        |k: usize, n: usize| -> Vec<f64> { (0..n).map(|i| f64::from(u8::from(i < k))).collect() };
+    let r = welch_t_test(&ones(57, 60), &ones(45, 60));
+    assert!((r.t - 3.168_999).abs() < 1e-5, "{}", r.t);
+    assert!((r.df - 87.090_54).abs() < 1e-4, "{}", r.df);
+    assert!((r.p_value - 0.002_110_8).abs() < 2e-6, "{}", r.p_value);
+    // Symmetric, and the degenerate cases.
+    let s = welch_t_test(&ones(45, 60), &ones(57, 60));
+    assert_relative_eq!(s.t, -r.t, epsilon = 1e-12);
+    assert_eq!(welch_t_test(&ones(5, 5), &ones(5, 5)).p_value, 1.0);
+    assert_eq!(welch_t_test(&ones(5, 5), &ones(0, 5)).p_value, 0.0);
+}
+
+#[test]
+fn trials_are_fixed_by_the_seed_with_a_third_per_cube_count() {
+    let model = RobotModel::ur5();
+    let sim = SimConfig::default();
+    let counts: Vec<usize> = (0..60)
+        .map(|k| trial_setup(&model, &sim, 2019, k, 60).unwrap().cubes)
+        .collect();
+    for n in 1..=3 {
+        assert_eq!(counts.iter().filter(|&&c| c == n).count(), 20);
+    }
+    let a = trial_setup(&model, &sim, 2019, 17, 60).unwrap();
+    let b = trial_setup(&model, &sim, 2019, 17, 60).unwrap();
+    assert_eq!(a.scene, b.scene);
+    assert_eq!(a.scene.cubes.len(), a.cubes);
+    let c = trial_setup(&model, &sim, 2020, 17, 60).unwrap();
+    assert_ne!(a.scene, c.scene);
+    sim.world.check_scene(&a.scene, "trial 17").unwrap();
+    assert!(model.chain.within_limits(&a.start));
+}
+
+#[test]
+fn the_oracle_grasps_every_trial_of_a_shortened_protocol() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = ServoConfig::default();
+    cfg.control.period_s = Period::Fixed(1.0 / 35.0);
+    let opts = Table2Options {
+        siamese: None,
+        vanilla: None,
+        trials: 12,
+        lighting: vec![Lighting::Day, Lighting::Night],
+        seed: 2019,
+        config: cfg,
+        sim: SimConfig::default(),
+        out: dir.path().to_path_buf(),
+        threads: 2,
+        progress: false,
+    };
+    let t = table2(&opts).unwrap();
+    let names: Vec<(&str, &str)> = t
+        .methods
+        .iter()
+        .map(|m| (m.method.as_str(), m.lighting.as_str()))
+        .collect();
+    assert_eq!(
+        names,
+        [("Oracle", "day"), ("Oracle", "night"), ("Oracle", "all")]
+    );
+    for m in &t.methods {
+        assert_eq!(m.grasped, m.trials, "{}: {:?}", m.lighting, m.results);
+        assert_eq!(m.success_rate, 1.0);
+        assert_eq!(m.diverged, 0);
+        assert!(m.pose_error.x_cm[1].is_finite());
+    }
+    assert_eq!(t.methods[2].trials, 24);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("table2.json")).unwrap())
+            .unwrap();
+    let m = &json["methods"][0];
+    for k in [
+        "trials",
+        "grasped",
+        "failed_grasps",
+        "diverged",
+        "success_rate",
+        "success_sd",
+    ] {
+        assert!(m[k].is_number(), "{k}");
+    }
+    assert_eq!(m["pose_error"]["x_cm"].as_array().unwrap().len(), 2);
+    for f in ["table2.md", "table2.png"] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    assert!(!dir.path().join("failures").exists());
+}
+
+#[test]
+fn table2_refuses_a_bad_protocol_and_missing_checkpoints() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = Table2Options {
+        siamese: None,
+        vanilla: None,
+        trials: 10,
+        lighting: vec![Lighting::Day],
+        seed: 1,
+        config: ServoConfig::default(),
+        sim: SimConfig::default(),
+        out: dir.path().to_path_buf(),
+        threads: 1,
+        progress: false,
+    };
+    let e = table2(&base).unwrap_err().to_string();
+    assert!(e.contains("period"), "{e}");
+    let mut o = base.clone();
+    o.config.control.period_s = Period::Fixed(0.02);
+    let e = table2(&o).unwrap_err().to_string();
+    assert!(e.contains("--trials") && e.contains("multiple of 3"), "{e}");
+    o.trials = 3;
+    o.siamese = Some((
+        Path::new("g.safetensors").into(),
+        Path::new("l.safetensors").into(),
+    ));
+    let e = table2(&o).unwrap_err().to_string();
+    assert!(e.contains("g.safetensors"), "{e}");
+}
+
+#[test]
+fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
+    let dir = tempfile::tempdir().unwrap();
+    let siamese = common::tiny_checkpoints(dir.path(), true);
+    let vanilla = common::tiny_checkpoints(dir.path(), false);
+    let mut cfg = ServoConfig::default();
+    cfg.control.period_s = Period::Fixed(0.05);
+    cfg.control.timeout_s = 1.0;
+    let out = dir.path().join("table2");
+    let t = table2(&Table2Options {
+        siamese: Some(siamese),
+        vanilla: Some(vanilla),
+        trials: 3,
+        lighting: vec![Lighting::Day],
+        seed: 5,
+        config: cfg,
+        sim: SimConfig::default(),
+        out: out.clone(),
+        threads: 2,
+        progress: false,
+    })
+    .unwrap();
+    let names: Vec<&str> = t.methods.iter().map(|m| m.method.as_str()).collect();
+    assert_eq!(names, ["Siam.", "Vanilla", "Oracle"]);
+    assert_eq!(t.t_tests.len(), 1);
+    assert!(t.t_tests[0].t_test.p_value <= 1.0);
+    // Untrained networks do not grasp in 1 s: each such trial keeps its scene and trace.
+    for m in &t.methods[..2] {
+        let tag = m.method.trim_end_matches('.').to_lowercase();
+        for r in m
+            .results
+            .iter()
+            .filter(|r| r.outcome != clf::servo::Outcome::Grasped)
+        {
+            let d = out
+                .join("failures")
+                .join(format!("{tag}-day-{:02}", r.trial));
+            for f in ["scene.toml", "trace.jsonl", "summary.json", "clf.png"] {
+                assert!(d.join(f).exists(), "{}", d.join(f).display());
+            }
+            let scene = clf::scene::SceneSpec::from_file(d.join("scene.toml")).unwrap();
+            assert!(scene.start_theta.is_some() && scene.lighting == Some(Lighting::Day));
+        }
+    }
+}
