@@ -244,6 +244,18 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Copy a checkpoint (weights + JSON) for shipping, optionally as f16 (`--half`).
+    Export {
+        /// The checkpoint's weights (e.g. runs/cpu/global-siamese/best.safetensors).
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// Destination weights file; the JSON goes beside it.
+        #[arg(long)]
+        out: PathBuf,
+        /// Store the weights as f16 (half the size; loaded back as f32).
+        #[arg(long)]
+        half: bool,
+    },
     /// Quick in-process benchmark of the hot paths.
     Bench {
         /// Print JSON: name -> nanoseconds per call, plus the thread count.
@@ -797,6 +809,14 @@ fn run(cli: Cli) -> Result<()> {
                     .unwrap_or_default()
             );
             anyhow::ensure!(!s.error, "{}", s.reason);
+        }
+        Command::Export {
+            checkpoint,
+            out,
+            half,
+        } => {
+            let bytes = clf::train::export_checkpoint(&checkpoint, &out, half)?;
+            print_json(&json!({"out": out, "bytes": bytes, "half": half}));
         }
         Command::Info => print_json(&serde_json::to_value(clf::torch_info::torch_info())?),
     }

@@ -207,3 +207,37 @@ fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
         }
     }
 }
+
+#[test]
+fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
+    use clf::policy::Policy;
+    let dir = tempfile::tempdir().unwrap();
+    let (g, _) = common::tiny_checkpoints(dir.path(), true);
+    let half = dir.path().join("ship").join("global.safetensors");
+    let bytes = clf::train::export_checkpoint(&g, &half, true).unwrap();
+    let full = std::fs::metadata(&g).unwrap().len();
+    assert!((bytes as f64) < 0.55 * full as f64, "{bytes} vs {full}");
+    assert!(half.with_extension("json").exists());
+    let (a, b) = (Policy::load(&g).unwrap(), Policy::load(&half).unwrap());
+    let mut img = clf::render::RgbImage::new(a.input_size, a.input_size);
+    for (i, v) in img.data.iter_mut().enumerate() {
+        *v = (i * 37 % 251) as u8;
+    }
+    let theta = clf::robot::JointAngles::from(clf::HOME_THETA);
+    let (ea, eb) = (
+        a.infer(&img, &theta).unwrap(),
+        b.infer(&img, &theta).unwrap(),
+    );
+    assert!(
+        (ea.value - eb.value).abs() < 1e-2 * (1.0 + ea.value.abs()),
+        "{ea:?} {eb:?}"
+    );
+    for k in 0..6 {
+        let (x, y) = (ea.gradient[k], eb.gradient[k]);
+        assert!((x - y).abs() < 1e-2 * (1.0 + x.abs()), "{k}: {x} {y}");
+    }
+    let e = clf::train::export_checkpoint(&dir.path().join("none.safetensors"), &half, true)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("none.json"), "{e}");
+}

@@ -14,6 +14,7 @@ pub use config::{LossConfig, OptimConfig, TrainConfig, ValueTarget};
 pub use loader::{is_eval_scene, spawn as spawn_loader, Batch, LoaderSpec, Split};
 pub use plot::loss_plot;
 pub use trainer::{
-    evaluate, load_pretrained_trunk, load_weights, meta_path, train, CheckpointMeta, EpochMetrics,
-    EvalMetrics, TrainOptions, TrainReport, TrainState, CHECKPOINT_FORMAT,
+    evaluate, export_checkpoint, load_pretrained_trunk, load_weights, meta_path, train,
+    CheckpointMeta, EpochMetrics, EvalMetrics, TrainOptions, TrainReport, TrainState,
+    CHECKPOINT_FORMAT,
 };

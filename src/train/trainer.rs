@@ -521,3 +521,36 @@ fn rewrite_metrics(path: &Path, history: &[EpochMetrics]) -> Result<()> {
     }
     crate::io::write_atomic(path, &text)
 }
+
+/// Copies a checkpoint (weights + JSON) to `dst` for shipping, with the weights stored as
+/// f16 when `half` (half the size; loading converts back to f32). Returns the bytes written.
+pub fn export_checkpoint(src: &Path, dst: &Path, half: bool) -> Result<u64> {
+    let meta = CheckpointMeta::from_file(&meta_path(src))?;
+    let tensors = read_named(src)?;
+    let mut named: Vec<(String, Tensor)> = tensors
+        .into_iter()
+        .map(|(n, t)| {
+            let t = if half && t.is_floating_point() {
+                t.to_kind(tch::Kind::Half)
+            } else {
+                t
+            };
+            (n, t)
+        })
+        .collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    if let Some(dir) = dst.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let tmp = dst.with_file_name(format!(
+        "tmp-{}",
+        dst.file_name().and_then(|n| n.to_str()).unwrap_or("export")
+    ));
+    Tensor::write_safetensors(&named, &tmp).map_err(|e| Error::Torch(e.to_string()))?;
+    std::fs::rename(&tmp, dst).map_err(|e| Error::io(dst, e))?;
+    let json = serde_json::to_string_pretty(&meta).expect("checkpoint meta serialises");
+    crate::io::write_atomic(&meta_path(dst), json.as_bytes())?;
+    std::fs::metadata(dst)
+        .map(|m| m.len())
+        .map_err(|e| Error::io(dst, e))
+}
