@@ -561,7 +561,11 @@ pub fn table2_figure(t: &Table2) -> RgbImage {
             let v = max * k as f64 / 4.0;
             let y = y1 - (y1 - y0) * k as f64 / 4.0;
             line(img, (x0, y), (x1, y), [228, 228, 228]);
-            let label = format!("{v:.0}{unit}");
+            let label = if v.fract() == 0.0 {
+                format!("{v:.0}{unit}")
+            } else {
+                format!("{v:.1}{unit}")
+            };
             draw_text(
                 img,
                 x0 as i64 - 6 - text_width(&label, 1),
@@ -621,7 +625,7 @@ pub fn table2_figure(t: &Table2) -> RgbImage {
             &(|e: &PoseError| e.distance_cm()) as &dyn Fn(&PoseError) -> f64,
         ),
         (
-            "|yaw error| (deg), converged trials",
+            "absolute yaw error (deg), converged trials",
             20.0,
             "",
             &|e: &PoseError| e.yaw_deg.abs(),
