@@ -43,6 +43,7 @@ fn main() {
         seed: 1,
         epoch,
         augment: Some(cfg.augment.clone()),
+        center_crop: None,
         delta_theta: 0.05,
         value_is_weighted: true,
         verify_checksums: epoch == 0,

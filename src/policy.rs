@@ -1,4 +1,5 @@
 //! The inference API for the servo: a trained checkpoint mapping (image, θ) → (V̂, ∂V̂).
+//! Images get the centre crop that matches the checkpoint's training crops, as in evaluation.
 
 use std::path::Path;
 
@@ -28,6 +29,9 @@ pub struct Policy {
     device: Device,
     pub input_size: usize,
     pub view: Option<ViewKind>,
+    /// The centre crop fraction matching the checkpoint's training crops (none: the image
+    /// is used as it is).
+    pub center_crop: Option<f64>,
 }
 
 impl Policy {
@@ -45,6 +49,12 @@ impl Policy {
             device,
             input_size: meta.input_size,
             view: Some(meta.view),
+            center_crop: meta
+                .train_config
+                .augment
+                .enabled
+                .then_some(meta.train_config.augment.crop_fraction)
+                .filter(|&f| f < 1.0),
         })
     }
 
@@ -59,6 +69,7 @@ impl Policy {
             device,
             input_size,
             view: None,
+            center_crop: None,
         }
     }
 
@@ -72,8 +83,18 @@ impl Policy {
             });
         }
         let n = self.input_size as i64;
+        let cropped;
+        let data = match self.center_crop {
+            Some(f) => {
+                let mut out = vec![0u8; image.data.len()];
+                crate::train::center_view(&image.data, self.input_size, f, &mut out);
+                cropped = out;
+                &cropped
+            }
+            None => &image.data,
+        };
         let out = tch::no_grad(|| {
-            let img = Tensor::from_slice(&image.data).view([1, n, n, 3]);
+            let img = Tensor::from_slice(data).view([1, n, n, 3]);
             let x = ClfNet::prepare_images(&img, self.device);
             let t: [f32; 6] = theta.map(|v| v as f32).into();
             let g = joint_descriptors(&self.chain, &[t]).to_device(self.device);

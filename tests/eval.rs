@@ -219,6 +219,8 @@ fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
     assert!((bytes as f64) < 0.55 * full as f64, "{bytes} vs {full}");
     assert!(half.with_extension("json").exists());
     let (a, b) = (Policy::load(&g).unwrap(), Policy::load(&half).unwrap());
+    // Trained on 180/224 crops, so inference takes the matching centre crop.
+    assert_eq!(a.center_crop, Some(180.0 / 224.0));
     let mut img = clf::render::RgbImage::new(a.input_size, a.input_size);
     for (i, v) in img.data.iter_mut().enumerate() {
         *v = (i * 37 % 251) as u8;

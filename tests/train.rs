@@ -270,3 +270,30 @@ fn hue_and_saturation_jitter_keep_grey_pixels_grey() {
         }
     }
 }
+
+#[test]
+fn the_centre_view_is_the_expected_crop_at_the_scale_training_sees() {
+    use clf::train::center_view;
+    let n = 32;
+    // A horizontal ramp: value = 8·x.
+    let src: Vec<u8> = (0..n * n)
+        .flat_map(|i| {
+            let v = (8 * (i % n)) as u8;
+            [v, v, v]
+        })
+        .collect();
+    let mut out = vec![0u8; src.len()];
+    center_view(&src, n, 1.0, &mut out);
+    assert_eq!(out, src, "crop fraction 1 is the identity");
+    // Half the side, centred: output column x samples source column 8 + (x + 0.5)/2 − 0.5,
+    // so the ramp's slope halves and column 15.5 (the centre) is unchanged.
+    center_view(&src, n, 0.5, &mut out);
+    for x in [4usize, 10, 20, 27] {
+        let expect = 8.0 * (8.0 + (x as f64 + 0.5) / 2.0 - 0.5);
+        let got = out[3 * (16 * n + x)] as f64;
+        assert!((got - expect).abs() <= 1.0, "x {x}: {got} vs {expect}");
+    }
+    // Rows are untouched by a horizontal ramp; colour is not jittered.
+    assert_eq!(out[3 * (3 * n + 10)], out[3 * (29 * n + 10)]);
+    assert_eq!(out[3 * (3 * n + 10)], out[3 * (3 * n + 10) + 2]);
+}

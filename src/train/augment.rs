@@ -58,6 +58,53 @@ pub fn augment(src: &[u8], n: usize, cfg: &AugmentConfig, rng: &mut impl Rng, ou
     } else {
         0.0
     } * std::f64::consts::TAU;
+    let colour = Colour {
+        bright,
+        contrast,
+        sat,
+        hue,
+    };
+    warp(src, n, [ox, oy, c], a, &colour, out);
+}
+
+/// The evaluation-time counterpart of [`augment`]'s random crop: the *centre* crop of
+/// `crop_fraction` of the side, resized back to N, no rotation or colour change (as
+/// torchvision's random-crop training is paired with a centre crop at test time). Without
+/// it a network trained on crops sees every test image zoomed out by 1 / crop_fraction.
+pub fn center_view(src: &[u8], n: usize, crop_fraction: f64, out: &mut [u8]) {
+    let nf = n as f64;
+    let c = (nf * crop_fraction).clamp(1.0, nf);
+    let o = 0.5 * (nf - c);
+    let neutral = Colour {
+        bright: 1.0,
+        contrast: 1.0,
+        sat: 1.0,
+        hue: 0.0,
+    };
+    warp(src, n, [o, o, c], 0.0, &neutral, out);
+}
+
+/// Colour jitter factors (1, 1, 1, 0 is neutral).
+#[derive(Clone, Copy)]
+struct Colour {
+    bright: f32,
+    contrast: f32,
+    sat: f32,
+    /// Hue rotation (rad).
+    hue: f64,
+}
+
+/// One bilinear warp (the square `crop` = [x0, y0, side] of the source, rotated by `a` rad,
+/// resized to N) followed by the colour map.
+fn warp(src: &[u8], n: usize, crop: [f64; 3], a: f64, colour_jitter: &Colour, out: &mut [u8]) {
+    let nf = n as f64;
+    let [ox, oy, c] = crop;
+    let Colour {
+        bright,
+        contrast,
+        sat,
+        hue,
+    } = *colour_jitter;
     let (sh, ch) = (hue.sin() as f32, hue.cos() as f32);
     let (sa, ca) = (a.sin() as f32, a.cos() as f32);
     let scale = (c / nf) as f32;
@@ -93,6 +140,9 @@ pub fn augment(src: &[u8], n: usize, cfg: &AugmentConfig, rng: &mut impl Rng, ou
             }
             lum_sum += lum as f64;
         }
+    }
+    if bright == 1.0 && contrast == 1.0 && sat == 1.0 && hue == 0.0 {
+        return; // the colour map is the identity
     }
     // Pass 2: brightness, contrast about the mean grey, saturation and hue (a rotation of
     // the YIQ chroma plane) are all linear, so they compose into one affine map p ↦ M p + c,

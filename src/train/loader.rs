@@ -8,7 +8,7 @@ use std::thread::JoinHandle;
 use rand::seq::SliceRandom;
 use tch::Tensor;
 
-use super::augment::{augment, AugmentConfig};
+use super::augment::{augment, center_view, AugmentConfig};
 use crate::dataset::{stream_rng, Dataset};
 use crate::net::siamese_descriptors;
 use crate::robot::Chain;
@@ -56,6 +56,9 @@ pub struct LoaderSpec {
     pub seed: u64,
     pub epoch: u64,
     pub augment: Option<AugmentConfig>,
+    /// Without `augment`: the centre crop fraction of the training augmentation, so
+    /// evaluation sees images at the scale training did ([`super::augment::center_view`]).
+    pub center_crop: Option<f64>,
     pub delta_theta: f64,
     /// Train on V_η (consistent with the ∂V labels) instead of V.
     pub value_is_weighted: bool,
@@ -135,7 +138,14 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
                     augment(d.image(i), n, cfg, &mut arng, &mut out);
                     out
                 }
-                _ => d.image(i).to_vec(),
+                _ => match spec.center_crop {
+                    Some(f) if f < 1.0 => {
+                        let mut out = vec![0u8; px];
+                        center_view(d.image(i), n, f, &mut out);
+                        out
+                    }
+                    _ => d.image(i).to_vec(),
+                },
             };
             let value = if spec.value_is_weighted {
                 d.value_weighted[i]

@@ -9,7 +9,7 @@ mod plot;
 mod trainer;
 
 pub use adam::Adam;
-pub use augment::{augment, AugmentConfig};
+pub use augment::{augment, center_view, AugmentConfig};
 pub use config::{LossConfig, OptimConfig, TrainConfig, ValueTarget};
 pub use loader::{is_eval_scene, spawn as spawn_loader, Batch, LoaderSpec, Split};
 pub use plot::loss_plot;

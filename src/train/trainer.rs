@@ -202,7 +202,8 @@ fn git_commit() -> Option<String> {
         .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
-/// Evaluates `net` on a split of `ds` (no augmentation, eval-mode batch norm).
+/// Evaluates `net` on a split of `ds` (eval-mode batch norm, no augmentation but the centre
+/// crop matching the training crops).
 pub fn evaluate(
     net: &ClfNet,
     ds: &Dataset,
@@ -221,6 +222,7 @@ pub fn evaluate(
         seed: cfg.train.seed,
         epoch: 0,
         augment: None,
+        center_crop: cfg.augment.enabled.then_some(cfg.augment.crop_fraction),
         delta_theta: w.delta_theta,
         value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
         verify_checksums: false,
@@ -393,6 +395,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             seed: cfg.train.seed,
             epoch: epoch as u64,
             augment: Some(cfg.augment.clone()),
+            center_crop: None,
             delta_theta: weights.delta_theta,
             value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
             // The first epoch of a run checks every shard; later passes trust it.
