@@ -265,10 +265,9 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
         let mut sim = SimConfig::default();
         sim.views.size = size;
         let part = || -> crate::Result<(Policy, SceneRenderer)> {
-            Ok((
-                Policy::untrained(&cfg, size, tch::Device::cuda_if_available()),
-                SceneRenderer::new(model.clone(), sim.clone())?,
-            ))
+            let mut policy = Policy::untrained(&cfg, size, tch::Device::cuda_if_available());
+            policy.center_crop = Some(180.0 / 224.0); // as a trained checkpoint
+            Ok((policy, SceneRenderer::new(model.clone(), sim.clone())?))
         };
         let mut policy = NetworkPolicy::from_parts(part()?, part()?);
         let obs = Observation {
