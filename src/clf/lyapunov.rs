@@ -152,3 +152,19 @@ pub fn mu(value: f64) -> f64 {
 pub fn velocity_command(value: f64, gradient: &Vector6<f64>) -> Vector6<f64> {
     -mu(value) * gradient
 }
+
+/// Scales θ̇ down uniformly so no joint exceeds its velocity limit (rad/s); the direction is
+/// kept, so the command still descends the cLf. Unchanged when within the limits.
+#[inline]
+pub fn limit_velocity(theta_dot: &Vector6<f64>, limits: &Vector6<f64>) -> Vector6<f64> {
+    let ratio = theta_dot
+        .iter()
+        .zip(limits.iter())
+        .map(|(v, l)| v.abs() / l)
+        .fold(0.0, f64::max);
+    if ratio > 1.0 {
+        theta_dot / ratio
+    } else {
+        *theta_dot
+    }
+}

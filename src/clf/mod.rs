@@ -10,6 +10,7 @@ mod oracle;
 pub use goals::{grasp_goals, Cube, Goal, PoseError};
 pub use label::{Label, LabelJson, Labeller};
 pub use lyapunov::{
-    clf_gradient, clf_value, clf_value_weighted, evaluate, mu, velocity_command, ClfEval, ClfParams,
+    clf_gradient, clf_value, clf_value_weighted, evaluate, limit_velocity, mu, velocity_command,
+    ClfEval, ClfParams,
 };
 pub use oracle::{descend, DescentOptions, DescentStep};

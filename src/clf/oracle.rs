@@ -4,7 +4,7 @@
 use nalgebra::Vector6;
 
 use super::goals::Goal;
-use super::lyapunov::{evaluate, velocity_command, ClfParams};
+use super::lyapunov::{evaluate, limit_velocity, velocity_command, ClfParams};
 use crate::robot::{Chain, JointAngles};
 
 /// Integration settings for [`descend`].
@@ -64,14 +64,7 @@ pub fn descend(
         };
         let mut theta_dot = velocity_command(eval.value, &eval.gradient);
         if opts.clamp_velocity {
-            let ratio = theta_dot
-                .iter()
-                .zip(limits.iter())
-                .map(|(v, l)| v.abs() / l)
-                .fold(0.0, f64::max);
-            if ratio > 1.0 {
-                theta_dot /= ratio;
-            }
+            theta_dot = limit_velocity(&theta_dot, &limits);
         }
         let done = eval.value < opts.value_tolerance || k == opts.max_steps;
         out.push(DescentStep {

@@ -606,15 +606,7 @@ pub fn table2_figure(t: &Table2) -> RgbImage {
         line(&mut img, (cx, a), (cx, b), [0, 0, 0]);
         line(&mut img, (cx - 4.0, a), (cx + 4.0, a), [0, 0, 0]);
         line(&mut img, (cx - 4.0, b), (cx + 4.0, b), [0, 0, 0]);
-        let label = &r.lighting[..r.lighting.len().min(5)];
-        draw_text(
-            &mut img,
-            cx as i64 - text_width(label, 1) / 2,
-            y1 as i64 + 6,
-            label,
-            1,
-            grey,
-        );
+        slot_label(&mut img, cx, y1, &r.lighting);
     }
     // Right: error distributions.
     for (p, (title, max, unit, f)) in [
@@ -663,15 +655,7 @@ pub fn table2_figure(t: &Table2) -> RgbImage {
                     [0, 0, 0],
                 );
             }
-            let label = &r.lighting[..r.lighting.len().min(5)];
-            draw_text(
-                &mut img,
-                cx as i64 - text_width(label, 1) / 2,
-                y1 as i64 + 6,
-                label,
-                1,
-                grey,
-            );
+            slot_label(&mut img, cx, y1, &r.lighting);
         }
     }
     // Legend.
@@ -688,4 +672,11 @@ pub fn table2_figure(t: &Table2) -> RgbImage {
         }
     }
     img
+}
+
+/// The condition's name centred under a slot of a panel whose axis is at `y_axis`.
+fn slot_label(img: &mut RgbImage, cx: f64, y_axis: f64, lighting: &str) {
+    let label = &lighting[..lighting.len().min(5)];
+    let x = cx as i64 - text_width(label, 1) / 2;
+    draw_text(img, x, y_axis as i64 + 6, label, 1, [60, 60, 60]);
 }

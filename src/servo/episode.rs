@@ -11,7 +11,7 @@ use super::config::{Period, ServoConfig};
 use super::grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
 use super::hotswap::{HotSwap, Network, Switch};
 use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
-use crate::clf::{evaluate, grasp_goals, mu, ClfParams, PoseError};
+use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, PoseError};
 use crate::policy::Estimate;
 use crate::render::{Appearance, Camera};
 use crate::robot::{JointAngles, RobotModel};
@@ -241,14 +241,7 @@ pub fn run_episode(
                 theta_dot = (1.0 - w) * command(&old) + w * theta_dot;
             }
         }
-        let ratio = theta_dot
-            .iter()
-            .zip(limits.iter())
-            .map(|(v, l)| v.abs() / l)
-            .fold(0.0, f64::max);
-        if ratio > 1.0 {
-            theta_dot /= ratio;
-        }
+        let theta_dot = limit_velocity(&theta_dot, &limits);
         let goals = grasp_goals(&cubes, true);
         let truth = evaluate(chain, &theta, &goals, &params).ok_or(Error::NoGoals)?;
         let dt = match cfg.control.period_s {
