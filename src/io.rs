@@ -45,3 +45,12 @@ pub fn read_tagged_json<T: serde::de::DeserializeOwned>(
     }
     Ok(value)
 }
+
+/// Parses TOML text into `T`; a syntax error, unknown key or wrong type is an error naming
+/// `path` (the source of the text) with the parser's message, which names the field.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
+    toml::from_str(text).map_err(|e| Error::Toml {
+        path: path.to_path_buf(),
+        message: e.to_string().trim_end().to_string(),
+    })
+}

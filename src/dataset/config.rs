@@ -101,10 +101,7 @@ impl DatasetConfig {
 
     /// Parses and validates config TOML; `path` names it in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
-        let cfg: DatasetConfig = toml::from_str(text).map_err(|e| Error::Toml {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let cfg: DatasetConfig = crate::io::parse_toml(text, path)?;
         cfg.validate(path)?;
         Ok(cfg)
     }

@@ -86,10 +86,7 @@ impl SceneSpec {
 
     /// Parses and validates scene TOML; `path` names the source in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
-        let spec: SceneSpec = toml::from_str(text).map_err(|e| Error::Toml {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let spec: SceneSpec = crate::io::parse_toml(text, path)?;
         spec.validate(path)?;
         Ok(spec)
     }

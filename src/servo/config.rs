@@ -224,10 +224,7 @@ impl ServoConfig {
 
     /// Parses and validates; `path` names the source in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
-        let cfg: ServoConfig = toml::from_str(text).map_err(|e| Error::Toml {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let cfg: ServoConfig = crate::io::parse_toml(text, path)?;
         cfg.validate(path)?;
         Ok(cfg)
     }

@@ -69,10 +69,7 @@ impl TrainConfig {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let cfg: TrainConfig = toml::from_str(&text).map_err(|e| Error::Toml {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let cfg: TrainConfig = crate::io::parse_toml(&text, path)?;
         cfg.validate(path)?;
         Ok(cfg)
     }
