@@ -276,6 +276,7 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
             cubes: &cubes,
             appearance: &appearance,
             gripper_opening: 0.07,
+            frame: None,
         };
         let mut step = |both: bool| {
             let g = policy.estimate(Network::Global, &obs).expect("finite");

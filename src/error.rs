@@ -106,6 +106,21 @@ pub enum Error {
     #[error("libtorch: {0}")]
     Torch(String),
 
+    /// A robot-controller protocol (RTDE, dashboard, URScript ports) was violated or refused.
+    #[error("{peer}: {message}")]
+    Protocol { peer: String, message: String },
+
+    /// The robot refused, stopped, or must be stopped (safety layer).
+    #[error("robot: {0}")]
+    Robot(String),
+
+    /// A camera or frame source failed.
+    #[error("camera {source_name}: {message}")]
+    Camera {
+        source_name: String,
+        message: String,
+    },
+
     /// An image or animation could not be encoded.
     #[error("image encoding: {0}")]
     Encode(String),
@@ -115,6 +130,13 @@ pub enum Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
+    pub(crate) fn protocol(peer: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Protocol {
+            peer: peer.into(),
+            message: message.into(),
+        }
+    }
+
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),

@@ -5,6 +5,7 @@ pub mod clf;
 pub mod dataset;
 mod error;
 pub mod eval;
+pub mod hw;
 pub mod io;
 pub mod net;
 pub mod policy;

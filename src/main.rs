@@ -200,8 +200,22 @@ enum Command {
     /// Writes trace.jsonl, summary.json, clf.png, servo.gif and scene.toml to --out.
     Servo {
         /// Run in simulation (the rendered camera and a simulated arm).
-        #[arg(long, required = true)]
+        #[arg(long, required_unless_present = "robot", conflicts_with = "robot")]
         sim: bool,
+        /// Run on the hardware interfaces: `ur://HOST` (a UR controller), `fake` / `fake:e-series`
+        /// (a fake UR controller in-process on a free loopback address), or `sim`.
+        #[arg(long)]
+        robot: Option<clf::servo::RobotChoice>,
+        /// Frames for --robot: a video file (replay), rtsp://..., http://... (MJPEG),
+        /// /dev/videoN, or `sim` (rendered at the arm's θ; needs --scene).
+        #[arg(long, requires = "robot", default_value = "sim")]
+        camera: String,
+        /// Camera calibration (TOML, see configs/calib.toml); default: the simulated camera.
+        #[arg(long, requires = "robot")]
+        calib: Option<PathBuf>,
+        /// Connect, stream state and frames and run the networks without moving the arm.
+        #[arg(long, requires = "robot")]
+        dry_run: bool,
         /// `network` (needs --global and --local) or `oracle` (the exact cLf).
         #[arg(long, value_enum, default_value_t = PolicyArg::Network)]
         policy: PolicyArg,
@@ -241,6 +255,25 @@ enum Command {
         #[arg(long)]
         no_animation: bool,
         /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// UR controller tools.
+    Ur {
+        #[command(subcommand)]
+        command: UrCommand,
+    },
+    /// Fit the camera extrinsics to (θ, tool pixel) pairs with the robot's forward kinematics
+    /// and write a calibration file; prints the reprojection error.
+    Calibrate {
+        /// CSV, one pair per line: θ1..θ6 (rad), u, v (px); '#' comments.
+        #[arg(long)]
+        pairs: PathBuf,
+        /// Calibration file whose intrinsics (camera_matrix, dist_coeffs, image_size) to use;
+        /// its rvec/tvec are ignored. Default: the simulated camera's intrinsics.
+        #[arg(long)]
+        intrinsics: Option<PathBuf>,
+        /// Where to write the calibration.
         #[arg(long)]
         out: PathBuf,
     },
@@ -348,6 +381,23 @@ impl From<LightingArg> for clf::scene::Lighting {
             LightingArg::Night => clf::scene::Lighting::Night,
         }
     }
+}
+
+#[derive(Subcommand)]
+enum UrCommand {
+    /// A fake UR controller: RTDE (30004), dashboard (29999) and script ports (30001-30003)
+    /// on HOST, joints integrating the commanded velocities. Runs until interrupted.
+    Fake {
+        /// Address to bind (a loopback address of its own, e.g. 127.0.0.7).
+        #[arg(long, default_value = "127.0.0.1")]
+        host: std::net::IpAddr,
+        /// `cb3` (125 Hz) or `e-series` (500 Hz).
+        #[arg(long, default_value = "cb3")]
+        series: clf::hw::fake::Series,
+        /// Joint angles at power-up, 6 comma-separated radians (default: home).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        start_theta: Option<Vec<f64>>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -738,6 +788,10 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Servo {
             sim: _,
+            robot,
+            camera,
+            calib,
+            dry_run,
             policy,
             global,
             local,
@@ -795,6 +849,23 @@ fn run(cli: Cli) -> Result<()> {
                 animate: !no_animation,
                 progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             };
+            if let Some(robot) = robot {
+                let hw = clf::servo::HardwareOptions {
+                    robot,
+                    camera: clf::servo::CameraChoice::parse(&camera),
+                    calib,
+                    dry_run,
+                };
+                let episode = clf::servo::run_hardware(&opts, &hw)?;
+                let s = &episode.summary;
+                println!("{}", serde_json::to_string_pretty(s)?);
+                eprintln!(
+                    "wrote trace.jsonl, summary.json, clf.png, final.png to {}",
+                    out.display()
+                );
+                anyhow::ensure!(!s.error, "{}", s.reason);
+                return Ok(());
+            }
             let (episode, files) = clf::servo::run_servo(&opts)?;
             let s = &episode.summary;
             println!("{}", serde_json::to_string_pretty(s)?);
@@ -818,8 +889,102 @@ fn run(cli: Cli) -> Result<()> {
             let bytes = clf::train::export_checkpoint(&checkpoint, &out, half)?;
             print_json(&json!({"out": out, "bytes": bytes, "half": half}));
         }
+        Command::Ur {
+            command:
+                UrCommand::Fake {
+                    host,
+                    series,
+                    start_theta,
+                },
+        } => {
+            let start = match start_theta {
+                Some(t) => check_joint_angles(&t, "--start-theta")?,
+                None => clf::robot::JointAngles::from(clf::HOME_THETA),
+            };
+            let fake = clf::hw::fake::FakeController::start(&clf::hw::fake::FakeConfig {
+                host,
+                series,
+                start_theta: start.into(),
+            })?;
+            println!(
+                "fake UR5 controller ({series:?}, {} Hz) on {host}: RTDE 30004, dashboard 29999, scripts 30001-30003; Ctrl-C to stop",
+                series.rate_hz()
+            );
+            let mut shown = 0;
+            loop {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                let log = fake.log();
+                for line in &log[shown..] {
+                    println!("{line}");
+                }
+                shown = log.len();
+            }
+        }
+        Command::Calibrate {
+            pairs,
+            intrinsics,
+            out,
+        } => calibrate(&pairs, intrinsics.as_deref(), &out)?,
         Command::Info => print_json(&serde_json::to_value(clf::torch_info::torch_info())?),
     }
+    Ok(())
+}
+
+/// `clf calibrate`.
+fn calibrate(
+    pairs: &std::path::Path,
+    intrinsics: Option<&std::path::Path>,
+    out: &std::path::Path,
+) -> Result<()> {
+    use clf::hw::calib::{fit_extrinsics, Calibration, Correspondence};
+    let model = RobotModel::ur5();
+    let intr = match intrinsics {
+        Some(p) => Calibration::from_file(p)?,
+        None => Calibration::pinhole(clf::render::Camera::from_config(&Default::default())),
+    };
+    let text = std::fs::read_to_string(pairs).with_context(|| format!("{}", pairs.display()))?;
+    let mut corr = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let at = || format!("{}: line {}", pairs.display(), i + 1);
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .with_context(|| format!("{}: not a list of numbers", at()))?;
+        anyhow::ensure!(
+            v.len() == 8,
+            "{}: {} values; need θ1..θ6, u, v",
+            at(),
+            v.len()
+        );
+        anyhow::ensure!(
+            v.iter().all(|x| x.is_finite()),
+            "{}: a value is not finite",
+            at()
+        );
+        let theta = check_joint_angles(&v[..6], &at())?;
+        let p = model.chain.tool_in_base(&theta).translation.vector;
+        corr.push(Correspondence {
+            point_in_base: p.into(),
+            pixel: [v[6], v[7]],
+        });
+    }
+    let fit = fit_extrinsics(&intr, &corr)?;
+    fit.calibration
+        .save(out, Some(fit.rms_px), Some(corr.len()))?;
+    let c = fit.calibration.camera.camera_in_base;
+    print_json(&json!({
+        "pairs": corr.len(),
+        "rms_px": fit.rms_px,
+        "max_px": fit.max_px,
+        "iterations": fit.iterations,
+        "camera_in_base_xyz_m": [c.translation.x, c.translation.y, c.translation.z],
+        "out": out,
+    }));
     Ok(())
 }
 

@@ -202,6 +202,43 @@ impl Default for OutputConfig {
     }
 }
 
+/// `[safety]`: the limits clf enforces on real hardware in every control step, on top of the
+/// controller's own. They cannot be disabled: each must be a finite positive number within
+/// the stated bound, or the config is refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// Largest joint speed (rad/s, ≤ 3.15, the UR5's limit), on top of the URDF limits ×
+    /// `control.velocity_scale`: a faster command is scaled down uniformly.
+    pub max_joint_speed: f64,
+    /// Largest change of the commanded θ̇ per second (rad/s², ≤ 10; also the `speedj`
+    /// acceleration of the program on the controller). Near the goal the descent of eq. (3)
+    /// slows with a time constant of ≈ 0.1 s (V_η with η = 20 is stiff), so stopping from
+    /// `max_joint_speed` needs ≈ speed / 0.1 s: 0.5 rad/s with 4 rad/s² follows the
+    /// simulated oracle's path (1.4 rad/s², URScript's default, overshoots into the table
+    /// from 1 rad/s).
+    pub max_acceleration: f64,
+    /// A control step (read state → frame → networks → command) must finish within this
+    /// (s, ≤ 1); a late step stops the arm.
+    pub deadline_s: f64,
+    /// Stop before a joint comes within this margin of its URDF limit (rad) ...
+    pub joint_margin_rad: f64,
+    /// ... at the current θ̇ held for this long (s).
+    pub lookahead_s: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            max_joint_speed: 0.5,
+            max_acceleration: 4.0,
+            deadline_s: 0.1,
+            joint_margin_rad: 0.05,
+            lookahead_s: 0.2,
+        }
+    }
+}
+
 /// The whole servo config.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -212,6 +249,7 @@ pub struct ServoConfig {
     pub monitor: MonitorConfig,
     pub grasp: GraspConfig,
     pub output: OutputConfig,
+    pub safety: SafetyConfig,
 }
 
 impl ServoConfig {
@@ -253,6 +291,11 @@ impl ServoConfig {
             ("grasp.max_tilt_deg", g.max_tilt_deg),
             ("grasp.close_speed", g.close_speed),
             ("output.animation_fps", self.output.animation_fps),
+            ("safety.max_joint_speed", self.safety.max_joint_speed),
+            ("safety.max_acceleration", self.safety.max_acceleration),
+            ("safety.deadline_s", self.safety.deadline_s),
+            ("safety.joint_margin_rad", self.safety.joint_margin_rad),
+            ("safety.lookahead_s", self.safety.lookahead_s),
         ];
         let non_negative: Vec<(&str, f64)> = vec![
             ("hotswap.rho", h.rho),
@@ -298,6 +341,21 @@ impl ServoConfig {
                     c.velocity_scale
                 ),
             ));
+        }
+        for (field, v, max) in [
+            ("safety.max_joint_speed", self.safety.max_joint_speed, 3.15),
+            (
+                "safety.max_acceleration",
+                self.safety.max_acceleration,
+                10.0,
+            ),
+            ("safety.deadline_s", self.safety.deadline_s, 1.0),
+            ("safety.joint_margin_rad", self.safety.joint_margin_rad, 0.5),
+            ("safety.lookahead_s", self.safety.lookahead_s, 2.0),
+        ] {
+            if v > max {
+                return Err(bad(field, format!("{v} exceeds the bound {max}")));
+            }
         }
         if self.output.animation_width < 32 {
             return Err(bad(

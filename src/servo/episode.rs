@@ -32,6 +32,8 @@ pub enum Outcome {
     Diverged,
     /// Neither converged nor diverged within the time limit.
     Timeout,
+    /// Converged on hardware and stopped: clf drives no gripper there.
+    Converged,
     /// Stopped safely for another reason: no cube left, or a non-finite network output.
     Stopped,
 }
@@ -173,6 +175,12 @@ pub fn run_episode(
     let limits = chain.velocity_limits() * cfg.control.velocity_scale;
     let opening = setup.scene.gripper_opening.unwrap_or(geometry.max_opening);
     let mut scene = DynamicScene::new(setup.scene, world.cube_edge);
+    let workspace = Workspace {
+        model: setup.model,
+        world,
+        camera: setup.camera,
+        termination: &cfg.termination,
+    };
     let mut swap = HotSwap::new(&cfg.hotswap);
     let mut appearance = setup.appearance;
     let noise_seed = appearance.noise_seed;
@@ -200,7 +208,7 @@ pub fn run_episode(
                 (Outcome::Stopped, "no cube left in the scene".into(), false);
             break;
         }
-        if let Some(why) = safety_violation(setup, &geometry, &theta, opening) {
+        if let Some(why) = safety_violation(&workspace, &geometry, &theta, opening) {
             (outcome, reason, error) = (Outcome::Diverged, why, false);
             break;
         }
@@ -220,6 +228,7 @@ pub fn run_episode(
             cubes: &cubes,
             appearance: &appearance,
             gripper_opening: opening,
+            frame: None,
         };
         let estimates = estimate_step(policy, &mut swap, &obs, &mut switches, observer);
         let (active, global, local) = match estimates {
@@ -230,18 +239,8 @@ pub fn run_episode(
             }
             Err(e) => return Err(e),
         };
-        let mut theta_dot = command(&active);
         let blend = swap.blend(t);
-        if let Some((from, w)) = blend {
-            let old = match from {
-                Network::Global => Some(global),
-                Network::Local => local,
-            };
-            if let Some(old) = old {
-                theta_dot = (1.0 - w) * command(&old) + w * theta_dot;
-            }
-        }
-        let theta_dot = limit_velocity(&theta_dot, &limits);
+        let theta_dot = limit_velocity(&blended_command(blend, &active, &global, local), &limits);
         let goals = grasp_goals(&cubes, true);
         let truth = evaluate(chain, &theta, &goals, &params).ok_or(Error::NoGoals)?;
         let dt = match cfg.control.period_s {
@@ -254,17 +253,7 @@ pub fn run_episode(
         let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * dt;
         let tool = chain.tool_in_base(&theta);
         // The cLf as a progress measure: V̂'s fall over the window against eq. (3)'s prediction.
-        let then = window_start(&rows, t - cfg.monitor.window_s);
-        let stalled = then.is_some_and(|k| {
-            let m = &cfg.monitor;
-            let predicted: f64 = rows[k..].iter().map(|r| r.predicted_dv).sum();
-            let achieved = rows[k].value_hat - active.value;
-            let short_of_prediction =
-                -predicted > m.min_predicted && achieved < m.min_fraction * -predicted;
-            let stuck = active.value > term.converge_value
-                && achieved < m.stall_fraction * rows[k].value_hat;
-            short_of_prediction || stuck
-        });
+        let stalled = no_progress(&rows, active.value, t, cfg);
         if stalled && !was_stalled {
             observer.note(t, "no progress: V̂ is not decreasing as eq. (3) predicts");
         }
@@ -297,21 +286,9 @@ pub fn run_episode(
         rows.push(row);
         tools.push(tool);
         // Divergence: V̂ rising over every window for diverge_time_s.
-        if let Some(k) = window_start(&rows, t - term.diverge_window_s) {
-            let v0 = rows[k].value_hat;
-            if active.value - v0 > term.diverge_margin + term.diverge_relative * v0 {
-                let since = *rising_since.get_or_insert(t);
-                if t - since >= term.diverge_time_s {
-                    (outcome, reason, error) = (
-                        Outcome::Diverged,
-                        format!("V̂ rose for {:.2} s (now {:.3})", t - since, active.value),
-                        false,
-                    );
-                    break;
-                }
-            } else {
-                rising_since = None;
-            }
+        if let Some(why) = rising(&rows, active.value, t, term, &mut rising_since) {
+            (outcome, reason, error) = (Outcome::Diverged, why, false);
+            break;
         }
         if active.value < term.converge_value && settled(&rows, &tools, t, cfg) {
             (outcome, reason, error) = (Outcome::Grasped, String::new(), false);
@@ -389,7 +366,7 @@ pub fn run_episode(
 /// The estimates of one step: (the active network's, the global's, the local's if it ran).
 /// The global network runs every step (its V̂ is the monitor and the switching signal); the
 /// local one while it is active or being handed over from, as the paper runs both in parallel.
-fn estimate_step(
+pub(super) fn estimate_step(
     policy: &mut dyn ServoPolicy,
     swap: &mut HotSwap,
     obs: &Observation,
@@ -428,13 +405,13 @@ fn estimate_step(
 }
 
 /// Index of the last row at or before `t0`, if any row is that old.
-fn window_start(rows: &[TraceRow], t0: f64) -> Option<usize> {
+pub(super) fn window_start(rows: &[TraceRow], t0: f64) -> Option<usize> {
     let n = rows.partition_point(|r| r.t <= t0);
     n.checked_sub(1)
 }
 
 /// The tool stayed within `settle_mm` / `settle_deg` of its current pose over `settle_s`.
-fn settled(rows: &[TraceRow], tools: &[Pose], t: f64, cfg: &ServoConfig) -> bool {
+pub(super) fn settled(rows: &[TraceRow], tools: &[Pose], t: f64, cfg: &ServoConfig) -> bool {
     let term = &cfg.termination;
     let Some(k) = window_start(rows, t - term.settle_s) else {
         return false;
@@ -447,9 +424,73 @@ fn settled(rows: &[TraceRow], tools: &[Pose], t: f64, cfg: &ServoConfig) -> bool
     })
 }
 
+/// θ̇ = −μ∂V̂ (eq. 3) of the active network, blended linearly with the previous network's
+/// during a hand-over (`blend` = (previous network, weight of the new one)).
+pub(super) fn blended_command(
+    blend: Option<(Network, f64)>,
+    active: &Estimate,
+    global: &Estimate,
+    local: Option<Estimate>,
+) -> Vector6<f64> {
+    let theta_dot = command(active);
+    let old = blend.and_then(|(from, w)| match from {
+        Network::Global => Some((*global, w)),
+        Network::Local => local.map(|l| (l, w)),
+    });
+    match old {
+        Some((old, w)) => (1.0 - w) * command(&old) + w * theta_dot,
+        None => theta_dot,
+    }
+}
+
+/// The cLf as a progress measure: over the last `monitor.window_s`, V̂ fell by less than
+/// `min_fraction` of the decrease eq. (3) predicts, or (above convergence) by less than
+/// `stall_fraction` of itself.
+pub(super) fn no_progress(rows: &[TraceRow], value_hat: f64, t: f64, cfg: &ServoConfig) -> bool {
+    let m = &cfg.monitor;
+    window_start(rows, t - m.window_s).is_some_and(|k| {
+        let predicted: f64 = rows[k..].iter().map(|r| r.predicted_dv).sum();
+        let achieved = rows[k].value_hat - value_hat;
+        let short_of_prediction =
+            -predicted > m.min_predicted && achieved < m.min_fraction * -predicted;
+        let stuck = value_hat > cfg.termination.converge_value
+            && achieved < m.stall_fraction * rows[k].value_hat;
+        short_of_prediction || stuck
+    })
+}
+
+/// Divergence: V̂ rose over every `diverge_window_s` window for `diverge_time_s` on end.
+/// `rising_since` carries the start of the current rise between steps.
+pub(super) fn rising(
+    rows: &[TraceRow],
+    value_hat: f64,
+    t: f64,
+    term: &super::config::TerminationConfig,
+    rising_since: &mut Option<f64>,
+) -> Option<String> {
+    let k = window_start(rows, t - term.diverge_window_s)?;
+    let v0 = rows[k].value_hat;
+    if value_hat - v0 > term.diverge_margin + term.diverge_relative * v0 {
+        let since = *rising_since.get_or_insert(t);
+        (t - since >= term.diverge_time_s)
+            .then(|| format!("V̂ rose for {:.2} s (now {value_hat:.3})", t - since))
+    } else {
+        *rising_since = None;
+        None
+    }
+}
+
+/// Where the arm may be: the robot, the table's extent, the camera view and the limits.
+pub(super) struct Workspace<'a> {
+    pub model: &'a RobotModel,
+    pub world: &'a WorldConfig,
+    pub camera: &'a Camera,
+    pub termination: &'a super::config::TerminationConfig,
+}
+
 /// Why θ is unsafe, if it is: joint limits, the workspace box, the table, the camera view.
-fn safety_violation(
-    setup: &EpisodeSetup,
+pub(super) fn safety_violation(
+    setup: &Workspace,
     geometry: &GripperGeometry,
     theta: &JointAngles,
     opening: f64,
@@ -467,7 +508,7 @@ fn safety_violation(
             p.x, p.y
         ));
     }
-    let term = &setup.config.termination;
+    let term = setup.termination;
     if p.z > term.max_tool_height {
         return Some(format!(
             "tool {:.3} m above the table (max {})",
@@ -521,7 +562,7 @@ fn close_gripper(
     }
 }
 
-fn timing_report(t: [PolicyTiming; 2]) -> TimingReport {
+pub(super) fn timing_report(t: [PolicyTiming; 2]) -> TimingReport {
     let per = |d: std::time::Duration, n: usize| d.as_secs_f64() * 1e3 / n.max(1) as f64;
     TimingReport {
         global_render_ms: per(t[0].render, t[0].calls),

@@ -6,20 +6,26 @@
 mod config;
 mod episode;
 mod grasp;
+mod hardware;
 mod hotswap;
 mod output;
 mod policy;
+mod robot_loop;
 mod session;
 
 pub use config::{
     AutoPeriod, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig, OutputConfig, Period,
-    ServoConfig, TerminationConfig,
+    SafetyConfig, ServoConfig, TerminationConfig,
 };
 pub use episode::{
     run_episode, Episode, EpisodeSetup, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
 };
 pub use grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
+pub use hardware::{run_hardware, CameraChoice, HardwareOptions, RobotChoice};
 pub use hotswap::{HotSwap, Network, Switch};
-pub use output::{animation_frames, clf_plot, encode_gif, write_episode, OutputFiles};
+pub use output::{
+    animation_frames, clf_plot, encode_gif, write_core_files, write_episode, OutputFiles,
+};
 pub use policy::{command, NetworkPolicy, Observation, OraclePolicy, PolicyTiming, ServoPolicy};
+pub use robot_loop::{limit_acceleration, run_robot, RobotRun};
 pub use session::{random_start, run_servo, PolicyChoice, SceneChoice, ServoOptions};

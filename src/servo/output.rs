@@ -38,19 +38,7 @@ pub fn write_episode(
     cfg: &ServoConfig,
     animate: bool,
 ) -> Result<OutputFiles> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let trace = dir.join("trace.jsonl");
-    let mut text = String::new();
-    for row in &episode.trace {
-        text.push_str(&serde_json::to_string(row).expect("a trace row serialises"));
-        text.push('\n');
-    }
-    write_atomic(&trace, text.as_bytes())?;
-    let summary = dir.join("summary.json");
-    let json = serde_json::to_string_pretty(&episode.summary).expect("a summary serialises");
-    write_atomic(&summary, json.as_bytes())?;
-    let plot = dir.join("clf.png");
-    clf_plot(episode).save_png(&plot)?;
+    let (trace, summary, plot) = write_core_files(dir, episode)?;
     let animation = if animate {
         let path = dir.join("servo.gif");
         let frames = animation_frames(episode, scene, renderer, appearance, cfg);
@@ -68,6 +56,24 @@ pub fn write_episode(
         plot,
         animation,
     })
+}
+
+/// Writes trace.jsonl, summary.json and clf.png (atomically) and returns their paths.
+pub fn write_core_files(dir: &Path, episode: &Episode) -> Result<(PathBuf, PathBuf, PathBuf)> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let trace = dir.join("trace.jsonl");
+    let mut text = String::new();
+    for row in &episode.trace {
+        text.push_str(&serde_json::to_string(row).expect("a trace row serialises"));
+        text.push('\n');
+    }
+    write_atomic(&trace, text.as_bytes())?;
+    let summary = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&episode.summary).expect("a summary serialises");
+    write_atomic(&summary, json.as_bytes())?;
+    let plot = dir.join("clf.png");
+    clf_plot(episode).save_png(&plot)?;
+    Ok((trace, summary, plot))
 }
 
 /// V̂ (blue, on top), the true V_η (orange) and V (grey) against simulated time, log scale; local-

@@ -9,8 +9,9 @@ use nalgebra::Vector6;
 use super::hotswap::Network;
 use crate::clf::{evaluate, grasp_goals, ClfParams, Cube};
 use crate::dataset::ViewKind;
+use crate::hw::calib::Calibration;
 use crate::policy::{Estimate, Policy};
-use crate::render::{Appearance, SceneRenderer, SceneState, SimConfig, View};
+use crate::render::{Appearance, RgbImage, SceneRenderer, SceneState, SimConfig, View};
 use crate::robot::{Chain, JointAngles, RobotModel};
 use crate::train::ValueTarget;
 use crate::{Error, Result};
@@ -27,6 +28,9 @@ pub struct Observation<'a> {
     pub appearance: &'a Appearance,
     /// Per-finger gripper opening (m).
     pub gripper_opening: f64,
+    /// A camera frame (hardware, replay): the network's views are cut from it instead of
+    /// rendered.
+    pub frame: Option<&'a RgbImage>,
 }
 
 /// Time spent per network in a policy (render and inference), for the rate breakdown.
@@ -96,6 +100,8 @@ pub struct NetworkPolicy {
     global: (Policy, SceneRenderer),
     local: (Policy, SceneRenderer),
     timing: [PolicyTiming; 2],
+    /// The calibrated camera of frames given in the observation.
+    frame_camera: Option<Calibration>,
 }
 
 impl NetworkPolicy {
@@ -146,6 +152,7 @@ impl NetworkPolicy {
             global: open(global, ViewKind::Global)?,
             local: open(local, ViewKind::Local)?,
             timing: [PolicyTiming::default(); 2],
+            frame_camera: None,
         })
     }
 
@@ -155,7 +162,64 @@ impl NetworkPolicy {
             global,
             local,
             timing: [PolicyTiming::default(); 2],
+            frame_camera: None,
         }
+    }
+
+    /// Cut views from observed frames of this calibrated camera (instead of rendering).
+    pub fn with_frame_camera(mut self, calibration: Calibration) -> Self {
+        self.frame_camera = Some(calibration);
+        self
+    }
+
+    /// The paper's views of a raw frame: global = the whole frame resized to N × N; local =
+    /// the square around the tool point projected through the calibrated camera, of the
+    /// simulation's `local_crop` side scaled by the focal-length ratio (the same field of
+    /// view as in training), upscaled to N × N.
+    pub fn views_of_frame(
+        &self,
+        network: Network,
+        frame: &RgbImage,
+        theta: &JointAngles,
+    ) -> Result<RgbImage> {
+        let (policy, renderer) = match network {
+            Network::Global => &self.global,
+            Network::Local => &self.local,
+        };
+        let n = policy.input_size;
+        let cal = self
+            .frame_camera
+            .clone()
+            .unwrap_or_else(|| Calibration::pinhole(renderer.camera));
+        if (frame.width, frame.height) != (cal.camera.width, cal.camera.height) {
+            return Err(Error::Camera {
+                source_name: "frame".into(),
+                message: format!(
+                    "{} x {} frame, but the calibration is for {} x {}",
+                    frame.width, frame.height, cal.camera.width, cal.camera.height
+                ),
+            });
+        }
+        Ok(match network {
+            Network::Global => frame.resize_area(n, n),
+            Network::Local => {
+                let tool = renderer.model.chain.tool_in_base(theta);
+                let uv = cal
+                    .project(&nalgebra::Point3::from(tool.translation.vector))
+                    .unwrap_or([0.0, 0.0]);
+                let side = (renderer.config.views.local_crop as f64 * cal.camera.fy
+                    / renderer.camera.fy)
+                    .round()
+                    .max(8.0) as usize;
+                let half = side as f64 / 2.0;
+                frame.crop_upscale(
+                    (uv[0] - half).round() as i64,
+                    (uv[1] - half).round() as i64,
+                    side,
+                    n,
+                )
+            }
+        })
     }
 
     /// The network's input size and its renderer's view size.
@@ -181,7 +245,10 @@ impl ServoPolicy for NetworkPolicy {
             appearance: obs.appearance,
         };
         let t0 = Instant::now();
-        let image = renderer.render(&state, view).image;
+        let image = match obs.frame {
+            Some(frame) => self.views_of_frame(network, frame, obs.theta)?,
+            None => renderer.render(&state, view).image,
+        };
         let t1 = Instant::now();
         let estimate = policy.infer(&image, obs.theta).map_err(|e| match e {
             Error::NonFinite { .. } => Error::NonFinite {

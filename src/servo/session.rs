@@ -164,13 +164,13 @@ pub fn random_start(model: &RobotModel, rng: &mut impl Rng) -> Result<JointAngle
 
 /// The live terminal line: a bar over simulated time with t, V̂, the active network and the
 /// achieved rate; notes (switches, events, "no progress") printed above it.
-struct LiveLine {
+pub(super) struct LiveLine {
     bar: indicatif::ProgressBar,
     steps: usize,
 }
 
 impl LiveLine {
-    fn new(show: bool, timeout_s: f64) -> Self {
+    pub(super) fn new(show: bool, timeout_s: f64) -> Self {
         let bar = if show {
             indicatif::ProgressBar::new((timeout_s * 1000.0) as u64)
         } else {
@@ -183,7 +183,7 @@ impl LiveLine {
         LiveLine { bar, steps: 0 }
     }
 
-    fn finish(&self) {
+    pub(super) fn finish(&self) {
         self.bar.finish_and_clear();
     }
 }

@@ -1,0 +1,258 @@
+//! `clf servo --robot ... --camera ...`: picks the robot (a UR over RTDE, the in-process
+//! fake controller, or the simulated arm) and the camera (ffmpeg or the simulated one),
+//! runs [`run_robot`], and writes trace.jsonl, summary.json, clf.png and final.png.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use super::episode::{Episode, Observer};
+use super::output::write_core_files;
+use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
+use super::robot_loop::{run_robot, RobotRun};
+use super::session::{LiveLine, PolicyChoice, ServoOptions};
+use super::Period;
+use crate::clf::Cube;
+use crate::hw::calib::Calibration;
+use crate::hw::camera::FfmpegSource;
+use crate::hw::fake::{FakeController, Series};
+use crate::hw::sim::{SimCamera, SimClock, SimRobot, ThetaSource};
+use crate::hw::ur::{UrOptions, UrRobot};
+use crate::hw::{Frame, FrameSource, Robot};
+use crate::render::{Appearance, SceneRenderer};
+use crate::robot::{JointAngles, RobotModel};
+use crate::scene::SceneSpec;
+use crate::{Error, Result};
+
+/// Which arm.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RobotChoice {
+    /// The simulated arm (ideal velocity control).
+    Sim,
+    /// A fake UR controller started in-process on a free loopback address.
+    Fake(Series),
+    /// A UR controller at this host.
+    Ur(String),
+}
+
+impl std::str::FromStr for RobotChoice {
+    type Err = String;
+    /// `sim`, `fake`, `fake:e-series`, `ur://HOST`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "sim" => Ok(RobotChoice::Sim),
+            "fake" => Ok(RobotChoice::Fake(Series::Cb3)),
+            _ if s.starts_with("fake:") => Ok(RobotChoice::Fake(s[5..].parse()?)),
+            _ if s.starts_with("ur://") && s.len() > 5 => {
+                Ok(RobotChoice::Ur(s[5..].trim_end_matches('/').into()))
+            }
+            _ => Err(format!("'{s}': give sim, fake, fake:e-series or ur://HOST")),
+        }
+    }
+}
+
+/// Which camera.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CameraChoice {
+    /// Render the scene at the arm's current θ (needs a scene and a sim or fake arm).
+    Sim,
+    /// A video file, `rtsp://`, `http://` MJPEG or `/dev/videoN`, through ffmpeg.
+    Source(String),
+}
+
+impl CameraChoice {
+    pub fn parse(s: &str) -> Self {
+        if s == "sim" {
+            CameraChoice::Sim
+        } else {
+            CameraChoice::Source(s.into())
+        }
+    }
+}
+
+/// The hardware part of `clf servo`.
+#[derive(Debug, Clone)]
+pub struct HardwareOptions {
+    pub robot: RobotChoice,
+    pub camera: CameraChoice,
+    /// Calibration file; default: the simulated camera (pinhole, no distortion).
+    pub calib: Option<PathBuf>,
+    pub dry_run: bool,
+}
+
+/// The robot and what it needs alive while it runs.
+struct Arm {
+    robot: Box<dyn Robot>,
+    theta: Option<ThetaSource>,
+    _fake: Option<Arc<FakeController>>,
+}
+
+fn open_robot(
+    choice: &RobotChoice,
+    start: JointAngles,
+    opts: &ServoOptions,
+    dry_run: bool,
+) -> Result<Arm> {
+    Ok(match choice {
+        RobotChoice::Sim => {
+            let clock = match opts.config.control.period_s {
+                Period::Fixed(p) => SimClock::Fixed(p),
+                Period::Auto(_) => SimClock::Wall(opts.config.control.min_period_s),
+            };
+            let robot = SimRobot::new(start, clock);
+            let theta = robot.theta_source();
+            Arm {
+                robot: Box::new(robot),
+                theta: Some(theta),
+                _fake: None,
+            }
+        }
+        RobotChoice::Fake(series) => {
+            let fake = Arc::new(FakeController::start_on_free_loopback(
+                *series,
+                start.into(),
+            )?);
+            let mut o = UrOptions::new(&fake.host().to_string());
+            o.dry_run = dry_run;
+            o.acceleration = opts.config.safety.max_acceleration;
+            let robot = UrRobot::connect(&o)?;
+            let f = fake.clone();
+            Arm {
+                robot: Box::new(robot),
+                theta: Some(Arc::new(move || JointAngles::from(f.state().q))),
+                _fake: Some(fake),
+            }
+        }
+        RobotChoice::Ur(host) => {
+            let mut o = UrOptions::new(host);
+            o.dry_run = dry_run;
+            o.acceleration = opts.config.safety.max_acceleration;
+            Arm {
+                robot: Box::new(UrRobot::connect(&o)?),
+                theta: None,
+                _fake: None,
+            }
+        }
+    })
+}
+
+/// Runs `clf servo` on the hardware interfaces.
+pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode> {
+    let model = RobotModel::ur5();
+    let world = &opts.sim.world;
+    let scene: Option<SceneSpec> = match &opts.scene {
+        super::SceneChoice::File(p) => {
+            let spec = SceneSpec::from_file(p)?;
+            world.check_scene(&spec, &p.display().to_string())?;
+            Some(spec)
+        }
+        super::SceneChoice::Seed(_) => None,
+    };
+    let cubes: Vec<Cube> = scene
+        .as_ref()
+        .map(|s| s.cubes_with_edge(world.cube_edge))
+        .unwrap_or_default();
+    let start = scene
+        .as_ref()
+        .and_then(|s| s.start_theta())
+        .unwrap_or_else(|| JointAngles::from(crate::HOME_THETA));
+    model.chain.check_limits(&start)?;
+    let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?;
+    let calibration = match &hw.calib {
+        Some(p) => Calibration::from_file(p)?,
+        None => Calibration::pinhole(renderer.camera),
+    };
+    let mut policy: Box<dyn ServoPolicy> = match &opts.policy {
+        PolicyChoice::Oracle => {
+            if cubes.is_empty() {
+                return Err(Error::Robot(
+                    "--policy oracle needs the cube poses: give --scene FILE".into(),
+                ));
+            }
+            Box::new(OraclePolicy::ur5())
+        }
+        PolicyChoice::Network { global, local } => Box::new(
+            NetworkPolicy::load(global, local, &model, &opts.sim, None)?
+                .with_frame_camera(calibration.clone()),
+        ),
+    };
+    let mut arm = open_robot(&hw.robot, start, opts, hw.dry_run)?;
+    let mut frames: Box<dyn FrameSource> = match &hw.camera {
+        CameraChoice::Sim => {
+            let Some(theta) = arm.theta.clone() else {
+                return Err(Error::Camera {
+                    source_name: "sim".into(),
+                    message: "a simulated camera needs a simulated or fake arm to follow".into(),
+                });
+            };
+            if scene.is_none() {
+                return Err(Error::Camera {
+                    source_name: "sim".into(),
+                    message: "a simulated camera needs --scene FILE".into(),
+                });
+            }
+            let lighting = scene.as_ref().and_then(|s| s.lighting).unwrap_or_default();
+            let appearance = Appearance::preset_seeded(lighting, opts.seed);
+            let opening = crate::servo::GripperGeometry::from_model(&model)?.max_opening;
+            Box::new(SimCamera::new(
+                renderer,
+                cubes.clone(),
+                appearance,
+                opening,
+                theta,
+            ))
+        }
+        CameraChoice::Source(s) => Box::new(FfmpegSource::open(
+            s,
+            calibration.camera.width,
+            calibration.camera.height,
+        )?),
+    };
+    let run = RobotRun {
+        model: &model,
+        world,
+        calibration: &calibration,
+        config: &opts.config,
+        cubes: &cubes,
+        dry_run: hw.dry_run,
+    };
+    let mut live = LiveLine::new(opts.progress, opts.config.control.timeout_s);
+    let mut last_frame = LastFrame {
+        inner: frames.as_mut(),
+        last: None,
+    };
+    let episode = run_robot(
+        &run,
+        arm.robot.as_mut(),
+        &mut last_frame,
+        policy.as_mut(),
+        &mut live as &mut dyn Observer,
+    )?;
+    live.finish();
+    write_core_files(&opts.out, &episode)?;
+    if let Some(f) = last_frame.last {
+        f.image.save_png(opts.out.join("final.png"))?;
+    }
+    if let Some(s) = &scene {
+        crate::io::write_atomic(&opts.out.join("scene.toml"), s.to_toml_string().as_bytes())?;
+    }
+    Ok(episode)
+}
+
+/// Keeps the last frame for final.png.
+struct LastFrame<'a> {
+    inner: &'a mut dyn FrameSource,
+    last: Option<Frame>,
+}
+
+impl FrameSource for LastFrame<'_> {
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        let f = self.inner.next_frame()?;
+        if let Some(f) = &f {
+            self.last = Some(f.clone());
+        }
+        Ok(f)
+    }
+}
