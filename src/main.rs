@@ -398,6 +398,22 @@ enum UrCommand {
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         start_theta: Option<Vec<f64>>,
     },
+    /// Move one joint at a constant speed through clf's speedj program, then stop: checks the
+    /// connection, the program and the direction of a joint. Speed at most 0.25 rad/s.
+    Jog {
+        /// The controller's address.
+        #[arg(long)]
+        host: String,
+        /// Joint 1-6.
+        #[arg(long)]
+        joint: usize,
+        /// rad/s (|speed| <= 0.25).
+        #[arg(long, allow_hyphen_values = true)]
+        speed: f64,
+        /// How long (s).
+        #[arg(long, default_value_t = 1.0)]
+        seconds: f64,
+    },
 }
 
 #[derive(Subcommand)]
@@ -919,6 +935,43 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 shown = log.len();
             }
+        }
+        Command::Ur {
+            command:
+                UrCommand::Jog {
+                    host,
+                    joint,
+                    speed,
+                    seconds,
+                },
+        } => {
+            use clf::hw::Robot;
+            anyhow::ensure!((1..=6).contains(&joint), "--joint {joint}: give 1 to 6");
+            anyhow::ensure!(
+                speed.is_finite() && speed.abs() <= 0.25,
+                "--speed {speed}: |speed| must be at most 0.25 rad/s"
+            );
+            anyhow::ensure!(
+                seconds.is_finite() && seconds > 0.0 && seconds <= 60.0,
+                "--seconds {seconds}: give (0, 60]"
+            );
+            let mut robot = clf::hw::ur::UrRobot::connect(&clf::hw::ur::UrOptions::new(&host))?;
+            println!("connected: {}", robot.describe());
+            let start = robot.read_state()?;
+            let mut qd = nalgebra::Vector6::zeros();
+            qd[joint - 1] = speed;
+            let mut last = start;
+            while last.t - start.t < seconds {
+                robot.command_velocity(&qd)?;
+                last = robot.read_state()?;
+            }
+            robot.stop()?;
+            let end = robot.read_state()?;
+            print_json(&json!({
+                "joint": joint,
+                "moved_rad": end.theta[joint - 1] - start.theta[joint - 1],
+                "seconds": end.t - start.t,
+            }));
         }
         Command::Calibrate {
             pairs,
