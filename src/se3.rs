@@ -125,6 +125,14 @@ pub fn wrap_angle(a: f64) -> f64 {
     x
 }
 
+/// The rotation angle of `r` (rad, in [0, π]), robust near the identity where
+/// `Rotation3::angle`'s acos of the trace can return NaN for a trace just above 3:
+/// θ = 2 atan2(|q_v|, |q_w|) from the unit quaternion.
+pub fn rotation_angle(r: &nalgebra::Rotation3<f64>) -> f64 {
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(r);
+    2.0 * q.imag().norm().atan2(q.scalar().abs())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -37,6 +37,14 @@ fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
 
 // ---- codec ----
 
+/// Tests that run against the clock take turns: on a 2-core machine, two of them at once
+/// (each rendering, decoding or integrating in real time) can starve each other past the
+/// 100 ms step deadline and the controller's 5 Hz watchdog, which is what those tests check.
+fn real_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 #[test]
 fn known_bytes_of_the_protocol_version_request_and_a_data_package() {
     // size 5, 'V', version 2 (RTDE guide).
@@ -232,6 +240,7 @@ fn variable_types_follow_the_rtde_guide() {
 
 #[test]
 fn the_client_negotiates_and_streams_at_the_controller_rate_and_below() {
+    let _one_at_a_time = real_time();
     for (series, major, rate) in [(Series::Cb3, 3, 125.0), (Series::ESeries, 5, 500.0)] {
         let f = fake(series);
         let host = f.host().to_string();
@@ -424,6 +433,7 @@ fn the_speedj_program_parses_back_and_nothing_else_is_run() {
 
 #[test]
 fn commanded_velocities_move_the_fake_arm_and_stop_brings_it_to_rest() {
+    let _one_at_a_time = real_time();
     let f = fake(Series::Cb3);
     let mut robot = UrRobot::connect(&UrOptions::new(&f.host().to_string())).unwrap();
     assert!(f.program_running());
@@ -452,6 +462,7 @@ fn commanded_velocities_move_the_fake_arm_and_stop_brings_it_to_rest() {
 
 #[test]
 fn the_watchdog_stops_the_arm_when_the_client_stops_writing() {
+    let _one_at_a_time = real_time();
     let f = fake(Series::Cb3);
     let mut robot = UrRobot::connect(&UrOptions::new(&f.host().to_string())).unwrap();
     let s0 = robot.read_state().unwrap();
@@ -463,8 +474,8 @@ fn the_watchdog_stops_the_arm_when_the_client_stops_writing() {
         s = robot.read_state().unwrap();
     }
     assert!(f.state().qd[0] > 0.29);
-    // The client hangs: connected, but writes nothing. 10 Hz watchdog → stopped within
-    // 0.1 s, then 0.3 rad/s decelerates at 4 rad/s² in 0.075 s.
+    // The client hangs: connected, but writes nothing. 5 Hz watchdog → stopped within
+    // 0.2 s, then 0.3 rad/s decelerates at 4 rad/s² in 0.075 s.
     let hung = Instant::now();
     assert!(wait_until(Duration::from_secs(1), || f.state().qd[0].abs() < 1e-9));
     assert!(
@@ -484,6 +495,7 @@ fn the_watchdog_stops_the_arm_when_the_client_stops_writing() {
 
 #[test]
 fn the_watchdog_stops_the_arm_when_the_client_process_is_killed() {
+    let _one_at_a_time = real_time();
     let f = fake(Series::Cb3);
     let mut child = Command::new(env!("CARGO_BIN_EXE_clf"))
         .args(["ur", "jog", "--host", &f.host().to_string(), "--joint", "2"])

@@ -108,6 +108,8 @@ pub struct UrOptions {
     pub timeout: Duration,
     /// The speedj acceleration of the uploaded program (rad/s²); match clf's clamp.
     pub acceleration: f64,
+    /// The program's RTDE watchdog rate (Hz).
+    pub watchdog_hz: f64,
 }
 
 impl UrOptions {
@@ -117,6 +119,7 @@ impl UrOptions {
             dry_run: false,
             timeout: Duration::from_secs(2),
             acceleration: crate::servo::SafetyConfig::default().max_acceleration,
+            watchdog_hz: crate::servo::SafetyConfig::default().watchdog_hz,
         }
     }
 }
@@ -178,6 +181,7 @@ impl UrRobot {
         let rate = rtde.version.control_rate_hz();
         let mut program = SpeedjProgram::new(1.0 / rate);
         program.acceleration = opts.acceleration;
+        program.watchdog_hz = opts.watchdog_hz;
         rtde.setup_outputs(&OUTPUTS, rate)?;
         if !opts.dry_run {
             let mut inputs = vec![program.watchdog_register(), program.mode_register()];

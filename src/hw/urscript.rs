@@ -37,7 +37,8 @@ pub struct SpeedjProgram {
 
 impl SpeedjProgram {
     /// Defaults for a controller cycle: 1.4 rad/s² (URScript's own default for speedj),
-    /// stopj at 4 rad/s², watchdog 10 Hz (a missing client stops the arm within 0.1 s).
+    /// stopj at 4 rad/s², watchdog 10 Hz (a missing client stops the arm within 0.1 s);
+    /// `clf servo` sets the acceleration and the watchdog from the servo config's `[safety]`.
     pub fn new(cycle_s: f64) -> Self {
         SpeedjProgram {
             register_base: 24,

@@ -221,6 +221,10 @@ pub struct SafetyConfig {
     /// A control step (read state → frame → networks → command) must finish within this
     /// (s, ≤ 1); a late step stops the arm.
     pub deadline_s: f64,
+    /// The controller stops clf's program when its watchdog register is not written this
+    /// often (Hz, 2–100): the last line of defence if clf itself hangs or dies. Must be
+    /// slower than the step deadline.
+    pub watchdog_hz: f64,
     /// Stop before a joint comes within this margin of its URDF limit (rad) ...
     pub joint_margin_rad: f64,
     /// ... at the current θ̇ held for this long (s).
@@ -233,6 +237,7 @@ impl Default for SafetyConfig {
             max_joint_speed: 0.5,
             max_acceleration: 4.0,
             deadline_s: 0.1,
+            watchdog_hz: 5.0,
             joint_margin_rad: 0.05,
             lookahead_s: 0.2,
         }
@@ -296,6 +301,7 @@ impl ServoConfig {
             ("safety.deadline_s", self.safety.deadline_s),
             ("safety.joint_margin_rad", self.safety.joint_margin_rad),
             ("safety.lookahead_s", self.safety.lookahead_s),
+            ("safety.watchdog_hz", self.safety.watchdog_hz),
         ];
         let non_negative: Vec<(&str, f64)> = vec![
             ("hotswap.rho", h.rho),
@@ -352,10 +358,26 @@ impl ServoConfig {
             ("safety.deadline_s", self.safety.deadline_s, 1.0),
             ("safety.joint_margin_rad", self.safety.joint_margin_rad, 0.5),
             ("safety.lookahead_s", self.safety.lookahead_s, 2.0),
+            ("safety.watchdog_hz", self.safety.watchdog_hz, 100.0),
         ] {
             if v > max {
                 return Err(bad(field, format!("{v} exceeds the bound {max}")));
             }
+        }
+        if self.safety.watchdog_hz < 2.0 {
+            return Err(bad(
+                "safety.watchdog_hz",
+                format!("{} Hz is below the minimum 2 Hz", self.safety.watchdog_hz),
+            ));
+        }
+        if self.safety.deadline_s >= 1.0 / self.safety.watchdog_hz {
+            return Err(bad(
+                "safety.deadline_s",
+                format!(
+                    "{} s must be shorter than the watchdog's period 1/{} Hz, so clf stops a late step before the controller does",
+                    self.safety.deadline_s, self.safety.watchdog_hz
+                ),
+            ));
         }
         if self.output.animation_width < 32 {
             return Err(bad(

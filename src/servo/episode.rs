@@ -420,7 +420,7 @@ pub(super) fn settled(rows: &[TraceRow], tools: &[Pose], t: f64, cfg: &ServoConf
     tools[k..].iter().all(|p| {
         let d = p.inv_mul(now);
         d.translation.vector.norm() * 1e3 <= term.settle_mm
-            && d.rotation.angle().to_degrees() <= term.settle_deg
+            && crate::se3::rotation_angle(&d.rotation).to_degrees() <= term.settle_deg
     })
 }
 

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use super::episode::{Episode, Observer};
 use super::output::write_core_files;
 use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
-use super::robot_loop::{run_robot, RobotRun};
+use super::robot_loop::{run_robot, warm_up, RobotRun};
 use super::session::{LiveLine, PolicyChoice, ServoOptions};
 use super::Period;
 use crate::clf::Cube;
@@ -86,7 +86,20 @@ struct Arm {
     _fake: Option<Arc<FakeController>>,
 }
 
+/// Opens the arm and points the simulated camera (if any) at it.
 fn open_robot(
+    choice: &RobotChoice,
+    start: JointAngles,
+    opts: &ServoOptions,
+    dry_run: bool,
+    follow: Arc<std::sync::Mutex<Option<ThetaSource>>>,
+) -> Result<Arm> {
+    let arm = open_arm(choice, start, opts, dry_run)?;
+    *follow.lock().unwrap_or_else(|p| p.into_inner()) = arm.theta.clone();
+    Ok(arm)
+}
+
+fn open_arm(
     choice: &RobotChoice,
     start: JointAngles,
     opts: &ServoOptions,
@@ -114,6 +127,7 @@ fn open_robot(
             let mut o = UrOptions::new(&fake.host().to_string());
             o.dry_run = dry_run;
             o.acceleration = opts.config.safety.max_acceleration;
+            o.watchdog_hz = opts.config.safety.watchdog_hz;
             let robot = UrRobot::connect(&o)?;
             let f = fake.clone();
             Arm {
@@ -126,6 +140,7 @@ fn open_robot(
             let mut o = UrOptions::new(host);
             o.dry_run = dry_run;
             o.acceleration = opts.config.safety.max_acceleration;
+            o.watchdog_hz = opts.config.safety.watchdog_hz;
             Arm {
                 robot: Box::new(UrRobot::connect(&o)?),
                 theta: None,
@@ -161,6 +176,18 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
         Some(p) => Calibration::from_file(p)?,
         None => Calibration::pinhole(renderer.camera),
     };
+    // What a simulated camera follows: the arm, once it exists (start pose until then).
+    let sim_theta_cell = Arc::new(std::sync::Mutex::new(None::<ThetaSource>));
+    let sim_theta: Option<ThetaSource> = match hw.robot {
+        RobotChoice::Ur(_) => None,
+        _ => {
+            let cell = sim_theta_cell.clone();
+            Some(Arc::new(move || {
+                let source = cell.lock().unwrap_or_else(|p| p.into_inner()).clone();
+                source.map_or(start, |f| f())
+            }))
+        }
+    };
     let mut policy: Box<dyn ServoPolicy> = match &opts.policy {
         PolicyChoice::Oracle => {
             if cubes.is_empty() {
@@ -175,10 +202,11 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
                 .with_frame_camera(calibration.clone()),
         ),
     };
-    let mut arm = open_robot(&hw.robot, start, opts, hw.dry_run)?;
+    // The camera first (its first frame can take a while), then the networks' warm-up on
+    // that frame, and only then the arm: the controller's watchdog runs from the connection.
     let mut frames: Box<dyn FrameSource> = match &hw.camera {
         CameraChoice::Sim => {
-            let Some(theta) = arm.theta.clone() else {
+            let Some(theta) = sim_theta.clone() else {
                 return Err(Error::Camera {
                     source_name: "sim".into(),
                     message: "a simulated camera needs a simulated or fake arm to follow".into(),
@@ -207,6 +235,12 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
             calibration.camera.height,
         )?),
     };
+    let first = frames.next_frame()?.ok_or_else(|| Error::Camera {
+        source_name: frames.describe(),
+        message: "no frame".into(),
+    })?;
+    warm_up(policy.as_mut(), &first.image, &start, &cubes)?;
+    let mut arm = open_robot(&hw.robot, start, opts, hw.dry_run, sim_theta_cell)?;
     let run = RobotRun {
         model: &model,
         world,

@@ -19,12 +19,12 @@ use super::episode::{
     Episode, Observer, Outcome, Phase, Summary, TraceRow, Workspace,
 };
 use super::grasp::GripperGeometry;
-use super::hotswap::HotSwap;
+use super::hotswap::{HotSwap, Network};
 use super::policy::{Observation, ServoPolicy};
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
 use crate::hw::calib::Calibration;
 use crate::hw::{FrameSource, Robot};
-use crate::render::Appearance;
+use crate::render::{Appearance, RgbImage};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::WorldConfig;
 use crate::se3::Pose;
@@ -104,8 +104,37 @@ fn joint_limit_ahead(
     })
 }
 
+/// One untimed estimate of each network on a frame, to run before the robot connects:
+/// libtorch initialises lazily and a first inference takes ~10× a normal one, which would
+/// miss the step deadline (and the controller's watchdog) once the arm is live.
+pub fn warm_up(
+    policy: &mut dyn ServoPolicy,
+    frame: &RgbImage,
+    theta: &JointAngles,
+    cubes: &[Cube],
+) -> Result<()> {
+    let appearance = Appearance::preset(crate::scene::Lighting::Day);
+    let obs = Observation {
+        t: 0.0,
+        theta,
+        cubes,
+        appearance: &appearance,
+        gripper_opening: 0.0,
+        frame: Some(frame),
+    };
+    for n in [Network::Global, Network::Local] {
+        match policy.estimate(n, &obs) {
+            Ok(_) | Err(Error::NonFinite { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
 /// Runs the loop until convergence, divergence, a safety stop, the timeout or the end of
 /// the frames; the arm is stopped in every case before this returns (errors included).
+/// Start it right after connecting the robot (the controller's watchdog counts from the
+/// program's start), with the camera streaming and the policy warmed up ([`warm_up`]).
 pub fn run_robot(
     run: &RobotRun,
     robot: &mut dyn Robot,
@@ -172,6 +201,7 @@ fn run_inner(
     let mut no_progress_s = 0.0;
     let mut previous = Vector6::zeros();
     let mut last_command: Option<f64> = None;
+    let mut last_command_at: Option<Instant> = None;
     let (outcome, reason, error);
     loop {
         let step_start = Instant::now();
@@ -222,12 +252,18 @@ fn run_inner(
                 break;
             }
         }
-        let late = step_start.elapsed().as_secs_f64();
+        // The step, and the gap since the last command (what the controller's watchdog sees).
+        let late = match last_command_at {
+            Some(at) => at.elapsed(),
+            None => step_start.elapsed(),
+        }
+        .max(step_start.elapsed())
+        .as_secs_f64();
         if late > cfg.safety.deadline_s {
             (outcome, reason, error) = (
                 Outcome::Stopped,
                 format!(
-                    "missed the control deadline: the step took {:.1} ms (limit {} ms)",
+                    "missed the control deadline: {:.1} ms since the last command (limit {} ms)",
                     late * 1e3,
                     cfg.safety.deadline_s * 1e3
                 ),
@@ -239,6 +275,7 @@ fn run_inner(
             robot.command_velocity(&theta_dot)?;
             previous = theta_dot;
         }
+        last_command_at = Some(Instant::now());
         last_command = Some(t);
         let truth = evaluate(chain, &theta, &goals, &params);
         let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * dt;

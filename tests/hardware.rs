@@ -1,0 +1,821 @@
+//! The servo loop on the hardware interfaces: the fake controller converges as the simulated
+//! arm and the pure simulation do; the safety layer (acceleration clamp, deadline, joint-limit
+//! look-ahead, NaN, dry run) stops or holds the arm; ffmpeg file and HTTP MJPEG sources;
+//! calibration recovers a known camera pose; replay of a recording on the fake controller.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use clf::hw::calib::{fit_extrinsics, Calibration, Correspondence};
+use clf::hw::camera::FfmpegSource;
+use clf::hw::fake::{FakeController, Series};
+use clf::hw::sim::{SimCamera, SimClock, SimRobot};
+use clf::hw::ur::{UrOptions, UrRobot};
+use clf::hw::{Frame, FrameSource, JointState, Robot};
+use clf::policy::Estimate;
+use clf::render::{Appearance, Camera, CameraConfig, SceneRenderer, SimConfig};
+use clf::robot::{JointAngles, RobotModel};
+use clf::scene::{Lighting, SceneSpec, WorldConfig};
+use clf::servo::{
+    limit_acceleration, run_episode, run_robot, Episode, EpisodeSetup, Network, Observation,
+    OraclePolicy, Outcome, Period, RobotRun, ServoConfig, ServoPolicy,
+};
+use nalgebra::{Point3, Rotation3, Translation3, Vector6};
+use proptest::prelude::*;
+use rand::Rng;
+
+fn demo_scene() -> SceneSpec {
+    SceneSpec::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/scenes/demo.toml"
+    ))
+    .unwrap()
+}
+
+struct Rig {
+    model: RobotModel,
+    world: WorldConfig,
+    calibration: Calibration,
+    scene: SceneSpec,
+}
+
+impl Rig {
+    fn new() -> Self {
+        Rig {
+            model: RobotModel::ur5(),
+            world: WorldConfig::default(),
+            calibration: Calibration::pinhole(Camera::from_config(&CameraConfig::default())),
+            scene: demo_scene(),
+        }
+    }
+
+    fn cubes(&self) -> Vec<clf::clf::Cube> {
+        self.scene.cubes_with_edge(self.world.cube_edge)
+    }
+
+    fn camera(&self, theta: clf::hw::sim::ThetaSource) -> SimCamera {
+        let r = SceneRenderer::new(self.model.clone(), SimConfig::default()).unwrap();
+        SimCamera::new(
+            r,
+            self.cubes(),
+            Appearance::preset(Lighting::Day),
+            0.04,
+            theta,
+        )
+    }
+
+    fn run(
+        &self,
+        cfg: &ServoConfig,
+        robot: &mut dyn Robot,
+        frames: &mut dyn FrameSource,
+        policy: &mut dyn ServoPolicy,
+        dry_run: bool,
+    ) -> clf::Result<Episode> {
+        let cubes = self.cubes();
+        let run = RobotRun {
+            model: &self.model,
+            world: &self.world,
+            calibration: &self.calibration,
+            config: cfg,
+            cubes: &cubes,
+            dry_run,
+        };
+        run_robot(&run, robot, frames, policy, &mut ())
+    }
+}
+
+fn final_tool(model: &RobotModel, e: &Episode) -> clf::se3::Pose {
+    model
+        .chain
+        .tool_in_base(&JointAngles::from(e.trace.last().unwrap().theta))
+}
+
+/// Tests that run against the clock take turns: on a 2-core machine, two of them at once
+/// (each rendering, decoding or integrating in real time) can starve each other past the
+/// 100 ms step deadline and the controller's 5 Hz watchdog, which is what those tests check.
+fn real_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+#[test]
+fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simulation() {
+    let _one_at_a_time = real_time();
+    let rig = Rig::new();
+    let start = rig.scene.start_theta().unwrap();
+    let cfg = ServoConfig::default();
+
+    let mut sim = SimRobot::new(start, SimClock::Fixed(0.008));
+    let mut cam = rig.camera(sim.theta_source());
+    let on_sim = rig
+        .run(&cfg, &mut sim, &mut cam, &mut OraclePolicy::ur5(), false)
+        .unwrap();
+
+    let fake = std::sync::Arc::new(
+        FakeController::start_on_free_loopback(Series::Cb3, start.into()).unwrap(),
+    );
+    let mut ur = UrRobot::connect(&UrOptions::new(&fake.host().to_string())).unwrap();
+    let f = fake.clone();
+    let mut cam = rig.camera(std::sync::Arc::new(move || JointAngles::from(f.state().q)));
+    let on_fake = rig
+        .run(&cfg, &mut ur, &mut cam, &mut OraclePolicy::ur5(), false)
+        .unwrap();
+    drop(ur);
+
+    let mut pure_cfg = cfg.clone();
+    pure_cfg.control.period_s = Period::Fixed(0.008);
+    let camera = rig.calibration.camera;
+    let setup = EpisodeSetup {
+        model: &rig.model,
+        world: &rig.world,
+        camera: &camera,
+        scene: &rig.scene,
+        start,
+        appearance: Appearance::preset(Lighting::Day),
+        config: &pure_cfg,
+    };
+    let pure = run_episode(&setup, &mut OraclePolicy::ur5(), &mut ()).unwrap();
+
+    for e in [&on_sim, &on_fake] {
+        assert_eq!(
+            e.summary.outcome,
+            Outcome::Converged,
+            "{:?}",
+            e.summary.reason
+        );
+        assert_eq!(e.summary.goal, pure.summary.goal);
+        let pe = e.summary.pose_error.unwrap();
+        assert!(pe.x_cm.hypot(pe.y_cm).hypot(pe.z_cm) < 0.5, "{pe:?}");
+        assert!(pe.yaw_deg.abs() < 1.0, "{pe:?}");
+    }
+    assert_eq!(pure.summary.outcome, Outcome::Grasped);
+    // Same final pose as the pure simulation within 2 mm and 0.5°; the fake (real time,
+    // speedj ramps) within 0.5 mm of the simulated arm.
+    let p = final_tool(&rig.model, &pure);
+    for (e, tol_mm) in [(&on_sim, 2.0), (&on_fake, 2.0)] {
+        let d = p.inv_mul(&final_tool(&rig.model, e));
+        assert!(
+            d.translation.vector.norm() * 1e3 < tol_mm,
+            "{:?}",
+            d.translation
+        );
+        assert!(clf::se3::rotation_angle(&d.rotation).to_degrees() < 0.5);
+    }
+    let d = final_tool(&rig.model, &on_sim).inv_mul(&final_tool(&rig.model, &on_fake));
+    assert!(
+        d.translation.vector.norm() * 1e3 < 0.5,
+        "{:?}",
+        d.translation
+    );
+    // The controller's clock: one step per 8 ms cycle; the arm at rest after the run.
+    let dts: Vec<f64> = on_fake.trace.windows(2).map(|w| w[1].t - w[0].t).collect();
+    let median = {
+        let mut d = dts.clone();
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    };
+    assert!((median - 0.008).abs() < 1e-9, "median step {median}");
+    assert!(fake.state().qd.iter().all(|v| v.abs() < 1e-3));
+    assert!(on_fake.trace.len() > 100);
+}
+
+proptest! {
+    #[test]
+    fn the_acceleration_clamp_holds_and_keeps_the_direction_when_it_can(
+        w in prop::array::uniform6(-2.0f64..2.0),
+        p in prop::array::uniform6(-2.0f64..2.0),
+        a in 0.5f64..10.0,
+        dt in 0.002f64..0.05,
+    ) {
+        let (w, p) = (Vector6::from(w), Vector6::from(p));
+        let out = limit_acceleration(&w, &p, a, dt);
+        prop_assert!((out - p).amax() <= a * dt * (1.0 + 1e-9) + 1e-12);
+        // Brute force: is some α w (α ∈ [0, 1]) within the clamp?
+        let feasible = (0..=2000).map(|k| k as f64 / 2000.0).rfind(|al| (w * *al - p).amax() <= a * dt);
+        if let Some(al) = feasible {
+            let alpha = out.dot(&w) / w.norm_squared();
+            prop_assert!((out - w * alpha).amax() < 1e-9, "not along w");
+            prop_assert!(alpha >= al - 1e-9, "alpha {alpha} < feasible {al}");
+        }
+    }
+}
+
+/// Records what the loop asks of the arm.
+struct Recording<R> {
+    inner: R,
+    calls: Vec<&'static str>,
+}
+
+impl<R: Robot> Robot for Recording<R> {
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+    fn read_state(&mut self) -> clf::Result<JointState> {
+        self.inner.read_state()
+    }
+    fn command_velocity(&mut self, v: &Vector6<f64>) -> clf::Result<()> {
+        self.calls.push("command");
+        self.inner.command_velocity(v)
+    }
+    fn stop(&mut self) -> clf::Result<()> {
+        self.calls.push("stop");
+        self.inner.stop()
+    }
+    fn period_s(&self) -> f64 {
+        self.inner.period_s()
+    }
+}
+
+/// A camera that gets slow after `fast` frames.
+struct SlowAfter<F> {
+    inner: F,
+    fast: u64,
+    n: u64,
+}
+
+impl<F: FrameSource> FrameSource for SlowAfter<F> {
+    fn describe(&self) -> String {
+        "slow".into()
+    }
+    fn next_frame(&mut self) -> clf::Result<Option<Frame>> {
+        self.n += 1;
+        if self.n > self.fast {
+            std::thread::sleep(Duration::from_millis(150));
+        }
+        self.inner.next_frame()
+    }
+}
+
+/// V̂ = 1 and ∂V̂ fixed: pushes the arm along −∂V̂ forever (or NaN after `nan_after` calls).
+struct Push {
+    gradient: [f64; 6],
+    nan_after: usize,
+    calls: usize,
+}
+
+impl ServoPolicy for Push {
+    fn name(&self) -> &str {
+        "push"
+    }
+    fn estimate(&mut self, _n: Network, _o: &Observation) -> clf::Result<Estimate> {
+        self.calls += 1;
+        let v = if self.calls > self.nan_after {
+            f64::NAN
+        } else {
+            1.0
+        };
+        if v.is_nan() {
+            return Err(clf::Error::NonFinite {
+                context: "push".into(),
+                field: "V̂".into(),
+                value: v,
+            });
+        }
+        Ok(Estimate {
+            value: v,
+            gradient: self.gradient,
+        })
+    }
+}
+
+fn sim_rig_parts(rig: &Rig, start: JointAngles) -> (Recording<SimRobot>, SimCamera) {
+    let sim = SimRobot::new(start, SimClock::Fixed(0.008));
+    let cam = rig.camera(sim.theta_source());
+    (
+        Recording {
+            inner: sim,
+            calls: vec![],
+        },
+        cam,
+    )
+}
+
+#[test]
+fn a_missed_deadline_stops_the_arm_with_the_reason() {
+    let _one_at_a_time = real_time();
+    let rig = Rig::new();
+    let (mut robot, cam) = sim_rig_parts(&rig, rig.scene.start_theta().unwrap());
+    let mut slow = SlowAfter {
+        inner: cam,
+        fast: 5,
+        n: 0,
+    };
+    let e = rig
+        .run(
+            &ServoConfig::default(),
+            &mut robot,
+            &mut slow,
+            &mut OraclePolicy::ur5(),
+            false,
+        )
+        .unwrap();
+    assert_eq!(e.summary.outcome, Outcome::Stopped);
+    assert!(
+        e.summary.reason.contains("missed the control deadline"),
+        "{}",
+        e.summary.reason
+    );
+    assert!(e.summary.error);
+    assert_eq!(e.trace.len(), 5);
+    assert_eq!(robot.calls.last(), Some(&"stop"));
+}
+
+#[test]
+fn non_finite_estimates_and_joint_limits_ahead_stop_the_arm() {
+    let _one_at_a_time = real_time();
+    let rig = Rig::new();
+    let cfg = ServoConfig::default();
+    // NaN on the 4th estimate.
+    let (mut robot, mut cam) = sim_rig_parts(&rig, rig.scene.start_theta().unwrap());
+    let mut push = Push {
+        gradient: [0.0, 0.0, 0.0, 0.0, 0.0, -1.0],
+        nan_after: 3,
+        calls: 0,
+    };
+    let e = rig
+        .run(&cfg, &mut robot, &mut cam, &mut push, false)
+        .unwrap();
+    assert_eq!(e.summary.outcome, Outcome::Stopped);
+    assert!(
+        e.summary.reason.contains("not finite"),
+        "{}",
+        e.summary.reason
+    );
+    assert_eq!(robot.calls.last(), Some(&"stop"));
+
+    // Wrist 3 just below its +2π limit, pushed upwards.
+    let mut start = rig.scene.start_theta().unwrap();
+    start[5] = 2.0 * std::f64::consts::PI - 0.2;
+    let (mut robot, mut cam) = sim_rig_parts(&rig, start);
+    let mut push = Push {
+        gradient: [0.0, 0.0, 0.0, 0.0, 0.0, -1.0],
+        nan_after: usize::MAX,
+        calls: 0,
+    };
+    let e = rig
+        .run(&cfg, &mut robot, &mut cam, &mut push, false)
+        .unwrap();
+    assert_eq!(e.summary.outcome, Outcome::Diverged);
+    assert!(
+        e.summary.reason.contains("would reach"),
+        "{}",
+        e.summary.reason
+    );
+    let last = e.trace.last().unwrap();
+    assert!(last.theta[5] < 2.0 * std::f64::consts::PI - cfg.safety.joint_margin_rad);
+    // The speed never exceeded the cap, nor did it change faster than the clamp.
+    for w in e.trace.windows(2) {
+        assert!(w[1].theta_dot[5] <= cfg.safety.max_joint_speed + 1e-12);
+        let dv = (w[1].theta_dot[5] - w[0].theta_dot[5]).abs();
+        assert!(dv <= cfg.safety.max_acceleration * 0.008 + 1e-9, "{dv}");
+    }
+}
+
+#[test]
+fn a_dry_run_streams_and_estimates_without_commanding() {
+    let _one_at_a_time = real_time();
+    let rig = Rig::new();
+    let start = rig.scene.start_theta().unwrap();
+    let (mut robot, mut cam) = sim_rig_parts(&rig, start);
+    let mut cfg = ServoConfig::default();
+    cfg.control.timeout_s = 0.1;
+    let e = rig
+        .run(&cfg, &mut robot, &mut cam, &mut OraclePolicy::ur5(), true)
+        .unwrap();
+    assert_eq!(e.summary.outcome, Outcome::Timeout);
+    assert!(!robot.calls.contains(&"command"));
+    assert!(e.trace.len() > 10);
+    assert!(e.trace.iter().all(|r| JointAngles::from(r.theta) == start));
+    assert!(
+        e.trace[0].theta_dot.iter().any(|v| *v != 0.0),
+        "the would-be command is traced"
+    );
+}
+
+#[test]
+fn safety_limits_cannot_be_switched_off() {
+    for (key, v) in [
+        ("max_acceleration", "0.0"),
+        ("max_acceleration", "50.0"),
+        ("max_joint_speed", "inf"),
+        ("max_joint_speed", "5.0"),
+        ("deadline_s", "-1.0"),
+        ("deadline_s", "nan"),
+        ("joint_margin_rad", "0.0"),
+        ("watchdog_hz", "0.5"),
+        ("watchdog_hz", "1000.0"),
+    ] {
+        let text = format!("[safety]\n{key} = {v}\n");
+        let err = ServoConfig::from_toml_str(&text, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(&format!("safety.{key}")), "{key} = {v}: {err}");
+    }
+    // The step deadline must be shorter than the watchdog's period.
+    let err = ServoConfig::from_toml_str(
+        "[safety]\ndeadline_s = 0.3\nwatchdog_hz = 5.0\n",
+        Path::new("s.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("safety.deadline_s") && err.contains("watchdog"),
+        "{err}"
+    );
+}
+
+// ---- cameras ----
+
+fn ffmpeg_available() {
+    assert!(
+        Command::new("ffmpeg").arg("-version").output().is_ok(),
+        "ffmpeg is not installed: scripts/setup installs it (Debian: apt-get install ffmpeg)"
+    );
+}
+
+fn solid_video(path: &Path, rgb: &str, frames: usize) {
+    let st = Command::new("ffmpeg")
+        .args(["-hide_banner", "-loglevel", "error", "-y", "-f", "lavfi"])
+        .args(["-i", &format!("color=c={rgb}:size=320x192:rate=25")])
+        .args([
+            "-frames:v",
+            &frames.to_string(),
+            "-c:v",
+            "mjpeg",
+            "-q:v",
+            "2",
+        ])
+        .arg(path)
+        .status()
+        .unwrap();
+    assert!(st.success());
+}
+
+fn mean_rgb(f: &Frame) -> [f64; 3] {
+    let n = (f.image.width * f.image.height) as f64;
+    let mut s = [0.0; 3];
+    for px in f.image.data.chunks(3) {
+        for k in 0..3 {
+            s[k] += px[k] as f64;
+        }
+    }
+    s.map(|v| v / n)
+}
+
+#[test]
+fn a_video_file_is_read_frame_by_frame_at_the_calibrated_size() {
+    ffmpeg_available();
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("blue.avi");
+    solid_video(&video, "0x3366cc", 12);
+    let mut src = FfmpegSource::open(video.to_str().unwrap(), 160, 96).unwrap();
+    let mut frames = Vec::new();
+    while let Some(f) = src.next_frame().unwrap() {
+        frames.push(f);
+    }
+    assert!(frames.len() >= 6, "{} frames", frames.len());
+    for f in &frames {
+        assert_eq!((f.image.width, f.image.height), (160, 96));
+        let m = mean_rgb(f);
+        for (got, want) in m.iter().zip([0x33, 0x66, 0xcc]) {
+            assert!((got - want as f64).abs() < 6.0, "{m:?}");
+        }
+    }
+    assert!(frames.windows(2).all(|w| w[1].index > w[0].index));
+    // A missing file names itself.
+    let err = FfmpegSource::open("/no/such/video.mp4", 160, 96)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("/no/such/video.mp4"), "{err}");
+}
+
+/// Serves a video over HTTP MJPEG (multipart JPEG) with ffmpeg's own HTTP server.
+fn serve_mjpeg(video: &Path, url: &str) -> Child {
+    Command::new("ffmpeg")
+        .args([
+            "-hide_banner",
+            "-loglevel",
+            "error",
+            "-re",
+            "-stream_loop",
+            "-1",
+            "-i",
+        ])
+        .arg(video)
+        .args([
+            "-c:v", "mjpeg", "-q:v", "3", "-f", "mpjpeg", "-listen", "1", url,
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn an_http_mjpeg_stream_served_by_ffmpeg_is_read_back() {
+    let _one_at_a_time = real_time();
+    ffmpeg_available();
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("green.avi");
+    solid_video(&video, "0x22aa44", 25);
+    let port = 18000 + (std::process::id() % 2000) as u16;
+    let url = format!("http://127.0.0.1:{port}/cam.mjpg");
+    let mut server = serve_mjpeg(&video, &url);
+    // The server needs a moment to listen; retry opening.
+    let mut got = None;
+    for _ in 0..50 {
+        std::thread::sleep(Duration::from_millis(100));
+        let Ok(mut src) = FfmpegSource::open(&url, 320, 192) else {
+            continue;
+        };
+        src.set_timeout(Duration::from_secs(3));
+        let frames: Vec<Frame> = (0..5)
+            .filter_map(|_| src.next_frame().ok().flatten())
+            .collect();
+        if frames.len() == 5 {
+            got = Some(frames);
+            break;
+        }
+    }
+    server.kill().ok();
+    server.wait().ok();
+    let frames = got.expect("no frames from the MJPEG stream");
+    for f in &frames {
+        let m = mean_rgb(f);
+        for (g, w) in m.iter().zip([0x22, 0xaa, 0x44]) {
+            assert!((g - w as f64).abs() < 8.0, "{m:?}");
+        }
+    }
+    // Newest-frame semantics: indices strictly increase.
+    assert!(frames.windows(2).all(|w| w[1].index > w[0].index));
+}
+
+// ---- calibration ----
+
+fn true_camera() -> Calibration {
+    let mut cam = Camera::from_config(&CameraConfig::default());
+    // Move the camera 4 cm and turn it 2° away from where the config says it is.
+    let delta = clf::se3::Pose::from_parts(
+        Translation3::new(0.03, -0.02, 0.02),
+        Rotation3::from_euler_angles(0.02, -0.03, 0.01),
+    );
+    cam.camera_in_base *= delta;
+    let mut c = Calibration::pinhole(cam);
+    c.dist = [-0.08, 0.02, 0.001, -0.0005, 0.0];
+    c
+}
+
+fn pairs(truth: &Calibration, n: usize, noise_px: f64, seed: u64) -> Vec<Correspondence> {
+    let model = RobotModel::ur5();
+    let mut rng = common::rng(seed);
+    (0..n)
+        .map(|_| {
+            let theta = clf::servo::random_start(&model, &mut rng).unwrap();
+            let p = model.chain.tool_in_base(&theta).translation.vector;
+            let uv = truth.project(&Point3::from(p)).unwrap();
+            let g = |rng: &mut rand_chacha::ChaCha8Rng| {
+                // Box–Muller.
+                let (a, b): (f64, f64) = (rng.random(), rng.random());
+                (-2.0 * (1.0 - a).ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+            };
+            Correspondence {
+                point_in_base: p.into(),
+                pixel: [
+                    uv[0] + noise_px * g(&mut rng),
+                    uv[1] + noise_px * g(&mut rng),
+                ],
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn calibration_recovers_a_known_camera_pose() {
+    let truth = true_camera();
+    let mut intrinsics = truth.clone();
+    intrinsics.camera = Camera::from_config(&CameraConfig::default()); // nominal pose: ignored
+    intrinsics.dist = truth.dist;
+    // Exact pixels: the pose to micrometres.
+    let fit = fit_extrinsics(&intrinsics, &pairs(&truth, 20, 0.0, 1)).unwrap();
+    let d = truth
+        .camera
+        .camera_in_base
+        .inv_mul(&fit.calibration.camera.camera_in_base);
+    assert!(d.translation.vector.norm() < 1e-6, "{:?}", d.translation);
+    assert!(clf::se3::rotation_angle(&d.rotation) < 1e-6);
+    assert!(fit.rms_px < 1e-6);
+    // Half-pixel noise on 40 pairs: within a few mm and 0.2°; RMS ≈ the noise.
+    let fit = fit_extrinsics(&intrinsics, &pairs(&truth, 40, 0.5, 2)).unwrap();
+    let d = truth
+        .camera
+        .camera_in_base
+        .inv_mul(&fit.calibration.camera.camera_in_base);
+    assert!(d.translation.vector.norm() < 0.005, "{:?}", d.translation);
+    assert!(clf::se3::rotation_angle(&d.rotation).to_degrees() < 0.2);
+    assert!(fit.rms_px > 0.4 && fit.rms_px < 0.9, "{}", fit.rms_px);
+    // The tool point lands where the true camera sees it.
+    let p = Point3::new(0.45, 0.1, 0.05);
+    let (a, b) = (
+        truth.project(&p).unwrap(),
+        fit.calibration.project(&p).unwrap(),
+    );
+    assert!((a[0] - b[0]).hypot(a[1] - b[1]) < 1.0);
+    // Too few pairs are refused.
+    assert!(fit_extrinsics(&intrinsics, &pairs(&truth, 5, 0.0, 3)).is_err());
+}
+
+#[test]
+fn calibration_files_round_trip_and_bad_ones_name_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = true_camera();
+    let path = dir.path().join("calib.toml");
+    truth.save(&path, Some(0.5), Some(40)).unwrap();
+    let back = Calibration::from_file(&path).unwrap();
+    let d = truth
+        .camera
+        .camera_in_base
+        .inv_mul(&back.camera.camera_in_base);
+    assert!(d.translation.vector.norm() < 1e-12 && clf::se3::rotation_angle(&d.rotation) < 1e-9);
+    assert_eq!(back.dist, truth.dist);
+    // The shipped simulated calibration is the simulator's camera.
+    let shipped =
+        Calibration::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/calib.toml")).unwrap();
+    let sim = Camera::from_config(&CameraConfig::default());
+    let d = sim.camera_in_base.inv_mul(&shipped.camera.camera_in_base);
+    assert!(
+        d.translation.vector.norm() < 1e-6 && clf::se3::rotation_angle(&d.rotation) < 1e-6,
+        "{d:?}"
+    );
+    assert!((shipped.camera.fx - sim.fx).abs() < 1e-3);
+
+    let good = std::fs::read_to_string(&path).unwrap();
+    for (from, to, field) in [
+        ("camera_matrix = [[", "camera_matrix = [[-", "camera_matrix"),
+        ("dist_coeffs = [", "dist_coeffs = [1.0, ", "dist_coeffs"),
+        ("image_size = [", "image_size = [4, ", "image_size"),
+    ] {
+        let bad = good.replacen(from, to, 1);
+        assert_ne!(bad, good);
+        std::fs::write(&path, &bad).unwrap();
+        let err = Calibration::from_file(&path).unwrap_err().to_string();
+        assert!(err.contains(field) && err.contains("calib.toml"), "{err}");
+    }
+    std::fs::write(&path, "image_size = [1280, 768]\n").unwrap();
+    let err = Calibration::from_file(&path).unwrap_err().to_string();
+    assert!(err.contains("calib.toml"), "{err}");
+}
+
+#[test]
+fn clf_calibrate_fits_pairs_from_a_csv_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = true_camera();
+    let model = RobotModel::ur5();
+    let mut rng = common::rng(9);
+    let mut csv = String::from("# theta1..theta6 (rad), u, v (px)\n");
+    for _ in 0..15 {
+        let theta = clf::servo::random_start(&model, &mut rng).unwrap();
+        let p = model.chain.tool_in_base(&theta).translation.vector;
+        let uv = truth.project(&Point3::from(p)).unwrap();
+        let t: Vec<String> = theta.iter().map(|v| format!("{v:.12}")).collect();
+        csv.push_str(&format!("{},{:.6},{:.6}\n", t.join(","), uv[0], uv[1]));
+    }
+    let pairs = dir.path().join("pairs.csv");
+    std::fs::write(&pairs, &csv).unwrap();
+    let intr = dir.path().join("intrinsics.toml");
+    let mut nominal = truth.clone();
+    nominal.camera = Camera::from_config(&CameraConfig::default());
+    nominal.save(&intr, None, None).unwrap();
+    let out = dir.path().join("calib.toml");
+    let clf = |args: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_clf"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = clf(&[
+        "calibrate".as_ref(),
+        "--pairs".as_ref(),
+        pairs.as_os_str(),
+        "--intrinsics".as_ref(),
+        intr.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["rms_px"].as_f64().unwrap() < 1e-3, "{v}");
+    let fitted = Calibration::from_file(&out).unwrap();
+    let d = truth
+        .camera
+        .camera_in_base
+        .inv_mul(&fitted.camera.camera_in_base);
+    assert!(d.translation.vector.norm() < 1e-4);
+    // A malformed line is named.
+    std::fs::write(&pairs, format!("{csv}1,2,3\n")).unwrap();
+    let o = clf(&[
+        "calibrate".as_ref(),
+        "--pairs".as_ref(),
+        pairs.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("pairs.csv: line 17"), "{err}");
+}
+
+// ---- replay ----
+
+#[test]
+fn a_recorded_session_replays_on_the_fake_controller() {
+    let _one_at_a_time = real_time();
+    ffmpeg_available();
+    let dir = tempfile::tempdir().unwrap();
+    // Record 20 frames of the simulated camera at the scene's start pose.
+    let rig = Rig::new();
+    let start = rig.scene.start_theta().unwrap();
+    let mut cam = rig.camera(std::sync::Arc::new(move || start));
+    for k in 0..20 {
+        let f = cam.next_frame().unwrap().unwrap();
+        f.image
+            .save_png(dir.path().join(format!("f{k:03}.png")))
+            .unwrap();
+    }
+    let video = dir.path().join("session.avi");
+    let st = Command::new("ffmpeg")
+        .args([
+            "-hide_banner",
+            "-loglevel",
+            "error",
+            "-y",
+            "-framerate",
+            "10",
+            "-i",
+        ])
+        .arg(dir.path().join("f%03d.png"))
+        .args(["-c:v", "mjpeg", "-q:v", "2"])
+        .arg(&video)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models/cpu");
+    let replay = |name: &str, extra: &[&str]| -> (serde_json::Value, Vec<serde_json::Value>) {
+        let out = dir.path().join(name);
+        // A shared CI machine: the child competes with the test harness, so allow a 0.4 s
+        // step under a 2 Hz watchdog (the defaults are 0.1 s and 5 Hz).
+        let cfg = dir.path().join("servo.toml");
+        std::fs::write(&cfg, "[safety]\ndeadline_s = 0.4\nwatchdog_hz = 2.0\n").unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_clf"))
+            .args(["servo", "--robot", "fake", "--camera"])
+            .arg(&video)
+            .args(["--policy", "network", "--global"])
+            .arg(format!("{models}/global-siamese.safetensors"))
+            .arg("--local")
+            .arg(format!("{models}/local-siamese.safetensors"))
+            .arg("--scene")
+            .arg(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/configs/scenes/demo.toml"
+            ))
+            .arg("--config")
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(out.join("clf.png").exists() && out.join("final.png").exists());
+        let s = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+            .unwrap();
+        let rows = std::fs::read_to_string(out.join("trace.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        (s, rows)
+    };
+    // Dry run: every recorded frame through the networks, the fake arm still.
+    let (s, rows) = replay("dry", &["--dry-run"]);
+    assert_eq!(s["outcome"], "stopped", "{s}");
+    assert_eq!(s["reason"], "the camera stream ended");
+    assert!(rows.len() >= 10, "{} rows", rows.len());
+    assert!(rows
+        .iter()
+        .all(|r| r["value_hat"].as_f64().unwrap().is_finite()));
+    assert!(rows.iter().all(|r| r["theta"] == rows[0]["theta"]));
+    // Live: the fake arm follows the commands until the recording ends or the safety layer
+    // stops it (the recorded frames do not follow the fake arm), never with an error.
+    let (s, rows) = replay("live", &[]);
+    let outcome = s["outcome"].as_str().unwrap();
+    assert!(outcome == "stopped" || outcome == "diverged", "{s}");
+    assert_eq!(s["error"], false, "{s}");
+    assert!(rows.len() >= 5, "{} rows", rows.len());
+    assert_ne!(rows.last().unwrap()["theta"], rows[0]["theta"]);
+}
