@@ -850,6 +850,7 @@ fn run(cli: Cli) -> Result<()> {
             let scene = match (scene, scene_seed) {
                 (Some(p), _) => clf::servo::SceneChoice::File(p),
                 (None, Some(s)) => clf::servo::SceneChoice::Seed(s),
+                (None, None) if robot.is_some() => clf::servo::SceneChoice::Unknown,
                 (None, None) => anyhow::bail!("give a scene: --scene FILE or --seed N"),
             };
             let opts = clf::servo::ServoOptions {

@@ -160,7 +160,14 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
             world.check_scene(&spec, &p.display().to_string())?;
             Some(spec)
         }
-        super::SceneChoice::Seed(_) => None,
+        super::SceneChoice::Seed(_) => {
+            return Err(Error::InvalidFile {
+                path: "command line".into(),
+                field: "--seed".into(),
+                message: "random scenes are for simulation; on hardware give --scene FILE (the cubes as laid out) or none".into(),
+            })
+        }
+        super::SceneChoice::Unknown => None,
     };
     let cubes: Vec<Cube> = scene
         .as_ref()

@@ -31,6 +31,8 @@ pub enum SceneChoice {
     File(PathBuf),
     /// A random scene as in the paper's trials (1–3 cubes), from this seed.
     Seed(u64),
+    /// No scene: on hardware with the networks, where the cubes are only seen.
+    Unknown,
 }
 
 /// Everything `clf servo --sim` needs.
@@ -75,6 +77,13 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
                 Lighting::Night
             };
             world.sample_scene(&mut rng, lighting)
+        }
+        SceneChoice::Unknown => {
+            return Err(Error::InvalidFile {
+                path: "command line".into(),
+                field: "--scene".into(),
+                message: "a simulated episode needs a scene: --scene FILE or --seed N".into(),
+            })
         }
     };
     if let Some(l) = opts.lighting {
