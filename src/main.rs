@@ -269,8 +269,8 @@ enum Command {
         /// CSV, one pair per line: θ1..θ6 (rad), u, v (px); '#' comments.
         #[arg(long)]
         pairs: PathBuf,
-        /// Calibration file whose intrinsics (camera_matrix, dist_coeffs, image_size) to use;
-        /// its rvec/tvec are ignored. Default: the simulated camera's intrinsics.
+        /// Intrinsics (camera_matrix, dist_coeffs, image_size): clf's TOML, or OpenCV / ROS
+        /// camera_info YAML (.yaml); extrinsics in it are ignored. Default: the simulated camera.
         #[arg(long)]
         intrinsics: Option<PathBuf>,
         /// Where to write the calibration.
@@ -993,7 +993,7 @@ fn calibrate(
     use clf::hw::calib::{fit_extrinsics, Calibration, Correspondence};
     let model = RobotModel::ur5();
     let intr = match intrinsics {
-        Some(p) => Calibration::from_file(p)?,
+        Some(p) => Calibration::intrinsics_from_file(p)?,
         None => Calibration::pinhole(clf::render::Camera::from_config(&Default::default())),
     };
     let text = std::fs::read_to_string(pairs).with_context(|| format!("{}", pairs.display()))?;

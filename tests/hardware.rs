@@ -23,7 +23,7 @@ use clf::servo::{
     limit_acceleration, run_episode, run_robot, Episode, EpisodeSetup, Network, Observation,
     OraclePolicy, Outcome, Period, RobotRun, ServoConfig, ServoPolicy,
 };
-use nalgebra::{Point3, Rotation3, Translation3, Vector6};
+use nalgebra::{Point3, Rotation3, Translation3, Vector3, Vector6};
 use proptest::prelude::*;
 use rand::Rng;
 
@@ -672,6 +672,74 @@ fn calibration_files_round_trip_and_bad_ones_name_the_field() {
 }
 
 #[test]
+fn opencv_and_ros_yaml_intrinsics_are_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let opencv = dir.path().join("opencv.yaml");
+    std::fs::write(
+        &opencv,
+        "%YAML:1.0\n---\ncalibration_time: \"Sun Dec 13\"\nimage_width: 1280\nimage_height: 768\n\
+         camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 9.2e+02, 0., 6.4e+02, 0.,\n       9.3e+02, 3.84e+02, 0., 0., 1. ]\n\
+         distortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols: 1\n   dt: d\n   data: [ -1.0e-01, 2.0e-02, 1.0e-03, -5.0e-04, 0. ]\n\
+         avg_reprojection_error: 0.31\n",
+    )
+    .unwrap();
+    let c = Calibration::intrinsics_from_file(&opencv).unwrap();
+    assert_eq!((c.camera.width, c.camera.height), (1280, 768));
+    assert_eq!(
+        (c.camera.fx, c.camera.fy, c.camera.cx, c.camera.cy),
+        (920.0, 930.0, 640.0, 384.0)
+    );
+    assert_eq!(c.dist, [-0.1, 0.02, 0.001, -0.0005, 0.0]);
+    // Without rvec/tvec it cannot drive the servo: the error says what to do.
+    let err = Calibration::from_file(&opencv).unwrap_err().to_string();
+    assert!(
+        err.contains("opencv.yaml") && err.contains("clf calibrate"),
+        "{err}"
+    );
+
+    let ros = dir.path().join("camera_info.yml");
+    std::fs::write(
+        &ros,
+        "image_width: 640\nimage_height: 480\ncamera_name: webcam\ncamera_matrix:\n  rows: 3\n  cols: 3\n\
+         \x20 data: [500.0, 0.0, 320.0, 0.0, 501.0, 240.0, 0.0, 0.0, 1.0]\ndistortion_model: plumb_bob\n\
+         distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.1, -0.2, 0.0, 0.0, 0.05]\n\
+         rvec: [0.1, 0.2, 0.3]\ntvec: [0.0, 0.1, 1.5]\n",
+    )
+    .unwrap();
+    let c = Calibration::from_file(&ros).unwrap();
+    assert_eq!((c.camera.fx, c.camera.fy), (500.0, 501.0));
+    assert_eq!(c.dist, [0.1, -0.2, 0.0, 0.0, 0.05]);
+    let base_to_camera = c.camera.camera_in_base.inverse();
+    assert!((base_to_camera.translation.vector - Vector3::new(0.0, 0.1, 1.5)).norm() < 1e-12);
+    // Bad data is named.
+    std::fs::write(
+        &ros,
+        std::fs::read_to_string(&ros).unwrap().replace("501.0", "x"),
+    )
+    .unwrap();
+    let err = Calibration::from_file(&ros).unwrap_err().to_string();
+    assert!(
+        err.contains("camera_matrix") && err.contains("'x'"),
+        "{err}"
+    );
+    // A rational model is refused rather than silently truncated.
+    let eight = dir.path().join("eight.yaml");
+    std::fs::write(
+        &eight,
+        "image_width: 640\nimage_height: 480\nK: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0]\n\
+         D: [0.1, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    let err = Calibration::intrinsics_from_file(&eight)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("dist_coeffs") && err.contains("rational"),
+        "{err}"
+    );
+}
+
+#[test]
 fn clf_calibrate_fits_pairs_from_a_csv_file() {
     let dir = tempfile::tempdir().unwrap();
     let truth = true_camera();
@@ -818,4 +886,88 @@ fn a_recorded_session_replays_on_the_fake_controller() {
     assert_eq!(s["error"], false, "{s}");
     assert!(rows.len() >= 5, "{} rows", rows.len());
     assert_ne!(rows.last().unwrap()["theta"], rows[0]["theta"]);
+}
+
+#[test]
+fn lens_distortion_is_undone_before_the_network_views() {
+    use clf::net::ModelConfig;
+    use clf::policy::Policy;
+    use clf::render::{RgbImage, SceneState, View};
+    use clf::servo::NetworkPolicy;
+    let rig = Rig::new();
+    // A pose with the tool far from the image centre, where the lens bends most.
+    let mut rng = common::rng(4);
+    let cam = rig.calibration.camera;
+    let off_centre = |t: &JointAngles| {
+        let p = rig.model.chain.tool_in_base(t).translation.vector;
+        let uv = cam.project(&Point3::from(p)).unwrap();
+        (uv[0] - cam.cx).hypot(uv[1] - cam.cy)
+    };
+    let theta = (0..40)
+        .map(|_| clf::servo::random_start(&rig.model, &mut rng).unwrap())
+        .max_by(|a, b| off_centre(a).total_cmp(&off_centre(b)))
+        .unwrap();
+    assert!(off_centre(&theta) > 200.0, "{}", off_centre(&theta));
+    let renderer = SceneRenderer::new(rig.model.clone(), SimConfig::default()).unwrap();
+    let cubes = rig.cubes();
+    let appearance = Appearance::preset(Lighting::Day);
+    let pinhole_frame = renderer
+        .render(
+            &SceneState {
+                theta: &theta,
+                cubes: &cubes,
+                gripper_opening: 0.04,
+                appearance: &appearance,
+            },
+            View::Raw,
+        )
+        .image;
+    // What a camera with barrel distortion would deliver: each distorted pixel shows the
+    // pinhole pixel it comes from.
+    let mut lens = rig.calibration.clone();
+    lens.dist = [-0.15, 0.03, 0.0, 0.0, 0.0];
+    let (w, h) = (pinhole_frame.width, pinhole_frame.height);
+    let mut distorted = RgbImage::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let [u, v] = lens.undistort_pixel(x as f64 + 0.5, y as f64 + 0.5);
+            let (xi, yi) = ((u - 0.5).round() as i64, (v - 0.5).round() as i64);
+            if xi >= 0 && yi >= 0 && (xi as usize) < w && (yi as usize) < h {
+                let s = 3 * (yi as usize * w + xi as usize);
+                let d = 3 * (y * w + x);
+                distorted.data[d..d + 3].copy_from_slice(&pinhole_frame.data[s..s + 3]);
+            }
+        }
+    }
+    let mut sim = SimConfig::default();
+    sim.views.size = 128;
+    let part = || {
+        (
+            Policy::untrained(
+                &ModelConfig {
+                    width: 0.25,
+                    hidden: [64, 32],
+                },
+                128,
+                tch::Device::Cpu,
+            ),
+            SceneRenderer::new(rig.model.clone(), sim.clone()).unwrap(),
+        )
+    };
+    let truth =
+        NetworkPolicy::from_parts(part(), part()).with_frame_camera(rig.calibration.clone());
+    let corrected = NetworkPolicy::from_parts(part(), part()).with_frame_camera(lens);
+    let naive =
+        NetworkPolicy::from_parts(part(), part()).with_frame_camera(rig.calibration.clone());
+    for n in [Network::Global, Network::Local] {
+        let want = truth.views_of_frame(n, &pinhole_frame, &theta).unwrap();
+        let good = corrected.views_of_frame(n, &distorted, &theta).unwrap();
+        let bad = naive.views_of_frame(n, &distorted, &theta).unwrap();
+        let (e_good, e_bad) = (want.mean_abs_diff(&good), want.mean_abs_diff(&bad));
+        assert!(
+            e_good < 0.5 * e_bad,
+            "{n:?}: corrected {e_good:.2} vs ignoring the lens {e_bad:.2}"
+        );
+        assert!(e_good < 4.0, "{n:?}: {e_good:.2}");
+    }
 }

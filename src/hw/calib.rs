@@ -26,6 +26,143 @@ use crate::render::Camera;
 use crate::se3::Pose;
 use crate::{Error, Result};
 
+/// A file's contents before the extrinsics are known to be there.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialFile {
+    image_size: [usize; 2],
+    camera_matrix: [[f64; 3]; 3],
+    #[serde(default)]
+    dist_coeffs: Vec<f64>,
+    #[serde(default)]
+    rvec: Option<[f64; 3]>,
+    #[serde(default)]
+    tvec: Option<[f64; 3]>,
+    #[serde(default)]
+    rms_px: Option<f64>,
+    #[serde(default)]
+    pairs: Option<usize>,
+}
+
+impl PartialFile {
+    fn complete(&self) -> CalibrationFile {
+        CalibrationFile {
+            image_size: self.image_size,
+            camera_matrix: self.camera_matrix,
+            dist_coeffs: self.dist_coeffs.clone(),
+            rvec: self.rvec.unwrap_or_default(),
+            tvec: self.tvec.unwrap_or_default(),
+            rms_px: self.rms_px,
+            pairs: self.pairs,
+        }
+    }
+}
+
+fn read_file(path: &Path) -> Result<PartialFile> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("yaml" | "yml") => parse_opencv_yaml(&text, path),
+        _ => crate::io::parse_toml(&text, path),
+    }
+}
+
+/// Reads the camera model of an OpenCV FileStorage YAML file (`%YAML:1.0`, matrices tagged
+/// `!!opencv-matrix` with `rows`, `cols`, `data`), as written by OpenCV's calibration
+/// samples, or of a ROS `camera_info` YAML file (the same keys without tags). Keys:
+/// `image_width`, `image_height`; `camera_matrix` (or `K`, `cameraMatrix`);
+/// `distortion_coefficients` (or `dist_coeffs`, `D`, `distCoeffs`); optional `rvec`, `tvec`.
+fn parse_opencv_yaml(text: &str, path: &Path) -> Result<PartialFile> {
+    let bad = |field: &str, message: String| Error::InvalidFile {
+        path: path.to_path_buf(),
+        field: field.into(),
+        message,
+    };
+    // Top-level entries: `key: inline value` plus the indented lines below it.
+    let mut entries: Vec<(String, String)> = Vec::new();
+    for line in text.lines() {
+        let l = line.split('#').next().unwrap_or("");
+        if l.trim().is_empty() || l.starts_with('%') || l.trim() == "---" {
+            continue;
+        }
+        if !l.starts_with([' ', '\t']) {
+            if let Some((k, v)) = l.split_once(':') {
+                entries.push((k.trim().to_string(), v.trim().to_string()));
+                continue;
+            }
+        }
+        if let Some(last) = entries.last_mut() {
+            last.1.push('\n');
+            last.1.push_str(l.trim());
+        }
+    }
+    let get = |names: &[&str]| {
+        entries
+            .iter()
+            .find(|(k, _)| names.contains(&k.as_str()))
+            .map(|(k, v)| (k.clone(), v.clone()))
+    };
+    let numbers = |key: &str, body: &str| -> Result<Vec<f64>> {
+        let at = body
+            .find("data:")
+            .map(|i| i + 5)
+            .or_else(|| body.find('[').filter(|_| !body.contains("rows")))
+            .ok_or_else(|| bad(key, "no data: [...] list".into()))?;
+        let rest = &body[at..];
+        let open = rest
+            .find('[')
+            .ok_or_else(|| bad(key, "no data: [...] list".into()))?;
+        let close = rest
+            .find(']')
+            .ok_or_else(|| bad(key, "unclosed data list".into()))?;
+        rest[open + 1..close]
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|t| !t.is_empty())
+            .map(|t| {
+                t.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| bad(key, format!("'{t}' is not a finite number")))
+            })
+            .collect()
+    };
+    let int = |names: &[&str]| -> Result<usize> {
+        let (k, v) = get(names).ok_or_else(|| bad(names[0], "missing".into()))?;
+        v.parse()
+            .map_err(|_| bad(&k, format!("'{v}' is not a whole number")))
+    };
+    let (kk, kb) = get(&["camera_matrix", "K", "cameraMatrix"])
+        .ok_or_else(|| bad("camera_matrix", "missing".into()))?;
+    let k = numbers(&kk, &kb)?;
+    if k.len() != 9 {
+        return Err(bad(&kk, format!("{} values; need 9 (3 x 3)", k.len())));
+    }
+    let dist = match get(&["distortion_coefficients", "dist_coeffs", "D", "distCoeffs"]) {
+        Some((dk, db)) => numbers(&dk, &db)?,
+        None => Vec::new(),
+    };
+    let vec3 = |names: &[&str]| -> Result<Option<[f64; 3]>> {
+        match get(names) {
+            None => Ok(None),
+            Some((key, body)) => {
+                let v = numbers(&key, &body)?;
+                <[f64; 3]>::try_from(v.as_slice())
+                    .map(Some)
+                    .map_err(|_| bad(&key, format!("{} values; need 3", v.len())))
+            }
+        }
+    };
+    Ok(PartialFile {
+        image_size: [int(&["image_width"])?, int(&["image_height"])?],
+        camera_matrix: [[k[0], k[1], k[2]], [k[3], k[4], k[5]], [k[6], k[7], k[8]]],
+        // Five coefficients at most matter (k1 k2 p1 p2 k3); ROS's plumb_bob has five.
+        dist_coeffs: dist,
+        rvec: vec3(&["rvec"])?,
+        tvec: vec3(&["tvec"])?,
+        rms_px: None,
+        pairs: None,
+    })
+}
+
 /// A calibration file's contents.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -61,12 +198,30 @@ impl Calibration {
         }
     }
 
-    /// Reads and checks a calibration file; errors name the file and field.
+    /// Reads and checks a calibration file; errors name the file and field. TOML in clf's
+    /// format, or (`.yaml`/`.yml`) OpenCV FileStorage / ROS camera_info YAML, which must then
+    /// also hold `rvec` and `tvec` (see [`Calibration::intrinsics_from_file`] otherwise).
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let f: CalibrationFile = crate::io::parse_toml(&text, path)?;
-        Self::from_parts(&f, path)
+        let f = read_file(path)?;
+        if f.rvec.is_none() || f.tvec.is_none() {
+            return Err(Error::InvalidFile {
+                path: path.to_path_buf(),
+                field: "rvec/tvec".into(),
+                message: "no extrinsics: fit them with `clf calibrate --intrinsics` first".into(),
+            });
+        }
+        Self::from_parts(&f.complete(), path)
+    }
+
+    /// The intrinsics of a calibration file (TOML, or OpenCV / ROS YAML); any extrinsics in
+    /// it are ignored (the camera pose is set to the identity).
+    pub fn intrinsics_from_file(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let mut f = read_file(path)?;
+        f.rvec = Some([0.0; 3]);
+        f.tvec = Some([0.0; 3]);
+        Self::from_parts(&f.complete(), path)
     }
 
     fn from_parts(f: &CalibrationFile, path: &Path) -> Result<Self> {
@@ -97,13 +252,17 @@ impl Calibration {
         if k[0][1] != 0.0 {
             return Err(bad("camera_matrix", "skew must be 0".into()));
         }
-        if ![4, 5, 0].contains(&f.dist_coeffs.len()) {
+        let n = f.dist_coeffs.len();
+        if !(n == 0 || (4..=14).contains(&n)) {
             return Err(bad(
                 "dist_coeffs",
-                format!(
-                    "{} values; need 4 or 5 (k1, k2, p1, p2[, k3])",
-                    f.dist_coeffs.len()
-                ),
+                format!("{n} values; need 4 or 5 (k1, k2, p1, p2[, k3])"),
+            ));
+        }
+        if f.dist_coeffs.iter().skip(5).any(|&v| v != 0.0) {
+            return Err(bad(
+                "dist_coeffs",
+                "non-zero coefficients beyond k3 (OpenCV's rational / thin-prism / tilted models) are not supported: calibrate with the 5-coefficient model".into(),
             ));
         }
         let [w, h] = f.image_size;
@@ -111,7 +270,9 @@ impl Calibration {
             return Err(bad("image_size", format!("{w} x {h} is too small")));
         }
         let mut dist = [0.0; 5];
-        dist[..f.dist_coeffs.len()].copy_from_slice(&f.dist_coeffs);
+        for (d, v) in dist.iter_mut().zip(&f.dist_coeffs) {
+            *d = *v;
+        }
         let base_to_camera = Pose::from_parts(
             Translation3::from(Vector3::from(f.tvec)),
             Rotation3::new(Vector3::from(f.rvec)),
@@ -155,6 +316,84 @@ impl Calibration {
             toml::to_string(&f).expect("a calibration serialises")
         );
         crate::io::write_atomic(path, text.as_bytes())
+    }
+
+    /// Whether the lens model distorts at all.
+    pub fn has_distortion(&self) -> bool {
+        self.dist.iter().any(|&v| v != 0.0)
+    }
+
+    /// Where in the (distorted) camera image the point seen at pinhole pixel (u, v) lies.
+    pub fn distort_pixel(&self, u: f64, v: f64) -> [f64; 2] {
+        let c = &self.camera;
+        let (x, y) = ((u - c.cx) / c.fx, (v - c.cy) / c.fy);
+        let [k1, k2, p1, p2, k3] = self.dist;
+        let r2 = x * x + y * y;
+        let radial = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
+        let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+        [c.fx * xd + c.cx, c.fy * yd + c.cy]
+    }
+
+    /// The pinhole pixel of a (distorted) camera pixel: the inverse of [`Self::distort_pixel`].
+    pub fn undistort_pixel(&self, u: f64, v: f64) -> [f64; 2] {
+        let [x, y] = undistort(self, [u, v]);
+        let c = &self.camera;
+        [c.fx * x + c.cx, c.fy * y + c.cy]
+    }
+
+    /// The region [u0, u0 + w) × [v0, v0 + h) of the *undistorted* (pinhole) image, sampled
+    /// from a distorted camera frame at `out_w × out_h` pixels: each output pixel averages
+    /// `ss × ss` bilinear samples taken through the lens model (ss = 4 approximates the area
+    /// filter of a downscale, ss = 1 is plain bilinear for an upscale). Outside the frame is
+    /// black.
+    #[allow(clippy::too_many_arguments)]
+    pub fn undistorted_view(
+        &self,
+        frame: &crate::render::RgbImage,
+        u0: f64,
+        v0: f64,
+        w: f64,
+        h: f64,
+        out_w: usize,
+        out_h: usize,
+        ss: usize,
+    ) -> crate::render::RgbImage {
+        let mut out = crate::render::RgbImage::new(out_w, out_h);
+        let (sx, sy) = (w / out_w as f64, h / out_h as f64);
+        let px = |x: i64, y: i64, c: usize| -> f64 {
+            if x < 0 || y < 0 || x >= frame.width as i64 || y >= frame.height as i64 {
+                0.0
+            } else {
+                frame.data[3 * (y as usize * frame.width + x as usize) + c] as f64
+            }
+        };
+        let n = (ss * ss) as f64;
+        for oy in 0..out_h {
+            for ox in 0..out_w {
+                let mut acc = [0.0; 3];
+                for j in 0..ss {
+                    for i in 0..ss {
+                        let u = u0 + (ox as f64 + (i as f64 + 0.5) / ss as f64) * sx;
+                        let v = v0 + (oy as f64 + (j as f64 + 0.5) / ss as f64) * sy;
+                        let [ud, vd] = self.distort_pixel(u, v);
+                        // Pixel centres at integer + 0.5.
+                        let (fx, fy) = (ud - 0.5, vd - 0.5);
+                        let (x, y) = (fx.floor(), fy.floor());
+                        let (tx, ty) = (fx - x, fy - y);
+                        let (x, y) = (x as i64, y as i64);
+                        for (c, a) in acc.iter_mut().enumerate() {
+                            *a += (1.0 - ty) * ((1.0 - tx) * px(x, y, c) + tx * px(x + 1, y, c))
+                                + ty * ((1.0 - tx) * px(x, y + 1, c) + tx * px(x + 1, y + 1, c));
+                        }
+                    }
+                }
+                for (c, a) in acc.iter().enumerate() {
+                    out.data[3 * (oy * out_w + ox) + c] = (a / n).round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+        out
     }
 
     /// Projects a base-frame point to pixels through the lens model (OpenCV's radial +

@@ -175,7 +175,8 @@ impl NetworkPolicy {
     /// The paper's views of a raw frame: global = the whole frame resized to N × N; local =
     /// the square around the tool point projected through the calibrated camera, of the
     /// simulation's `local_crop` side scaled by the focal-length ratio (the same field of
-    /// view as in training), upscaled to N × N.
+    /// view as in training), upscaled to N × N. With lens distortion in the calibration, both
+    /// are sampled from the undistorted image (the networks were trained on pinhole images).
     pub fn views_of_frame(
         &self,
         network: Network,
@@ -200,18 +201,29 @@ impl NetworkPolicy {
                 ),
             });
         }
+        let side = (renderer.config.views.local_crop as f64 * cal.camera.fy / renderer.camera.fy)
+            .round()
+            .max(8.0) as usize;
+        let half = side as f64 / 2.0;
+        let tool = renderer.model.chain.tool_in_base(theta);
+        let tool = nalgebra::Point3::from(tool.translation.vector);
+        if cal.has_distortion() {
+            // The networks were trained on pinhole images: sample the views from the
+            // undistorted image, with the crop placed by the pinhole projection.
+            let (w, h) = (cal.camera.width as f64, cal.camera.height as f64);
+            return Ok(match network {
+                Network::Global => cal.undistorted_view(frame, 0.0, 0.0, w, h, n, n, 4),
+                Network::Local => {
+                    let uv = cal.camera.project(&tool).unwrap_or([0.0, 0.0]);
+                    let (u0, v0) = ((uv[0] - half).round(), (uv[1] - half).round());
+                    cal.undistorted_view(frame, u0, v0, side as f64, side as f64, n, n, 1)
+                }
+            });
+        }
         Ok(match network {
             Network::Global => frame.resize_area(n, n),
             Network::Local => {
-                let tool = renderer.model.chain.tool_in_base(theta);
-                let uv = cal
-                    .project(&nalgebra::Point3::from(tool.translation.vector))
-                    .unwrap_or([0.0, 0.0]);
-                let side = (renderer.config.views.local_crop as f64 * cal.camera.fy
-                    / renderer.camera.fy)
-                    .round()
-                    .max(8.0) as usize;
-                let half = side as f64 / 2.0;
+                let uv = cal.project(&tool).unwrap_or([0.0, 0.0]);
                 frame.crop_upscale(
                     (uv[0] - half).round() as i64,
                     (uv[1] - half).round() as i64,
@@ -220,11 +232,6 @@ impl NetworkPolicy {
                 )
             }
         })
-    }
-
-    /// The network's input size and its renderer's view size.
-    pub fn input_sizes(&self) -> [usize; 2] {
-        [self.global.0.input_size, self.local.0.input_size]
     }
 }
 
