@@ -10,13 +10,13 @@ use serde::Serialize;
 use super::config::{Period, ServoConfig};
 use super::grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
 use super::hotswap::{HotSwap, Network, Switch};
+use super::monitor::Monitor;
 use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, PoseError};
 use crate::policy::Estimate;
 use crate::render::{Appearance, Camera};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{AppliedEvent, DynamicScene, SceneSpec, WorldConfig};
-use crate::se3::Pose;
 use crate::{Error, Result};
 
 /// How an episode ended.
@@ -188,13 +188,9 @@ pub fn run_episode(
     let mut theta = setup.start;
     let mut t = 0.0;
     let wall0 = Instant::now();
-    let mut rows: Vec<TraceRow> = Vec::new();
-    let mut tools: Vec<Pose> = Vec::new();
+    let mut monitor = Monitor::new(cfg);
     let mut switches = Vec::new();
     let mut events = Vec::new();
-    let mut rising_since: Option<f64> = None;
-    let mut was_stalled = false;
-    let mut no_progress_s = 0.0;
     let (outcome, reason, error);
     let term = &cfg.termination;
     loop {
@@ -221,7 +217,7 @@ pub fn run_episode(
             break;
         }
         let step_start = Instant::now();
-        appearance.noise_seed = noise_seed.wrapping_add(rows.len() as u64);
+        appearance.noise_seed = noise_seed.wrapping_add(monitor.rows.len() as u64);
         let obs = Observation {
             t,
             theta: &theta,
@@ -253,14 +249,7 @@ pub fn run_episode(
         let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * dt;
         let tool = chain.tool_in_base(&theta);
         // The cLf as a progress measure: V̂'s fall over the window against eq. (3)'s prediction.
-        let stalled = no_progress(&rows, active.value, t, cfg);
-        if stalled && !was_stalled {
-            observer.note(t, "no progress: V̂ is not decreasing as eq. (3) predicts");
-        }
-        was_stalled = stalled;
-        if stalled {
-            no_progress_s += dt;
-        }
+        let stalled = monitor.stalled(active.value, t, dt, observer);
         let row = TraceRow {
             t,
             wall_s: wall0.elapsed().as_secs_f64(),
@@ -282,21 +271,20 @@ pub fn run_episode(
             gripper_opening: opening,
             tool_xyz: tool.translation.vector.into(),
         };
-        observer.step(&row);
-        rows.push(row);
-        tools.push(tool);
-        // Divergence: V̂ rising over every window for diverge_time_s.
-        if let Some(why) = rising(&rows, active.value, t, term, &mut rising_since) {
+        monitor.push(row, tool, observer);
+        if let Some(why) = monitor.diverged(active.value, t) {
             (outcome, reason, error) = (Outcome::Diverged, why, false);
             break;
         }
-        if active.value < term.converge_value && settled(&rows, &tools, t, cfg) {
+        if monitor.converged(active.value, t) {
             (outcome, reason, error) = (Outcome::Grasped, String::new(), false);
             break;
         }
         theta += theta_dot * dt;
         t += dt;
     }
+    let no_progress_s = monitor.no_progress_s;
+    let mut rows = monitor.rows;
     let reach_steps = rows.len();
     let loop_wall = wall0.elapsed().as_secs_f64();
     let mut summary = Summary {
@@ -404,26 +392,6 @@ pub(super) fn estimate_step(
     Ok((active, global, local))
 }
 
-/// Index of the last row at or before `t0`, if any row is that old.
-pub(super) fn window_start(rows: &[TraceRow], t0: f64) -> Option<usize> {
-    let n = rows.partition_point(|r| r.t <= t0);
-    n.checked_sub(1)
-}
-
-/// The tool stayed within `settle_mm` / `settle_deg` of its current pose over `settle_s`.
-pub(super) fn settled(rows: &[TraceRow], tools: &[Pose], t: f64, cfg: &ServoConfig) -> bool {
-    let term = &cfg.termination;
-    let Some(k) = window_start(rows, t - term.settle_s) else {
-        return false;
-    };
-    let now = tools.last().expect("a row was pushed");
-    tools[k..].iter().all(|p| {
-        let d = p.inv_mul(now);
-        d.translation.vector.norm() * 1e3 <= term.settle_mm
-            && crate::se3::rotation_angle(&d.rotation).to_degrees() <= term.settle_deg
-    })
-}
-
 /// θ̇ = −μ∂V̂ (eq. 3) of the active network, blended linearly with the previous network's
 /// during a hand-over (`blend` = (previous network, weight of the new one)).
 pub(super) fn blended_command(
@@ -440,43 +408,6 @@ pub(super) fn blended_command(
     match old {
         Some((old, w)) => (1.0 - w) * command(&old) + w * theta_dot,
         None => theta_dot,
-    }
-}
-
-/// The cLf as a progress measure: over the last `monitor.window_s`, V̂ fell by less than
-/// `min_fraction` of the decrease eq. (3) predicts, or (above convergence) by less than
-/// `stall_fraction` of itself.
-pub(super) fn no_progress(rows: &[TraceRow], value_hat: f64, t: f64, cfg: &ServoConfig) -> bool {
-    let m = &cfg.monitor;
-    window_start(rows, t - m.window_s).is_some_and(|k| {
-        let predicted: f64 = rows[k..].iter().map(|r| r.predicted_dv).sum();
-        let achieved = rows[k].value_hat - value_hat;
-        let short_of_prediction =
-            -predicted > m.min_predicted && achieved < m.min_fraction * -predicted;
-        let stuck = value_hat > cfg.termination.converge_value
-            && achieved < m.stall_fraction * rows[k].value_hat;
-        short_of_prediction || stuck
-    })
-}
-
-/// Divergence: V̂ rose over every `diverge_window_s` window for `diverge_time_s` on end.
-/// `rising_since` carries the start of the current rise between steps.
-pub(super) fn rising(
-    rows: &[TraceRow],
-    value_hat: f64,
-    t: f64,
-    term: &super::config::TerminationConfig,
-    rising_since: &mut Option<f64>,
-) -> Option<String> {
-    let k = window_start(rows, t - term.diverge_window_s)?;
-    let v0 = rows[k].value_hat;
-    if value_hat - v0 > term.diverge_margin + term.diverge_relative * v0 {
-        let since = *rising_since.get_or_insert(t);
-        (t - since >= term.diverge_time_s)
-            .then(|| format!("V̂ rose for {:.2} s (now {value_hat:.3})", t - since))
-    } else {
-        *rising_since = None;
-        None
     }
 }
 

@@ -8,6 +8,7 @@ mod episode;
 mod grasp;
 mod hardware;
 mod hotswap;
+mod monitor;
 mod output;
 mod policy;
 mod robot_loop;

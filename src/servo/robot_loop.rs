@@ -15,11 +15,12 @@ use nalgebra::Vector6;
 
 use super::config::ServoConfig;
 use super::episode::{
-    blended_command, estimate_step, no_progress, rising, safety_violation, settled, timing_report,
-    Episode, Observer, Outcome, Phase, Summary, TraceRow, Workspace,
+    blended_command, estimate_step, safety_violation, timing_report, Episode, Observer, Outcome,
+    Phase, Summary, TraceRow, Workspace,
 };
 use super::grasp::GripperGeometry;
 use super::hotswap::{HotSwap, Network};
+use super::monitor::Monitor;
 use super::policy::{Observation, ServoPolicy};
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
 use crate::hw::calib::Calibration;
@@ -27,7 +28,6 @@ use crate::hw::{FrameSource, Robot};
 use crate::render::{Appearance, RgbImage};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::WorldConfig;
-use crate::se3::Pose;
 use crate::{Error, Result};
 
 /// What a robot run needs besides the robot, the camera and the policy.
@@ -171,7 +171,6 @@ fn run_inner(
         camera: &run.calibration.camera,
         termination: &cfg.termination,
     };
-    let term = &cfg.termination;
     let goals = grasp_goals(run.cubes, true);
     let mut swap = HotSwap::new(&cfg.hotswap);
     let appearance = Appearance::preset(crate::scene::Lighting::Day);
@@ -193,12 +192,8 @@ fn run_inner(
     let t0 = first.t;
     let mut state = first;
     let wall0 = Instant::now();
-    let mut rows: Vec<TraceRow> = Vec::new();
-    let mut tools: Vec<Pose> = Vec::new();
+    let mut monitor = Monitor::new(cfg);
     let mut switches = Vec::new();
-    let mut rising_since = None;
-    let mut was_stalled = false;
-    let mut no_progress_s = 0.0;
     let mut previous = Vector6::zeros();
     let mut last_command: Option<f64> = None;
     let mut last_command_at: Option<Instant> = None;
@@ -279,14 +274,7 @@ fn run_inner(
         last_command = Some(t);
         let truth = evaluate(chain, &theta, &goals, &params);
         let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * dt;
-        let stalled = no_progress(&rows, active.value, t, cfg);
-        if stalled && !was_stalled {
-            observer.note(t, "no progress: V̂ is not decreasing as eq. (3) predicts");
-        }
-        was_stalled = stalled;
-        if stalled {
-            no_progress_s += dt;
-        }
+        let stalled = monitor.stalled(active.value, t, dt, observer);
         let tool = chain.tool_in_base(&theta);
         let row = TraceRow {
             t,
@@ -309,15 +297,13 @@ fn run_inner(
             gripper_opening: opening,
             tool_xyz: tool.translation.vector.into(),
         };
-        observer.step(&row);
-        rows.push(row);
-        tools.push(tool);
+        monitor.push(row, tool, observer);
         if !run.dry_run {
-            if let Some(why) = rising(&rows, active.value, t, term, &mut rising_since) {
+            if let Some(why) = monitor.diverged(active.value, t) {
                 (outcome, reason, error) = (Outcome::Diverged, why, false);
                 break;
             }
-            if active.value < term.converge_value && settled(&rows, &tools, t, cfg) {
+            if monitor.converged(active.value, t) {
                 (outcome, reason, error) = (
                     Outcome::Converged,
                     format!(
@@ -338,6 +324,8 @@ fn run_inner(
             Err(e) => return Err(e),
         };
     }
+    let no_progress_s = monitor.no_progress_s;
+    let rows = monitor.rows;
     let steps = rows.len();
     let wall = wall0.elapsed().as_secs_f64();
     let final_theta = rows.last().map(|r| JointAngles::from(r.theta));
