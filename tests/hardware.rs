@@ -657,7 +657,11 @@ fn calibration_files_round_trip_and_bad_ones_name_the_field() {
     let good = std::fs::read_to_string(&path).unwrap();
     for (from, to, field) in [
         ("camera_matrix = [[", "camera_matrix = [[-", "camera_matrix"),
-        ("dist_coeffs = [", "dist_coeffs = [1.0, 2.0, 3.0, 4.0, 5.0, ", "dist_coeffs"),
+        (
+            "dist_coeffs = [",
+            "dist_coeffs = [1.0, 2.0, 3.0, 4.0, 5.0, ",
+            "dist_coeffs",
+        ),
         ("image_size = [", "image_size = [4, ", "image_size"),
     ] {
         let bad = good.replacen(from, to, 1);

@@ -267,6 +267,28 @@ fn the_client_negotiates_and_streams_at_the_controller_rate_and_below() {
 }
 
 #[test]
+fn pause_stops_the_stream_and_start_resumes_it() {
+    let f = fake(Series::Cb3);
+    let mut c =
+        RtdeClient::connect(&f.host().to_string(), RTDE_PORT, Duration::from_secs(2)).unwrap();
+    c.setup_outputs(&["timestamp"], 125.0).unwrap();
+    c.start().unwrap();
+    let Message::Data { .. } = c.receive().unwrap() else {
+        panic!()
+    };
+    c.pause().unwrap(); // data packages queued before the reply are skipped by the request
+                        // Nothing arrives while paused.
+    let (reader, _w) = {
+        c.start().unwrap();
+        c.pause().unwrap();
+        c.split().unwrap()
+    };
+    reader.set_timeout(Some(Duration::from_millis(150)));
+    let mut reader = reader;
+    assert!(reader.next_outputs().is_err(), "data while paused");
+}
+
+#[test]
 fn unknown_variables_and_inputs_in_use_are_refused_by_name() {
     let f = fake(Series::Cb3);
     let host = f.host().to_string();

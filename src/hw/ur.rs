@@ -147,6 +147,9 @@ pub struct UrRobot {
     counter: i32,
     dry_run: bool,
     timeout: Duration,
+    /// Kept open for the second line of stopping: `stop` when holding does not bring the
+    /// arm to rest.
+    dashboard: DashboardClient,
 }
 
 /// The output recipe clf reads.
@@ -223,6 +226,7 @@ impl UrRobot {
             counter: 0,
             dry_run: opts.dry_run,
             timeout: opts.timeout,
+            dashboard: dash,
         };
         if !opts.dry_run {
             robot.send(mode::HOLD, &Vector6::zeros())?;
@@ -360,24 +364,39 @@ impl Robot for UrRobot {
         self.send(mode::SPEEDJ, theta_dot)
     }
 
+    /// Holds (the program's `stopj`) and waits for rest; if the arm is still moving after the
+    /// timeout, or the controller no longer answers over RTDE, stops the program from the
+    /// dashboard (the controller then brings the arm to rest itself) and reports it.
     fn stop(&mut self) -> Result<()> {
         if self.dry_run {
             return Ok(());
         }
-        self.send(mode::HOLD, &Vector6::zeros())?;
         let deadline = Instant::now() + self.timeout;
-        loop {
-            let l = self.wait_latest()?;
-            if l.state.theta_dot.amax() < 1e-3 {
-                return Ok(());
+        let held = loop {
+            if self.send(mode::HOLD, &Vector6::zeros()).is_err() {
+                break Err("cannot write RTDE inputs".to_string());
+            }
+            match self.wait_latest() {
+                // At rest (also after the controller stopped the program: it decelerates
+                // the arm itself, and we keep waiting for that).
+                Ok(l) if l.state.theta_dot.amax() < 1e-3 => break Ok(()),
+                Ok(_) => {}
+                Err(e) => break Err(e.to_string()),
             }
             if Instant::now() > deadline {
-                return Err(Error::Robot(format!(
-                    "{}: still moving {:?} after stop",
-                    self.host, self.timeout
-                )));
+                break Err(format!("still moving {:?} after hold", self.timeout));
             }
-            self.send(mode::HOLD, &Vector6::zeros())?;
+        };
+        match held {
+            Ok(()) => Ok(()),
+            Err(why) => {
+                let reply = self.dashboard.command("stop");
+                Err(Error::Robot(format!(
+                    "{}: {why}; dashboard stop: {}",
+                    self.host,
+                    reply.unwrap_or_else(|e| e.to_string())
+                )))
+            }
         }
     }
 
