@@ -975,3 +975,91 @@ fn lens_distortion_is_undone_before_the_network_views() {
         assert!(e_good < 4.0, "{n:?}: {e_good:.2}");
     }
 }
+
+/// The tool point found in a rendered image: a green 1 cm marker sphere drawn at {H} (depth
+/// tested against the arm), its pixels found by colour, their centroid. `None` when the arm
+/// hides more than 5 % of it (a user would skip that pose).
+fn marker_pixel(
+    renderer: &SceneRenderer,
+    camera: &Camera,
+    theta: &JointAngles,
+) -> Option<[f64; 2]> {
+    use clf::render::{Framebuffer, Material, Mesh, SceneState};
+    let appearance = Appearance::preset(Lighting::Day);
+    let marker = Mesh::sphere(0.008, 16);
+    let tool = renderer.model.chain.tool_in_base(theta);
+    let material = Material {
+        albedo: [0.05, 0.9, 0.05],
+        id: 999,
+        cull_back_faces: true,
+    };
+    let count = |fb: &Framebuffer| fb.ids.iter().filter(|&&i| i == 999).count();
+    let mut alone = Framebuffer::new(camera.width, camera.height, [0, 0, 0]);
+    alone.draw_mesh(camera, &marker, &tool, &material, &appearance.light);
+    let state = SceneState {
+        theta,
+        cubes: &[],
+        gripper_opening: 0.04,
+        appearance: &appearance,
+    };
+    let mut fb = renderer.draw(&state, camera);
+    fb.draw_mesh(camera, &marker, &tool, &material, &appearance.light);
+    if (count(&fb) as f64) < 0.95 * count(&alone) as f64 || count(&alone) < 10 {
+        return None;
+    }
+    // Detection by colour only, as on a real image.
+    let image = fb.into_image();
+    let (mut su, mut sv, mut n) = (0.0, 0.0, 0.0);
+    for y in 0..image.height {
+        for x in 0..image.width {
+            let [r, g, b] = image.pixel(x, y);
+            if g > 60 && g as u32 > 2 * r as u32 && g as u32 > 2 * b as u32 {
+                su += x as f64 + 0.5;
+                sv += y as f64 + 0.5;
+                n += 1.0;
+            }
+        }
+    }
+    (n > 0.0).then(|| [su / n, sv / n])
+}
+
+#[test]
+fn calibration_from_rendered_images_recovers_the_true_camera() {
+    let model = RobotModel::ur5();
+    let renderer = SceneRenderer::new(model.clone(), SimConfig::default()).unwrap();
+    let mut truth = true_camera();
+    truth.dist = [0.0; 5]; // the renderer is a pinhole camera
+    let mut rng = common::rng(11);
+    let mut pairs = Vec::new();
+    while pairs.len() < 25 {
+        let theta = clf::servo::random_start(&model, &mut rng).unwrap();
+        if let Some(px) = marker_pixel(&renderer, &truth.camera, &theta) {
+            pairs.push(Correspondence {
+                point_in_base: model.chain.tool_in_base(&theta).translation.vector.into(),
+                pixel: px,
+            });
+        }
+    }
+    let nominal = Calibration::pinhole(Camera::from_config(&CameraConfig::default()));
+    let fit = fit_extrinsics(&nominal, &pairs).unwrap();
+    let d = truth
+        .camera
+        .camera_in_base
+        .inv_mul(&fit.calibration.camera.camera_in_base);
+    eprintln!(
+        "from images: {} pairs, rms {:.3} px, pose error {:.2} mm / {:.3} deg",
+        pairs.len(),
+        fit.rms_px,
+        d.translation.vector.norm() * 1e3,
+        clf::se3::rotation_angle(&d.rotation).to_degrees()
+    );
+    // The nominal camera is 4 cm and ~2° off; the fit from images gets within 1 cm and 0.3°.
+    let off = truth
+        .camera
+        .camera_in_base
+        .inv_mul(&nominal.camera.camera_in_base);
+    assert!(off.translation.vector.norm() > 0.03);
+    assert!(d.translation.vector.norm() < 0.01, "{:?}", d.translation);
+    assert!(clf::se3::rotation_angle(&d.rotation).to_degrees() < 0.3);
+    assert!(fit.rms_px < 1.0, "rms {} px", fit.rms_px);
+}
