@@ -107,7 +107,11 @@ fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simula
     let _one_at_a_time = real_time();
     let rig = Rig::new();
     let start = rig.scene.start_theta().unwrap();
-    let cfg = ServoConfig::default();
+    // The defaults but a 0.4 s step deadline under a 2 Hz watchdog: this test is about where
+    // the loop goes, on a CI machine whose two cores are shared (the deadline has its own test).
+    let mut cfg = ServoConfig::default();
+    cfg.safety.deadline_s = 0.4;
+    cfg.safety.watchdog_hz = 2.0;
 
     let mut sim = SimRobot::new(start, SimClock::Fixed(0.008));
     let mut cam = rig.camera(sim.theta_source());
@@ -118,7 +122,9 @@ fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simula
     let fake = std::sync::Arc::new(
         FakeController::start_on_free_loopback(Series::Cb3, start.into()).unwrap(),
     );
-    let mut ur = UrRobot::connect(&UrOptions::new(&fake.host().to_string())).unwrap();
+    let mut options = UrOptions::new(&fake.host().to_string());
+    options.watchdog_hz = cfg.safety.watchdog_hz;
+    let mut ur = UrRobot::connect(&options).unwrap();
     let f = fake.clone();
     let mut cam = rig.camera(std::sync::Arc::new(move || JointAngles::from(f.state().q)));
     let on_fake = rig
@@ -398,6 +404,7 @@ fn a_dry_run_streams_and_estimates_without_commanding() {
 
 #[test]
 fn safety_limits_cannot_be_switched_off() {
+    let _one_at_a_time = real_time();
     for (key, v) in [
         ("max_acceleration", "0.0"),
         ("max_acceleration", "50.0"),
@@ -468,6 +475,7 @@ fn mean_rgb(f: &Frame) -> [f64; 3] {
 
 #[test]
 fn a_video_file_is_read_frame_by_frame_at_the_calibrated_size() {
+    let _one_at_a_time = real_time();
     ffmpeg_available();
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("blue.avi");
@@ -597,6 +605,7 @@ fn pairs(truth: &Calibration, n: usize, noise_px: f64, seed: u64) -> Vec<Corresp
 
 #[test]
 fn calibration_recovers_a_known_camera_pose() {
+    let _one_at_a_time = real_time();
     let truth = true_camera();
     let mut intrinsics = truth.clone();
     intrinsics.camera = Camera::from_config(&CameraConfig::default()); // nominal pose: ignored
@@ -632,6 +641,7 @@ fn calibration_recovers_a_known_camera_pose() {
 
 #[test]
 fn calibration_files_round_trip_and_bad_ones_name_the_field() {
+    let _one_at_a_time = real_time();
     let dir = tempfile::tempdir().unwrap();
     let truth = true_camera();
     let path = dir.path().join("calib.toml");
@@ -677,6 +687,7 @@ fn calibration_files_round_trip_and_bad_ones_name_the_field() {
 
 #[test]
 fn opencv_and_ros_yaml_intrinsics_are_read() {
+    let _one_at_a_time = real_time();
     let dir = tempfile::tempdir().unwrap();
     let opencv = dir.path().join("opencv.yaml");
     std::fs::write(
@@ -745,6 +756,7 @@ fn opencv_and_ros_yaml_intrinsics_are_read() {
 
 #[test]
 fn clf_calibrate_fits_pairs_from_a_csv_file() {
+    let _one_at_a_time = real_time();
     let dir = tempfile::tempdir().unwrap();
     let truth = true_camera();
     let model = RobotModel::ur5();
@@ -894,6 +906,7 @@ fn a_recorded_session_replays_on_the_fake_controller() {
 
 #[test]
 fn lens_distortion_is_undone_before_the_network_views() {
+    let _one_at_a_time = real_time();
     use clf::net::ModelConfig;
     use clf::policy::Policy;
     use clf::render::{RgbImage, SceneState, View};
@@ -1025,6 +1038,7 @@ fn marker_pixel(
 
 #[test]
 fn calibration_from_rendered_images_recovers_the_true_camera() {
+    let _one_at_a_time = real_time();
     let model = RobotModel::ur5();
     let renderer = SceneRenderer::new(model.clone(), SimConfig::default()).unwrap();
     let mut truth = true_camera();

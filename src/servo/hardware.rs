@@ -1,12 +1,16 @@
 //! `clf servo --robot ... --camera ...`: picks the robot (a UR over RTDE, the in-process
 //! fake controller, or the simulated arm) and the camera (ffmpeg or the simulated one),
-//! runs [`run_robot`], and writes trace.jsonl, summary.json, clf.png and final.png.
+//! runs [`run_robot`], and writes trace.jsonl, summary.json, clf.png, servo.gif (the camera
+//! frames with the tool point, the local crop and V̂) and final.png.
 
+use std::cell::RefCell;
 use std::path::PathBuf;
+use std::rc::Rc;
 use std::sync::Arc;
 
-use super::episode::{Episode, Observer};
-use super::output::write_core_files;
+use super::episode::{Episode, Observer, TraceRow};
+use super::hotswap::Network;
+use super::output::{encode_gif, write_core_files};
 use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
 use super::robot_loop::{run_robot, warm_up, RobotRun};
 use super::session::{LiveLine, PolicyChoice, ServoOptions};
@@ -18,7 +22,7 @@ use crate::hw::fake::{FakeController, Series};
 use crate::hw::sim::{SimCamera, SimClock, SimRobot, ThetaSource};
 use crate::hw::ur::{UrOptions, UrRobot};
 use crate::hw::{Frame, FrameSource, Robot};
-use crate::render::{Appearance, SceneRenderer};
+use crate::render::{draw_text, line, Appearance, Camera, RgbImage, SceneRenderer};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::SceneSpec;
 use crate::{Error, Result};
@@ -257,20 +261,41 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
         dry_run: hw.dry_run,
     };
     let mut live = LiveLine::new(opts.progress, opts.config.control.timeout_s);
-    let mut last_frame = LastFrame {
+    let last = Rc::new(RefCell::new(Some(first)));
+    let mut tap = Tap {
         inner: frames.as_mut(),
-        last: None,
+        last: last.clone(),
+    };
+    let local_side = opts.sim.views.local_crop as f64 * calibration.camera.fy
+        / Camera::from_config(&opts.sim.camera).fy;
+    let mut recorder = Recorder {
+        live: &mut live,
+        last: last.clone(),
+        frames: Vec::new(),
+        next_t: 0.0,
+        period: 1.0 / opts.config.output.animation_fps,
+        width: opts.config.output.animation_width,
+        calibration: &calibration,
+        local_side,
+        enabled: opts.animate,
     };
     let episode = run_robot(
         &run,
         arm.robot.as_mut(),
-        &mut last_frame,
+        &mut tap,
         policy.as_mut(),
-        &mut live as &mut dyn Observer,
+        &mut recorder,
     )?;
+    let frames = std::mem::take(&mut recorder.frames);
     live.finish();
     write_core_files(&opts.out, &episode)?;
-    if let Some(f) = last_frame.last {
+    if let Some(f) = frames.last() {
+        f.save_png(opts.out.join("final.png"))?;
+        crate::io::write_atomic(
+            &opts.out.join("servo.gif"),
+            &encode_gif(&frames, opts.config.output.animation_fps)?,
+        )?;
+    } else if let Some(f) = last.borrow().as_ref() {
         f.image.save_png(opts.out.join("final.png"))?;
     }
     if let Some(s) = &scene {
@@ -279,21 +304,89 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
     Ok(episode)
 }
 
-/// Keeps the last frame for final.png.
-struct LastFrame<'a> {
+/// Passes frames through and keeps the newest for the recorder.
+struct Tap<'a> {
     inner: &'a mut dyn FrameSource,
-    last: Option<Frame>,
+    last: Rc<RefCell<Option<Frame>>>,
 }
 
-impl FrameSource for LastFrame<'_> {
+impl FrameSource for Tap<'_> {
     fn describe(&self) -> String {
         self.inner.describe()
     }
     fn next_frame(&mut self) -> Result<Option<Frame>> {
         let f = self.inner.next_frame()?;
         if let Some(f) = &f {
-            self.last = Some(f.clone());
+            *self.last.borrow_mut() = Some(f.clone());
         }
         Ok(f)
+    }
+}
+
+/// The live line, plus servo.gif: the camera frame of a step every 1/fps s, scaled to the
+/// animation width, with the tool point (green cross, through the calibration), the local
+/// crop (yellow, while the local network drives) and a status line.
+struct Recorder<'a> {
+    live: &'a mut LiveLine,
+    last: Rc<RefCell<Option<Frame>>>,
+    frames: Vec<RgbImage>,
+    next_t: f64,
+    period: f64,
+    width: usize,
+    calibration: &'a Calibration,
+    local_side: f64,
+    enabled: bool,
+}
+
+impl Observer for Recorder<'_> {
+    fn step(&mut self, row: &TraceRow) {
+        self.live.step(row);
+        if !self.enabled || row.t + 1e-9 < self.next_t {
+            return;
+        }
+        self.next_t = row.t + self.period;
+        let Some(frame) = self.last.borrow().as_ref().map(|f| f.image.clone()) else {
+            return;
+        };
+        let w = self.width;
+        let h = (w as f64 * frame.height as f64 / frame.width as f64).round() as usize;
+        let scale = w as f64 / frame.width as f64;
+        let mut img = frame.resize_area(w, h);
+        if let Some(p) = self
+            .calibration
+            .project(&nalgebra::Point3::from(row.tool_xyz))
+        {
+            let (x, y) = (p[0] * scale, p[1] * scale);
+            let g = [40, 220, 40];
+            line(&mut img, (x - 6.0, y), (x + 6.0, y), g);
+            line(&mut img, (x, y - 6.0), (x, y + 6.0), g);
+            if row.network == Network::Local {
+                let s = self.local_side * scale / 2.0;
+                let c = [255, 220, 0];
+                for (a, b) in [
+                    ((x - s, y - s), (x + s, y - s)),
+                    ((x + s, y - s), (x + s, y + s)),
+                    ((x + s, y + s), (x - s, y + s)),
+                    ((x - s, y + s), (x - s, y - s)),
+                ] {
+                    line(&mut img, a, b, c);
+                }
+            }
+        }
+        let status = format!(
+            "t {:5.2} s  V-hat {:7.4}  {}",
+            row.t,
+            row.value_hat,
+            match row.network {
+                Network::Global => "global",
+                Network::Local => "local",
+            }
+        );
+        draw_text(&mut img, 6, 6, &status, 1, [255, 255, 255]);
+        self.frames.push(img);
+    }
+
+    fn note(&mut self, t: f64, message: &str) {
+        self.live.note(t, message);
     }
 }
