@@ -561,3 +561,49 @@ fn a_dry_run_uploads_nothing_and_refuses_motion() {
     assert!(!f.program_running());
     assert!(robot.describe().contains("dry run"));
 }
+
+#[test]
+fn clf_ur_fake_serves_in_the_foreground_until_stopped() {
+    let _one_at_a_time = real_time();
+    // An address of its own, high in 127/8, away from the in-process fakes (which count up).
+    let host = (200..=250u8)
+        .map(|k| format!("127.0.0.{k}"))
+        .find(|h| std::net::TcpListener::bind((h.as_str(), RTDE_PORT)).is_ok())
+        .expect("a free loopback address");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_clf"))
+        .args(["ur", "fake", "--host", &host, "--series", "e-series"])
+        .args(["--start-theta", "0.5,-1.0,1.0,-1.5,-1.5,0.25"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut banner = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().unwrap()),
+        &mut banner,
+    )
+    .unwrap();
+    assert!(
+        banner.contains(&host) && banner.contains("500 Hz"),
+        "{banner}"
+    );
+    let mut c = RtdeClient::connect(&host, RTDE_PORT, Duration::from_secs(2)).unwrap();
+    assert_eq!(c.version.major, 5);
+    c.setup_outputs(&["actual_q"], 500.0).unwrap();
+    c.start().unwrap();
+    let (mut r, _w) = c.split().unwrap();
+    assert_eq!(
+        r.next_outputs().unwrap()[0],
+        Value::Vector6d([0.5, -1.0, 1.0, -1.5, -1.5, 0.25])
+    );
+    let mut d = DashboardClient::connect(&host, Duration::from_secs(2)).unwrap();
+    assert_eq!(d.robot_mode().unwrap(), "RUNNING");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(wait_until(Duration::from_secs(2), || RtdeClient::connect(
+        &host,
+        RTDE_PORT,
+        Duration::from_millis(200)
+    )
+    .is_err()));
+}
