@@ -398,6 +398,24 @@ enum UrCommand {
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         start_theta: Option<Vec<f64>>,
     },
+    /// Measure the controller: the timing of its RTDE state stream (period, jitter, missed
+    /// cycles) and, with --move, the latency from a velocity command to the first state that
+    /// shows it (joint 6 stepped back and forth at --speed). Prints JSON.
+    Probe {
+        #[arg(long)]
+        host: String,
+        /// How long to record the state stream (s).
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Also time command responses (moves joint 6 by ±speed × 0.3 s per trial).
+        #[arg(long = "move")]
+        move_wrist: bool,
+        /// rad/s (at most 0.25).
+        #[arg(long, default_value_t = 0.05)]
+        speed: f64,
+        #[arg(long, default_value_t = 10)]
+        trials: usize,
+    },
     /// Move one joint at a constant speed through clf's speedj program, then stop: checks the
     /// connection, the program and the direction of a joint. Speed at most 0.25 rad/s.
     Jog {
@@ -973,6 +991,25 @@ fn run(cli: Cli) -> Result<()> {
                 "moved_rad": end.theta[joint - 1] - start.theta[joint - 1],
                 "seconds": end.t - start.t,
             }));
+        }
+        Command::Ur {
+            command:
+                UrCommand::Probe {
+                    host,
+                    seconds,
+                    move_wrist,
+                    speed,
+                    trials,
+                },
+        } => {
+            let report = clf::hw::probe::probe(
+                &clf::hw::ur::UrOptions::new(&host),
+                seconds,
+                move_wrist,
+                speed,
+                trials,
+            )?;
+            println!("{}", serde_json::to_string_pretty(&report)?);
         }
         Command::Calibrate {
             pairs,

@@ -607,3 +607,29 @@ fn clf_ur_fake_serves_in_the_foreground_until_stopped() {
     )
     .is_err()));
 }
+
+#[test]
+fn the_probe_measures_the_fake_controller() {
+    let _one_at_a_time = real_time();
+    let f = fake(Series::Cb3);
+    let r =
+        clf::hw::probe::probe(&UrOptions::new(&f.host().to_string()), 1.0, true, 0.05, 4).unwrap();
+    assert_eq!(r.controller_period_ms, 8.0);
+    // The fake's clock steps exactly one period; this client may skip a few under load.
+    assert!(r.controller_steps.n > 60, "{r:?}");
+    assert!((r.controller_steps.mean_ms - 8.0).abs() < 1.0, "{r:?}");
+    assert!(r.missed_cycles < r.controller_steps.n / 5, "{r:?}");
+    let lat = r.command_latency.unwrap();
+    assert_eq!(lat.n, 4);
+    // A command reaches the next controller cycle and comes back with the state after it.
+    assert!(lat.mean_ms > 0.0 && lat.mean_ms < 40.0, "{lat:?}");
+    // Back where it started (alternating directions).
+    assert!(
+        (f.state().q[5] - HOME[5]).abs() < 0.002,
+        "{}",
+        f.state().q[5]
+    );
+    // Bad arguments are refused before connecting.
+    assert!(clf::hw::probe::probe(&UrOptions::new("127.0.0.1"), 0.0, false, 0.05, 1).is_err());
+    assert!(clf::hw::probe::probe(&UrOptions::new("127.0.0.1"), 1.0, true, 1.0, 1).is_err());
+}

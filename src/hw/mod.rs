@@ -5,6 +5,7 @@
 pub mod calib;
 pub mod camera;
 pub mod fake;
+pub mod probe;
 pub mod rtde;
 pub mod sim;
 pub mod ur;
