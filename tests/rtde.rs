@@ -633,3 +633,20 @@ fn the_probe_measures_the_fake_controller() {
     assert!(clf::hw::probe::probe(&UrOptions::new("127.0.0.1"), 0.0, false, 0.05, 1).is_err());
     assert!(clf::hw::probe::probe(&UrOptions::new("127.0.0.1"), 1.0, true, 1.0, 1).is_err());
 }
+
+#[test]
+fn a_package_split_across_reads_and_timeouts_is_not_lost() {
+    use std::io::Write;
+    let f = fake(Series::Cb3);
+    let mut s = std::net::TcpStream::connect((f.host(), RTDE_PORT)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let bytes = encode(&Message::RequestProtocolVersion { version: 2 });
+    // One byte at a time, slower than the server's 50 ms read timeout.
+    for b in &bytes {
+        s.write_all(&[*b]).unwrap();
+        s.flush().unwrap();
+        std::thread::sleep(Duration::from_millis(80));
+    }
+    let reply = clf::hw::rtde::client::read_message(&mut s, Direction::FromController).unwrap();
+    assert_eq!(reply, Message::ProtocolVersionReply { accepted: true });
+}

@@ -22,8 +22,11 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use super::rtde::client::{read_message, RTDE_PORT};
-use super::rtde::protocol::{decode_values, encode, encode_values, Direction, Message, Value};
+use super::rtde::client::RTDE_PORT;
+use super::rtde::protocol::{
+    decode, decode_values, encode, encode_values, package_len, DecodeError, Direction, Message,
+    Value,
+};
 use super::rtde::variables::{
     input_type, output_type, robot_mode, runtime_state, safety_mode, VarType, IN_USE, NOT_FOUND,
     REGISTERS,
@@ -426,6 +429,38 @@ fn timed_out(e: &std::io::Error) -> bool {
     )
 }
 
+/// Whole packages from a client stream read with a timeout: bytes accumulate across reads,
+/// so a package split over TCP segments (or over a timeout) is never lost.
+struct Packages {
+    stream: TcpStream,
+    buf: Vec<u8>,
+}
+
+impl Packages {
+    /// The next package if one is complete (`Ok(None)` when the read timed out first),
+    /// or the connection's end.
+    fn next(&mut self) -> std::io::Result<Option<Result<Message, DecodeError>>> {
+        loop {
+            match package_len(&self.buf) {
+                Err(e) => return Ok(Some(Err(e))),
+                Ok(Some(n)) if self.buf.len() >= n => {
+                    let m = decode(&self.buf[..n], Direction::ToController);
+                    self.buf.drain(..n);
+                    return Ok(Some(m));
+                }
+                _ => {}
+            }
+            let mut chunk = [0u8; 4096];
+            match self.stream.read(&mut chunk) {
+                Ok(0) => return Err(std::io::ErrorKind::UnexpectedEof.into()),
+                Ok(k) => self.buf.extend_from_slice(&chunk[..k]),
+                Err(e) if timed_out(&e) => return Ok(None),
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
 struct OutputRecipe {
     id: u8,
     names: Vec<String>,
@@ -445,16 +480,25 @@ fn serve_rtde(s: &Arc<Shared>, stream: TcpStream) {
         let mut w = writer.lock().unwrap_or_else(|p| p.into_inner());
         w.write_all(&encode(m)).is_ok()
     };
-    let mut reader = stream;
+    let mut reader = Packages {
+        stream,
+        buf: Vec::new(),
+    };
     let mut outputs: Vec<Arc<OutputRecipe>> = Vec::new();
     let mut inputs: HashMap<u8, (Vec<String>, Vec<VarType>)> = HashMap::new();
     let streaming = Arc::new(AtomicBool::new(false));
     let mut sender: Option<JoinHandle<()>> = None;
     let rate = s.series.rate_hz();
     while s.running.load(Ordering::SeqCst) {
-        let m = match read_message(&mut reader, Direction::ToController) {
-            Ok(m) => m,
-            Err(e) if timed_out(&e) => continue,
+        let m = match reader.next() {
+            Ok(Some(Ok(m))) => m,
+            Ok(Some(Err(e))) => {
+                s.log(format!(
+                    "RTDE client {client}: undecodable package ({e}): closing"
+                ));
+                break;
+            }
+            Ok(None) => continue,
             Err(_) => break,
         };
         let ok = match m {
