@@ -416,6 +416,53 @@ print(json.dumps(out))
     );
 }
 
+#[test]
+fn ur_rtde_writes_input_registers_and_the_speed_slider_that_the_fake_reads_back() {
+    let _one_at_a_time = real_time();
+    let f = fake(Series::Cb3);
+    let host = f.host().to_string();
+    let script = r#"
+import sys, time
+import rtde_io
+io = rtde_io.RTDEIOInterface(sys.argv[1])
+assert io.setInputDoubleRegister(18, 1.25)
+assert io.setInputIntRegister(19, -7)
+assert io.setSpeedSlider(0.5)
+time.sleep(0.1)
+io.disconnect()
+"#;
+    let out = Command::new(venv_python())
+        .args(["-c", script, &host])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "ur_rtde failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        !f.log().iter().any(|l| l.contains("unknown recipe")),
+        "{:?}",
+        f.log()
+    );
+    let mut c = RtdeClient::connect(&host, RTDE_PORT, Duration::from_secs(2)).unwrap();
+    c.setup_outputs(
+        &[
+            "input_double_register_18",
+            "input_int_register_19",
+            "target_speed_fraction",
+        ],
+        125.0,
+    )
+    .unwrap();
+    c.start().unwrap();
+    let (mut r, _w) = c.split().unwrap();
+    assert_eq!(
+        r.next_outputs().unwrap(),
+        vec![Value::Double(1.25), Value::Int32(-7), Value::Double(0.5)]
+    );
+}
+
 // ---- clf's program and the watchdog ----
 
 #[test]

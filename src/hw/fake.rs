@@ -124,6 +124,9 @@ struct Controller {
     int_in: [i32; REGISTERS],
     double_in: [f64; REGISTERS],
     bits_in: u64,
+    /// The speed slider (0–1): scales every commanded velocity, as the pendant's slider does.
+    speed_fraction: f64,
+    speed_slider_mask: u32,
     /// Last time each input variable was written, for the watchdog.
     written: HashMap<String, Instant>,
     /// Which RTDE client writes each input variable.
@@ -179,6 +182,8 @@ impl FakeController {
                 int_in: [0; REGISTERS],
                 double_in: [0.0; REGISTERS],
                 bits_in: 0,
+                speed_fraction: 1.0,
+                speed_slider_mask: 0,
                 written: HashMap::new(),
                 input_owner: HashMap::new(),
                 program: None,
@@ -357,6 +362,8 @@ fn step(c: &mut Controller, dt: f64) {
     if c.state.safety_mode != safety_mode::NORMAL || !target.iter().all(|v| v.is_finite()) {
         target = [0.0; 6];
     }
+    let fraction = c.speed_fraction;
+    target = target.map(|v| v * fraction);
     let st = &mut c.state;
     // speedj: the velocity approaches the target with the leading joint at `accel`.
     let delta: [f64; 6] = std::array::from_fn(|k| target[k] - st.qd[k]);
@@ -565,11 +572,10 @@ fn serve_rtde(s: &Arc<Shared>, stream: TcpStream) {
                     if valid { "" } else { " refused" }
                 );
                 c.log.push(line);
-                let id = if valid {
-                    100 + inputs.len() as u8 + 1
-                } else {
-                    0
-                };
+                // Input recipes are numbered from 1, apart from the output recipes, as the
+                // controller does (ur_rtde relies on it: it sends data for the ids in the
+                // order it asked for the recipes).
+                let id = if valid { inputs.len() as u8 + 1 } else { 0 };
                 if valid {
                     for n in &variables {
                         c.input_owner.insert(n.clone(), client);
@@ -661,6 +667,12 @@ fn write_inputs(c: &mut Controller, names: &[String], values: &[Value]) {
             c.double_in[k] = *x;
         } else if let (Some(k), Value::Bool(b)) = (reg("input_bit_register_"), v) {
             c.bits_in = (c.bits_in & !(1 << (k - 64))) | (u64::from(*b) << (k - 64));
+        } else if let ("speed_slider_mask", Value::Uint32(m)) = (n.as_str(), v) {
+            c.speed_slider_mask = *m;
+        } else if let ("speed_slider_fraction", Value::Double(f)) = (n.as_str(), v) {
+            if c.speed_slider_mask == 1 && f.is_finite() {
+                c.speed_fraction = f.clamp(0.0, 1.0);
+            }
         }
     }
 }
@@ -724,7 +736,7 @@ fn output_value(c: &Controller, name: &str, t: VarType) -> Value {
         "robot_mode" => Value::Int32(st.robot_mode),
         "safety_mode" | "safety_status" => Value::Int32(st.safety_mode),
         "runtime_state" => Value::Uint32(st.runtime_state),
-        "speed_scaling" | "target_speed_fraction" => Value::Double(1.0),
+        "speed_scaling" | "target_speed_fraction" => Value::Double(c.speed_fraction),
         "joint_mode" => Value::Vector6Int32([253; 6]),
         "robot_status_bits" => Value::Uint32(
             // power on, program running, not teach button, power button not pressed
