@@ -364,6 +364,20 @@ fn venv_python() -> std::path::PathBuf {
     p
 }
 
+/// Runs a Python script using ur_rtde with the host as its argument; its stdout.
+fn ur_rtde(script: &str, host: &str) -> String {
+    let out = Command::new(venv_python())
+        .args(["-c", script, host])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "ur_rtde failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
 #[test]
 fn ur_rtde_reads_actual_q_and_robot_mode_from_the_fake() {
     let start = [0.1, -1.2, 1.3, -1.4, -1.5, 0.6];
@@ -386,17 +400,8 @@ r.disconnect()
 d.disconnect()
 print(json.dumps(out))
 "#;
-    let out = Command::new(venv_python())
-        .args(["-c", script, &f.host().to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "ur_rtde failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let v: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap();
+        serde_json::from_str(ur_rtde(script, &f.host().to_string()).trim()).unwrap();
     assert_eq!(v["connected"], true);
     let q: Vec<f64> = serde_json::from_value(v["q"].clone()).unwrap();
     assert_eq!(q, start.to_vec());
@@ -431,15 +436,7 @@ assert io.setSpeedSlider(0.5)
 time.sleep(0.1)
 io.disconnect()
 "#;
-    let out = Command::new(venv_python())
-        .args(["-c", script, &host])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "ur_rtde failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ur_rtde(script, &host);
     assert!(
         !f.log().iter().any(|l| l.contains("unknown recipe")),
         "{:?}",

@@ -204,16 +204,8 @@ pub fn run_episode(
                 (Outcome::Stopped, "no cube left in the scene".into(), false);
             break;
         }
-        if let Some(why) = safety_violation(&workspace, &geometry, &theta, opening) {
-            (outcome, reason, error) = (Outcome::Diverged, why, false);
-            break;
-        }
-        if t > cfg.control.timeout_s {
-            (outcome, reason, error) = (
-                Outcome::Timeout,
-                format!("no convergence within {} s", cfg.control.timeout_s),
-                false,
-            );
+        if let Some((o, why)) = unsafe_or_late(&workspace, &geometry, &theta, opening, t, cfg) {
+            (outcome, reason, error) = (o, why, false);
             break;
         }
         let step_start = Instant::now();
@@ -409,6 +401,32 @@ pub(super) fn blended_command(
         Some((old, w)) => (1.0 - w) * command(&old) + w * theta_dot,
         None => theta_dot,
     }
+}
+
+/// The checks before a step: θ unsafe (→ diverged, see [`safety_violation`]) or the time
+/// limit passed (→ timeout).
+pub(super) fn unsafe_or_late(
+    workspace: &Workspace,
+    geometry: &GripperGeometry,
+    theta: &JointAngles,
+    opening: f64,
+    t: f64,
+    cfg: &ServoConfig,
+) -> Option<(Outcome, String)> {
+    if let Some(why) = safety_violation(workspace, geometry, theta, opening) {
+        return Some((Outcome::Diverged, why));
+    }
+    late(t, cfg)
+}
+
+/// The time limit passed (→ timeout).
+pub(super) fn late(t: f64, cfg: &ServoConfig) -> Option<(Outcome, String)> {
+    (t > cfg.control.timeout_s).then(|| {
+        (
+            Outcome::Timeout,
+            format!("no convergence within {} s", cfg.control.timeout_s),
+        )
+    })
 }
 
 /// Where the arm may be: the robot, the table's extent, the camera view and the limits.

@@ -15,8 +15,8 @@ use nalgebra::Vector6;
 
 use super::config::ServoConfig;
 use super::episode::{
-    blended_command, estimate_step, safety_violation, timing_report, Episode, Observer, Outcome,
-    Phase, Summary, TraceRow, Workspace,
+    blended_command, estimate_step, late, timing_report, unsafe_or_late, Episode, Observer,
+    Outcome, Phase, Summary, TraceRow, Workspace,
 };
 use super::grasp::GripperGeometry;
 use super::hotswap::{HotSwap, Network};
@@ -202,18 +202,14 @@ fn run_inner(
         let step_start = Instant::now();
         let t = state.t - t0;
         let theta = state.theta;
-        if !run.dry_run {
-            if let Some(why) = safety_violation(&workspace, &geometry, &theta, opening) {
-                (outcome, reason, error) = (Outcome::Diverged, why, false);
-                break;
-            }
-        }
-        if t > cfg.control.timeout_s {
-            (outcome, reason, error) = (
-                Outcome::Timeout,
-                format!("no convergence within {} s", cfg.control.timeout_s),
-                false,
-            );
+        // A dry run checks only the time: the arm is wherever the operator left it.
+        let check = if run.dry_run {
+            late(t, cfg)
+        } else {
+            unsafe_or_late(&workspace, &geometry, &theta, opening, t, cfg)
+        };
+        if let Some((o, why)) = check {
+            (outcome, reason, error) = (o, why, false);
             break;
         }
         let Some(frame) = frames.next_frame()? else {
