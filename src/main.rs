@@ -216,6 +216,10 @@ enum Command {
         /// Connect, stream state and frames and run the networks without moving the arm.
         #[arg(long, requires = "robot")]
         dry_run: bool,
+        /// Record the camera frames the loop used to this video (.avi: MJPEG, .mp4: H.264),
+        /// for replay with --camera FILE.
+        #[arg(long, requires = "robot")]
+        record: Option<PathBuf>,
         /// `network` (needs --global and --local) or `oracle` (the exact cLf).
         #[arg(long, value_enum, default_value_t = PolicyArg::Network)]
         policy: PolicyArg,
@@ -826,6 +830,7 @@ fn run(cli: Cli) -> Result<()> {
             camera,
             calib,
             dry_run,
+            record,
             policy,
             global,
             local,
@@ -890,6 +895,7 @@ fn run(cli: Cli) -> Result<()> {
                     camera: clf::servo::CameraChoice::parse(&camera),
                     calib,
                     dry_run,
+                    record,
                 };
                 let episode = clf::servo::run_hardware(&opts, &hw)?;
                 let s = &episode.summary;

@@ -896,12 +896,24 @@ fn a_recorded_session_replays_on_the_fake_controller() {
     assert!(rows.iter().all(|r| r["theta"] == rows[0]["theta"]));
     // Live: the fake arm follows the commands until the recording ends or the safety layer
     // stops it (the recorded frames do not follow the fake arm), never with an error.
-    let (s, rows) = replay("live", &[]);
+    let recording = dir.path().join("again.avi");
+    let (s, rows) = replay("live", &["--record", recording.to_str().unwrap()]);
     let outcome = s["outcome"].as_str().unwrap();
     assert!(outcome == "stopped" || outcome == "diverged", "{s}");
     assert_eq!(s["error"], false, "{s}");
     assert!(rows.len() >= 5, "{} rows", rows.len());
     assert_ne!(rows.last().unwrap()["theta"], rows[0]["theta"]);
+    // --record wrote the frames the loop used (the warm-up frame and one per step).
+    let mut back = FfmpegSource::open(recording.to_str().unwrap(), 1280, 768).unwrap();
+    let mut n = 0;
+    while back.next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    assert!(
+        n >= rows.len() / 2 && n <= rows.len() + 1,
+        "{n} frames for {} steps",
+        rows.len()
+    );
 }
 
 #[test]

@@ -218,3 +218,84 @@ impl Drop for FfmpegSource {
         }
     }
 }
+
+/// Writes frames to a video file through an `ffmpeg` subprocess (raw RGB on its stdin), so a
+/// session on hardware can be replayed later with `--camera FILE`.
+pub struct FfmpegRecorder {
+    path: std::path::PathBuf,
+    child: Child,
+    width: usize,
+    height: usize,
+    frames: u64,
+}
+
+impl FfmpegRecorder {
+    /// Starts encoding `width × height` frames at `fps` into `path` (the container from its
+    /// extension; MJPEG in .avi/.mkv is the safest for replay, H.264 in .mp4 the smallest).
+    pub fn start(path: &std::path::Path, width: usize, height: usize, fps: f64) -> Result<Self> {
+        let err = |message: String| Error::Camera {
+            source_name: path.display().to_string(),
+            message,
+        };
+        let codec: &[&str] = match path.extension().and_then(|e| e.to_str()) {
+            Some("mp4") => &[
+                "-c:v", "libx264", "-preset", "veryfast", "-pix_fmt", "yuv420p",
+            ],
+            _ => &["-c:v", "mjpeg", "-q:v", "3"],
+        };
+        let child = Command::new("ffmpeg")
+            .args(["-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo"])
+            .args(["-pix_fmt", "rgb24", "-s", &format!("{width}x{height}")])
+            .args(["-r", &format!("{fps}"), "-i", "-"])
+            .args(codec)
+            .arg(path)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| err(format!("cannot start ffmpeg ({e})")))?;
+        Ok(FfmpegRecorder {
+            path: path.to_path_buf(),
+            child,
+            width,
+            height,
+            frames: 0,
+        })
+    }
+
+    /// Appends one frame.
+    pub fn push(&mut self, image: &RgbImage) -> Result<()> {
+        use std::io::Write;
+        if (image.width, image.height) != (self.width, self.height) {
+            return Err(Error::Camera {
+                source_name: self.path.display().to_string(),
+                message: format!(
+                    "frame {} x {}, recording {} x {}",
+                    image.width, image.height, self.width, self.height
+                ),
+            });
+        }
+        let stdin = self.child.stdin.as_mut().expect("piped");
+        stdin
+            .write_all(&image.data)
+            .map_err(|e| Error::io(&self.path, e))?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Closes the stream and waits for ffmpeg; returns the number of frames written.
+    pub fn finish(mut self) -> Result<u64> {
+        drop(self.child.stdin.take());
+        let out = self
+            .child
+            .wait_with_output()
+            .map_err(|e| Error::io(&self.path, e))?;
+        if !out.status.success() {
+            return Err(Error::Camera {
+                source_name: self.path.display().to_string(),
+                message: format!("ffmpeg: {}", String::from_utf8_lossy(&out.stderr).trim()),
+            });
+        }
+        Ok(self.frames)
+    }
+}

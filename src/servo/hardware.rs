@@ -17,7 +17,7 @@ use super::session::{LiveLine, PolicyChoice, ServoOptions};
 use super::Period;
 use crate::clf::Cube;
 use crate::hw::calib::Calibration;
-use crate::hw::camera::FfmpegSource;
+use crate::hw::camera::{FfmpegRecorder, FfmpegSource};
 use crate::hw::fake::{FakeController, Series};
 use crate::hw::sim::{SimCamera, SimClock, SimRobot, ThetaSource};
 use crate::hw::ur::{UrOptions, UrRobot};
@@ -81,6 +81,8 @@ pub struct HardwareOptions {
     /// Calibration file; default: the simulated camera (pinhole, no distortion).
     pub calib: Option<PathBuf>,
     pub dry_run: bool,
+    /// Record every new camera frame to this video (for `--camera FILE` replay later).
+    pub record: Option<PathBuf>,
 }
 
 /// The robot and what it needs alive while it runs.
@@ -262,9 +264,25 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
     };
     let mut live = LiveLine::new(opts.progress, opts.config.control.timeout_s);
     let last = Rc::new(RefCell::new(Some(first)));
+    let video = match &hw.record {
+        Some(p) => {
+            let mut r = FfmpegRecorder::start(
+                p,
+                calibration.camera.width,
+                calibration.camera.height,
+                30.0,
+            )?;
+            if let Some(f) = last.borrow().as_ref() {
+                r.push(&f.image)?;
+            }
+            Some(r)
+        }
+        None => None,
+    };
     let mut tap = Tap {
         inner: frames.as_mut(),
         last: last.clone(),
+        video,
     };
     let local_side = opts.sim.views.local_crop as f64 * calibration.camera.fy
         / Camera::from_config(&opts.sim.camera).fy;
@@ -288,6 +306,13 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
     )?;
     let frames = std::mem::take(&mut recorder.frames);
     live.finish();
+    if let Some(r) = tap.video.take() {
+        let n = r.finish()?;
+        eprintln!(
+            "recorded {n} frames to {}",
+            hw.record.as_ref().expect("recording").display()
+        );
+    }
     write_core_files(&opts.out, &episode)?;
     if let Some(f) = frames.last() {
         f.save_png(opts.out.join("final.png"))?;
@@ -308,6 +333,7 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
 struct Tap<'a> {
     inner: &'a mut dyn FrameSource,
     last: Rc<RefCell<Option<Frame>>>,
+    video: Option<FfmpegRecorder>,
 }
 
 impl FrameSource for Tap<'_> {
@@ -317,6 +343,9 @@ impl FrameSource for Tap<'_> {
     fn next_frame(&mut self) -> Result<Option<Frame>> {
         let f = self.inner.next_frame()?;
         if let Some(f) = &f {
+            if let Some(r) = &mut self.video {
+                r.push(&f.image)?;
+            }
             *self.last.borrow_mut() = Some(f.clone());
         }
         Ok(f)
