@@ -15,7 +15,6 @@ use clf::hw::rtde::VarType;
 use clf::hw::sim::{SimClock, SimRobot};
 use clf::hw::{Frame, FrameSource};
 use clf::net::ModelConfig;
-use clf::policy::Policy;
 use clf::render::{Appearance, Camera, CameraConfig, SceneRenderer, SceneState, SimConfig, View};
 use clf::robot::RobotModel;
 use clf::scene::{Lighting, SceneSpec, WorldConfig};
@@ -102,23 +101,14 @@ fn benches(c: &mut Criterion) {
             View::Raw,
         )
         .image;
-    let mut sim = SimConfig::default();
-    sim.views.size = 128;
-    let part = || {
-        (
-            Policy::untrained(
-                &ModelConfig {
-                    width: 0.25,
-                    hidden: [2048, 1024],
-                },
-                128,
-                tch::Device::Cpu,
-            ),
-            SceneRenderer::new(model.clone(), sim.clone()).unwrap(),
-        )
-    };
     let calibration = Calibration::pinhole(Camera::from_config(&CameraConfig::default()));
-    let policy = NetworkPolicy::from_parts(part(), part()).with_frame_camera(calibration.clone());
+    let net = ModelConfig {
+        width: 0.25,
+        hidden: [2048, 1024],
+    };
+    let policy = NetworkPolicy::untrained(&model, &net, 128, tch::Device::Cpu)
+        .unwrap()
+        .with_frame_camera(calibration.clone());
     for (name, n) in [
         ("views_of_frame_global_128", Network::Global),
         ("views_of_frame_local_128", Network::Local),

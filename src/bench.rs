@@ -249,8 +249,6 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
 /// parallel). 1e9 / ns is the achievable closed-loop rate.
 pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
     use crate::net::ModelConfig;
-    use crate::policy::Policy;
-    use crate::render::SimConfig;
     use crate::servo::{command, Network, NetworkPolicy, Observation, ServoPolicy};
     let model = RobotModel::ur5();
     let cubes = benchmark_cubes();
@@ -262,14 +260,8 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
             width,
             hidden: [2048, 1024],
         };
-        let mut sim = SimConfig::default();
-        sim.views.size = size;
-        let part = || -> crate::Result<(Policy, SceneRenderer)> {
-            let mut policy = Policy::untrained(&cfg, size, tch::Device::cuda_if_available());
-            policy.center_crop = Some(180.0 / 224.0); // as a trained checkpoint
-            Ok((policy, SceneRenderer::new(model.clone(), sim.clone())?))
-        };
-        let mut policy = NetworkPolicy::from_parts(part()?, part()?);
+        let mut policy =
+            NetworkPolicy::untrained(&model, &cfg, size, tch::Device::cuda_if_available())?;
         let obs = Observation {
             t: 0.0,
             theta: &theta,

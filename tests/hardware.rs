@@ -920,7 +920,6 @@ fn a_recorded_session_replays_on_the_fake_controller() {
 fn lens_distortion_is_undone_before_the_network_views() {
     let _one_at_a_time = real_time();
     use clf::net::ModelConfig;
-    use clf::policy::Policy;
     use clf::render::{RgbImage, SceneState, View};
     use clf::servo::NetworkPolicy;
     let rig = Rig::new();
@@ -968,26 +967,14 @@ fn lens_distortion_is_undone_before_the_network_views() {
             }
         }
     }
-    let mut sim = SimConfig::default();
-    sim.views.size = 128;
-    let part = || {
-        (
-            Policy::untrained(
-                &ModelConfig {
-                    width: 0.25,
-                    hidden: [64, 32],
-                },
-                128,
-                tch::Device::Cpu,
-            ),
-            SceneRenderer::new(rig.model.clone(), sim.clone()).unwrap(),
-        )
+    let net = ModelConfig {
+        width: 0.25,
+        hidden: [64, 32],
     };
-    let truth =
-        NetworkPolicy::from_parts(part(), part()).with_frame_camera(rig.calibration.clone());
-    let corrected = NetworkPolicy::from_parts(part(), part()).with_frame_camera(lens);
-    let naive =
-        NetworkPolicy::from_parts(part(), part()).with_frame_camera(rig.calibration.clone());
+    let policy = || NetworkPolicy::untrained(&rig.model, &net, 128, tch::Device::Cpu).unwrap();
+    let truth = policy().with_frame_camera(rig.calibration.clone());
+    let corrected = policy().with_frame_camera(lens);
+    let naive = policy().with_frame_camera(rig.calibration.clone());
     for n in [Network::Global, Network::Local] {
         let want = truth.views_of_frame(n, &pinhole_frame, &theta).unwrap();
         let good = corrected.views_of_frame(n, &distorted, &theta).unwrap();

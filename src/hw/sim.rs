@@ -44,10 +44,6 @@ impl SimRobot {
         }
     }
 
-    pub fn theta(&self) -> JointAngles {
-        self.theta
-    }
-
     /// θ as of the last read, for a [`SimCamera`] that follows this arm.
     pub fn theta_source(&self) -> ThetaSource {
         let p = self.published.clone();

@@ -166,6 +166,25 @@ impl NetworkPolicy {
         }
     }
 
+    /// Two untrained networks of one architecture at `size` px, each with its renderer, the
+    /// centre crop of a trained checkpoint set: for benchmarks and tests of everything
+    /// around the weights.
+    pub fn untrained(
+        model: &RobotModel,
+        net: &crate::net::ModelConfig,
+        size: usize,
+        device: tch::Device,
+    ) -> Result<Self> {
+        let mut sim = SimConfig::default();
+        sim.views.size = size;
+        let part = || -> Result<(Policy, SceneRenderer)> {
+            let mut policy = Policy::untrained(net, size, device);
+            policy.center_crop = Some(180.0 / 224.0);
+            Ok((policy, SceneRenderer::new(model.clone(), sim.clone())?))
+        };
+        Ok(Self::from_parts(part()?, part()?))
+    }
+
     /// Cut views from observed frames of this calibrated camera (instead of rendering).
     pub fn with_frame_camera(mut self, calibration: Calibration) -> Self {
         self.frame_camera = Some(calibration);

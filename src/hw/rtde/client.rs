@@ -50,13 +50,6 @@ pub struct Recipe {
     pub types: Vec<VarType>,
 }
 
-impl Recipe {
-    /// Position of a variable in the recipe.
-    pub fn index(&self, name: &str) -> Option<usize> {
-        self.names.iter().position(|n| n == name)
-    }
-}
-
 /// Reads one whole package from a stream and decodes it.
 pub fn read_message(stream: &mut impl Read, direction: Direction) -> std::io::Result<Message> {
     let mut header = [0u8; HEADER_LEN];
@@ -129,11 +122,6 @@ impl RtdeClient {
             other => return Err(client.unexpected("the controller version", &other)),
         }
         Ok(client)
-    }
-
-    /// Who this client talks to, for messages.
-    pub fn peer(&self) -> &str {
-        &self.peer
     }
 
     fn error(&self, message: impl Into<String>) -> Error {

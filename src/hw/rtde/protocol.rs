@@ -384,19 +384,6 @@ impl Value {
             VarType::Vector6Uint32 => Value::Vector6Uint32([0; 6]),
         }
     }
-
-    /// A scalar as f64 (for registers and logs); vectors give `None`.
-    pub fn as_f64(&self) -> Option<f64> {
-        Some(match *self {
-            Value::Bool(b) => f64::from(u8::from(b)),
-            Value::Uint8(v) => v.into(),
-            Value::Uint32(v) => v.into(),
-            Value::Uint64(v) => v as f64,
-            Value::Int32(v) => v.into(),
-            Value::Double(v) => v,
-            _ => return None,
-        })
-    }
 }
 
 /// Packs values back to back, big-endian (BOOL and UINT8 one byte each).
