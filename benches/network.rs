@@ -23,6 +23,7 @@ fn benches(c: &mut Criterion) {
             &ModelConfig {
                 width,
                 hidden: [2048, 1024],
+                standardised_outputs: false,
             },
             n,
             Device::Cpu,

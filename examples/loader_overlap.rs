@@ -47,6 +47,7 @@ fn main() {
         delta_theta: 0.05,
         value_is_weighted: true,
         verify_checksums: epoch == 0,
+        permute_images: None,
     };
     let mut step = |b: &clf::train::Batch| {
         let x = ClfNet::prepare_images(&b.images, Device::Cpu);

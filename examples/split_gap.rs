@@ -7,7 +7,7 @@
 use clf::dataset::Dataset;
 use clf::net::ClfNet;
 use clf::robot::RobotModel;
-use clf::train::{evaluate, load_weights, meta_path, CheckpointMeta, Split};
+use clf::train::{evaluate, load_weights, meta_path, CheckpointMeta, EvalPass, Split};
 use tch::{nn, Device};
 
 fn main() -> anyhow::Result<()> {
@@ -28,7 +28,10 @@ fn main() -> anyhow::Result<()> {
             &meta.train_config,
             &meta.weights,
             Device::Cpu,
-            split,
+            EvalPass {
+                split,
+                ..EvalPass::held_out()
+            },
         )?;
         println!(
             "{split:?}: samples {} loss {:.3} RMSE V {:.3} dV {:.3} MRE V {:.3} dV {:.3}",

@@ -164,6 +164,12 @@ enum Command {
         /// Checkpoints for Table I (`best.safetensors` of a training run); repeat for several.
         #[arg(long = "model")]
         models: Vec<PathBuf>,
+        /// Table I: the near-goal subset holds the held-out samples with true V_η below this.
+        #[arg(long, default_value_t = clf::eval::Table1Options::default().near_goal)]
+        near_goal: f64,
+        /// Table I: seed of the image permutation of the vision diagnostic.
+        #[arg(long, default_value_t = clf::eval::Table1Options::default().permute_seed)]
+        permute_seed: u64,
         /// Table II: the Siamese global and local checkpoints.
         #[arg(long, requires = "siamese_local")]
         siamese_global: Option<PathBuf>,
@@ -763,6 +769,8 @@ fn run(cli: Cli) -> Result<()> {
             table2,
             data,
             models,
+            near_goal,
+            permute_seed,
             siamese_global,
             siamese_local,
             vanilla_global,
@@ -782,7 +790,15 @@ fn run(cli: Cli) -> Result<()> {
                     !models.is_empty(),
                     "--table1 needs --model CHECKPOINT (repeatable)"
                 );
-                let rows = clf::eval::table1(&data, &models)?;
+                anyhow::ensure!(
+                    near_goal > 0.0 && near_goal.is_finite(),
+                    "--near-goal {near_goal}: must be a positive V_η"
+                );
+                let opts = clf::eval::Table1Options {
+                    near_goal,
+                    permute_seed,
+                };
+                let rows = clf::eval::table1(&data, &models, &opts)?;
                 let table = clf::eval::table1_markdown(&rows);
                 // Files first: printing to a closed pipe (`| head`) must not lose them.
                 if let Some(dir) = &out {

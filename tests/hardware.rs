@@ -970,6 +970,7 @@ fn lens_distortion_is_undone_before_the_network_views() {
     let net = ModelConfig {
         width: 0.25,
         hidden: [64, 32],
+        standardised_outputs: false,
     };
     let policy = || NetworkPolicy::untrained(&rig.model, &net, 128, tch::Device::Cpu).unwrap();
     let truth = policy().with_frame_camera(rig.calibration.clone());

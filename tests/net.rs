@@ -12,6 +12,7 @@ fn small() -> ModelConfig {
     ModelConfig {
         width: 0.125,
         hidden: [64, 32],
+        standardised_outputs: false,
     }
 }
 

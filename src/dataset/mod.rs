@@ -18,6 +18,6 @@ pub use sampling::{
     arm_above_table, draw_pose, draw_tool_pose, scenario, stream_rng, PoseDraw, Scenario,
 };
 pub use shard::{
-    decode_shard, encode_shard, read_shard, sha256_hex, shard_file_name, Manifest, Sample,
-    ShardData, ShardEntry, FORMAT,
+    decode_shard, encode_shard, read_shard, sha256_hex, shard_file_name, write_dataset, Manifest,
+    Sample, ShardData, ShardEntry, FORMAT,
 };

@@ -319,3 +319,71 @@ impl Manifest {
         crate::io::read_tagged_json(path, "manifest", FORMAT, |m: &Manifest| &m.format)
     }
 }
+
+/// Writes a complete dataset folder from samples already in memory, one shard per element
+/// of `shards` (files first, the manifest last, each atomically): for datasets made outside
+/// `clf gen-dataset`, such as recorded robot data or synthetic test sets. `config` is kept
+/// in the manifest as provenance; `config_hash` ties checkpoints to this dataset.
+pub fn write_dataset(
+    dir: &Path,
+    view: ViewKind,
+    image_size: usize,
+    max_cubes: usize,
+    config_hash: &str,
+    config: serde_json::Value,
+    shards: &[Vec<Sample>],
+) -> Result<Manifest> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut entries = Vec::new();
+    let mut first_sample = 0u64;
+    for (index, samples) in shards.iter().enumerate() {
+        if let Some(s) = samples
+            .iter()
+            .find(|s| s.image.len() != image_size * image_size * 3 || s.cubes.len() != max_cubes)
+        {
+            return Err(Error::InvalidFile {
+                path: dir.join(shard_file_name(index)),
+                field: format!("sample {}", s.sample_index),
+                message: format!(
+                    "image of {} bytes and {} cubes; expected {image_size}×{image_size}×3 and {max_cubes}",
+                    s.image.len(),
+                    s.cubes.len()
+                ),
+            });
+        }
+        let bytes = encode_shard(samples, image_size, max_cubes, view, config_hash)?;
+        let file = shard_file_name(index);
+        crate::io::write_atomic(&dir.join(&file), &bytes)?;
+        entries.push(ShardEntry {
+            index,
+            file,
+            samples: samples.len(),
+            first_sample,
+            bytes: bytes.len() as u64,
+            sha256: sha256_hex(&bytes),
+        });
+        first_sample += samples.len() as u64;
+    }
+    let manifest = Manifest {
+        format: FORMAT.to_string(),
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        view,
+        seed: 0,
+        samples: first_sample as usize,
+        shard_size: shards.iter().map(Vec::len).max().unwrap_or(0),
+        image_size,
+        max_cubes,
+        config_hash: config_hash.to_string(),
+        config,
+        shards: entries,
+        ik_rejections: 0,
+        slice: None,
+    };
+    crate::io::write_atomic(
+        &manifest_path(dir, None),
+        serde_json::to_string_pretty(&manifest)
+            .expect("json")
+            .as_bytes(),
+    )?;
+    Ok(manifest)
+}

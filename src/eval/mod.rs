@@ -6,7 +6,7 @@ mod table1;
 mod table2;
 
 pub use stats::{binomial_sd, mean_sd, welch_t_test, TTest};
-pub use table1::{table1, table1_markdown, Table1Row};
+pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
 pub use table2::{
     table2, table2_figure, table2_markdown, trial_setup, Comparison, MethodResult, PoseErrorStats,
     Table2, Table2Options, TrialResult, TrialSpec,

@@ -1,4 +1,7 @@
-//! The paper's Table I: learning results on the held-out 10 %.
+//! The paper's Table I: learning results on the held-out 10 %, with two vision diagnostics
+//! the paper does not report: the same errors with the images permuted across samples (a
+//! network that ignores its camera is no worse), and on the near-goal subset (a network blind
+//! to what matters near the goal, such as the cube's yaw, floors there).
 
 use std::path::{Path, PathBuf};
 
@@ -8,7 +11,9 @@ use tch::{nn, Device};
 use crate::dataset::Dataset;
 use crate::net::ClfNet;
 use crate::robot::RobotModel;
-use crate::train::{evaluate, load_weights, meta_path, CheckpointMeta, EvalMetrics, Split};
+use crate::train::{
+    evaluate, load_weights, meta_path, CheckpointMeta, EvalMetrics, EvalPass, Split,
+};
 use crate::{Error, Result};
 
 /// One row of Table I.
@@ -19,11 +24,37 @@ pub struct Table1Row {
     pub focus: String,
     /// "Siam." or "Dir." (vanilla regression).
     pub method: String,
+    /// Held-out errors, with the near-goal subset.
     pub metrics: EvalMetrics,
+    /// The same samples, each with the image of a sample of another scene.
+    pub permuted: EvalMetrics,
+    /// permuted RMSE V̂ / RMSE V̂: about 1 for a network that does not use its image.
+    pub permuted_ratio_v: f64,
 }
 
-/// Evaluates checkpoints on the held-out split of a dataset.
-pub fn table1(data: &Path, models: &[PathBuf]) -> Result<Vec<Table1Row>> {
+/// The diagnostics of [`table1`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Table1Options {
+    /// Near-goal subset: true V_η below this (V_η scale).
+    pub near_goal: f64,
+    /// Seed of the image permutation.
+    pub permute_seed: u64,
+}
+
+impl Default for Table1Options {
+    /// V_η < 0.5: the region where the hot swap hands over (5 cm with 40° of yaw, or 16 cm
+    /// aligned, at η = 20); the permutation seed is fixed so reruns agree.
+    fn default() -> Self {
+        Table1Options {
+            near_goal: 0.5,
+            permute_seed: 7,
+        }
+    }
+}
+
+/// Evaluates checkpoints on the held-out split of a dataset, each twice: as it is and with the
+/// images permuted.
+pub fn table1(data: &Path, models: &[PathBuf], opts: &Table1Options) -> Result<Vec<Table1Row>> {
     let ds = Dataset::open(data)?;
     let chain = RobotModel::ur5().chain;
     let device = Device::cuda_if_available();
@@ -43,15 +74,24 @@ pub fn table1(data: &Path, models: &[PathBuf]) -> Result<Vec<Table1Row>> {
         let mut vs = nn::VarStore::new(device);
         let net = ClfNet::new(&vs.root(), &meta.model);
         load_weights(&mut vs, path)?;
-        let metrics = evaluate(
-            &net,
-            &ds,
-            &chain,
-            &meta.train_config,
-            &meta.weights,
-            device,
-            Split::Eval,
-        )?;
+        let pass = |permute_images| {
+            let pass = EvalPass {
+                split: Split::Eval,
+                permute_images,
+                near_goal: Some(opts.near_goal),
+            };
+            evaluate(
+                &net,
+                &ds,
+                &chain,
+                &meta.train_config,
+                &meta.weights,
+                device,
+                pass,
+            )
+        };
+        let metrics = pass(None)?;
+        let permuted = pass(Some(opts.permute_seed))?;
         rows.push(Table1Row {
             model: path.display().to_string(),
             focus: format!("{:?}", meta.view).to_lowercase(),
@@ -60,20 +100,30 @@ pub fn table1(data: &Path, models: &[PathBuf]) -> Result<Vec<Table1Row>> {
             } else {
                 "Dir.".into()
             },
+            permuted_ratio_v: permuted.rmse_v / metrics.rmse_v.max(1e-12),
             metrics,
+            permuted,
         });
     }
     Ok(rows)
 }
 
-/// Table I laid out like the paper's, plus the paper's numbers for comparison.
+/// Table I laid out like the paper's, the diagnostics beside it, and the paper's numbers.
 pub fn table1_markdown(rows: &[Table1Row]) -> String {
-    let mut s = String::from("| Network focus | Regress method | RMSE V̂ | RMSE ∂V̂ | MRE V̂ | MRE ∂V̂ | eval samples | model |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    let mut s = String::from("| Network focus | Regress method | RMSE V̂ | RMSE ∂V̂ | MRE V̂ | MRE ∂V̂ | permuted images: RMSE V̂ (× own) | RMSE ∂V̂ | near goal: RMSE V̂ | RMSE ∂V̂ | samples | eval samples | model |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for r in rows {
-        let m = &r.metrics;
+        let (m, p) = (&r.metrics, &r.permuted);
+        let near = m.near_goal.clone().unwrap_or_default();
         s += &format!(
-            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
-            r.focus, r.method, m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv, m.samples, r.model
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} (×{:.2}) | {:.3} | {:.3} | {:.3} | {} | {} | {} |\n",
+            r.focus, r.method, m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv, p.rmse_v, r.permuted_ratio_v,
+            p.rmse_dv, near.rmse_v, near.rmse_dv, near.samples, m.samples, r.model
+        );
+    }
+    if let Some(near) = rows.first().and_then(|r| r.metrics.near_goal.as_ref()) {
+        s += &format!(
+            "\nPermuted images: each held-out sample paired with the image of a sample of another scene (θ and labels unchanged); a network that uses its camera is much worse (× own ≫ 1). Near goal: the held-out samples with true V_η < {}.\n",
+            near.below
         );
     }
     s += "\nPaper (Table I): global Siam. 0.27 / 0.99 / 0.14 / 2.14, Dir. 0.32 / 1.07 / 0.12 / 1.60; local Siam. 0.05 / 0.28 / 0.14 / 0.55, Dir. 0.04 / 0.28 / 0.10 / 0.55.\n";

@@ -28,7 +28,8 @@ pub struct LossParts {
     pub outputs: Tensor,
 }
 
-/// Computes L for a batch. `images` [B, 3, N, N]; `g7` [7B, 72] from
+/// Computes L for a batch. For a model with standardised outputs each error is divided by
+/// its label's standard deviation (eqs. 8 and 9 in standard units), otherwise raw as printed. `images` [B, 3, N, N]; `g7` [7B, 72] from
 /// [`super::siamese_descriptors`]; `value` [B]; `gradient` [B, 6].
 ///
 /// The backbone runs once per image; its features are repeated for the 7 joint vectors and
@@ -49,12 +50,15 @@ pub fn clf_loss(
     let base = out.get(0);
     let v_hat = base.select(1, 0);
     let dv_hat = base.narrow(1, 1, 6);
-    let data = (&v_hat - value).square().mean(Kind::Float) * w.alpha
-        + (&dv_hat - gradient).square().mean(Kind::Float) * w.beta;
+    // Errors in units of each label's spread when the model standardises its outputs.
+    let scale = net.error_scale();
+    let (s_v, s_dv) = (scale.get(0), scale.narrow(0, 1, 6));
+    let data = ((&v_hat - value) / &s_v).square().mean(Kind::Float) * w.alpha
+        + ((&dv_hat - gradient) / &s_dv).square().mean(Kind::Float) * w.beta;
     // Finite differences (V̂(θ + Δθ e_i) − V̂(θ)) / Δθ, [B, 6].
     let v_pert = out.narrow(0, 1, 6).select(2, 0).transpose(0, 1);
     let fd = (v_pert - v_hat.unsqueeze(1)) / w.delta_theta;
-    let consistency = (&dv_hat - fd).square().mean(Kind::Float);
+    let consistency = ((&dv_hat - fd) / &s_dv).square().mean(Kind::Float);
     let total = if w.gamma == 0.0 {
         data.shallow_clone()
     } else {

@@ -18,6 +18,13 @@ pub struct ModelConfig {
     pub width: f64,
     /// Hidden sizes of the regressor (paper: 2048, 1024).
     pub hidden: [i64; 2],
+    /// FC3 regresses standardised labels: the outputs are s ⊙ z + μ, with μ and s the mean
+    /// and standard deviation of each of the 7 labels on the training split, held as fixed
+    /// (not trained) weights `head.out_shift` and `head.out_scale`. The network's outputs stay
+    /// V̂ and ∂V̂ in their own units; the losses weigh each error in units of its label's
+    /// spread ([`ClfNet::error_scale`]). Off in the paper (and in checkpoints without it).
+    #[serde(default)]
+    pub standardised_outputs: bool,
 }
 
 impl Default for ModelConfig {
@@ -25,6 +32,7 @@ impl Default for ModelConfig {
         ModelConfig {
             width: 1.0,
             hidden: [2048, 1024],
+            standardised_outputs: false,
         }
     }
 }
@@ -41,6 +49,8 @@ pub struct ClfNet {
     fc1: nn::Linear,
     fc2: nn::Linear,
     fc3: nn::Linear,
+    /// (s, μ) of [`ModelConfig::standardised_outputs`], each [7].
+    out_affine: Option<(Tensor, Tensor)>,
     pub feature_dim: i64,
 }
 
@@ -73,7 +83,50 @@ impl ClfNet {
                 Default::default(),
             ),
             fc3: nn::linear(&head / "fc3", cfg.hidden[1], 7, Default::default()),
+            out_affine: cfg.standardised_outputs.then(|| {
+                (
+                    head.ones_no_train("out_scale", &[7]),
+                    head.zeros_no_train("out_shift", &[7]),
+                )
+            }),
             feature_dim,
+        }
+    }
+
+    /// Sets the output standardisation (label means and standard deviations, 7 each: V then
+    /// the 6 components of ∂V). Panics when the model was built without
+    /// [`ModelConfig::standardised_outputs`] or a standard deviation is not positive.
+    pub fn set_label_stats(&self, mean: &[f32; 7], sd: &[f32; 7]) {
+        let (scale, shift) = self
+            .out_affine
+            .as_ref()
+            .expect("set_label_stats on a model without standardised outputs");
+        assert!(sd.iter().all(|&s| s > 0.0 && s.is_finite()), "sd {sd:?}");
+        let dev = scale.device();
+        tch::no_grad(|| {
+            scale
+                .shallow_clone()
+                .copy_(&Tensor::from_slice(sd).to_device(dev));
+            shift
+                .shallow_clone()
+                .copy_(&Tensor::from_slice(mean).to_device(dev));
+        });
+    }
+
+    /// The scale in which the losses measure each output's error: s of
+    /// [`ModelConfig::standardised_outputs`], or ones. [7].
+    pub fn error_scale(&self) -> Tensor {
+        match &self.out_affine {
+            Some((scale, _)) => scale.shallow_clone(),
+            None => Tensor::ones([7], (Kind::Float, self.fc3.ws.device())),
+        }
+    }
+
+    fn output(&self, hidden: Tensor) -> Tensor {
+        let z = hidden.apply(&self.fc3);
+        match &self.out_affine {
+            Some((scale, shift)) => z * scale + shift,
+            None => z,
         }
     }
 
@@ -102,12 +155,12 @@ impl ClfNet {
 
     /// h_ψ(f̃, g̃) of eq. (6): normalised features [R, F] and raw g(θ) [R, 72] → [R, 7].
     pub fn head(&self, features: &Tensor, g: &Tensor) -> Tensor {
-        Tensor::cat(&[features.shallow_clone(), l2_normalise(g)], 1)
+        let hidden = Tensor::cat(&[features.shallow_clone(), l2_normalise(g)], 1)
             .apply(&self.fc1)
             .relu()
             .apply(&self.fc2)
-            .relu()
-            .apply(&self.fc3)
+            .relu();
+        self.output(hidden)
     }
 
     /// The head for `copies` joint vectors per image, sharing the image features: features
@@ -122,11 +175,11 @@ impl ClfNet {
         if let Some(b) = &self.fc1.bs {
             from_joints += b;
         }
-        (from_image.repeat([copies, 1]) + from_joints)
+        let hidden = (from_image.repeat([copies, 1]) + from_joints)
             .relu()
             .apply(&self.fc2)
-            .relu()
-            .apply(&self.fc3)
+            .relu();
+        self.output(hidden)
     }
 
     /// Full forward pass: images [B, 3, N, N] and g(θ) [B, 72] → [B, 7].

@@ -50,6 +50,42 @@ pub struct OptimConfig {
     pub threads: usize,
     /// Batches the loader thread prepares ahead.
     pub prefetch: usize,
+    /// Learning-rate schedule: the paper's plateau halving, or a cosine decay to 0 over
+    /// `epochs` (the plateau rule then only picks the best checkpoint and stops early).
+    #[serde(default)]
+    pub schedule: Schedule,
+    /// Linear warm-up from 0 to `lr` over this many epochs (fractions allowed; 0 = none).
+    #[serde(default)]
+    pub warmup_epochs: f64,
+}
+
+/// Learning-rate schedules.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// Halve after `lr_patience` epochs without a better evaluation loss (section IV-B).
+    #[default]
+    Plateau,
+    /// lr · ½(1 + cos(π t)) at the fraction t of all training steps done.
+    Cosine,
+}
+
+impl OptimConfig {
+    /// The learning rate at optimiser step `step` of a run of `total_steps`, before any
+    /// plateau factor: warm-up, then the schedule.
+    pub fn lr_at(&self, step: i64, steps_per_epoch: f64) -> f64 {
+        let s = step as f64;
+        let warm = self.warmup_epochs * steps_per_epoch;
+        let w = if warm > 0.0 { (s / warm).min(1.0) } else { 1.0 };
+        let c = match self.schedule {
+            Schedule::Plateau => 1.0,
+            Schedule::Cosine => {
+                let t = (s / (self.epochs as f64 * steps_per_epoch)).clamp(0.0, 1.0);
+                0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+            }
+        };
+        self.lr * w * c
+    }
 }
 
 /// A training config.
@@ -106,6 +142,12 @@ impl TrainConfig {
             return Err(bad(
                 "train.lr",
                 "lr must be positive and lr_factor in (0, 1)".into(),
+            ));
+        }
+        if !(t.warmup_epochs >= 0.0 && t.warmup_epochs <= t.epochs as f64) {
+            return Err(bad(
+                "train.warmup_epochs",
+                format!("{} is not in [0, epochs]", t.warmup_epochs),
             ));
         }
         if !(t.eval_fraction > 0.0 && t.eval_fraction < 1.0) {

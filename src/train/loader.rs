@@ -64,6 +64,35 @@ pub struct LoaderSpec {
     pub value_is_weighted: bool,
     /// Check each shard's SHA-256 (the trainer does in its first epoch and evaluation only).
     pub verify_checksums: bool,
+    /// The vision diagnostic of Table I: when set, every sample is paired with the image of
+    /// another sample of its shard, from another scene (a permutation drawn from this seed),
+    /// labels and θ unchanged. A network that uses its camera gets much worse.
+    pub permute_images: Option<u64>,
+}
+
+/// The image partner of each sample of a shard for [`LoaderSpec::permute_images`]: a seeded
+/// permutation of `0..scenes.len()` in which no sample keeps an image of its own scene
+/// whenever that is possible (no scene holds more than half the shard; the shards of
+/// `clf gen-dataset` hold 100 scenes of 20 samples).
+pub fn image_permutation(scenes: &[i64], seed: u64, shard: u64) -> Vec<usize> {
+    let n = scenes.len();
+    let mut perm: Vec<usize> = (0..n).collect();
+    let mut rng = stream_rng(seed, 11, shard);
+    perm.shuffle(&mut rng);
+    // Repair same-scene pairs by swapping partners with a later (cyclically) sample whose
+    // partner suits both; each swap removes a clash without creating one.
+    for i in 0..n {
+        if scenes[perm[i]] != scenes[i] {
+            continue;
+        }
+        if let Some(j) = (1..n)
+            .map(|k| (i + k) % n)
+            .find(|&j| scenes[perm[j]] != scenes[i] && scenes[perm[i]] != scenes[j])
+        {
+            perm.swap(i, j);
+        }
+    }
+    perm
 }
 
 /// Starts the loader; batches arrive on the receiver, `Err` on a bad shard. Dropping the
@@ -120,6 +149,9 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
                 return None;
             }
         };
+        let partner = spec
+            .permute_images
+            .map(|seed| image_permutation(&d.scene_index, seed, k as u64));
         let mut idx: Vec<usize> = (0..d.len)
             .filter(|&i| {
                 is_eval_scene(d.scene_index[i], spec.eval_fraction, spec.seed)
@@ -130,21 +162,22 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
             idx.shuffle(&mut rng);
         }
         for i in idx {
+            let src = d.image(partner.as_ref().map_or(i, |p| p[i]));
             let image = match &spec.augment {
                 Some(cfg) if cfg.enabled => {
                     let mut out = vec![0u8; px];
                     let mut arng =
                         stream_rng(spec.seed ^ 0x5a5a, spec.epoch, d.sample_index[i] as u64);
-                    augment(d.image(i), n, cfg, &mut arng, &mut out);
+                    augment(src, n, cfg, &mut arng, &mut out);
                     out
                 }
                 _ => match spec.center_crop {
                     Some(f) if f < 1.0 => {
                         let mut out = vec![0u8; px];
-                        center_view(d.image(i), n, f, &mut out);
+                        center_view(src, n, f, &mut out);
                         out
                     }
-                    _ => d.image(i).to_vec(),
+                    _ => src.to_vec(),
                 },
             };
             let value = if spec.value_is_weighted {

@@ -10,11 +10,13 @@ mod trainer;
 
 pub use adam::Adam;
 pub use augment::{augment, center_view, AugmentConfig};
-pub use config::{LossConfig, OptimConfig, TrainConfig, ValueTarget};
-pub use loader::{is_eval_scene, spawn as spawn_loader, Batch, LoaderSpec, Split};
+pub use config::{LossConfig, OptimConfig, Schedule, TrainConfig, ValueTarget};
+pub use loader::{
+    image_permutation, is_eval_scene, spawn as spawn_loader, Batch, LoaderSpec, Split,
+};
 pub use plot::loss_plot;
 pub use trainer::{
-    evaluate, export_checkpoint, load_pretrained_trunk, load_weights, meta_path, train,
-    CheckpointMeta, EpochMetrics, EvalMetrics, TrainOptions, TrainReport, TrainState,
-    CHECKPOINT_FORMAT,
+    evaluate, export_checkpoint, label_stats, load_pretrained_trunk, load_weights, meta_path,
+    train, CheckpointMeta, EpochMetrics, EvalMetrics, EvalPass, SubsetMetrics, TrainOptions,
+    TrainReport, TrainState, CHECKPOINT_FORMAT,
 };

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 use tch::{nn, Device, Kind, Tensor};
 
 use super::adam::Adam;
-use super::config::{TrainConfig, ValueTarget};
-use super::loader::{spawn, LoaderSpec, Split};
+use super::config::{Schedule, TrainConfig, ValueTarget};
+use super::loader::{is_eval_scene, spawn, LoaderSpec, Split};
 use crate::dataset::{Dataset, ViewKind};
 use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
 use crate::robot::RobotModel;
@@ -42,6 +42,82 @@ pub struct EvalMetrics {
     pub rmse_dv: f64,
     pub mre_v: f64,
     pub mre_dv: f64,
+    /// The same errors on the samples whose true value lies below [`EvalPass::near_goal`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near_goal: Option<SubsetMetrics>,
+}
+
+/// Errors on a subset of an evaluation pass (V_η scale).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct SubsetMetrics {
+    /// The subset: true value below this.
+    pub below: f64,
+    pub samples: usize,
+    pub rmse_v: f64,
+    pub rmse_dv: f64,
+    pub mre_v: f64,
+    pub mre_dv: f64,
+}
+
+/// Which samples an evaluation pass reads and what it measures besides the losses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvalPass {
+    pub split: Split,
+    /// Pair each sample with another scene's image (seeded, [`LoaderSpec::permute_images`]).
+    pub permute_images: Option<u64>,
+    /// Also report [`EvalMetrics::near_goal`] for true values below this.
+    pub near_goal: Option<f64>,
+}
+
+impl EvalPass {
+    /// The held-out split as the trainer evaluates it each epoch.
+    pub fn held_out() -> Self {
+        EvalPass {
+            split: Split::Eval,
+            permute_images: None,
+            near_goal: None,
+        }
+    }
+}
+
+/// Sums of squared and relative errors over (a subset of) a pass.
+#[derive(Default)]
+struct ErrorSums {
+    n: f64,
+    se_v: f64,
+    se_dv: f64,
+    re_v: f64,
+    re_dv: f64,
+}
+
+impl ErrorSums {
+    /// Adds a batch: predictions and labels, and a 0/1 float mask [B] of the samples to count.
+    fn add(&mut self, out: &Tensor, v: &Tensor, dv: &Tensor, mask: &Tensor) {
+        let sum = |t: Tensor| t.sum(Kind::Double).double_value(&[]);
+        let ev = out.select(1, 0) - v;
+        let edv = out.narrow(1, 1, 6) - dv;
+        self.n += sum(mask.shallow_clone());
+        self.se_v += sum(ev.square() * mask);
+        self.se_dv += sum(edv
+            .square()
+            .sum_dim_intlist(&[1i64][..], false, Kind::Float)
+            * mask);
+        self.re_v += sum(ev.abs() / v.abs().clamp_min(1e-6) * mask);
+        let dn = edv.norm_scalaropt_dim(2, [1], false)
+            / dv.norm_scalaropt_dim(2, [1], false).clamp_min(1e-6);
+        self.re_dv += sum(dn * mask);
+    }
+
+    /// (RMSE V̂, RMSE ∂V̂ per component, MRE V̂, MRE ∂V̂).
+    fn finish(&self) -> (f64, f64, f64, f64) {
+        let n = self.n.max(1.0);
+        (
+            (self.se_v / n).sqrt(),
+            (self.se_dv / (6.0 * n)).sqrt(),
+            self.re_v / n,
+            self.re_dv / n,
+        )
+    }
 }
 
 /// One epoch's line of metrics.jsonl.
@@ -203,7 +279,7 @@ fn git_commit() -> Option<String> {
 }
 
 /// Evaluates `net` on a split of `ds` (eval-mode batch norm, no augmentation but the centre
-/// crop matching the training crops).
+/// crop matching the training crops), with the diagnostics `pass` asks for.
 pub fn evaluate(
     net: &ClfNet,
     ds: &Dataset,
@@ -211,12 +287,12 @@ pub fn evaluate(
     cfg: &TrainConfig,
     w: &LossWeights,
     device: Device,
-    split: Split,
+    pass: EvalPass,
 ) -> Result<EvalMetrics> {
     let spec = LoaderSpec {
         dataset: ds.clone(),
         chain: chain.clone(),
-        split,
+        split: pass.split,
         batch_size: cfg.train.batch_size,
         eval_fraction: cfg.train.eval_fraction,
         seed: cfg.train.seed,
@@ -226,10 +302,11 @@ pub fn evaluate(
         delta_theta: w.delta_theta,
         value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
         verify_checksums: false,
+        permute_images: pass.permute_images,
     };
     let (rx, handle) = spawn(spec, cfg.train.prefetch);
     let mut m = EvalMetrics::default();
-    let (mut se_v, mut se_dv, mut re_v, mut re_dv) = (0.0, 0.0, 0.0, 0.0);
+    let (mut all, mut near) = (ErrorSums::default(), ErrorSums::default());
     tch::no_grad(|| -> Result<()> {
         for batch in rx {
             let b = batch?;
@@ -240,17 +317,10 @@ pub fn evaluate(
             m.loss += parts.total.double_value(&[]) * n as f64;
             m.data_loss += parts.data.double_value(&[]) * n as f64;
             m.consistency_loss += parts.consistency.double_value(&[]) * n as f64;
-            let out = parts.outputs;
-            let ev = out.select(1, 0) - &v;
-            let edv = out.narrow(1, 1, 6) - &dv;
-            se_v += ev.square().sum(Kind::Double).double_value(&[]);
-            se_dv += edv.square().sum(Kind::Double).double_value(&[]);
-            re_v += (ev.abs() / v.abs().clamp_min(1e-6))
-                .sum(Kind::Double)
-                .double_value(&[]);
-            let dn = edv.norm_scalaropt_dim(2, [1], false)
-                / dv.norm_scalaropt_dim(2, [1], false).clamp_min(1e-6);
-            re_dv += dn.sum(Kind::Double).double_value(&[]);
+            all.add(&parts.outputs, &v, &dv, &v.ones_like());
+            if let Some(below) = pass.near_goal {
+                near.add(&parts.outputs, &v, &dv, &v.lt(below).to_kind(Kind::Float));
+            }
             m.samples += n;
         }
         Ok(())
@@ -260,10 +330,18 @@ pub fn evaluate(
     m.loss /= n;
     m.data_loss /= n;
     m.consistency_loss /= n;
-    m.rmse_v = (se_v / n).sqrt();
-    m.rmse_dv = (se_dv / (6.0 * n)).sqrt();
-    m.mre_v = re_v / n;
-    m.mre_dv = re_dv / n;
+    (m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv) = all.finish();
+    m.near_goal = pass.near_goal.map(|below| {
+        let (rmse_v, rmse_dv, mre_v, mre_dv) = near.finish();
+        SubsetMetrics {
+            below,
+            samples: near.n as usize,
+            rmse_v,
+            rmse_dv,
+            mre_v,
+            mre_dv,
+        }
+    });
     Ok(m)
 }
 
@@ -317,6 +395,12 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
 
     let mut vs = nn::VarStore::new(device);
     let net = ClfNet::new_seeded(&vs.root(), &cfg.model, cfg.train.seed);
+    if cfg.model.standardised_outputs && !(opts.resume && last.exists()) {
+        let (mean, sd) = label_stats(&ds, cfg)?;
+        net.set_label_stats(&mean, &sd);
+    }
+    let steps_per_epoch =
+        (ds.len() as f64 * (1.0 - cfg.train.eval_fraction) / cfg.train.batch_size as f64).max(1.0);
     let mut adam = Adam::new(&vs, cfg.train.lr);
     let chain = RobotModel::ur5().chain;
     let mut history: Vec<EpochMetrics> = Vec::new();
@@ -341,7 +425,6 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         load_weights(&mut vs, &last)?;
         adam.load(&adam_path, meta.state.adam_step)?;
         state = meta.state.clone();
-        adam.lr = state.lr;
         // Keep the metrics of completed epochs only.
         if let Ok(text) = std::fs::read_to_string(&metrics_path) {
             history = text
@@ -400,6 +483,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
             // The first epoch of a run checks every shard; later passes trust it.
             verify_checksums: epoch == state_first_epoch,
+            permute_images: None,
         };
         let (rx, handle) = spawn(spec, cfg.train.prefetch);
         let bar = if opts.progress {
@@ -436,6 +520,8 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             }
             adam.zero_grad();
             parts.total.backward();
+            // The schedule's rate, times what the plateau rule has taken off so far.
+            adam.lr = cfg.train.lr_at(adam.step + 1, steps_per_epoch) * state.lr / cfg.train.lr;
             adam.step();
             sum += loss * bs as f64;
             sum_d += parts.data.double_value(&[]) * bs as f64;
@@ -447,7 +533,15 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         let _ = handle.join();
         let train_seconds = t0.elapsed().as_secs_f64();
         bar.finish_and_clear();
-        let eval = evaluate(&net, &ds, &chain, cfg, &weights, device, Split::Eval)?;
+        let eval = evaluate(
+            &net,
+            &ds,
+            &chain,
+            cfg,
+            &weights,
+            device,
+            EvalPass::held_out(),
+        )?;
         let nf = n.max(1) as f64;
         let em = EpochMetrics {
             epoch,
@@ -469,15 +563,16 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         } else {
             state.epochs_since_best += 1;
             state.epochs_since_lr_change += 1;
-            if state.epochs_since_lr_change >= cfg.train.lr_patience {
-                adam.lr *= cfg.train.lr_factor;
+            if state.epochs_since_lr_change >= cfg.train.lr_patience
+                && cfg.train.schedule == Schedule::Plateau
+            {
+                state.lr *= cfg.train.lr_factor;
                 state.epochs_since_lr_change = 0;
             }
             if state.epochs_since_best >= cfg.train.early_stop_patience {
                 state.stopped_early = true;
             }
         }
-        state.lr = adam.lr;
         state.adam_step = adam.step;
         // Checkpoint: weights and optimizer first, the JSON that points at them last.
         save_atomic_weights(&vs, &last)?;
@@ -515,6 +610,45 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         best,
         last,
     })
+}
+
+/// Mean and standard deviation of the 7 labels (value, then the 6 components of ∂V) over
+/// the training split, for [`ModelConfig::standardised_outputs`].
+pub fn label_stats(ds: &Dataset, cfg: &TrainConfig) -> Result<([f32; 7], [f32; 7])> {
+    let (mut n, mut sum, mut sq) = (0.0f64, [0.0f64; 7], [0.0f64; 7]);
+    for k in 0..ds.manifest.shards.len() {
+        let d = ds.shard_unverified(k)?;
+        for i in 0..d.len {
+            if is_eval_scene(d.scene_index[i], cfg.train.eval_fraction, cfg.train.seed) {
+                continue;
+            }
+            let v = match cfg.loss.value_target {
+                ValueTarget::VEta => d.value_weighted[i],
+                ValueTarget::V => d.value[i],
+            };
+            let g = d.gradient(i);
+            for (j, x) in std::iter::once(v).chain(g).enumerate() {
+                sum[j] += f64::from(x);
+                sq[j] += f64::from(x) * f64::from(x);
+            }
+            n += 1.0;
+        }
+    }
+    if n < 2.0 {
+        return Err(Error::InvalidFile {
+            path: ds.dir.join("manifest.json"),
+            field: "shards".into(),
+            message: "fewer than 2 training samples: no label statistics".into(),
+        });
+    }
+    let mean = sum.map(|s| s / n);
+    let mut sd = [0.0f32; 7];
+    for j in 0..7 {
+        let var = (sq[j] / n - mean[j] * mean[j]) * n / (n - 1.0);
+        // A constant label (a tiny dataset) keeps unit scale rather than dividing by ~0.
+        sd[j] = if var > 1e-12 { var.sqrt() as f32 } else { 1.0 };
+    }
+    Ok((mean.map(|m| m as f32), sd))
 }
 
 fn rewrite_metrics(path: &Path, history: &[EpochMetrics]) -> Result<()> {

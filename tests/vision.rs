@@ -1,0 +1,230 @@
+//! Does a network see? The vision diagnostics of Table I (permuted images, the near-goal
+//! subset), the standardised outputs and the learning-rate schedule of the training recipe.
+
+use std::path::{Path, PathBuf};
+
+use clf::dataset::{write_dataset, Dataset, Sample, ViewKind};
+use clf::eval::{table1, Table1Options};
+use clf::net::{joint_descriptors, ClfNet, ModelConfig};
+use clf::robot::RobotModel;
+use clf::train::{image_permutation, label_stats, train, Schedule, TrainConfig, TrainOptions};
+use rand::{Rng, SeedableRng};
+use tch::{nn, Device, Tensor};
+
+const TINY_TRAIN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
+const SIZE: usize = 32;
+
+/// A synthetic dataset: each image one colour (red t, green 1 − t), θ uniform, and the value
+/// label `label(t, θ)` (its gradient label: the value in the first component). 8 scenes of 4
+/// samples per shard.
+fn synthetic(dir: &Path, label: fn(f32, &[f32; 6]) -> f32) -> PathBuf {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let (shards, per_shard) = (16, 32);
+    let mut all = Vec::new();
+    for k in 0..shards {
+        let mut samples = Vec::new();
+        for i in 0..per_shard {
+            let n = (k * per_shard + i) as i64;
+            let t: f32 = rng.random_range(0.0..1.0);
+            let theta: [f32; 6] = std::array::from_fn(|_| rng.random_range(-3.0..3.0));
+            let px = [(255.0 * t) as u8, (255.0 * (1.0 - t)) as u8, 128];
+            let v = label(t, &theta);
+            samples.push(Sample {
+                image: px.repeat(SIZE * SIZE),
+                theta,
+                value: v,
+                value_weighted: v,
+                gradient: [v, 0.0, 0.0, 0.0, 0.0, 0.0],
+                goal: 0,
+                cube: 0,
+                target_cube: 0,
+                cubes: vec![[0.4, 0.0, 0.0, 1.0]],
+                tool_pixel: [16.0, 16.0],
+                sample_index: n,
+                scene_index: n / 4,
+                lighting: 0,
+                appearance_seed: n as u64,
+            });
+        }
+        all.push(samples);
+    }
+    let out = dir.join("data");
+    write_dataset(
+        &out,
+        ViewKind::Local,
+        SIZE,
+        1,
+        "synthetic",
+        serde_json::Value::Null,
+        &all,
+    )
+    .unwrap();
+    out
+}
+
+/// The tiny recipe with standardised outputs and no augmentation (a colour jitter would
+/// blur the label), trained on `data`; returns the best checkpoint.
+fn trained(data: &Path, out: &Path) -> PathBuf {
+    let mut cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    cfg.model.standardised_outputs = true;
+    cfg.augment.enabled = false;
+    cfg.train.epochs = 12;
+    cfg.train.schedule = Schedule::Cosine;
+    cfg.train.warmup_epochs = 1.0;
+    let opts = TrainOptions {
+        data: data.to_path_buf(),
+        out: out.to_path_buf(),
+        siamese: false,
+        resume: false,
+        pretrained: None,
+        epochs: None,
+        progress: false,
+    };
+    train(&cfg, &opts).unwrap().best
+}
+
+#[test]
+fn permuting_the_images_exposes_a_network_that_uses_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = synthetic(dir.path(), |t, _| 2.0 * t);
+    let best = trained(&data, &dir.path().join("run"));
+    let rows = table1(&data, &[best], &Table1Options::default()).unwrap();
+    let r = &rows[0];
+    // The label is the image's colour: the network learns it, and a foreign image ruins it.
+    assert!(r.metrics.rmse_v < 0.2, "RMSE V {:.3}", r.metrics.rmse_v);
+    assert!(
+        r.permuted_ratio_v > 2.5,
+        "permuted RMSE V {:.3} vs {:.3}: ×{:.2}",
+        r.permuted.rmse_v,
+        r.metrics.rmse_v,
+        r.permuted_ratio_v
+    );
+    // The near-goal subset: the held-out samples with a label below 0.5 (t < 0.25).
+    let near = r.metrics.near_goal.as_ref().unwrap();
+    assert_eq!(near.below, 0.5);
+    assert!(near.samples > 0 && near.samples < r.metrics.samples);
+}
+
+#[test]
+fn permuting_the_images_does_not_hurt_a_network_that_needs_only_theta() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = synthetic(dir.path(), |_, th| 1.0 + th[0].sin());
+    let best = trained(&data, &dir.path().join("run"));
+    let rows = table1(&data, &[best], &Table1Options::default()).unwrap();
+    let r = &rows[0];
+    assert!(
+        r.permuted_ratio_v < 1.3,
+        "permuted RMSE V {:.3} vs {:.3}: ×{:.2} for a label of θ alone",
+        r.permuted.rmse_v,
+        r.metrics.rmse_v,
+        r.permuted_ratio_v
+    );
+}
+
+#[test]
+fn the_image_permutation_pairs_every_sample_with_another_scene() {
+    let scenes: Vec<i64> = (0..200).map(|i| i / 20).collect();
+    let p = image_permutation(&scenes, 7, 3);
+    let mut sorted = p.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..200).collect::<Vec<_>>(), "not a permutation");
+    assert!((0..200).all(|i| scenes[p[i]] != scenes[i]));
+    assert_eq!(p, image_permutation(&scenes, 7, 3), "seeded");
+    assert_ne!(p, image_permutation(&scenes, 8, 3));
+    assert_ne!(
+        p,
+        image_permutation(&scenes, 7, 4),
+        "another shard, another draw"
+    );
+}
+
+#[test]
+fn label_statistics_are_the_training_splits_mean_and_sd() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = synthetic(dir.path(), |t, _| 2.0 * t);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let (mean, sd) = label_stats(&Dataset::open(&data).unwrap(), &cfg).unwrap();
+    // Independently: every training sample's label, from the shards.
+    let ds = Dataset::open(&data).unwrap();
+    let mut v = Vec::new();
+    for d in ds.shards() {
+        let d = d.unwrap();
+        for i in 0..d.len {
+            if !clf::train::is_eval_scene(d.scene_index[i], cfg.train.eval_fraction, cfg.train.seed)
+            {
+                v.push(f64::from(d.value_weighted[i]));
+            }
+        }
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let s = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    assert!((f64::from(mean[0]) - m).abs() < 1e-5 && (f64::from(sd[0]) - s).abs() < 1e-5);
+    // ∂V's first component is the same label; the others are constant 0: unit scale.
+    assert!((mean[1] - mean[0]).abs() < 1e-5 && (sd[1] - sd[0]).abs() < 1e-5);
+    assert_eq!((mean[2], sd[2]), (0.0, 1.0));
+}
+
+#[test]
+fn standardised_outputs_are_scaled_and_shifted_labels_and_survive_a_checkpoint() {
+    let cfg = ModelConfig {
+        width: 0.125,
+        hidden: [32, 16],
+        standardised_outputs: true,
+    };
+    let plain = ModelConfig {
+        standardised_outputs: false,
+        ..cfg.clone()
+    };
+    let chain = RobotModel::ur5().chain;
+    let images = Tensor::rand([2, 3, 32, 32], (tch::Kind::Float, Device::Cpu));
+    let g = joint_descriptors(&chain, &[[0.1; 6], [-0.4; 6]]);
+    // The same seed gives the same weights: the standardised model's output is s·z + μ.
+    let vs0 = nn::VarStore::new(Device::Cpu);
+    let z = ClfNet::new_seeded(&vs0.root(), &plain, 5).forward(&images, &g, false);
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new_seeded(&vs.root(), &cfg, 5);
+    let (mean, sd) = (
+        [1.0, -2.0, 0.0, 3.0, 0.5, 0.0, 7.0],
+        [0.5, 2.0, 1.0, 4.0, 1.0, 3.0, 0.25],
+    );
+    net.set_label_stats(&mean, &sd);
+    let y = net.forward(&images, &g, false);
+    let expect = &z * Tensor::from_slice(&sd) + Tensor::from_slice(&mean);
+    assert!(y.allclose(&expect, 1e-5, 1e-5, false));
+    // The statistics are weights of the checkpoint (not trained by Adam).
+    let trainable = vs.trainable_variables().len();
+    assert_eq!(trainable, vs0.trainable_variables().len());
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("w.safetensors");
+    vs.save(&path).unwrap();
+    let mut vs2 = nn::VarStore::new(Device::Cpu);
+    let net2 = ClfNet::new(&vs2.root(), &cfg);
+    clf::train::load_weights(&mut vs2, &path).unwrap();
+    assert!(net2
+        .forward(&images, &g, false)
+        .allclose(&y, 1e-6, 1e-6, false));
+}
+
+#[test]
+fn the_schedule_warms_up_then_follows_its_rule() {
+    let mut t = TrainConfig::from_file(TINY_TRAIN).unwrap().train;
+    t.lr = 1e-3;
+    t.epochs = 10;
+    t.warmup_epochs = 0.5;
+    let spe = 100.0;
+    t.schedule = Schedule::Plateau;
+    assert!(
+        (t.lr_at(25, spe) - 0.5e-3).abs() < 1e-12,
+        "half-way through the warm-up"
+    );
+    assert_eq!(t.lr_at(50, spe), 1e-3);
+    assert_eq!(t.lr_at(900, spe), 1e-3);
+    t.schedule = Schedule::Cosine;
+    assert!((t.lr_at(500, spe) - 0.5e-3).abs() < 1e-12, "cos(π/2): half");
+    assert!(t.lr_at(1000, spe).abs() < 1e-15 && t.lr_at(5000, spe).abs() < 1e-15);
+    let expect = 1e-3 * 0.5 * (1.0 + (std::f64::consts::PI * 0.25).cos());
+    assert!((t.lr_at(250, spe) - expect).abs() < 1e-12);
+    t.warmup_epochs = 0.0;
+    assert_eq!(t.lr_at(0, spe), 1e-3);
+}
