@@ -190,6 +190,11 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
         width: 0.25,
         hidden: [2048, 1024],
         standardised_outputs: false,
+        aux_head: false,
+        pool_grid: 1,
+        coord_channels: false,
+        feature_bn: false,
+        tool_yaw_harmonics: false,
     };
     let device = Device::Cpu;
     tch::manual_seed(0);
@@ -261,6 +266,11 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
             width,
             hidden: [2048, 1024],
             standardised_outputs: false,
+            aux_head: false,
+            pool_grid: 1,
+            coord_channels: false,
+            feature_bn: false,
+            tool_yaw_harmonics: false,
         };
         let mut policy =
             NetworkPolicy::untrained(&model, &cfg, size, tch::Device::cuda_if_available())?;

@@ -148,6 +148,10 @@ enum Command {
         /// Override the config's maximum number of epochs.
         #[arg(long)]
         epochs: Option<usize>,
+        /// Override a config value: `--set model.coord_channels=true --set train.lr=5e-4`
+        /// (dotted key, TOML value; repeatable). Recorded in the checkpoint's config.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
     },
     /// Evaluate: `--table1` (learning results on the held-out 10 %) and `--table2` (the
     /// grasping trials in simulation: Siamese vs vanilla, the oracle as upper bound).
@@ -742,8 +746,9 @@ fn run(cli: Cli) -> Result<()> {
             resume,
             pretrained,
             epochs,
+            overrides,
         } => {
-            let cfg = clf::train::TrainConfig::from_file(&config)?;
+            let cfg = clf::train::TrainConfig::from_file_with(&config, &overrides)?;
             let opts = clf::train::TrainOptions {
                 data,
                 out: out.clone(),

@@ -13,6 +13,11 @@ fn small() -> ModelConfig {
         width: 0.125,
         hidden: [64, 32],
         standardised_outputs: false,
+        aux_head: false,
+        pool_grid: 1,
+        coord_channels: false,
+        feature_bn: false,
+        tool_yaw_harmonics: false,
     }
 }
 

@@ -7,7 +7,11 @@ use clf::dataset::{write_dataset, Dataset, Sample, ViewKind};
 use clf::eval::{table1, Table1Options};
 use clf::net::{joint_descriptors, ClfNet, ModelConfig};
 use clf::robot::RobotModel;
-use clf::train::{image_permutation, label_stats, train, Schedule, TrainConfig, TrainOptions};
+use clf::se3::Pose;
+use clf::train::{
+    aux_targets, image_permutation, label_stats, train, Schedule, TrainConfig, TrainOptions,
+    AUX_POSITION_UNIT,
+};
 use rand::{Rng, SeedableRng};
 use tch::{nn, Device, Tensor};
 
@@ -171,6 +175,11 @@ fn standardised_outputs_are_scaled_and_shifted_labels_and_survive_a_checkpoint()
         width: 0.125,
         hidden: [32, 16],
         standardised_outputs: true,
+        aux_head: false,
+        pool_grid: 1,
+        coord_channels: false,
+        feature_bn: false,
+        tool_yaw_harmonics: false,
     };
     let plain = ModelConfig {
         standardised_outputs: false,
@@ -227,4 +236,92 @@ fn the_schedule_warms_up_then_follows_its_rule() {
     assert!((t.lr_at(250, spe) - expect).abs() < 1e-12);
     t.warmup_epochs = 0.0;
     assert_eq!(t.lr_at(0, spe), 1e-3);
+}
+
+#[test]
+fn the_auxiliary_targets_are_the_cubes_offset_from_the_tool_and_its_yaw() {
+    use clf::clf::{grasp_goals, Cube};
+    use clf::robot::UrGeometry;
+    use nalgebra::{Rotation3, Translation3, Vector3};
+    let chain = RobotModel::ur5().chain;
+    let ur = UrGeometry::from_chain(&chain).unwrap();
+    let cube = Cube {
+        position_xy: [0.45, 0.1],
+        yaw: 0.3,
+        edge: 0.05,
+    };
+    // The tool 2 cm short in x, 3 cm beyond in y, 5 cm above, turned 10° past the second of
+    // the cube's four grasp frames.
+    let goal = grasp_goals(&[cube], true)[1].goal_in_base;
+    let tool = Pose::from_parts(Translation3::new(0.02, -0.03, 0.05), Rotation3::identity())
+        * goal
+        * Rotation3::from_axis_angle(&Vector3::z_axis(), -10f64.to_radians());
+    let theta = ur.solve_tool(&tool).as_slice()[0];
+    let t: [f32; 6] = std::array::from_fn(|i| theta[i] as f32);
+    let a = aux_targets(&chain, &t, [0.45, 0.1, 0.3]);
+    let s = AUX_POSITION_UNIT;
+    // The cube's own yaw, 4-fold: cos 1.2, sin 1.2, whatever the tool's yaw.
+    let expect = [-0.02 / s, 0.03 / s, 1.2f64.cos(), 1.2f64.sin()];
+    for k in 0..4 {
+        assert!(
+            (f64::from(a[k]) - expect[k]).abs() < 1e-4,
+            "{a:?} vs {expect:?}"
+        );
+    }
+}
+
+#[test]
+fn the_tool_yaw_harmonics_are_cos_and_sin_of_four_times_the_tools_yaw() {
+    let cfg = ModelConfig {
+        width: 0.125,
+        hidden: [32, 16],
+        tool_yaw_harmonics: true,
+        ..ModelConfig::default()
+    };
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new_seeded(&vs.root(), &cfg, 1);
+    let chain = RobotModel::ur5().chain;
+    let thetas = [
+        [0.3f32, -1.2, 1.4, -1.8, -1.57, 0.7],
+        [-0.9, -1.0, 1.1, -1.6, -1.2, -2.4],
+    ];
+    let g = joint_descriptors(&chain, &thetas);
+    let gt = net.joint_features(&g);
+    assert_eq!(gt.size(), [2, 74]);
+    for (k, t) in thetas.iter().enumerate() {
+        // Independently: the tool frame's x axis from the forward kinematics.
+        let r = chain
+            .tool_in_base(&clf::robot::JointAngles::from(t.map(f64::from)))
+            .rotation;
+        let psi = r.matrix()[(1, 0)].atan2(r.matrix()[(0, 0)]);
+        let row = gt.get(k as i64);
+        // g̃ is normalised as a whole: compare the harmonics to the rotation entries' scale.
+        let norm = g.get(k as i64).norm().double_value(&[]);
+        let full = (norm * norm + 1.0).sqrt();
+        let c4 = row.double_value(&[72]) * full;
+        let s4 = row.double_value(&[73]) * full;
+        assert!(
+            (c4 - (4.0 * psi).cos()).abs() < 1e-4,
+            "{c4} vs {}",
+            (4.0 * psi).cos()
+        );
+        assert!(
+            (s4 - (4.0 * psi).sin()).abs() < 1e-4,
+            "{s4} vs {}",
+            (4.0 * psi).sin()
+        );
+    }
+    // Without the option g̃ is the paper's normalised 72-vector.
+    let plain = ClfNet::new_seeded(
+        &nn::VarStore::new(Device::Cpu).root(),
+        &ModelConfig::default(),
+        1,
+    );
+    let p = plain.joint_features(&g);
+    assert!(p.allclose(
+        &(&g / g.norm_scalaropt_dim(2, [1], true)),
+        1e-6,
+        1e-6,
+        false
+    ));
 }

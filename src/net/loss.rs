@@ -26,6 +26,8 @@ pub struct LossParts {
     pub consistency: Tensor,
     /// Network outputs at the unperturbed θ, [B, 7].
     pub outputs: Tensor,
+    /// The normalised image features f̃ [B, F] the outputs came from.
+    pub features: Tensor,
 }
 
 /// Computes L for a batch. For a model with standardised outputs each error is divided by
@@ -69,5 +71,6 @@ pub fn clf_loss(
         data,
         consistency,
         outputs: base,
+        features,
     }
 }

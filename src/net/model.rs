@@ -25,6 +25,39 @@ pub struct ModelConfig {
     /// spread ([`ClfNet::error_scale`]). Off in the paper (and in checkpoints without it).
     #[serde(default)]
     pub standardised_outputs: bool,
+    /// An auxiliary head on the image features alone (FC 256 – ReLU – FC 4) regresses where
+    /// the goal's cube lies relative to the tool ([`crate::train::AUX_TARGETS`]), during
+    /// training only, so that the trunk learns to look at the cube; the controller never
+    /// reads it. Off in the paper.
+    #[serde(default)]
+    pub aux_head: bool,
+    /// The trunk's last map is average-pooled onto pool_grid × pool_grid cells and flattened
+    /// ([`super::resnet18_trunk`]): 1 (the paper's global average pooling) or more.
+    #[serde(default = "one")]
+    pub pool_grid: i64,
+    /// Pixel coordinates as two extra input channels of `conv1` ([`super::resnet18_trunk`]).
+    /// Off in the paper (and torchvision's `conv1` then no longer loads).
+    #[serde(default)]
+    pub coord_channels: bool,
+    /// Batch-normalise the trunk's features (`head.feature_bn`) before the L2 normalisation
+    /// of eq. (6): the features' spread across images, not their common direction, then
+    /// sets where f̃ points. Off in the paper.
+    #[serde(default)]
+    pub feature_bn: bool,
+    /// Append cos 4ψ and sin 4ψ of the tool's yaw ψ to g(θ) before its normalisation
+    /// ([`ClfNet::joint_features`]). The grasp frames of a cube repeat every 90° of yaw, so
+    /// near a cube V_η depends on cos 4(ψ_cube − ψ_tool): a product of the cube's 4-fold yaw,
+    /// which the image shows, and the tool's, which g(θ) holds only as the first harmonic
+    /// (the entries of R_6). Learning the fourth harmonic from R_6 as well as the product is
+    /// what held the regressor on the θ-only plateau; given the harmonic, the product is
+    /// bilinear in the two inputs. In the spirit of section III-A ("save the regressor from
+    /// approximating the forward kinematics"). Off in the paper.
+    #[serde(default)]
+    pub tool_yaw_harmonics: bool,
+}
+
+fn one() -> i64 {
+    1
 }
 
 impl Default for ModelConfig {
@@ -33,6 +66,11 @@ impl Default for ModelConfig {
             width: 1.0,
             hidden: [2048, 1024],
             standardised_outputs: false,
+            aux_head: false,
+            pool_grid: 1,
+            coord_channels: false,
+            feature_bn: false,
+            tool_yaw_harmonics: false,
         }
     }
 }
@@ -49,8 +87,13 @@ pub struct ClfNet {
     fc1: nn::Linear,
     fc2: nn::Linear,
     fc3: nn::Linear,
+    tool_yaw_harmonics: bool,
     /// (s, μ) of [`ModelConfig::standardised_outputs`], each [7].
     out_affine: Option<(Tensor, Tensor)>,
+    /// [`ModelConfig::aux_head`].
+    aux: Option<(nn::Linear, nn::Linear)>,
+    /// [`ModelConfig::feature_bn`].
+    feature_bn: Option<nn::BatchNorm>,
     pub feature_dim: i64,
 }
 
@@ -70,11 +113,12 @@ impl ClfNet {
     }
 
     fn build(root: &nn::Path, cfg: &ModelConfig) -> Self {
-        let feature_dim = stage_channels(cfg.width)[3];
+        let feature_dim = stage_channels(cfg.width)[3] * cfg.pool_grid * cfg.pool_grid;
         let head = root / "head";
-        let input = feature_dim + JOINT_DESCRIPTOR_LEN as i64;
+        let joints = JOINT_DESCRIPTOR_LEN as i64 + if cfg.tool_yaw_harmonics { 2 } else { 0 };
+        let input = feature_dim + joints;
         ClfNet {
-            trunk: resnet18_trunk(root, cfg.width),
+            trunk: resnet18_trunk(root, cfg.width, cfg.pool_grid, cfg.coord_channels),
             fc1: nn::linear(&head / "fc1", input, cfg.hidden[0], Default::default()),
             fc2: nn::linear(
                 &head / "fc2",
@@ -83,14 +127,32 @@ impl ClfNet {
                 Default::default(),
             ),
             fc3: nn::linear(&head / "fc3", cfg.hidden[1], 7, Default::default()),
+            tool_yaw_harmonics: cfg.tool_yaw_harmonics,
             out_affine: cfg.standardised_outputs.then(|| {
                 (
                     head.ones_no_train("out_scale", &[7]),
                     head.zeros_no_train("out_shift", &[7]),
                 )
             }),
+            feature_bn: cfg
+                .feature_bn
+                .then(|| nn::batch_norm1d(&head / "feature_bn", feature_dim, Default::default())),
+            aux: cfg.aux_head.then(|| {
+                (
+                    nn::linear(&head / "aux1", feature_dim, 256, Default::default()),
+                    nn::linear(&head / "aux2", 256, 4, Default::default()),
+                )
+            }),
             feature_dim,
         }
+    }
+
+    /// The auxiliary head's outputs [B, 4] from normalised image features [B, F], when the
+    /// model has one ([`ModelConfig::aux_head`]).
+    pub fn aux(&self, features: &Tensor) -> Option<Tensor> {
+        self.aux
+            .as_ref()
+            .map(|(a, b)| features.apply(a).relu().apply(b))
     }
 
     /// Sets the output standardisation (label means and standard deviations, 7 each: V then
@@ -150,12 +212,33 @@ impl ClfNet {
 
     /// f̃_φ(I): L2-normalised image features [B, F].
     pub fn features(&self, images: &Tensor, train: bool) -> Tensor {
-        l2_normalise(&images.apply_t(&self.trunk, train))
+        let f = images.apply_t(&self.trunk, train);
+        match &self.feature_bn {
+            Some(bn) => l2_normalise(&f.apply_t(bn, train)),
+            None => l2_normalise(&f),
+        }
+    }
+
+    /// g̃(θ): the normalised joint descriptor [R, 72] (or [R, 74] with
+    /// [`ModelConfig::tool_yaw_harmonics`]: cos 4ψ, sin 4ψ appended, ψ the yaw of the last
+    /// joint frame's x axis, g entries 60 and 61; the shipped URDF's tool frame {H} has that
+    /// frame's axes).
+    pub fn joint_features(&self, g: &Tensor) -> Tensor {
+        if !self.tool_yaw_harmonics {
+            return l2_normalise(g);
+        }
+        let (c, s) = (g.narrow(1, 60, 1), g.narrow(1, 61, 1));
+        let r2 = (c.square() + s.square()).clamp_min(1e-12);
+        // (c + i s)⁴ / r⁴ = e^{4iψ}: from e^{2iψ} = (c² − s² + 2i cs) / r².
+        let (c2, s2) = ((c.square() - s.square()) / &r2, &c * &s * 2.0 / &r2);
+        let c4 = c2.square() - s2.square();
+        let s4 = &c2 * &s2 * 2.0;
+        l2_normalise(&Tensor::cat(&[g.shallow_clone(), c4, s4], 1))
     }
 
     /// h_ψ(f̃, g̃) of eq. (6): normalised features [R, F] and raw g(θ) [R, 72] → [R, 7].
     pub fn head(&self, features: &Tensor, g: &Tensor) -> Tensor {
-        let hidden = Tensor::cat(&[features.shallow_clone(), l2_normalise(g)], 1)
+        let hidden = Tensor::cat(&[features.shallow_clone(), self.joint_features(g)], 1)
             .apply(&self.fc1)
             .relu()
             .apply(&self.fc2)
@@ -171,7 +254,9 @@ impl ClfNet {
         let f_dim = self.feature_dim;
         let w = &self.fc1.ws;
         let from_image = features.matmul(&w.narrow(1, 0, f_dim).tr());
-        let mut from_joints = l2_normalise(g).matmul(&w.narrow(1, f_dim, w.size()[1] - f_dim).tr());
+        let mut from_joints = self
+            .joint_features(g)
+            .matmul(&w.narrow(1, f_dim, w.size()[1] - f_dim).tr());
         if let Some(b) = &self.fc1.bs {
             from_joints += b;
         }

@@ -53,17 +53,27 @@ pub fn stage_channels(width: f64) -> [i64; 4] {
     [64, 128, 256, 512].map(|c| ((c as f64 * width).round() as i64).max(1))
 }
 
-/// The ResNet18 trunk: [B, 3, N, N] float → [B, 512·width] features (after global average
-/// pooling).
-pub fn resnet18_trunk(p: &nn::Path, width: f64) -> FuncT<'static> {
+/// The ResNet18 trunk: [B, 3, N, N] float → [B, 512·width·grid²] features: the last stage's
+/// map average-pooled onto a grid × grid grid and flattened. grid = 1 is the paper's (and
+/// torchvision's) global average pooling; a larger grid keeps where in the image a feature
+/// fired, which global pooling leaves the network to encode in its channels. With `coords`,
+/// two channels holding each pixel's x and y in [−1, 1] join the image before `conv1`
+/// (CoordConv, Liu et al. 2018): every filter can then respond to where it is, so even
+/// globally pooled features say where the cube is.
+pub fn resnet18_trunk(p: &nn::Path, width: f64, grid: i64, coords: bool) -> FuncT<'static> {
     let [c1, c2, c3, c4] = stage_channels(width);
-    let conv1 = conv2d(p / "conv1", 3, c1, 7, 3, 2);
+    let conv1 = conv2d(p / "conv1", if coords { 5 } else { 3 }, c1, 7, 3, 2);
     let bn1 = nn::batch_norm2d(p / "bn1", c1, Default::default());
     let layer1 = basic_layer(p / "layer1", c1, c1, 1);
     let layer2 = basic_layer(p / "layer2", c1, c2, 2);
     let layer3 = basic_layer(p / "layer3", c2, c3, 2);
     let layer4 = basic_layer(p / "layer4", c3, c4, 2);
     nn::func_t(move |xs, train| {
+        let xs = if coords {
+            with_coordinates(xs)
+        } else {
+            xs.shallow_clone()
+        };
         xs.apply(&conv1)
             .apply_t(&bn1, train)
             .relu()
@@ -72,7 +82,20 @@ pub fn resnet18_trunk(p: &nn::Path, width: f64) -> FuncT<'static> {
             .apply_t(&layer2, train)
             .apply_t(&layer3, train)
             .apply_t(&layer4, train)
-            .adaptive_avg_pool2d([1, 1])
-            .flat_view()
+            .adaptive_avg_pool2d([grid, grid])
+            .flatten(1, -1)
     })
+}
+
+/// [B, C, H, W] → [B, C + 2, H, W]: the pixel's x (column) and y (row) in [−1, 1] appended.
+fn with_coordinates(xs: &tch::Tensor) -> tch::Tensor {
+    let (b, h, w) = (xs.size()[0], xs.size()[2], xs.size()[3]);
+    let opts = (xs.kind(), xs.device());
+    let x = tch::Tensor::linspace(-1.0, 1.0, w, opts)
+        .view([1, 1, 1, w])
+        .expand([b, 1, h, w], false);
+    let y = tch::Tensor::linspace(-1.0, 1.0, h, opts)
+        .view([1, 1, h, 1])
+        .expand([b, 1, h, w], false);
+    tch::Tensor::cat(&[xs.shallow_clone(), x, y], 1)
 }

@@ -21,6 +21,10 @@ pub struct LossConfig {
     /// Regress V̂ on V_η (the function whose exact gradient the ∂V labels are; consistent
     /// with the Siamese constraint) or on the unweighted V of eq. (2).
     pub value_target: ValueTarget,
+    /// Weight of the auxiliary head's mean squared error (models with
+    /// [`crate::net::ModelConfig::aux_head`]); added to L of eq. (10) in training only.
+    #[serde(default)]
+    pub aux_weight: f64,
 }
 
 /// Which value label V̂ learns.
@@ -57,6 +61,30 @@ pub struct OptimConfig {
     /// Linear warm-up from 0 to `lr` over this many epochs (fractions allowed; 0 = none).
     #[serde(default)]
     pub warmup_epochs: f64,
+}
+
+/// Sets `a.b.c = value` in a TOML table from "a.b.c=value".
+fn apply_override(table: &mut toml::Table, text: &str) -> std::result::Result<(), String> {
+    let (key, value) = text
+        .split_once('=')
+        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
+    let value: toml::Value = format!("v = {}", value.trim())
+        .parse::<toml::Table>()
+        .map_err(|e| format!("the value is not TOML: {}", e.to_string().trim_end()))?
+        .remove("v")
+        .expect("parsed v");
+    let path: Vec<&str> = key.trim().split('.').collect();
+    let (last, sections) = path.split_last().expect("split gives one part");
+    let mut t = table;
+    for s in sections {
+        t = t
+            .entry(s.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+            .as_table_mut()
+            .ok_or_else(|| format!("{s} is not a section"))?;
+    }
+    t.insert(last.to_string(), value);
+    Ok(())
 }
 
 /// Learning-rate schedules.
@@ -103,9 +131,25 @@ pub struct TrainConfig {
 
 impl TrainConfig {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
+        Self::from_file_with(path, &[])
+    }
+
+    /// Reads a config with `KEY=VALUE` overrides applied first (`clf train --set`): KEY is a
+    /// dotted path such as `model.coord_channels` or `train.epochs`, VALUE a TOML value
+    /// (`true`, `0.9`, `"cosine"`, `[1024, 512]`). An override of a key the config format does
+    /// not have is refused like one in the file.
+    pub fn from_file_with(path: impl AsRef<Path>, overrides: &[String]) -> Result<Self> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let cfg: TrainConfig = crate::io::parse_toml(&text, path)?;
+        let mut table: toml::Table = crate::io::parse_toml(&text, path)?;
+        for o in overrides {
+            apply_override(&mut table, o).map_err(|message| Error::InvalidFile {
+                path: path.to_path_buf(),
+                field: format!("--set {o}"),
+                message,
+            })?;
+        }
+        let cfg: TrainConfig = crate::io::parse_toml(&table.to_string(), path)?;
         cfg.validate(path)?;
         Ok(cfg)
     }
@@ -120,6 +164,12 @@ impl TrainConfig {
             return Err(bad(
                 "model.width",
                 format!("{} is not in (0, 4]", self.model.width),
+            ));
+        }
+        if !(1..=8).contains(&self.model.pool_grid) {
+            return Err(bad(
+                "model.pool_grid",
+                format!("{} is not in 1..=8", self.model.pool_grid),
             ));
         }
         if self.model.hidden.iter().any(|&h| h <= 0) {
@@ -162,6 +212,7 @@ impl TrainConfig {
             ("loss.beta", l.beta),
             ("loss.gamma_global", l.gamma_global),
             ("loss.gamma_local", l.gamma_local),
+            ("loss.aux_weight", l.aux_weight),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(bad(f, format!("{v} must be a non-negative number")));
@@ -171,6 +222,12 @@ impl TrainConfig {
             return Err(bad(
                 "loss.delta_theta",
                 format!("{} rad is not in (0, 1)", l.delta_theta),
+            ));
+        }
+        if (l.aux_weight > 0.0) != self.model.aux_head {
+            return Err(bad(
+                "loss.aux_weight",
+                "a positive aux_weight and model.aux_head = true go together".into(),
             ));
         }
         let a = &self.augment;

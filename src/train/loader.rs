@@ -14,8 +14,39 @@ use crate::net::siamese_descriptors;
 use crate::robot::Chain;
 use crate::Result;
 
-/// A sample waiting for its batch: image, θ, value target, ∂V target.
-type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6]);
+/// A sample waiting for its batch: image, θ, value target, ∂V target, the goal cube's
+/// (x, y, yaw) in the base frame.
+type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6], [f32; 3]);
+
+/// What the auxiliary head of [`crate::net::ModelConfig::aux_head`] regresses, from the
+/// sample's θ and the cube of its nearest goal: the cube's offset from the tool in the base
+/// frame's x and y (in units of [`AUX_POSITION_UNIT`]), and cos 4ψ, sin 4ψ of the cube's own
+/// yaw ψ in the base frame (4-fold: a cube turned by 90° looks the same).
+///
+/// Why these: V_η near a cube is dominated by the yaw between cube and tool, a product of
+/// what the image shows (the cube's yaw) and what θ gives (the tool's): neither alone says
+/// anything about it, so the gradient of eq. (8) gives the trunk no signal until the head
+/// has learnt the product — the plateau of the first epochs. Each of these targets is a
+/// function of the image alone (the camera is fixed in the base frame; the local view is
+/// centred on the tool), so it teaches the trunk to see the cube from the first step. None
+/// of it reaches the controller.
+pub const AUX_TARGETS: [&str; 4] = ["dx", "dy", "cos4yaw", "sin4yaw"];
+
+/// The unit of the auxiliary position targets (m).
+pub const AUX_POSITION_UNIT: f64 = 0.1;
+
+/// The auxiliary targets of one sample (see [`AUX_TARGETS`]).
+pub fn aux_targets(chain: &Chain, theta: &[f32; 6], cube: [f32; 3]) -> [f32; 4] {
+    let tool = chain.tool_in_base(&crate::robot::JointAngles::from(theta.map(f64::from)));
+    let p = tool.translation.vector;
+    let yaw4 = 4.0 * f64::from(cube[2]);
+    [
+        ((f64::from(cube[0]) - p.x) / AUX_POSITION_UNIT) as f32,
+        ((f64::from(cube[1]) - p.y) / AUX_POSITION_UNIT) as f32,
+        yaw4.cos() as f32,
+        yaw4.sin() as f32,
+    ]
+}
 
 /// One batch, ready for the network.
 pub struct Batch {
@@ -27,6 +58,8 @@ pub struct Batch {
     pub gradient: Tensor,
     /// [7B, 72] joint descriptors (θ, then θ + Δθ e_i).
     pub g7: Tensor,
+    /// [B, 4] auxiliary targets ([`AUX_TARGETS`]).
+    pub aux: Tensor,
 }
 
 /// Which samples a pass reads.
@@ -121,9 +154,10 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
         }
         let b = pending.len() as i64;
         let mut images = Vec::with_capacity(pending.len() * px);
-        let (mut thetas, mut v, mut dv) = (Vec::new(), Vec::new(), Vec::new());
-        for (img, t, val, g) in pending.drain(..) {
+        let (mut thetas, mut v, mut dv, mut aux) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (img, t, val, g, cube) in pending.drain(..) {
             images.extend_from_slice(&img);
+            aux.extend(aux_targets(&spec.chain, &t, cube));
             thetas.push(t);
             v.push(val);
             dv.extend_from_slice(&g);
@@ -134,6 +168,7 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
             thetas,
             value: Tensor::from_slice(&v),
             gradient: Tensor::from_slice(&dv).view([b, 6]),
+            aux: Tensor::from_slice(&aux).view([b, 4]),
         };
         emit(Ok(batch))
     };
@@ -185,7 +220,13 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
             } else {
                 d.value[i]
             };
-            pending.push((image, d.theta(i), value, d.gradient(i)));
+            // The goal's cube (slots of absent cubes are skipped, as in the labels).
+            let cube = d
+                .cubes(i)
+                .get(d.cube[i].max(0) as usize)
+                .copied()
+                .unwrap_or([0.0; 3]);
+            pending.push((image, d.theta(i), value, d.gradient(i), cube));
             if pending.len() == spec.batch_size && !flush(&mut pending, &mut emit) {
                 return None;
             }

@@ -510,7 +510,14 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
                 &weights,
                 true,
             );
-            let loss = parts.total.double_value(&[]);
+            let total = match net.aux(&parts.features) {
+                Some(aux) if cfg.loss.aux_weight > 0.0 => {
+                    let target = b.aux.to_device(device);
+                    &parts.total + (aux - target).square().mean(Kind::Float) * cfg.loss.aux_weight
+                }
+                _ => parts.total.shallow_clone(),
+            };
+            let loss = total.double_value(&[]);
             if !loss.is_finite() {
                 return Err(Error::InvalidFile {
                     path: opts.out.clone(),
@@ -519,7 +526,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
                 });
             }
             adam.zero_grad();
-            parts.total.backward();
+            total.backward();
             // The schedule's rate, times what the plateau rule has taken off so far.
             adam.lr = cfg.train.lr_at(adam.step + 1, steps_per_epoch) * state.lr / cfg.train.lr;
             adam.step();

@@ -1,0 +1,57 @@
+"""Can a plain CNN see the goal cube's 4-fold yaw (cos 4ψ, sin 4ψ) in a clf dataset's views?
+The 5-layer CNN of shared/probes/cnn_probe.py at half the dataset's resolution, trained on
+the yaw alone; NORM is "plain", "l2" (features L2-normalised before the head, as clf's f̃)
+or "bnl2" (batch norm, then L2). Prints the held-out MSE every 100 steps (a constant
+predictor scores 0.5).
+
+Usage: python probe_cube_yaw.py DATASET_DIR SHARDS EPOCHS NORM   (numpy, torch, safetensors)"""
+import glob, sys, time
+import numpy as np, torch, torch.nn as nn
+from safetensors.numpy import load_file
+
+torch.set_num_threads(1); torch.manual_seed(0)
+files = sorted(glob.glob(sys.argv[1] + "/shard-*.safetensors"))[:int(sys.argv[2])]
+epochs, norm = int(sys.argv[3]), sys.argv[4]
+I, Y, sc = [], [], []
+for f in files:
+    d = load_file(f)
+    n, s = d["images"].shape[:2]
+    c = d["cubes"][np.arange(n), d["cube"]]
+    I.append(d["images"].astype(np.float32).reshape(n, s // 2, 2, s // 2, 2, 3).mean((2, 4)).astype(np.uint8))
+    Y.append(np.stack([np.cos(4 * c[:, 2]), np.sin(4 * c[:, 2])], 1)); sc.append(d["scene_index"])
+I, Y, sc = map(np.concatenate, (I, Y, sc))
+ev = (sc * 2654435761 % 10) == 0
+X = torch.tensor(I).permute(0, 3, 1, 2).contiguous()
+Y = torch.tensor(Y, dtype=torch.float32)
+
+
+class L2(nn.Module):
+    def forward(self, x):
+        return x / x.norm(dim=1, keepdim=True).clamp_min(1e-12)
+
+
+def block(i, o):
+    return nn.Sequential(nn.Conv2d(i, o, 3, padding=1, bias=False), nn.BatchNorm2d(o), nn.ReLU())
+
+
+mid = {"plain": [], "l2": [L2()], "bnl2": [nn.BatchNorm1d(128), L2()]}[norm]
+net = nn.Sequential(block(3, 32), nn.MaxPool2d(2), block(32, 64), nn.MaxPool2d(2), block(64, 96),
+                    nn.MaxPool2d(2), block(96, 128), nn.MaxPool2d(2), block(128, 128),
+                    nn.AdaptiveAvgPool2d(1), nn.Flatten(), *mid, nn.Linear(128, 256), nn.ReLU(),
+                    nn.Linear(256, 2))
+opt = torch.optim.Adam(net.parameters(), 1e-3)
+idx = np.where(~ev)[0]
+e = torch.tensor(np.where(ev)[0])
+t0, step = time.time(), 0
+for ep in range(epochs):
+    np.random.shuffle(idx)
+    for i in range(0, len(idx), 64):
+        net.train()
+        j = torch.tensor(idx[i:i + 64])
+        loss = (net(X[j].float() / 255 - 0.5) - Y[j]).pow(2).mean()
+        opt.zero_grad(); loss.backward(); opt.step(); step += 1
+        if step % 100 == 0:
+            net.eval()
+            with torch.no_grad():
+                P = net(X[e].float() / 255 - 0.5)
+            print(f"{norm} step {step}: held-out MSE {(P - Y[e]).pow(2).mean():.3f} ({time.time() - t0:.0f} s)", flush=True)
