@@ -202,6 +202,11 @@ enum Command {
         /// Table II: worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Table II: ζ, ρ and the convergence value of each network pair: `auto` (the
+        /// calibrated `<local>.thresholds.json` of `clf thresholds` when there is one, else
+        /// the servo config's), `config`, or a thresholds file.
+        #[arg(long, default_value = "auto")]
+        thresholds: String,
         /// Where to write table1.{json,md} / table2.{json,md,png} and failures/.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -248,6 +253,11 @@ enum Command {
         /// Start from a random pose above the workspace instead of the scene's start_theta.
         #[arg(long)]
         random_start: bool,
+        /// ζ, ρ and the convergence value for the networks: `auto` (the calibrated
+        /// `<local>.thresholds.json` of `clf thresholds` when there is one, else the config's),
+        /// `config`, or a thresholds file.
+        #[arg(long, default_value = "auto")]
+        thresholds: String,
         /// Servo settings (default: built in, as configs/servo.toml).
         #[arg(long)]
         config: Option<PathBuf>,
@@ -290,6 +300,34 @@ enum Command {
         /// Where to write the calibration.
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Measure ζ, ρ and the convergence value of a network pair on validation episodes
+    /// (never Table II's seed) and write them beside the local checkpoint
+    /// (`<local>.thresholds.json`), where `clf servo` and `clf eval --table2` find them.
+    Thresholds {
+        /// The global and local checkpoints.
+        #[arg(long)]
+        global: PathBuf,
+        #[arg(long)]
+        local: PathBuf,
+        /// Validation episodes (Table II's kind of trial: 1-3 cubes, day and night alternating).
+        #[arg(long, default_value_t = 30)]
+        episodes: usize,
+        /// Seed of the validation episodes (2019, Table II's, is refused).
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Control period of the exact-cLf descent the states are taken from (s).
+        #[arg(long, default_value_t = 1.0 / 35.0)]
+        period: f64,
+        /// Query the networks at every this-many-th state.
+        #[arg(long, default_value_t = 2)]
+        stride: usize,
+        /// True V_η below this counts as "at the goal".
+        #[arg(long, default_value_t = 0.02)]
+        goal_band: f64,
+        /// Where to write (default: beside the local checkpoint).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Copy a checkpoint (weights + JSON) for shipping, optionally as f16 (`--half`).
     Export {
@@ -786,6 +824,7 @@ fn run(cli: Cli) -> Result<()> {
             period,
             config,
             threads,
+            thresholds,
             out,
         } => {
             anyhow::ensure!(table1 || table2, "choose a table: --table1 and/or --table2");
@@ -835,8 +874,12 @@ fn run(cli: Cli) -> Result<()> {
                         std::thread::available_parallelism().map_or(1, |n| n.get())
                     }),
                     progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                    thresholds: threshold_choice(&thresholds),
                 };
                 let t = clf::eval::table2(&opts)?;
+                for (method, line) in &t.thresholds {
+                    eprintln!("{method}: {line}");
+                }
                 println!("{}", clf::eval::table2_markdown(&t));
                 eprintln!(
                     "wrote {}/table2.json, table2.md, table2.png ({:.0} s)",
@@ -858,6 +901,7 @@ fn run(cli: Cli) -> Result<()> {
             scene,
             scene_seed,
             random_start,
+            thresholds,
             config,
             sim_config,
             period,
@@ -891,6 +935,16 @@ fn run(cli: Cli) -> Result<()> {
                     local: local.context("--policy network needs --local CHECKPOINT")?,
                 },
             };
+            if let clf::servo::PolicyChoice::Network { global, local } = &policy {
+                let (c, line) = clf::servo::resolve_thresholds(
+                    &threshold_choice(&thresholds),
+                    &cfg,
+                    global,
+                    local,
+                )?;
+                eprintln!("clf servo: {line}");
+                cfg = c;
+            }
             let scene = match (scene, scene_seed) {
                 (Some(p), _) => clf::servo::SceneChoice::File(p),
                 (None, Some(s)) => clf::servo::SceneChoice::Seed(s),
@@ -942,6 +996,42 @@ fn run(cli: Cli) -> Result<()> {
                     .unwrap_or_default()
             );
             anyhow::ensure!(!s.error, "{}", s.reason);
+        }
+        Command::Thresholds {
+            global,
+            local,
+            episodes,
+            seed,
+            period,
+            stride,
+            goal_band,
+            out,
+        } => {
+            anyhow::ensure!(episodes >= 3, "--episodes {episodes}: at least 3");
+            anyhow::ensure!(
+                period > 0.0 && goal_band > 0.0,
+                "--period and --goal-band must be positive"
+            );
+            let opts = clf::eval::CalibrateOptions {
+                global,
+                local: local.clone(),
+                episodes,
+                seed,
+                sim: clf::render::SimConfig::default(),
+                period,
+                stride,
+                goal_band,
+                progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            };
+            let t = clf::eval::calibrate_thresholds(&opts)?;
+            let path = out.unwrap_or_else(|| clf::servo::thresholds_path(&local));
+            let json = serde_json::to_string_pretty(&t)?;
+            clf::io::write_atomic(&path, json.as_bytes())?;
+            for w in &t.warnings {
+                eprintln!("warning: {w}");
+            }
+            println!("{json}");
+            eprintln!("wrote {}", path.display());
         }
         Command::Export {
             checkpoint,
@@ -1104,6 +1194,15 @@ fn calibrate(
         "out": out,
     }));
     Ok(())
+}
+
+/// `--thresholds auto|config|FILE`.
+fn threshold_choice(arg: &str) -> clf::servo::ThresholdChoice {
+    match arg {
+        "auto" => clf::servo::ThresholdChoice::Auto,
+        "config" => clf::servo::ThresholdChoice::Config,
+        file => clf::servo::ThresholdChoice::File(PathBuf::from(file)),
+    }
 }
 
 fn load_sim(sim: &Option<PathBuf>) -> Result<clf::render::SimConfig> {

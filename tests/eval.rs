@@ -93,6 +93,7 @@ fn the_oracle_grasps_every_trial_of_a_shortened_protocol() {
         out: dir.path().to_path_buf(),
         threads: 2,
         progress: false,
+        thresholds: clf::servo::ThresholdChoice::Config,
     };
     let t = table2(&opts).unwrap();
     let names: Vec<(&str, &str)> = t
@@ -146,6 +147,7 @@ fn table2_refuses_a_bad_protocol_and_missing_checkpoints() {
         out: dir.path().to_path_buf(),
         threads: 1,
         progress: false,
+        thresholds: clf::servo::ThresholdChoice::Config,
     };
     let e = table2(&base).unwrap_err().to_string();
     assert!(e.contains("period"), "{e}");
@@ -182,6 +184,7 @@ fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
         out: out.clone(),
         threads: 2,
         progress: false,
+        thresholds: clf::servo::ThresholdChoice::Config,
     })
     .unwrap();
     let names: Vec<&str> = t.methods.iter().map(|m| m.method.as_str()).collect();

@@ -4,6 +4,7 @@
 mod stats;
 mod table1;
 mod table2;
+mod thresholds;
 
 pub use stats::{binomial_sd, mean_sd, welch_t_test, TTest};
 pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
@@ -11,3 +12,4 @@ pub use table2::{
     table2, table2_figure, table2_markdown, trial_setup, Comparison, MethodResult, PoseErrorStats,
     Table2, Table2Options, TrialResult, TrialSpec,
 };
+pub use thresholds::{calibrate_thresholds, cube_in_local_crop, CalibrateOptions, TABLE2_SEED};

@@ -22,8 +22,8 @@ use crate::render::{
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{CubeSpec, Lighting, SceneSpec};
 use crate::servo::{
-    random_start, run_episode, write_episode, EpisodeSetup, NetworkPolicy, OraclePolicy, Outcome,
-    ServoConfig, ServoPolicy,
+    random_start, resolve_thresholds, run_episode, write_episode, EpisodeSetup, NetworkPolicy,
+    OraclePolicy, Outcome, ServoConfig, ServoPolicy, ThresholdChoice,
 };
 use crate::{Error, Result};
 
@@ -46,6 +46,9 @@ pub struct Table2Options {
     /// Worker threads (trials run in parallel; libtorch gets one thread each).
     pub threads: usize,
     pub progress: bool,
+    /// Where each network pair's ζ, ρ and convergence value come from (the oracle always
+    /// uses `config`'s).
+    pub thresholds: ThresholdChoice,
 }
 
 /// One trial's scene and start.
@@ -211,6 +214,8 @@ pub struct Table2 {
     pub methods: Vec<MethodResult>,
     pub t_tests: Vec<Comparison>,
     pub models: Vec<(String, String, String)>,
+    /// Per method: where its thresholds came from, and their values.
+    pub thresholds: Vec<(String, String)>,
     pub wall_time_s: f64,
 }
 
@@ -243,11 +248,16 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
     }
     let model = RobotModel::ur5();
     let mut methods: Vec<(String, MethodKind)> = Vec::new();
+    let mut configs: Vec<ServoConfig> = Vec::new();
+    let mut thresholds = Vec::new();
     let mut models = Vec::new();
     for (name, pair) in [("Siam.", &opts.siamese), ("Vanilla", &opts.vanilla)] {
         if let Some((g, l)) = pair {
             // Fail early, before any trial runs.
             NetworkPolicy::load(g, l, &model, &opts.sim, None)?;
+            let (cfg, line) = resolve_thresholds(&opts.thresholds, &opts.config, g, l)?;
+            configs.push(cfg);
+            thresholds.push((name.to_string(), line));
             methods.push((name.into(), MethodKind::Network(g.clone(), l.clone())));
             models.push((
                 name.into(),
@@ -257,6 +267,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         }
     }
     methods.push(("Oracle".into(), MethodKind::Oracle));
+    configs.push(opts.config.clone());
     let specs: Vec<TrialSpec> = (0..opts.trials)
         .map(|k| trial_setup(&model, &opts.sim, opts.seed, k, opts.trials))
         .collect::<Result<_>>()?;
@@ -318,7 +329,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
                         run_trial(
                             &specs[k],
                             lighting,
-                            &methods[m].0,
+                            (&methods[m].0, &configs[m]),
                             policy.as_mut(),
                             &model,
                             &renderer,
@@ -399,6 +410,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         methods: rows,
         t_tests,
         models,
+        thresholds,
         wall_time_s: wall0.elapsed().as_secs_f64(),
     };
     let json = serde_json::to_string_pretty(&table).expect("table serialises");
@@ -423,7 +435,7 @@ fn lighting_name(l: Lighting) -> &'static str {
 fn run_trial(
     spec: &TrialSpec,
     lighting: Lighting,
-    method: &str,
+    (method, config): (&str, &ServoConfig),
     policy: &mut dyn ServoPolicy,
     model: &RobotModel,
     renderer: &SceneRenderer,
@@ -439,7 +451,7 @@ fn run_trial(
         scene: &scene,
         start: spec.start,
         appearance,
-        config: &opts.config,
+        config,
     };
     let ep = run_episode(&setup, policy, &mut ())?;
     let s = &ep.summary;
@@ -453,15 +465,7 @@ fn run_trial(
             },
             scene.to_toml_string().as_bytes(),
         )?;
-        write_episode(
-            &dir,
-            &ep,
-            &scene,
-            renderer,
-            &appearance,
-            &opts.config,
-            false,
-        )?;
+        write_episode(&dir, &ep, &scene, renderer, &appearance, config, false)?;
     }
     Ok(TrialResult {
         trial: spec.index,

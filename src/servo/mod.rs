@@ -13,6 +13,7 @@ mod output;
 mod policy;
 mod robot_loop;
 mod session;
+mod thresholds;
 
 pub use config::{
     AutoPeriod, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig, OutputConfig, Period,
@@ -30,3 +31,7 @@ pub use output::{
 pub use policy::{command, NetworkPolicy, Observation, OraclePolicy, PolicyTiming, ServoPolicy};
 pub use robot_loop::{limit_acceleration, run_robot, RobotRun};
 pub use session::{random_start, run_servo, PolicyChoice, SceneChoice, ServoOptions};
+pub use thresholds::{
+    file_sha256, resolve_thresholds, thresholds_path, CheckpointRef, Quantiles, ThresholdChoice,
+    ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
+};

@@ -1,0 +1,224 @@
+//! `clf thresholds`: ζ, ρ and the convergence value of a trained network pair, measured on
+//! validation episodes ([`crate::servo::Thresholds`] holds the result and the evidence).
+//!
+//! The episodes are Table II's kind of trial (1–3 cubes, random starts above the workspace,
+//! day and night alternating) from a seed that is not Table II's. Along the exact-cLf
+//! descent from each start (the path a good policy takes, through the region where the hot
+//! swap and the convergence test act) both networks are queried on their rendered views, and
+//! each state is labelled with the true V_η and whether the goal cube lies wholly inside the
+//! local crop. Then:
+//! - ζ lies halfway between the global network's V̂ at the goal (q95; the swap must fire) and
+//!   its V̂ while the cube is outside the local crop (q05; the local network must see the cube);
+//! - ρ = max(q95 of the local V̂ after a hand-over with the cube in the crop − ζ, 0.02), so the
+//!   local network keeps control while it sees the cube;
+//! - the convergence value is the q95 of the local V̂ at the goal: a bound it actually reaches.
+
+use std::path::PathBuf;
+
+use crate::clf::{descend, grasp_goals, ClfParams, Cube, DescentOptions};
+use crate::render::{Appearance, SceneRenderer, SimConfig};
+use crate::robot::{JointAngles, RobotModel};
+use crate::scene::Lighting;
+use crate::servo::{
+    file_sha256, CheckpointRef, GripperGeometry, Network, NetworkPolicy, Observation, Quantiles,
+    ServoPolicy, ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
+};
+use crate::train::{meta_path, CheckpointMeta};
+use crate::{Error, Result};
+
+use super::table2::trial_setup;
+
+/// Table II's seed: never used for calibration.
+pub const TABLE2_SEED: u64 = 2019;
+
+/// What to calibrate on.
+#[derive(Debug, Clone)]
+pub struct CalibrateOptions {
+    pub global: PathBuf,
+    pub local: PathBuf,
+    pub episodes: usize,
+    pub seed: u64,
+    pub sim: SimConfig,
+    /// Control period of the descent (s).
+    pub period: f64,
+    /// Query the networks every `stride`-th state of the descent.
+    pub stride: usize,
+    /// True V_η below this is "at the goal".
+    pub goal_band: f64,
+    pub progress: bool,
+}
+
+/// One queried state.
+struct State {
+    value: f64,
+    global: f64,
+    local: f64,
+    in_crop: bool,
+}
+
+/// Runs the validation episodes and derives the thresholds.
+pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
+    if opts.seed == TABLE2_SEED {
+        return Err(Error::InvalidFile {
+            path: "thresholds".into(),
+            field: "--seed".into(),
+            message: format!("{TABLE2_SEED} is Table II's seed; calibrate on another"),
+        });
+    }
+    let model = RobotModel::ur5();
+    let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?;
+    let mut policy = NetworkPolicy::load(&opts.global, &opts.local, &model, &opts.sim, None)?;
+    let opening = GripperGeometry::from_model(&model)?.max_opening;
+    let params = ClfParams::default();
+    let descent = DescentOptions {
+        dt: opts.period,
+        max_steps: (12.0 / opts.period) as usize,
+        value_tolerance: 1e-5,
+        clamp_velocity: true,
+    };
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(opts.episodes as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "thresholds [{elapsed_precise}] {wide_bar} {pos}/{len} episodes  ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    let mut states = Vec::new();
+    for k in 0..opts.episodes {
+        let spec = trial_setup(&model, &opts.sim, opts.seed, k, opts.episodes)?;
+        let lighting = if k % 2 == 0 {
+            Lighting::Day
+        } else {
+            Lighting::Night
+        };
+        let appearance = Appearance::preset_seeded(lighting, opts.seed ^ ((k as u64) << 8));
+        let cubes = spec.scene.cubes_with_edge(opts.sim.world.cube_edge);
+        let goals = grasp_goals(&cubes, true);
+        let path = descend(&model.chain, &goals, &params, &spec.start, &descent);
+        for step in path.iter().step_by(opts.stride.max(1)) {
+            let obs = Observation {
+                t: step.t,
+                theta: &step.theta,
+                cubes: &cubes,
+                appearance: &appearance,
+                gripper_opening: opening,
+                frame: None,
+            };
+            let global = policy.estimate(Network::Global, &obs)?.value;
+            let local = policy.estimate(Network::Local, &obs)?.value;
+            let cube = &cubes[goals[step.goal].cube];
+            states.push(State {
+                value: step.value_weighted,
+                global,
+                local,
+                in_crop: cube_in_local_crop(&renderer, &step.theta, cube),
+            });
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    derive(opts, &states)
+}
+
+/// Whether all 8 corners of the cube project inside the local crop of θ (nominal camera).
+pub fn cube_in_local_crop(renderer: &SceneRenderer, theta: &JointAngles, cube: &Cube) -> bool {
+    let Some(o) = renderer.local_crop_origin(theta) else {
+        return false;
+    };
+    let side = renderer.config.views.local_crop as f64;
+    let (c, s) = (cube.yaw.cos(), cube.yaw.sin());
+    let h = 0.5 * cube.edge;
+    [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
+        .iter()
+        .flat_map(|&(a, b)| [0.0, cube.edge].map(move |z| (a, b, z)))
+        .all(|(a, b, z)| {
+            let (dx, dy) = (a * h, b * h);
+            let p = nalgebra::Point3::new(
+                cube.position_xy[0] + c * dx - s * dy,
+                cube.position_xy[1] + s * dx + c * dy,
+                z,
+            );
+            renderer.camera.project(&p).is_some_and(|uv| {
+                let (u, v) = (uv[0] - o[0] as f64, uv[1] - o[1] as f64);
+                (0.0..side).contains(&u) && (0.0..side).contains(&v)
+            })
+        })
+}
+
+fn checkpoint_ref(path: &std::path::Path) -> Result<CheckpointRef> {
+    let meta = CheckpointMeta::from_file(&meta_path(path))?;
+    Ok(CheckpointRef {
+        path: path.display().to_string(),
+        sha256: file_sha256(path)?,
+        view: format!("{:?}", meta.view).to_lowercase(),
+        input_size: meta.input_size,
+    })
+}
+
+/// The thresholds from the queried states (see the module doc).
+fn derive(opts: &CalibrateOptions, states: &[State]) -> Result<Thresholds> {
+    let pick = |f: &dyn Fn(&State) -> bool, v: &dyn Fn(&State) -> f64| {
+        Quantiles::of(&states.iter().filter(|s| f(s)).map(v).collect::<Vec<_>>())
+    };
+    let band = opts.goal_band;
+    let global_at_goal = pick(&|s| s.value < band, &|s| s.global);
+    let global_out = pick(&|s| !s.in_crop, &|s| s.global);
+    let local_at_goal = pick(&|s| s.value < band, &|s| s.local);
+    let local_out = pick(&|s| !s.in_crop, &|s| s.local);
+    if global_at_goal.samples == 0 || global_out.samples == 0 {
+        return Err(Error::InvalidFile {
+            path: opts.local.clone(),
+            field: "thresholds".into(),
+            message: format!(
+                "{} states at the goal and {} with the cube outside the crop: too few episodes",
+                global_at_goal.samples, global_out.samples
+            ),
+        });
+    }
+    let mut warnings = Vec::new();
+    let (floor, exit) = (global_at_goal.q95, global_out.q05);
+    if floor >= exit {
+        warnings.push(format!(
+            "the global V̂ at the goal (q95 {floor:.3}) is not below its V̂ with the cube outside the local crop (q05 {exit:.3}): no ζ separates them; ζ is their midpoint"
+        ));
+    }
+    let zeta = 0.5 * (floor + exit);
+    let local_after = pick(&|s| s.in_crop && s.global < zeta, &|s| s.local);
+    let rho = if local_after.samples > 0 {
+        (local_after.q95 - zeta).max(0.02)
+    } else {
+        warnings.push("no state with the cube in the crop after a hand-over".into());
+        0.02
+    };
+    if local_out.samples > 0 && zeta + rho > local_out.q05 {
+        warnings.push(format!(
+            "ζ + ρ = {:.3} is above the local V̂ with the cube outside the crop (q05 {:.3}): the local network may keep control of a cube it does not see",
+            zeta + rho,
+            local_out.q05
+        ));
+    }
+    Ok(Thresholds {
+        format: THRESHOLDS_FORMAT.into(),
+        global: checkpoint_ref(&opts.global)?,
+        local: checkpoint_ref(&opts.local)?,
+        seed: opts.seed,
+        episodes: opts.episodes,
+        states: states.len(),
+        zeta,
+        rho,
+        converge_value: local_at_goal.q95,
+        evidence: ThresholdEvidence {
+            goal_band: band,
+            global_at_goal,
+            global_cube_outside_crop: global_out,
+            local_after_handover: local_after,
+            local_cube_outside_crop: local_out,
+            local_at_goal,
+        },
+        warnings,
+    })
+}

@@ -1,0 +1,240 @@
+//! Hot-swap and convergence thresholds measured for one pair of trained networks
+//! (`clf thresholds`, [`crate::eval::calibrate_thresholds`]), stored beside the local
+//! checkpoint and applied by `clf servo` and `clf eval --table2` whenever that pair runs.
+//!
+//! ζ and ρ (section III-D) and the convergence value are on the V̂ scale of the networks that
+//! produce V̂: an exact V̂ reaches 0 at the goal, a learned one floors where it cannot resolve
+//! what is left (the cube's yaw at the global network's resolution, say). Values chosen from
+//! geometry alone ([`super::HotSwapConfig::default`]) then never fire, so they are measured
+//! on validation episodes instead; the file records the numbers behind them.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::config::ServoConfig;
+use crate::train::{meta_path, CheckpointMeta};
+use crate::{Error, Result};
+
+/// Format tag of a thresholds file.
+pub const THRESHOLDS_FORMAT: &str = "clf-thresholds-1";
+
+/// A checkpoint the thresholds belong to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointRef {
+    /// As given when calibrating (informative; the hash identifies it).
+    pub path: String,
+    /// SHA-256 of the weights file.
+    pub sha256: String,
+    /// "global" or "local".
+    pub view: String,
+    pub input_size: usize,
+}
+
+/// Quantiles of a sample of V̂ values (the evidence behind a threshold).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Quantiles {
+    pub samples: usize,
+    pub q05: f64,
+    pub q50: f64,
+    pub q95: f64,
+}
+
+impl Quantiles {
+    /// Quantiles of `values` (linear interpolation between order statistics); NaN when empty.
+    pub fn of(values: &[f64]) -> Self {
+        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            let x = p * (v.len() - 1) as f64;
+            let (i, f) = (x.floor() as usize, x - x.floor());
+            v[i] + f * (v[(i + 1).min(v.len() - 1)] - v[i])
+        };
+        Quantiles {
+            samples: v.len(),
+            q05: q(0.05),
+            q50: q(0.5),
+            q95: q(0.95),
+        }
+    }
+}
+
+/// What the calibration measured (V_η scale).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ThresholdEvidence {
+    /// True V_η below this counts as "at the goal".
+    pub goal_band: f64,
+    /// Global V̂ at the goal: ζ must lie above its q95 for the hot swap to fire.
+    pub global_at_goal: Quantiles,
+    /// Global V̂ while the goal cube is not wholly inside the local crop: ζ must lie below
+    /// its q05, so the local network only takes over when it can see the cube.
+    pub global_cube_outside_crop: Quantiles,
+    /// Local V̂ with the cube inside the crop after a hand-over (global V̂ < ζ): ζ + ρ must
+    /// cover its q95, or the local network hands back while it sees the cube.
+    pub local_after_handover: Quantiles,
+    /// Local V̂ while the goal cube is not wholly inside the crop (informative: ζ + ρ above
+    /// its q05 lets the local network keep control of a cube it cannot see).
+    pub local_cube_outside_crop: Quantiles,
+    /// Local V̂ at the goal: the convergence value is its q95.
+    pub local_at_goal: Quantiles,
+}
+
+/// A thresholds file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Thresholds {
+    pub format: String,
+    pub global: CheckpointRef,
+    pub local: CheckpointRef,
+    /// Seed and number of the validation episodes (never Table II's seed, 2019).
+    pub seed: u64,
+    pub episodes: usize,
+    /// States the networks were queried at.
+    pub states: usize,
+    pub zeta: f64,
+    pub rho: f64,
+    pub converge_value: f64,
+    pub evidence: ThresholdEvidence,
+    /// What the calibration would have liked to hold and does not.
+    pub warnings: Vec<String>,
+}
+
+/// Where the thresholds of a pair live: beside the local checkpoint,
+/// `<local stem>.thresholds.json`.
+pub fn thresholds_path(local: &Path) -> PathBuf {
+    let stem = local
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "local".into());
+    local.with_file_name(format!("{stem}.thresholds.json"))
+}
+
+/// SHA-256 of a file (a checkpoint's weights).
+pub fn file_sha256(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(crate::dataset::sha256_hex(&bytes))
+}
+
+impl Thresholds {
+    /// Reads a thresholds file and checks that it belongs to these two checkpoints (by the
+    /// hashes of their weights); a file for other checkpoints is an error naming it.
+    pub fn for_checkpoints(path: &Path, global: &Path, local: &Path) -> Result<Self> {
+        let t: Thresholds = crate::io::read_tagged_json(
+            path,
+            "thresholds",
+            THRESHOLDS_FORMAT,
+            |t: &Thresholds| &t.format,
+        )?;
+        for (which, r, ckpt) in [("global", &t.global, global), ("local", &t.local, local)] {
+            let meta = CheckpointMeta::from_file(&meta_path(ckpt))?;
+            let view = format!("{:?}", meta.view).to_lowercase();
+            if view != r.view || meta.input_size != r.input_size {
+                return Err(Error::InvalidFile {
+                    path: path.to_path_buf(),
+                    field: format!("{which}.view/input_size"),
+                    message: format!(
+                        "calibrated for a {} network at {} px, but {} is a {view} network at {} px",
+                        r.view,
+                        r.input_size,
+                        ckpt.display(),
+                        meta.input_size
+                    ),
+                });
+            }
+            let h = file_sha256(ckpt)?;
+            if h != r.sha256 {
+                return Err(Error::InvalidFile {
+                    path: path.to_path_buf(),
+                    field: format!("{which}.sha256"),
+                    message: format!(
+                        "calibrated for {} (sha256 {}…), not for {} (sha256 {}…); rerun `clf thresholds` for these checkpoints",
+                        r.path,
+                        &r.sha256[..12.min(r.sha256.len())],
+                        ckpt.display(),
+                        &h[..12]
+                    ),
+                });
+            }
+        }
+        for (field, v) in [
+            ("zeta", t.zeta),
+            ("rho", t.rho),
+            ("converge_value", t.converge_value),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::InvalidFile {
+                    path: path.to_path_buf(),
+                    field: field.into(),
+                    message: format!("{v} is not a non-negative number"),
+                });
+            }
+        }
+        Ok(t)
+    }
+
+    /// The servo settings with these thresholds in place of ζ, ρ and the convergence value.
+    pub fn apply(&self, cfg: &ServoConfig) -> ServoConfig {
+        let mut c = cfg.clone();
+        c.hotswap.zeta = self.zeta;
+        c.hotswap.rho = self.rho;
+        c.termination.converge_value = self.converge_value;
+        c
+    }
+}
+
+/// Which thresholds a run of the networks (`global`, `local`) uses.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ThresholdChoice {
+    /// The calibrated file beside the local checkpoint when there is one, else the
+    /// configuration's values (with a notice).
+    Auto,
+    /// This file (must match the checkpoints).
+    File(PathBuf),
+    /// The configuration's values, calibrated file or not.
+    Config,
+}
+
+/// The servo settings a network pair runs with, and a line saying where ζ, ρ and the
+/// convergence value came from.
+pub fn resolve_thresholds(
+    choice: &ThresholdChoice,
+    cfg: &ServoConfig,
+    global: &Path,
+    local: &Path,
+) -> Result<(ServoConfig, String)> {
+    let from_config = |why: &str| {
+        format!(
+            "{why}: ζ = {}, ρ = {}, converge_value = {} from the servo config",
+            cfg.hotswap.zeta, cfg.hotswap.rho, cfg.termination.converge_value
+        )
+    };
+    let path = match choice {
+        ThresholdChoice::Config => return Ok((cfg.clone(), from_config("thresholds"))),
+        ThresholdChoice::File(p) => p.clone(),
+        ThresholdChoice::Auto => {
+            let p = thresholds_path(local);
+            if !p.exists() {
+                let why = format!(
+                    "no calibrated thresholds for {} (run `clf thresholds`; looked for {})",
+                    local.display(),
+                    p.display()
+                );
+                return Ok((cfg.clone(), from_config(&why)));
+            }
+            p
+        }
+    };
+    let t = Thresholds::for_checkpoints(&path, global, local)?;
+    let line = format!(
+        "calibrated thresholds {}: ζ = {:.3}, ρ = {:.3}, converge_value = {:.3} ({} validation episodes, seed {})",
+        path.display(),
+        t.zeta,
+        t.rho,
+        t.converge_value,
+        t.episodes,
+        t.seed
+    );
+    Ok((t.apply(cfg), line))
+}
