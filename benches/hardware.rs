@@ -105,7 +105,7 @@ fn benches(c: &mut Criterion) {
     let net = ModelConfig {
         width: 0.25,
         hidden: [2048, 1024],
-        standardised_outputs: false,
+        ..Default::default()
     };
     let policy = NetworkPolicy::untrained(&model, &net, 128, tch::Device::Cpu)
         .unwrap()

@@ -23,7 +23,7 @@ fn benches(c: &mut Criterion) {
             &ModelConfig {
                 width,
                 hidden: [2048, 1024],
-                standardised_outputs: false,
+                ..Default::default()
             },
             n,
             Device::Cpu,

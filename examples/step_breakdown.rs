@@ -13,6 +13,7 @@ fn main() {
     let model = ModelConfig {
         width: 0.25,
         hidden: [2048, 1024],
+        ..Default::default()
     };
     let vs = nn::VarStore::new(Device::Cpu);
     let net = ClfNet::new_seeded(&vs.root(), &model, 0);

@@ -189,12 +189,7 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
     let model = ModelConfig {
         width: 0.25,
         hidden: [2048, 1024],
-        standardised_outputs: false,
-        aux_head: false,
-        pool_grid: 1,
-        coord_channels: false,
-        feature_bn: false,
-        tool_yaw_harmonics: false,
+        ..Default::default()
     };
     let device = Device::Cpu;
     tch::manual_seed(0);
@@ -265,12 +260,7 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
         let cfg = ModelConfig {
             width,
             hidden: [2048, 1024],
-            standardised_outputs: false,
-            aux_head: false,
-            pool_grid: 1,
-            coord_channels: false,
-            feature_bn: false,
-            tool_yaw_harmonics: false,
+            ..Default::default()
         };
         let mut policy =
             NetworkPolicy::untrained(&model, &cfg, size, tch::Device::cuda_if_available())?;

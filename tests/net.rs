@@ -12,12 +12,7 @@ fn small() -> ModelConfig {
     ModelConfig {
         width: 0.125,
         hidden: [64, 32],
-        standardised_outputs: false,
-        aux_head: false,
-        pool_grid: 1,
-        coord_channels: false,
-        feature_bn: false,
-        tool_yaw_harmonics: false,
+        ..Default::default()
     }
 }
 

@@ -9,8 +9,8 @@ use clf::net::{joint_descriptors, ClfNet, ModelConfig};
 use clf::robot::RobotModel;
 use clf::se3::Pose;
 use clf::train::{
-    aux_targets, image_permutation, label_stats, train, Schedule, TrainConfig, TrainOptions,
-    AUX_POSITION_UNIT,
+    aux_position_unit, aux_targets, image_permutation, label_stats, train, Schedule, TrainConfig,
+    TrainOptions,
 };
 use rand::{Rng, SeedableRng};
 use tch::{nn, Device, Tensor};
@@ -258,8 +258,8 @@ fn the_auxiliary_targets_are_the_cubes_offset_from_the_tool_and_its_yaw() {
         * Rotation3::from_axis_angle(&Vector3::z_axis(), -10f64.to_radians());
     let theta = ur.solve_tool(&tool).as_slice()[0];
     let t: [f32; 6] = std::array::from_fn(|i| theta[i] as f32);
-    let a = aux_targets(&chain, &t, [0.45, 0.1, 0.3]);
-    let s = AUX_POSITION_UNIT;
+    let s = aux_position_unit(ViewKind::Local);
+    let a = aux_targets(&chain, &t, [0.45, 0.1, 0.3], s);
     // The cube's own yaw, 4-fold: cos 1.2, sin 1.2, whatever the tool's yaw.
     let expect = [-0.02 / s, 0.03 / s, 1.2f64.cos(), 1.2f64.sin()];
     for k in 0..4 {

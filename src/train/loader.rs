@@ -9,7 +9,7 @@ use rand::seq::SliceRandom;
 use tch::Tensor;
 
 use super::augment::{augment, center_view, AugmentConfig};
-use crate::dataset::{stream_rng, Dataset};
+use crate::dataset::{stream_rng, Dataset, ViewKind};
 use crate::net::siamese_descriptors;
 use crate::robot::Chain;
 use crate::Result;
@@ -20,7 +20,7 @@ type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6], [f32; 3]);
 
 /// What the auxiliary head of [`crate::net::ModelConfig::aux_head`] regresses, from the
 /// sample's θ and the cube of its nearest goal: the cube's offset from the tool in the base
-/// frame's x and y (in units of [`AUX_POSITION_UNIT`]), and cos 4ψ, sin 4ψ of the cube's own
+/// frame's x and y (in units of [`aux_position_unit`]), and cos 4ψ, sin 4ψ of the cube's own
 /// yaw ψ in the base frame (4-fold: a cube turned by 90° looks the same).
 ///
 /// Why these: V_η near a cube is dominated by the yaw between cube and tool, a product of
@@ -32,17 +32,25 @@ type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6], [f32; 3]);
 /// of it reaches the controller.
 pub const AUX_TARGETS: [&str; 4] = ["dx", "dy", "cos4yaw", "sin4yaw"];
 
-/// The unit of the auxiliary position targets (m).
-pub const AUX_POSITION_UNIT: f64 = 0.1;
+/// The unit of the auxiliary position targets (m): about the spread of the offsets the
+/// view's dataset samples (`configs/cpu.toml`: σ = 3 cm, r ≤ 8 cm local; σ = 20 cm, r ≤ 50 cm
+/// global), so that they weigh like the yaw targets.
+pub fn aux_position_unit(view: ViewKind) -> f64 {
+    match view {
+        ViewKind::Local => 0.1,
+        ViewKind::Global => 0.5,
+    }
+}
 
-/// The auxiliary targets of one sample (see [`AUX_TARGETS`]).
-pub fn aux_targets(chain: &Chain, theta: &[f32; 6], cube: [f32; 3]) -> [f32; 4] {
+/// The auxiliary targets of one sample (see [`AUX_TARGETS`]); `unit` from
+/// [`aux_position_unit`].
+pub fn aux_targets(chain: &Chain, theta: &[f32; 6], cube: [f32; 3], unit: f64) -> [f32; 4] {
     let tool = chain.tool_in_base(&crate::robot::JointAngles::from(theta.map(f64::from)));
     let p = tool.translation.vector;
     let yaw4 = 4.0 * f64::from(cube[2]);
     [
-        ((f64::from(cube[0]) - p.x) / AUX_POSITION_UNIT) as f32,
-        ((f64::from(cube[1]) - p.y) / AUX_POSITION_UNIT) as f32,
+        ((f64::from(cube[0]) - p.x) / unit) as f32,
+        ((f64::from(cube[1]) - p.y) / unit) as f32,
         yaw4.cos() as f32,
         yaw4.sin() as f32,
     ]
@@ -148,6 +156,7 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
     let n = ds.manifest.image_size;
     let px = n * n * 3;
     let mut pending: Vec<Pending> = Vec::new();
+    let unit = aux_position_unit(ds.manifest.view);
     let flush = |pending: &mut Vec<Pending>, emit: &mut dyn FnMut(Result<Batch>) -> bool| -> bool {
         if pending.is_empty() {
             return true;
@@ -157,7 +166,7 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
         let (mut thetas, mut v, mut dv, mut aux) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (img, t, val, g, cube) in pending.drain(..) {
             images.extend_from_slice(&img);
-            aux.extend(aux_targets(&spec.chain, &t, cube));
+            aux.extend(aux_targets(&spec.chain, &t, cube, unit));
             thetas.push(t);
             v.push(val);
             dv.extend_from_slice(&g);

@@ -12,8 +12,8 @@ pub use adam::Adam;
 pub use augment::{augment, center_view, AugmentConfig};
 pub use config::{LossConfig, OptimConfig, Schedule, TrainConfig, ValueTarget};
 pub use loader::{
-    aux_targets, image_permutation, is_eval_scene, spawn as spawn_loader, Batch, LoaderSpec, Split,
-    AUX_POSITION_UNIT, AUX_TARGETS,
+    aux_position_unit, aux_targets, image_permutation, is_eval_scene, spawn as spawn_loader, Batch,
+    LoaderSpec, Split, AUX_TARGETS,
 };
 pub use plot::loss_plot;
 pub use trainer::{
