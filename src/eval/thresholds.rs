@@ -3,8 +3,8 @@
 //!
 //! The episodes are Table II's kind of trial (1–3 cubes, random starts above the workspace,
 //! day and night alternating) from a seed that is not Table II's. Along the exact-cLf
-//! descent from each start (the path a good policy takes, through the region where the hot
-//! swap and the convergence test act) both networks are queried on their rendered views, and
+//! descent from each start, until 1.5 s after it reaches the goal (the path a good policy
+//! takes, through the region where the hot swap and the convergence test act), both networks are queried on their rendered views, and
 //! each state is labelled with the true V_η and whether the goal cube lies wholly inside the
 //! local crop. Then:
 //! - ζ lies halfway between the global network's V̂ at the goal (q95; the swap must fire) and
@@ -99,7 +99,12 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
         let cubes = spec.scene.cubes_with_edge(opts.sim.world.cube_edge);
         let goals = grasp_goals(&cubes, true);
         let path = descend(&model.chain, &goals, &params, &spec.start, &descent);
-        for step in path.iter().step_by(opts.stride.max(1)) {
+        // The approach, and 1.5 s at the goal (the descent then only creeps closer).
+        let settled = path
+            .iter()
+            .position(|s| s.value_weighted < opts.goal_band)
+            .map_or(path.len(), |k| (k + (1.5 / opts.period) as usize).min(path.len()));
+        for step in path[..settled].iter().step_by(opts.stride.max(1)) {
             let obs = Observation {
                 t: step.t,
                 theta: &step.theta,
