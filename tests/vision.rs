@@ -224,18 +224,21 @@ fn the_schedule_warms_up_then_follows_its_rule() {
     let spe = 100.0;
     t.schedule = Schedule::Plateau;
     assert!(
-        (t.lr_at(25, spe) - 0.5e-3).abs() < 1e-12,
+        (t.lr_at(25, spe, 10) - 0.5e-3).abs() < 1e-12,
         "half-way through the warm-up"
     );
-    assert_eq!(t.lr_at(50, spe), 1e-3);
-    assert_eq!(t.lr_at(900, spe), 1e-3);
+    assert_eq!(t.lr_at(50, spe, 10), 1e-3);
+    assert_eq!(t.lr_at(900, spe, 10), 1e-3);
     t.schedule = Schedule::Cosine;
-    assert!((t.lr_at(500, spe) - 0.5e-3).abs() < 1e-12, "cos(π/2): half");
-    assert!(t.lr_at(1000, spe).abs() < 1e-15 && t.lr_at(5000, spe).abs() < 1e-15);
+    assert!(
+        (t.lr_at(500, spe, 10) - 0.5e-3).abs() < 1e-12,
+        "cos(π/2): half"
+    );
+    assert!(t.lr_at(1000, spe, 10).abs() < 1e-15 && t.lr_at(5000, spe, 10).abs() < 1e-15);
     let expect = 1e-3 * 0.5 * (1.0 + (std::f64::consts::PI * 0.25).cos());
-    assert!((t.lr_at(250, spe) - expect).abs() < 1e-12);
+    assert!((t.lr_at(250, spe, 10) - expect).abs() < 1e-12);
     t.warmup_epochs = 0.0;
-    assert_eq!(t.lr_at(0, spe), 1e-3);
+    assert_eq!(t.lr_at(0, spe, 10), 1e-3);
 }
 
 #[test]

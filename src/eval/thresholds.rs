@@ -103,7 +103,9 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
         let settled = path
             .iter()
             .position(|s| s.value_weighted < opts.goal_band)
-            .map_or(path.len(), |k| (k + (1.5 / opts.period) as usize).min(path.len()));
+            .map_or(path.len(), |k| {
+                (k + (1.5 / opts.period) as usize).min(path.len())
+            });
         for step in path[..settled].iter().step_by(opts.stride.max(1)) {
             let obs = Observation {
                 t: step.t,

@@ -99,16 +99,16 @@ pub enum Schedule {
 }
 
 impl OptimConfig {
-    /// The learning rate at optimiser step `step` of a run of `total_steps`, before any
-    /// plateau factor: warm-up, then the schedule.
-    pub fn lr_at(&self, step: i64, steps_per_epoch: f64) -> f64 {
+    /// The learning rate at optimiser step `step` of a run of `epochs` epochs of
+    /// `steps_per_epoch` steps, before any plateau factor: warm-up, then the schedule.
+    pub fn lr_at(&self, step: i64, steps_per_epoch: f64, epochs: usize) -> f64 {
         let s = step as f64;
         let warm = self.warmup_epochs * steps_per_epoch;
         let w = if warm > 0.0 { (s / warm).min(1.0) } else { 1.0 };
         let c = match self.schedule {
             Schedule::Plateau => 1.0,
             Schedule::Cosine => {
-                let t = (s / (self.epochs as f64 * steps_per_epoch)).clamp(0.0, 1.0);
+                let t = (s / (epochs as f64 * steps_per_epoch)).clamp(0.0, 1.0);
                 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
             }
         };

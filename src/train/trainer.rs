@@ -528,7 +528,8 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             adam.zero_grad();
             total.backward();
             // The schedule's rate, times what the plateau rule has taken off so far.
-            adam.lr = cfg.train.lr_at(adam.step + 1, steps_per_epoch) * state.lr / cfg.train.lr;
+            adam.lr =
+                cfg.train.lr_at(adam.step + 1, steps_per_epoch, epochs) * state.lr / cfg.train.lr;
             adam.step();
             sum += loss * bs as f64;
             sum_d += parts.data.double_value(&[]) * bs as f64;
