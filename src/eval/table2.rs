@@ -279,16 +279,10 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         })
         .collect();
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(jobs.len() as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "table2 [{elapsed_precise}] {wide_bar} {pos}/{len} trials  ETA {eta}  {msg}",
-        )
-        .expect("template"),
+    let bar = progress_bar(
+        opts.progress,
+        jobs.len() as u64,
+        "table2 [{elapsed_precise}] {wide_bar} {pos}/{len} trials  ETA {eta}  {msg}",
     );
     let threads = opts.threads.max(1);
     if threads > 1 {
@@ -479,6 +473,16 @@ fn run_trial(
         no_progress_s: s.no_progress_s,
         rate_hz: s.rate_hz,
     })
+}
+
+/// A progress bar on stderr drawn with `template`, or a hidden one.
+pub(super) fn progress_bar(show: bool, total: u64, template: &str) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(indicatif::ProgressStyle::with_template(template).expect("valid template"));
+    bar
 }
 
 fn failure_dir(out: &Path, method: &str, lighting: Lighting, trial: usize) -> PathBuf {

@@ -26,7 +26,7 @@ use crate::servo::{
 use crate::train::{meta_path, CheckpointMeta};
 use crate::{Error, Result};
 
-use super::table2::trial_setup;
+use super::table2::{progress_bar, trial_setup};
 
 /// Table II's seed: never used for calibration.
 pub const TABLE2_SEED: u64 = 2019;
@@ -76,16 +76,10 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
         value_tolerance: 1e-5,
         clamp_velocity: true,
     };
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(opts.episodes as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "thresholds [{elapsed_precise}] {wide_bar} {pos}/{len} episodes  ETA {eta}",
-        )
-        .expect("valid template"),
+    let bar = progress_bar(
+        opts.progress,
+        opts.episodes as u64,
+        "thresholds [{elapsed_precise}] {wide_bar} {pos}/{len} episodes  ETA {eta}",
     );
     let mut states = Vec::new();
     for k in 0..opts.episodes {
