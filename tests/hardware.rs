@@ -869,6 +869,8 @@ fn a_recorded_session_replays_on_the_fake_controller() {
             ))
             .arg("--config")
             .arg(&cfg)
+            // The replay mechanics, whatever thresholds the shipped pair was calibrated with.
+            .args(["--thresholds", "config"])
             .arg("--out")
             .arg(&out)
             .args(extra)
