@@ -540,3 +540,79 @@ fn servo_refuses_missing_inputs() {
         "g.safetensors",
     );
 }
+
+#[test]
+fn thresholds_and_train_set_refuse_bad_input_by_name() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let g = format!("{root}/models/cpu/global-siamese.safetensors");
+    let l = format!("{root}/models/cpu/local-siamese.safetensors");
+    // Table II's seed is never used for calibration.
+    fails_with(
+        &[
+            "thresholds",
+            "--global",
+            &g,
+            "--local",
+            &l,
+            "--seed",
+            "2019",
+        ],
+        "2019 is Table II's seed",
+    );
+    // The shipped thresholds belong to the shipped Siamese pair, not to the vanilla one.
+    let vg = format!("{root}/models/cpu/global-vanilla.safetensors");
+    let vl = format!("{root}/models/cpu/local-vanilla.safetensors");
+    let t = format!("{root}/models/cpu/local-siamese.thresholds.json");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    fails_with(
+        &[
+            "servo",
+            "--sim",
+            "--global",
+            &vg,
+            "--local",
+            &vl,
+            "--seed",
+            "3",
+            "--thresholds",
+            &t,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "local-siamese.thresholds.json",
+    );
+    // --set: a key the config format does not have, and a value that is not TOML.
+    let cfg = format!("{root}/configs/train_tiny.toml");
+    let run = dir.path().join("run");
+    let run = run.to_str().unwrap();
+    let data = format!("{root}/no-such-data");
+    fails_with(
+        &[
+            "train",
+            "--config",
+            &cfg,
+            "--data",
+            &data,
+            "--out",
+            run,
+            "--set",
+            "model.colour=1",
+        ],
+        "colour",
+    );
+    fails_with(
+        &[
+            "train",
+            "--config",
+            &cfg,
+            "--data",
+            &data,
+            "--out",
+            run,
+            "--set",
+            "train.lr=fast",
+        ],
+        "--set train.lr=fast",
+    );
+}
