@@ -25,10 +25,10 @@ pub struct ModelConfig {
     /// spread ([`ClfNet::error_scale`]). Off in the paper (and in checkpoints without it).
     #[serde(default)]
     pub standardised_outputs: bool,
-    /// An auxiliary head on the image features alone (FC 256 – ReLU – FC 4) regresses where
-    /// the goal's cube lies relative to the tool ([`crate::train::AUX_TARGETS`]), during
-    /// training only, so that the trunk learns to look at the cube; the controller never
-    /// reads it. Off in the paper.
+    /// An auxiliary head on the image features alone (FC 256 – ReLU – FC 4) regresses the
+    /// goal cube's offset from the tool and its own 4-fold yaw ([`crate::train::AUX_TARGETS`]),
+    /// during training only, so that the trunk learns to look at the cube; the controller
+    /// never reads it. Off in the paper.
     #[serde(default)]
     pub aux_head: bool,
     /// The trunk's last map is average-pooled onto pool_grid × pool_grid cells and flattened
@@ -48,10 +48,11 @@ pub struct ModelConfig {
     /// ([`ClfNet::joint_features`]). The grasp frames of a cube repeat every 90° of yaw, so
     /// near a cube V_η depends on cos 4(ψ_cube − ψ_tool): a product of the cube's 4-fold yaw,
     /// which the image shows, and the tool's, which g(θ) holds only as the first harmonic
-    /// (the entries of R_6). Learning the fourth harmonic from R_6 as well as the product is
-    /// what held the regressor on the θ-only plateau; given the harmonic, the product is
-    /// bilinear in the two inputs. In the spirit of section III-A ("save the regressor from
-    /// approximating the forward kinematics"). Off in the paper.
+    /// (the entries of R_6). Given the harmonic, the product is bilinear in the two inputs.
+    /// With [`ModelConfig::aux_head`] it takes the networks off the θ-only plateau in the
+    /// first epoch; either alone does not (README, "What makes the networks see"). In the
+    /// spirit of section III-A ("save the regressor from approximating the forward
+    /// kinematics"). Off in the paper.
     #[serde(default)]
     pub tool_yaw_harmonics: bool,
 }
