@@ -587,32 +587,13 @@ fn thresholds_and_train_set_refuse_bad_input_by_name() {
     let run = dir.path().join("run");
     let run = run.to_str().unwrap();
     let data = format!("{root}/no-such-data");
-    fails_with(
-        &[
-            "train",
-            "--config",
-            &cfg,
-            "--data",
-            &data,
-            "--out",
-            run,
-            "--set",
-            "model.colour=1",
-        ],
-        "colour",
-    );
-    fails_with(
-        &[
-            "train",
-            "--config",
-            &cfg,
-            "--data",
-            &data,
-            "--out",
-            run,
-            "--set",
-            "train.lr=fast",
-        ],
-        "--set train.lr=fast",
-    );
+    for (set, needle) in [
+        ("model.colour=1", "colour"),
+        ("train.lr=fast", "--set train.lr=fast"),
+    ] {
+        let args = [
+            "train", "--config", &cfg, "--data", &data, "--out", run, "--set", set,
+        ];
+        fails_with(&args, needle);
+    }
 }
