@@ -357,7 +357,7 @@ enum Command {
             long,
             value_enum,
             value_delimiter = ',',
-            default_value = "kinematics,render,network,servo"
+            default_value = "kinematics,render,network,servo,barrier"
         )]
         suite: Vec<BenchSuite>,
     },
@@ -412,6 +412,8 @@ enum BenchSuite {
     Render,
     Network,
     Servo,
+    /// The control-barrier safety filter per control step.
+    Barrier,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -637,6 +639,9 @@ fn run(cli: Cli) -> Result<()> {
                     tch::set_num_threads(threads_arg as i32);
                 }
                 results.extend(clf::bench::run_servo(round)?);
+            }
+            if suite.contains(&BenchSuite::Barrier) {
+                results.extend(clf::bench::run_barrier(round)?);
             }
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
             if json {

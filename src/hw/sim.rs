@@ -30,6 +30,7 @@ pub struct SimRobot {
     clock: SimClock,
     last_read: Option<Instant>,
     published: Arc<Mutex<JointAngles>>,
+    max_step: f64,
 }
 
 impl SimRobot {
@@ -41,7 +42,16 @@ impl SimRobot {
             clock,
             last_read: None,
             published: Arc::new(Mutex::new(start)),
+            max_step: f64::INFINITY,
         }
+    }
+
+    /// On the wall clock, never integrates more than `max_step` (s) between two reads: a step the host took
+    /// longer over (a first network call, a descheduled process) moves the arm as if it had
+    /// taken `max_step`, the deadline a real controller's watchdog enforces.
+    pub fn with_max_step(mut self, max_step: f64) -> Self {
+        self.max_step = max_step;
+        self
     }
 
     /// θ as of the last read, for a [`SimCamera`] that follows this arm.
@@ -64,7 +74,11 @@ impl Robot for SimRobot {
         if let Some(last) = self.last_read {
             let dt = match self.clock {
                 SimClock::Fixed(p) => p,
-                SimClock::Wall(min) => now.duration_since(last).as_secs_f64().max(min),
+                SimClock::Wall(min) => now
+                    .duration_since(last)
+                    .as_secs_f64()
+                    .max(min)
+                    .min(self.max_step),
             };
             self.theta += self.theta_dot * dt;
             self.t += dt;

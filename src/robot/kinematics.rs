@@ -1,6 +1,6 @@
 //! Forward kinematics and velocity Jacobians (paper section II-A and II-C).
 
-use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3};
+use nalgebra::{Matrix3, Matrix3x6, Matrix6, Rotation3, Vector3};
 
 use super::chain::{Chain, JointAngles};
 use crate::se3::Pose;
@@ -113,6 +113,31 @@ impl Chain {
             let v = a.cross(&(p_tool - frames.joints_in_base[i].translation.vector));
             jac.fixed_view_mut::<3, 1>(0, i).copy_from(&(rt * a));
             jac.fixed_view_mut::<3, 1>(3, i).copy_from(&(rt * v));
+        }
+        jac
+    }
+}
+
+impl Chain {
+    /// Position Jacobian of a point rigidly attached to joint frame X_`frame` (1..=6; the
+    /// flange and the tool frame move with X_6), at `point` in the base frame (m): column i is
+    /// the point's velocity in the base frame (m/s) per unit θ̇_i, ω_i × (p − o_i) for the
+    /// joints i ≤ `frame` that move it and zero for the others.
+    pub fn point_jacobian_at(
+        &self,
+        frames: &ChainFrames,
+        frame: usize,
+        point: &Vector3<f64>,
+    ) -> Matrix3x6<f64> {
+        assert!(
+            (1..=6).contains(&frame),
+            "joint frame {frame} is not in 1..=6"
+        );
+        let axes = axes_in_base(self, frames);
+        let mut jac = Matrix3x6::zeros();
+        for (i, a) in axes.iter().enumerate().take(frame) {
+            let v = a.cross(&(point - frames.joints_in_base[i].translation.vector));
+            jac.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
         }
         jac
     }

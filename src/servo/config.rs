@@ -255,6 +255,50 @@ pub struct ServoConfig {
     pub grasp: GraspConfig,
     pub output: OutputConfig,
     pub safety: SafetyConfig,
+    pub barrier: BarrierConfig,
+}
+
+/// `[barrier]`: the control-barrier safety filter between every policy and the arm
+/// ([`crate::servo::BarrierFilter`]). Each step the commanded θ̇ is replaced by the nearest
+/// θ̇ (Euclidean in rad/s) with ḣ(θ, θ̇) ≥ −α h(θ) for every barrier h ≥ 0: the fingertips
+/// above the table top by `fingertip_margin`, the wrist and the flange by `arm_margin`, the
+/// tool inside the table's extent by `workspace_margin` and below
+/// `termination.max_tool_height` by it, the joints inside their URDF limits by
+/// `safety.joint_margin_rad`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BarrierConfig {
+    /// Simulation only: `false` runs the policy unfiltered (to show what the filter
+    /// prevents). Hardware refuses a config that turns it off.
+    pub enabled: bool,
+    /// Lowest fingertip corner above the table top (m, < 0.015: at the grasp the fingertips
+    /// are 1.5 cm above the table, and the goal must stay feasible).
+    pub fingertip_margin: f64,
+    /// The wrist joint frames (wrist 1–3) and the flange above the table top (m).
+    pub arm_margin: f64,
+    /// The tool origin inside the table's extent and below the height limit by this (m).
+    pub workspace_margin: f64,
+    /// α of the table barriers (1/s): the fingertips may approach the table no faster than
+    /// α × their height above the margin (10/s: 1 cm/s at 1 mm).
+    pub alpha_table: f64,
+    /// α of the workspace and height barriers (1/s).
+    pub alpha_workspace: f64,
+    /// α of the joint-limit barriers (1/s).
+    pub alpha_joint: f64,
+}
+
+impl Default for BarrierConfig {
+    fn default() -> Self {
+        BarrierConfig {
+            enabled: true,
+            fingertip_margin: 0.005,
+            arm_margin: 0.05,
+            workspace_margin: 0.02,
+            alpha_table: 10.0,
+            alpha_workspace: 5.0,
+            alpha_joint: 5.0,
+        }
+    }
 }
 
 impl ServoConfig {
@@ -302,6 +346,9 @@ impl ServoConfig {
             ("safety.joint_margin_rad", self.safety.joint_margin_rad),
             ("safety.lookahead_s", self.safety.lookahead_s),
             ("safety.watchdog_hz", self.safety.watchdog_hz),
+            ("barrier.alpha_table", self.barrier.alpha_table),
+            ("barrier.alpha_workspace", self.barrier.alpha_workspace),
+            ("barrier.alpha_joint", self.barrier.alpha_joint),
         ];
         let non_negative: Vec<(&str, f64)> = vec![
             ("hotswap.rho", h.rho),
@@ -315,6 +362,9 @@ impl ServoConfig {
             ("grasp.min_width_overlap", g.min_width_overlap),
             ("grasp.min_depth_overlap", g.min_depth_overlap),
             ("grasp.clearance", g.clearance),
+            ("barrier.fingertip_margin", self.barrier.fingertip_margin),
+            ("barrier.arm_margin", self.barrier.arm_margin),
+            ("barrier.workspace_margin", self.barrier.workspace_margin),
         ];
         let bad = |field: &str, message: String| Error::InvalidFile {
             path: path.to_path_buf(),
@@ -376,6 +426,15 @@ impl ServoConfig {
                 format!(
                     "{} s must be shorter than the watchdog's period 1/{} Hz, so clf stops a late step before the controller does",
                     self.safety.deadline_s, self.safety.watchdog_hz
+                ),
+            ));
+        }
+        if self.barrier.fingertip_margin >= 0.015 {
+            return Err(bad(
+                "barrier.fingertip_margin",
+                format!(
+                    "{} m would make the grasp infeasible: at the grasp the fingertips are 0.015 m above the table",
+                    self.barrier.fingertip_margin
                 ),
             ));
         }

@@ -218,21 +218,30 @@ pub fn check_grasp(
     }
 }
 
-/// The lowest fingertip corner above the table top (m) with the inner faces `inner_face` (m)
-/// from the centre: the collision check while reaching and before closing.
+/// The lowest fingertip's height above the table top (m) for the tool at `tool_in_base` with
+/// the fingers' inner faces at `inner_face` (m) from the centre.
 pub fn fingertip_height(geometry: &GripperGeometry, tool_in_base: &Pose, inner_face: f64) -> f64 {
-    let opening = inner_face;
-    let mut lowest = f64::INFINITY;
-    for side in [-1.0, 1.0] {
-        for (x, y) in [
-            (opening, -geometry.pad_half_width),
-            (opening, geometry.pad_half_width),
-            (opening + geometry.pad_thickness, -geometry.pad_half_width),
-            (opening + geometry.pad_thickness, geometry.pad_half_width),
-        ] {
-            let p = tool_in_base * Point3::new(side * x, y, geometry.pad_z[1]);
-            lowest = lowest.min(p.z);
-        }
+    geometry
+        .fingertip_points(inner_face)
+        .iter()
+        .map(|p| (tool_in_base * p).z)
+        .fold(f64::INFINITY, f64::min)
+}
+
+impl GripperGeometry {
+    /// The eight corners of the two pads' tips (the end beyond {H}) in the tool frame {H} (m),
+    /// with the inner faces at `inner_face` from the centre along the closing axis x.
+    pub fn fingertip_points(&self, inner_face: f64) -> [Point3<f64>; 8] {
+        let (x0, x1, w) = (
+            inner_face,
+            inner_face + self.pad_thickness,
+            self.pad_half_width,
+        );
+        let corners = [(x0, -w), (x0, w), (x1, -w), (x1, w)];
+        std::array::from_fn(|k| {
+            let side = if k < 4 { -1.0 } else { 1.0 };
+            let (x, y) = corners[k % 4];
+            Point3::new(side * x, y, self.pad_z[1])
+        })
     }
-    lowest
 }

@@ -8,10 +8,10 @@ use std::path::PathBuf;
 use std::rc::Rc;
 use std::sync::Arc;
 
-use super::episode::{Episode, Observer, TraceRow};
 use super::hotswap::Network;
 use super::output::{encode_gif, write_core_files};
 use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
+use super::record::{Episode, Observer, TraceRow};
 use super::robot_loop::{run_robot, warm_up, RobotRun};
 use super::session::{LiveLine, PolicyChoice, ServoOptions};
 use super::Period;

@@ -3,7 +3,9 @@
 //! global → local hot swap with hysteresis, termination and safety checks, the cLf as a live
 //! progress measure, the grasp criterion, dynamic scenes, and the episode's outputs.
 
+mod barrier;
 mod config;
+mod control_loop;
 mod episode;
 mod grasp;
 mod hardware;
@@ -11,17 +13,17 @@ mod hotswap;
 mod monitor;
 mod output;
 mod policy;
+mod record;
 mod robot_loop;
 mod session;
 mod thresholds;
 
+pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered};
 pub use config::{
-    AutoPeriod, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig, OutputConfig, Period,
-    SafetyConfig, ServoConfig, TerminationConfig,
+    AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
+    OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig,
 };
-pub use episode::{
-    run_episode, Episode, EpisodeSetup, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
-};
+pub use episode::{run_episode, EpisodeSetup};
 pub use grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
 pub use hardware::{run_hardware, CameraChoice, HardwareOptions, RobotChoice};
 pub use hotswap::{HotSwap, Network, Switch};
@@ -29,8 +31,14 @@ pub use output::{
     animation_frames, clf_plot, encode_gif, write_core_files, write_episode, OutputFiles,
 };
 pub use policy::{command, NetworkPolicy, Observation, OraclePolicy, PolicyTiming, ServoPolicy};
-pub use robot_loop::{limit_acceleration, run_robot, RobotRun};
-pub use session::{random_start, run_servo, PolicyChoice, SceneChoice, ServoOptions};
+pub use record::{
+    BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
+};
+pub use robot_loop::{limit_acceleration, run_robot, warm_up, RobotRun};
+pub use session::{
+    random_start, random_start_in, run_servo, PolicyChoice, SceneChoice, ServoOptions,
+    StartDistribution,
+};
 pub use thresholds::{
     file_sha256, resolve_thresholds, thresholds_path, CheckpointRef, Quantiles, ThresholdChoice,
     ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,

@@ -3,7 +3,7 @@
 //! rising over every window) and convergence (V̂ below the threshold with the tool settled).
 
 use super::config::ServoConfig;
-use super::episode::{Observer, TraceRow};
+use super::record::{Observer, TraceRow};
 use crate::se3::Pose;
 
 /// The trace so far and the monitors' state.

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Point3, Vector3};
 
 use super::config::ServoConfig;
-use super::episode::{Episode, Phase, TraceRow};
 use super::hotswap::Network;
+use super::record::{Episode, Phase, TraceRow};
 use crate::clf::grasp_goals;
 use crate::io::write_atomic;
 use crate::render::{

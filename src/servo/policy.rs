@@ -51,6 +51,8 @@ pub trait ServoPolicy {
     fn timing(&self) -> Option<[PolicyTiming; 2]> {
         None
     }
+    /// Forgets the timings so far (after a warm-up).
+    fn reset_timing(&mut self) {}
 }
 
 /// The exact multi-goal cLf of the true cube poses (eqs. 2, 5): the upper bound of what a
@@ -293,6 +295,10 @@ impl ServoPolicy for NetworkPolicy {
 
     fn timing(&self) -> Option<[PolicyTiming; 2]> {
         Some(self.timing)
+    }
+
+    fn reset_timing(&mut self) {
+        self.timing = [PolicyTiming::default(); 2];
     }
 }
 

@@ -7,11 +7,13 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Rotation3, Translation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use super::config::ServoConfig;
-use super::episode::{run_episode, Episode, EpisodeSetup, Observer, TraceRow};
+use super::episode::{run_episode, EpisodeSetup};
 use super::output::{write_episode, OutputFiles};
 use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
+use super::record::{Episode, Observer, TraceRow};
 use crate::render::{Appearance, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
 use crate::scene::{Lighting, SceneSpec};
@@ -139,17 +141,50 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
     Ok((episode, files))
 }
 
-/// A random start: the tool 20–45 cm above the table over the workspace's middle, pointing
-/// down within 15° with a random yaw, solved by IK (nearest the home pose, inside the joint
-/// limits, the arm above the table).
+/// Where random starts are drawn (`clf servo --random-start`, `clf eval --table2 --starts`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StartDistribution {
+    /// The paper's trials: the tool 20–45 cm above the table over the workspace's middle
+    /// (x 0.30–0.60 m, y ±0.35 m).
+    #[default]
+    Paper,
+    /// Low starts: the tool 5–15 cm above the table anywhere over the cubes' workspace
+    /// (`world.workspace_x`, `workspace_y`), where a descent of the cLf can go down faster
+    /// than sideways: what the safety filter is for.
+    Low,
+}
+
+/// A random start of the paper's distribution ([`StartDistribution::Paper`]).
 pub fn random_start(model: &RobotModel, rng: &mut impl Rng) -> Result<JointAngles> {
+    random_start_in(
+        model,
+        &crate::scene::WorldConfig::default(),
+        StartDistribution::Paper,
+        rng,
+    )
+}
+
+/// A random start: the tool in the distribution's box, pointing down within 15° with a
+/// random yaw, solved by IK (nearest the home pose, inside the joint limits, every joint
+/// frame at least 5 cm above the table).
+pub fn random_start_in(
+    model: &RobotModel,
+    world: &crate::scene::WorldConfig,
+    starts: StartDistribution,
+    rng: &mut impl Rng,
+) -> Result<JointAngles> {
     let ur = UrGeometry::from_chain(&model.chain)?;
     let home = JointAngles::from(crate::HOME_THETA);
+    let (x, y, z) = match starts {
+        StartDistribution::Paper => ([0.30, 0.60], [-0.35, 0.35], [0.20, 0.45]),
+        StartDistribution::Low => (world.workspace_x, world.workspace_y, [0.05, 0.15]),
+    };
     for _ in 0..10_000 {
         let p = Translation3::new(
-            rng.random_range(0.30..=0.60),
-            rng.random_range(-0.35..=0.35),
-            rng.random_range(0.20..=0.45),
+            rng.random_range(x[0]..=x[1]),
+            rng.random_range(y[0]..=y[1]),
+            rng.random_range(z[0]..=z[1]),
         );
         let tilt = |rng: &mut dyn rand::RngCore| rng.random_range(-15f64..=15.0).to_radians();
         let r = Rotation3::from_axis_angle(&Vector3::z_axis(), rng.random_range(-1.6..=1.6))

@@ -1,0 +1,597 @@
+//! The one servo loop, for simulation and hardware alike (sections II-C, III-D), over the
+//! hardware interfaces [`Robot`] and [`FrameSource`]:
+//!
+//! read the joint state → the checks (workspace, table, camera view, time limit) → the newest
+//! frame → (V̂, ∂V̂) of the global network and, with the hot swap, the local one → θ̇ = −μ∂V̂
+//! (eq. 3), blended during a hand-over → the speed clamp → on hardware the acceleration clamp
+//! → the control-barrier safety filter ([`BarrierFilter`]) → on hardware the joint-limit
+//! look-ahead and the step deadline → command → trace row, "no progress", divergence and
+//! convergence monitors.
+//!
+//! What only one backend has lives outside: the simulator's scene events ([`Cubes::Scene`]),
+//! rendering the views from the simulated state (no [`FrameSource`]), and the grasp after
+//! convergence ([`super::run_episode`]); the hardware's dry run, acceleration clamp, deadline
+//! stop and `stopj` ([`super::run_robot`]).
+
+use std::time::Instant;
+
+use nalgebra::{Point3, Vector6};
+
+use super::barrier::{BarrierFilter, FilterMethod};
+use super::config::{ServoConfig, TerminationConfig};
+use super::grasp::{fingertip_height, GripperGeometry};
+use super::hotswap::{HotSwap, Network, Switch};
+use super::monitor::Monitor;
+use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
+use super::record::{
+    BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
+};
+use super::robot_loop::{joint_limit_ahead, limit_acceleration};
+use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
+use crate::hw::{FrameSource, Robot};
+use crate::policy::Estimate;
+use crate::render::{Appearance, Camera};
+use crate::robot::{JointAngles, RobotModel};
+use crate::scene::{AppliedEvent, DynamicScene, WorldConfig};
+use crate::{Error, Result};
+
+/// What the loop knows of the cubes.
+pub(super) enum Cubes<'a> {
+    /// A simulated scene: cubes appear, move and vanish on its schedule; the run stops when
+    /// none is left.
+    Scene(DynamicScene),
+    /// Fixed cubes known in advance (a simulated scene on the hardware path, or measured):
+    /// the oracle's goals and the trace's true cLf. Empty on hardware with the networks.
+    Known(&'a [Cube]),
+}
+
+impl Cubes<'_> {
+    /// The cubes at `t` and their scene ids; applied events are noted and kept.
+    fn at(
+        &mut self,
+        t: f64,
+        events: &mut Vec<AppliedEvent>,
+        observer: &mut dyn Observer,
+    ) -> (Vec<Cube>, Vec<usize>) {
+        match self {
+            Cubes::Scene(scene) => {
+                for e in scene.advance(t) {
+                    observer.note(t, &format!("event: {:?} cube {}", e.action, e.cube));
+                    events.push(e);
+                }
+                scene.cubes()
+            }
+            Cubes::Known(c) => (c.to_vec(), (0..c.len()).collect()),
+        }
+    }
+}
+
+/// What a step longer than `safety.deadline_s` does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Deadline {
+    /// Hardware: stop (the controller's watchdog would).
+    Stop,
+    /// Simulation on the wall clock: report it; the simulated arm integrates at most the
+    /// deadline ([`crate::hw::sim::SimRobot::with_max_step`]).
+    Report,
+    /// Simulation on a fixed step: wall time does not matter.
+    Ignore,
+}
+
+/// How commands reach the arm.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Actuation {
+    /// Per-joint speed limits (rad/s): a faster command is scaled down uniformly.
+    pub speed_limits: Vector6<f64>,
+    /// The acceleration clamp and the joint-limit look-ahead (hardware).
+    pub acceleration_clamp: bool,
+    pub deadline: Deadline,
+    /// Stream state and frames and run the networks, but never command motion.
+    pub dry_run: bool,
+    /// What convergence is: `Grasped` (simulation: the grasp follows) or `Converged`.
+    pub on_converge: Outcome,
+}
+
+/// Everything fixed over a run.
+pub(super) struct LoopSpec<'a> {
+    pub model: &'a RobotModel,
+    pub workspace: Workspace<'a>,
+    pub config: &'a ServoConfig,
+    pub actuation: Actuation,
+    /// Per-finger gripper opening while reaching (m).
+    pub opening: f64,
+    pub appearance: Appearance,
+    /// Vary the appearance's noise seed per step, like a real sensor (simulated views).
+    pub vary_noise: bool,
+}
+
+/// A finished run: the episode, and θ and the cubes when it ended.
+pub(super) struct LoopEnd {
+    pub episode: Episode,
+    pub theta: JointAngles,
+    pub cubes: Vec<Cube>,
+}
+
+/// How a run ended: outcome, reason, and whether an error caused it.
+type Ending = (Outcome, String, bool);
+
+/// The state carried between steps.
+struct Run<'s, 'a> {
+    spec: &'s LoopSpec<'a>,
+    filter: BarrierFilter,
+    geometry: GripperGeometry,
+    swap: HotSwap,
+    monitor: Monitor<'a>,
+    switches: Vec<Switch>,
+    events: Vec<AppliedEvent>,
+    previous: Vector6<f64>,
+    last_command: Option<(f64, Instant)>,
+    wall0: Instant,
+    late_steps: usize,
+    filtering: bool,
+}
+
+/// Runs the loop until convergence, divergence, a safety stop, the time limit or the end of
+/// the frames. `frames = None`: the policy renders its views of the simulated state itself.
+pub(super) fn run_loop(
+    spec: &LoopSpec,
+    cubes: &mut Cubes,
+    robot: &mut dyn Robot,
+    mut frames: Option<&mut dyn FrameSource>,
+    policy: &mut dyn ServoPolicy,
+    observer: &mut dyn Observer,
+) -> Result<LoopEnd> {
+    let mut run = Run {
+        spec,
+        filter: BarrierFilter::new(spec.model, spec.workspace.world, spec.config)?,
+        geometry: GripperGeometry::from_model(spec.model)?,
+        swap: HotSwap::new(&spec.config.hotswap),
+        monitor: Monitor::new(spec.config),
+        switches: Vec::new(),
+        events: Vec::new(),
+        previous: Vector6::zeros(),
+        last_command: None,
+        wall0: Instant::now(),
+        late_steps: 0,
+        filtering: false,
+    };
+    let first = robot.read_state()?;
+    let t0 = first.t;
+    let mut state = first;
+    let (ending, now) = loop {
+        let t = state.t - t0;
+        let now = cubes.at(t, &mut run.events, observer);
+        if matches!(cubes, Cubes::Scene(_)) && now.0.is_empty() {
+            let why = "no cube left in the scene".to_string();
+            break ((Outcome::Stopped, why, false), now);
+        }
+        let step = run.step(t, &state.theta, &now, robot, &mut frames, policy, observer);
+        if let Some(ending) = step? {
+            break (ending, now);
+        }
+        state = match robot.read_state() {
+            Ok(s) => s,
+            Err(e @ Error::Robot(_)) => break ((Outcome::Stopped, e.to_string(), true), now),
+            Err(e) => return Err(e),
+        };
+    };
+    let t = state.t - t0;
+    let episode = run.finish(ending, &state.theta, t, &now, policy);
+    Ok(LoopEnd {
+        episode,
+        theta: state.theta,
+        cubes: now.0,
+    })
+}
+
+impl Run<'_, '_> {
+    /// One control step at time `t` (s since the start) and θ; `Some` ends the run.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        t: f64,
+        theta: &JointAngles,
+        (cubes, ids): &(Vec<Cube>, Vec<usize>),
+        robot: &mut dyn Robot,
+        frames: &mut Option<&mut dyn FrameSource>,
+        policy: &mut dyn ServoPolicy,
+        observer: &mut dyn Observer,
+    ) -> Result<Option<Ending>> {
+        let spec = self.spec;
+        let (cfg, act) = (spec.config, &spec.actuation);
+        let step_start = Instant::now();
+        // A dry run checks only the time: the arm is wherever the operator left it.
+        let check = if act.dry_run {
+            late(t, cfg)
+        } else {
+            unsafe_or_late(&spec.workspace, &self.geometry, theta, spec.opening, t, cfg)
+        };
+        if let Some((o, why)) = check {
+            return Ok(Some((o, why, false)));
+        }
+        let frame = match frames {
+            Some(f) => match f.next_frame()? {
+                Some(frame) => Some(frame.image),
+                None => {
+                    return Ok(Some((
+                        Outcome::Stopped,
+                        "the camera stream ended".into(),
+                        false,
+                    )))
+                }
+            },
+            None => None,
+        };
+        let mut appearance = spec.appearance;
+        if spec.vary_noise {
+            appearance.noise_seed = appearance
+                .noise_seed
+                .wrapping_add(self.monitor.rows.len() as u64);
+        }
+        let obs = Observation {
+            t,
+            theta,
+            cubes,
+            appearance: &appearance,
+            gripper_opening: spec.opening,
+            frame: frame.as_ref(),
+        };
+        let (active, global, local) =
+            match estimate_step(policy, &mut self.swap, &obs, &mut self.switches, observer) {
+                Ok(e) => e,
+                Err(e @ Error::NonFinite { .. }) => {
+                    return Ok(Some((Outcome::Stopped, format!("safe stop: {e}"), true)))
+                }
+                Err(e) => return Err(e),
+            };
+        let blend = self.swap.blend(t);
+        let wanted = limit_velocity(
+            &blended_command(blend, &active, &global, local),
+            &act.speed_limits,
+        );
+        let period = robot.period_s();
+        let dt = self
+            .last_command
+            .map_or(period, |(tc, _)| (t - tc).max(period));
+        let commanded = if act.acceleration_clamp {
+            limit_acceleration(&wanted, &self.previous, cfg.safety.max_acceleration, dt)
+        } else {
+            wanted
+        };
+        let filtered = self
+            .filter
+            .filter(theta, spec.opening, &commanded, &act.speed_limits);
+        let theta_dot = filtered.theta_dot;
+        self.note_filter(t, &filtered, observer);
+        if act.acceleration_clamp && !act.dry_run {
+            if let Some(why) = joint_limit_ahead(spec.model, theta, &theta_dot, cfg) {
+                return Ok(Some((Outcome::Diverged, why, false)));
+            }
+        }
+        if let Some(ending) = self.deadline(step_start, t, observer) {
+            return Ok(Some(ending));
+        }
+        if !act.dry_run {
+            robot.command_velocity(&theta_dot)?;
+            self.previous = theta_dot;
+        }
+        self.last_command = Some((t, Instant::now()));
+        let chain = &spec.model.chain;
+        let goals = grasp_goals(cubes, true);
+        let truth = evaluate(chain, theta, &goals, &ClfParams::default());
+        let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * dt;
+        // The cLf as a progress measure: V̂'s fall over the window against eq. (3)'s prediction.
+        let stalled = self.monitor.stalled(active.value, t, dt, observer);
+        let tool = chain.tool_in_base(theta);
+        let row = TraceRow {
+            t,
+            wall_s: self.wall0.elapsed().as_secs_f64(),
+            phase: Phase::Reach,
+            theta: (*theta).into(),
+            theta_dot: theta_dot.into(),
+            value_hat: active.value,
+            value_global: global.value,
+            value_local: local.map(|e| e.value),
+            value_true: truth.as_ref().map_or(f64::NAN, |e| e.value),
+            value_true_eta: truth.as_ref().map_or(f64::NAN, |e| e.value_weighted),
+            mu: mu(active.value),
+            network: self.swap.active(),
+            blend: blend.map(|b| b.1),
+            goal: truth.as_ref().map_or(0, |e| e.goal),
+            cube: truth.as_ref().map_or(0, |e| ids[goals[e.goal].cube]),
+            predicted_dv,
+            no_progress: stalled,
+            gripper_opening: spec.opening,
+            tool_xyz: tool.translation.vector.into(),
+            barrier: (filtered.method != FilterMethod::Unchanged).then_some(BarrierStep {
+                method: filtered.method,
+                change: filtered.change,
+                binding: filtered.binding,
+            }),
+            table_clearance_m: filtered.table_clearance,
+        };
+        self.monitor.push(row, tool, observer);
+        if act.dry_run {
+            return Ok(None);
+        }
+        if let Some(why) = self.monitor.diverged(active.value, t) {
+            return Ok(Some((Outcome::Diverged, why, false)));
+        }
+        if self.monitor.converged(active.value, t) {
+            let why = match act.on_converge {
+                Outcome::Converged => format!(
+                    "converged at V̂ = {:.4}; arm stopped (no gripper is driven)",
+                    active.value
+                ),
+                _ => String::new(),
+            };
+            return Ok(Some((act.on_converge, why, false)));
+        }
+        Ok(None)
+    }
+
+    /// Notes when the safety filter starts acting, and what it holds.
+    fn note_filter(&mut self, t: f64, f: &super::barrier::Filtered, observer: &mut dyn Observer) {
+        let acting = f.method != FilterMethod::Unchanged;
+        if acting && !self.filtering {
+            observer.note(
+                t,
+                &format!(
+                    "safety filter: θ̇ changed by {:.3} rad/s ({:?}, {:?})",
+                    f.change, f.method, f.binding
+                ),
+            );
+        }
+        self.filtering = acting;
+    }
+
+    /// The step deadline, and the gap since the last command (what a controller's watchdog
+    /// sees): hardware stops; simulation on the wall clock reports the step.
+    fn deadline(
+        &mut self,
+        step_start: Instant,
+        t: f64,
+        observer: &mut dyn Observer,
+    ) -> Option<Ending> {
+        let cfg = self.spec.config;
+        let late = match self.last_command {
+            Some((_, at)) => at.elapsed(),
+            None => step_start.elapsed(),
+        }
+        .max(step_start.elapsed())
+        .as_secs_f64();
+        if late <= cfg.safety.deadline_s {
+            return None;
+        }
+        match self.spec.actuation.deadline {
+            Deadline::Stop => Some((
+                Outcome::Stopped,
+                format!(
+                    "missed the control deadline: {:.1} ms since the last command (limit {} ms)",
+                    late * 1e3,
+                    cfg.safety.deadline_s * 1e3
+                ),
+                true,
+            )),
+            Deadline::Report => {
+                self.late_steps += 1;
+                observer.note(
+                    t,
+                    &format!(
+                        "late step: {:.1} ms (deadline {} ms), integrated as the deadline",
+                        late * 1e3,
+                        cfg.safety.deadline_s * 1e3
+                    ),
+                );
+                None
+            }
+            Deadline::Ignore => None,
+        }
+    }
+
+    /// The summary of the run that ended with `ending` at θ, `t`.
+    fn finish(
+        self,
+        (outcome, reason, error): Ending,
+        theta: &JointAngles,
+        t: f64,
+        (cubes, ids): &(Vec<Cube>, Vec<usize>),
+        policy: &dyn ServoPolicy,
+    ) -> Episode {
+        let chain = &self.spec.model.chain;
+        let no_progress_s = self.monitor.no_progress_s;
+        let rows = self.monitor.rows;
+        let steps = rows.len();
+        let wall = self.wall0.elapsed().as_secs_f64();
+        let goals = grasp_goals(cubes, true);
+        let truth = evaluate(chain, theta, &goals, &ClfParams::default());
+        let barrier = BarrierSummary {
+            enabled: self.filter.enabled(),
+            steps: rows.iter().filter(|r| r.barrier.is_some()).count(),
+            max_change: rows
+                .iter()
+                .filter_map(|r| r.barrier.map(|b| b.change))
+                .fold(0.0, f64::max),
+            min_table_clearance_m: rows
+                .iter()
+                .map(|r| r.table_clearance_m)
+                .fold(f64::INFINITY, f64::min),
+        };
+        let summary = Summary {
+            outcome,
+            reason,
+            policy: policy.name().into(),
+            goal: truth.as_ref().map(|e| e.goal),
+            cube: truth.as_ref().map(|e| ids[goals[e.goal].cube]),
+            pose_error: truth
+                .as_ref()
+                .map(|e| PoseError::from_tool_in_goal(&e.goal_in_tool.inverse())),
+            grasp: None,
+            steps,
+            sim_time_s: t,
+            wall_time_s: wall,
+            rate_hz: if wall > 0.0 { steps as f64 / wall } else { 0.0 },
+            switches: self.switches,
+            events: self.events,
+            no_progress_s,
+            final_value_hat: rows.last().map(|r| r.value_hat),
+            final_value_true: truth.map(|e| e.value),
+            timing: policy.timing().map(timing_report),
+            error,
+            barrier,
+            late_steps: self.late_steps,
+        };
+        Episode {
+            trace: rows,
+            summary,
+        }
+    }
+}
+
+/// The estimates of one step: (the active network's, the global's, the local's if it ran).
+/// The global network runs every step (its V̂ is the monitor and the switching signal); the
+/// local one while it is active or being handed over from, as the paper runs both in parallel.
+fn estimate_step(
+    policy: &mut dyn ServoPolicy,
+    swap: &mut HotSwap,
+    obs: &Observation,
+    switches: &mut Vec<Switch>,
+    observer: &mut dyn Observer,
+) -> Result<(Estimate, Estimate, Option<Estimate>)> {
+    let global = policy.estimate(Network::Global, obs)?;
+    let needs_local = swap.active() == Network::Local
+        || swap
+            .blend(obs.t)
+            .is_some_and(|(from, _)| from == Network::Local);
+    let mut local = if needs_local {
+        Some(policy.estimate(Network::Local, obs)?)
+    } else {
+        None
+    };
+    let signal = match (swap.active(), local) {
+        (Network::Local, Some(l)) => l.value,
+        _ => global.value,
+    };
+    if let Some(s) = swap.update(obs.t, signal) {
+        observer.note(
+            obs.t,
+            &format!("hot swap to {:?} at V̂ = {:.4}", s.to, s.value),
+        );
+        switches.push(s);
+        if s.to == Network::Local && local.is_none() {
+            local = Some(policy.estimate(Network::Local, obs)?);
+        }
+    }
+    let active = match swap.active() {
+        Network::Global => global,
+        Network::Local => local.expect("the local network ran"),
+    };
+    Ok((active, global, local))
+}
+
+/// θ̇ = −μ∂V̂ (eq. 3) of the active network, blended linearly with the previous network's
+/// during a hand-over (`blend` = (previous network, weight of the new one)).
+fn blended_command(
+    blend: Option<(Network, f64)>,
+    active: &Estimate,
+    global: &Estimate,
+    local: Option<Estimate>,
+) -> Vector6<f64> {
+    let theta_dot = command(active);
+    let old = blend.and_then(|(from, w)| match from {
+        Network::Global => Some((*global, w)),
+        Network::Local => local.map(|l| (l, w)),
+    });
+    match old {
+        Some((old, w)) => (1.0 - w) * command(&old) + w * theta_dot,
+        None => theta_dot,
+    }
+}
+
+/// The checks before a step: θ unsafe (→ diverged, see [`safety_violation`]) or the time
+/// limit passed (→ timeout).
+fn unsafe_or_late(
+    workspace: &Workspace,
+    geometry: &GripperGeometry,
+    theta: &JointAngles,
+    opening: f64,
+    t: f64,
+    cfg: &ServoConfig,
+) -> Option<(Outcome, String)> {
+    if let Some(why) = safety_violation(workspace, geometry, theta, opening) {
+        return Some((Outcome::Diverged, why));
+    }
+    late(t, cfg)
+}
+
+/// The time limit passed (→ timeout).
+fn late(t: f64, cfg: &ServoConfig) -> Option<(Outcome, String)> {
+    (t > cfg.control.timeout_s).then(|| {
+        (
+            Outcome::Timeout,
+            format!("no convergence within {} s", cfg.control.timeout_s),
+        )
+    })
+}
+
+/// Where the arm may be: the robot, the table's extent, the camera view and the limits.
+pub(super) struct Workspace<'a> {
+    pub model: &'a RobotModel,
+    pub world: &'a WorldConfig,
+    pub camera: &'a Camera,
+    pub termination: &'a TerminationConfig,
+}
+
+/// Why θ is unsafe, if it is: joint limits, the workspace box, the table, the camera view.
+/// The last line of defence behind the safety filter, which keeps θ away from all but the
+/// camera view: reaching one of these ends the run as diverged.
+fn safety_violation(
+    setup: &Workspace,
+    geometry: &GripperGeometry,
+    theta: &JointAngles,
+    opening: f64,
+) -> Option<String> {
+    let chain = &setup.model.chain;
+    if let Err(e) = chain.check_limits(theta) {
+        return Some(format!("joint limit: {e}"));
+    }
+    let tool = chain.tool_in_base(theta);
+    let p = tool.translation.vector;
+    let w = setup.world;
+    if p.x < w.table_x[0] || p.x > w.table_x[1] || p.y < w.table_y[0] || p.y > w.table_y[1] {
+        return Some(format!(
+            "tool at ({:.3}, {:.3}) m left the table's extent",
+            p.x, p.y
+        ));
+    }
+    let term = setup.termination;
+    if p.z > term.max_tool_height {
+        return Some(format!(
+            "tool {:.3} m above the table (max {})",
+            p.z, term.max_tool_height
+        ));
+    }
+    let tip = fingertip_height(geometry, &tool, opening + geometry.inner_offset);
+    if tip < -term.max_table_penetration {
+        return Some(format!(
+            "gripper hit the table (fingertips {:.1} cm below its top)",
+            -100.0 * tip
+        ));
+    }
+    match setup.camera.project(&Point3::from(p)) {
+        Some(uv) if setup.camera.contains(uv) => None,
+        _ => Some("tool left the camera view".into()),
+    }
+}
+
+/// Mean time per call of each network's rendering and inference (ms).
+fn timing_report(t: [PolicyTiming; 2]) -> TimingReport {
+    let per = |d: std::time::Duration, n: usize| d.as_secs_f64() * 1e3 / n.max(1) as f64;
+    TimingReport {
+        global_render_ms: per(t[0].render, t[0].calls),
+        global_infer_ms: per(t[0].infer, t[0].calls),
+        local_render_ms: per(t[1].render, t[1].calls),
+        local_infer_ms: per(t[1].infer, t[1].calls),
+        local_steps: t[1].calls,
+    }
+}

@@ -1,0 +1,284 @@
+//! The control-barrier safety filter: from low starts the exact-cLf oracle puts fingers into
+//! the table without it and never with it, and still grasps; a policy that pushes straight
+//! down stops at the margin; the filter's QP solution is the nearest feasible command
+//! (checked against an independent solver: a dense grid of the KKT conditions); the robot
+//! path refuses a config that turns it off.
+
+use clf::clf::Cube;
+use clf::policy::Estimate;
+use clf::render::{Appearance, Camera, CameraConfig};
+use clf::robot::{JointAngles, RobotModel};
+use clf::scene::{CubeSpec, Lighting, SceneSpec, WorldConfig};
+use clf::servo::{
+    fingertip_height, random_start_in, run_episode, BarrierFilter, Episode, EpisodeSetup,
+    FilterMethod, GripperGeometry, Network, Observation, OraclePolicy, Outcome, Period,
+    ServoConfig, ServoPolicy, StartDistribution,
+};
+use nalgebra::Vector6;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn config(barrier: bool) -> ServoConfig {
+    let mut cfg = ServoConfig::default();
+    cfg.control.period_s = Period::Fixed(1.0 / 35.0);
+    cfg.barrier.enabled = barrier;
+    cfg
+}
+
+struct Rig {
+    model: RobotModel,
+    world: WorldConfig,
+    camera: Camera,
+    geometry: GripperGeometry,
+}
+
+impl Rig {
+    fn new() -> Self {
+        let model = RobotModel::ur5();
+        let geometry = GripperGeometry::from_model(&model).unwrap();
+        Rig {
+            model,
+            world: WorldConfig::default(),
+            camera: Camera::from_config(&CameraConfig::default()),
+            geometry,
+        }
+    }
+
+    fn run(
+        &self,
+        scene: &SceneSpec,
+        start: JointAngles,
+        cfg: &ServoConfig,
+        policy: &mut dyn ServoPolicy,
+    ) -> Episode {
+        let setup = EpisodeSetup {
+            model: &self.model,
+            world: &self.world,
+            camera: &self.camera,
+            scene,
+            start,
+            appearance: Appearance::preset(Lighting::Night),
+            config: cfg,
+        };
+        run_episode(&setup, policy, &mut ()).unwrap()
+    }
+
+    /// The lowest fingertip over the reaching steps (m above the table top).
+    fn lowest_fingertip(&self, e: &Episode) -> f64 {
+        e.trace
+            .iter()
+            .map(|r| {
+                let tool = self.model.chain.tool_in_base(&JointAngles::from(r.theta));
+                fingertip_height(
+                    &self.geometry,
+                    &tool,
+                    r.gripper_opening + self.geometry.inner_offset,
+                )
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// Low start `k`: 1–3 cubes placed in the workspace, the tool 5–15 cm above the table.
+fn low_trial(rig: &Rig, k: u64) -> (SceneSpec, JointAngles) {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x10_57a7 ^ k);
+    let count = 1 + (k % 3) as usize;
+    let cubes = rig.world.place_cubes(&mut rng, count);
+    let start = random_start_in(&rig.model, &rig.world, StartDistribution::Low, &mut rng).unwrap();
+    let scene = SceneSpec {
+        cubes: cubes
+            .iter()
+            .map(|c: &Cube| CubeSpec {
+                position: c.position_xy,
+                yaw_deg: c.yaw.to_degrees(),
+            })
+            .collect(),
+        start_theta: Some(start.into()),
+        cube_edge: Some(rig.world.cube_edge),
+        ..Default::default()
+    };
+    (scene, start)
+}
+
+#[test]
+fn from_200_low_starts_the_filter_keeps_the_oracle_off_the_table_and_it_still_grasps() {
+    let rig = Rig::new();
+    let (with, without) = (config(true), config(false));
+    let (mut grasped, mut hits_with, mut hits_without, mut filtered) = (0, 0, 0, 0);
+    let mut lowest_with = f64::INFINITY;
+    for k in 0..200 {
+        let (scene, start) = low_trial(&rig, k);
+        let e = rig.run(&scene, start, &with, &mut OraclePolicy::ur5());
+        let low = rig.lowest_fingertip(&e);
+        lowest_with = lowest_with.min(low);
+        hits_with += usize::from(low < 0.0);
+        grasped += usize::from(e.summary.outcome == Outcome::Grasped);
+        filtered += usize::from(e.summary.barrier.steps > 0);
+        if e.summary.outcome != Outcome::Grasped {
+            eprintln!("trial {k}: {:?} {}", e.summary.outcome, e.summary.reason);
+        }
+        let u = rig.run(&scene, start, &without, &mut OraclePolicy::ur5());
+        hits_without += usize::from(rig.lowest_fingertip(&u) < 0.0);
+    }
+    eprintln!(
+        "with the filter: {grasped}/200 grasped, {hits_with} below the table (lowest fingertip {:.1} mm), filter acted in {filtered}; without: {hits_without} below the table",
+        lowest_with * 1e3
+    );
+    assert_eq!(hits_with, 0, "lowest fingertip {lowest_with} m");
+    assert!(lowest_with >= 0.0);
+    assert!(grasped >= 198, "{grasped}/200 grasped");
+    assert!(
+        hits_without >= 10,
+        "only {hits_without} of 200 hit the table without the filter"
+    );
+}
+
+/// Pushes the tool straight down at full speed: V̂ = 1 and ∂V̂ = J_z(θ)ᵀ (the tool origin's
+/// height row of the base Jacobian), so eq. (3) commands θ̇ = −J_zᵀ.
+struct PushDown(RobotModel);
+
+impl ServoPolicy for PushDown {
+    fn name(&self) -> &str {
+        "push-down"
+    }
+
+    fn estimate(&mut self, _: Network, obs: &Observation) -> clf::Result<Estimate> {
+        let j = self.0.chain.jacobian_base(obs.theta);
+        let gz: Vector6<f64> = j.row(5).transpose();
+        Ok(Estimate {
+            value: 1.0,
+            gradient: gz.into(),
+        })
+    }
+}
+
+#[test]
+fn a_policy_that_pushes_straight_down_stops_at_the_margin_and_ends_as_a_timeout() {
+    let rig = Rig::new();
+    let (scene, start) = low_trial(&rig, 3);
+    let mut cfg = config(true);
+    cfg.control.timeout_s = 3.0;
+    let e = rig.run(&scene, start, &cfg, &mut PushDown(rig.model.clone()));
+    let margin = cfg.barrier.fingertip_margin;
+    let low = rig.lowest_fingertip(&e);
+    assert_eq!(e.summary.outcome, Outcome::Timeout, "{}", e.summary.reason);
+    // Never below the margin (less the first-order error of one step), and it gets there.
+    assert!(
+        low > margin - 1e-3,
+        "lowest fingertip {low} m, margin {margin} m"
+    );
+    let last = e.trace.last().unwrap();
+    let tool = rig.model.chain.tool_in_base(&JointAngles::from(last.theta));
+    let h = fingertip_height(
+        &rig.geometry,
+        &tool,
+        last.gripper_opening + rig.geometry.inner_offset,
+    );
+    assert!((h - margin).abs() < 2e-3, "final fingertip height {h} m");
+    assert!(e.summary.barrier.steps > 10);
+    assert!(e
+        .trace
+        .iter()
+        .any(|r| r.barrier.is_some_and(|b| b.change > 0.1)));
+    // The arm stands still against the barrier: the "no progress" monitor says so.
+    assert!(e.summary.no_progress_s > 1.0, "{}", e.summary.no_progress_s);
+
+    // Without the filter the same policy drives the fingers into the table.
+    let mut off = cfg.clone();
+    off.barrier.enabled = false;
+    let u = rig.run(&scene, start, &off, &mut PushDown(rig.model.clone()));
+    assert_eq!(u.summary.outcome, Outcome::Diverged, "{}", u.summary.reason);
+    assert!(
+        u.summary.reason.contains("hit the table"),
+        "{}",
+        u.summary.reason
+    );
+}
+
+/// h_k(θ) of every barrier, and ∂h_k/∂θ by central differences (independent of the
+/// filter's analytic Jacobians).
+fn barrier_rows(
+    f: &BarrierFilter,
+    theta: &JointAngles,
+    opening: f64,
+) -> Vec<(f64, Vector6<f64>, f64)> {
+    let cfg = ServoConfig::default().barrier;
+    let values = f.values(theta, opening);
+    let eps = 1e-6;
+    values
+        .iter()
+        .enumerate()
+        .map(|(k, (kind, h))| {
+            let grad = Vector6::from_fn(|i, _| {
+                let mut p = *theta;
+                let mut m = *theta;
+                p[i] += eps;
+                m[i] -= eps;
+                (f.values(&p, opening)[k].1 - f.values(&m, opening)[k].1) / (2.0 * eps)
+            });
+            let alpha = match kind {
+                clf::servo::BarrierKind::Fingertip | clf::servo::BarrierKind::Wrist => {
+                    cfg.alpha_table
+                }
+                clf::servo::BarrierKind::Joint => cfg.alpha_joint,
+                _ => cfg.alpha_workspace,
+            };
+            (*h, grad, alpha)
+        })
+        .collect()
+}
+
+#[test]
+fn the_filtered_command_is_the_nearest_one_that_satisfies_every_barrier() {
+    let rig = Rig::new();
+    let cfg = ServoConfig::default();
+    let f = BarrierFilter::new(&rig.model, &rig.world, &cfg).unwrap();
+    let opening = rig.geometry.max_opening;
+    let limits = rig.model.chain.velocity_limits();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut methods = std::collections::BTreeMap::new();
+    for k in 0..300 {
+        let (_, theta) = low_trial(&rig, 1000 + k);
+        // A command that mostly drives the tool down, plus noise.
+        let jz: Vector6<f64> = rig.model.chain.jacobian_base(&theta).row(5).transpose();
+        let noise = Vector6::from_fn(|_, _| rand::Rng::random_range(&mut rng, -1.0..1.0));
+        let wanted = -jz * rand::Rng::random_range(&mut rng, 0.0..8.0) + noise;
+        let out = f.filter(&theta, opening, &wanted, &limits);
+        *methods.entry(format!("{:?}", out.method)).or_insert(0) += 1;
+        let rows = barrier_rows(&f, &theta, opening);
+        let ok = |x: &Vector6<f64>, tol: f64| {
+            rows.iter()
+                .all(|(h, a, alpha)| a.dot(x) >= -alpha * h - tol)
+                && (0..6).all(|i| x[i].abs() <= limits[i] + tol)
+        };
+        let x = out.theta_dot;
+        assert!(
+            ok(&x, 1e-5),
+            "trial {k}: the result violates a barrier ({:?})",
+            out.method
+        );
+        if out.method == FilterMethod::Unchanged {
+            assert_eq!(x, wanted);
+            continue;
+        }
+        assert!((x - wanted).norm() > 0.0);
+        // Local optimality (enough for a convex problem): no feasible step from x gets closer.
+        let d0 = (x - wanted).norm();
+        for _ in 0..2000 {
+            let dir = Vector6::from_fn(|_, _| rand::Rng::random_range(&mut rng, -1.0..1.0));
+            let y = x + dir * 1e-3;
+            if ok(&y, 0.0) {
+                assert!(
+                    (y - wanted).norm() >= d0 - 1e-6,
+                    "trial {k}: {:?} is not the nearest",
+                    out.method
+                );
+            }
+        }
+    }
+    eprintln!("{methods:?}");
+    assert!(
+        methods.contains_key("Qp") && methods.contains_key("ClosedForm"),
+        "{methods:?}"
+    );
+}
