@@ -193,6 +193,11 @@ enum Command {
         /// Table II: seed of the trials (scenes and start poses).
         #[arg(long, default_value_t = 2019)]
         seed: u64,
+        /// Table II: where the trials start: `paper` (the tool 20–45 cm above the table over
+        /// the workspace's middle) or `low` (5–15 cm above the table anywhere over the
+        /// workspace, where the safety filter acts).
+        #[arg(long, value_enum, default_value = "paper")]
+        starts: StartsArg,
         /// Table II: control period (s).
         #[arg(long, default_value_t = 1.0 / 35.0)]
         period: f64,
@@ -404,6 +409,21 @@ enum DatasetCommand {
     Merge { dir: PathBuf },
     /// Check every shard against the manifest's checksums.
     Verify { dir: PathBuf },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum StartsArg {
+    Paper,
+    Low,
+}
+
+impl From<StartsArg> for clf::servo::StartDistribution {
+    fn from(s: StartsArg) -> Self {
+        match s {
+            StartsArg::Paper => clf::servo::StartDistribution::Paper,
+            StartsArg::Low => clf::servo::StartDistribution::Low,
+        }
+    }
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -826,6 +846,7 @@ fn run(cli: Cli) -> Result<()> {
             trials,
             lighting,
             seed,
+            starts,
             period,
             config,
             threads,
@@ -872,6 +893,7 @@ fn run(cli: Cli) -> Result<()> {
                     trials,
                     lighting: lighting.into_iter().map(Into::into).collect(),
                     seed,
+                    starts: starts.into(),
                     config: cfg,
                     sim: clf::render::SimConfig::default(),
                     out: out.clone(),

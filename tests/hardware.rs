@@ -435,6 +435,79 @@ fn safety_limits_cannot_be_switched_off() {
     );
 }
 
+/// Pushes the tool straight down: V̂ = 1, ∂V̂ = J_z(θ)ᵀ, so eq. (3) commands θ̇ = −J_zᵀ.
+struct PushDown(RobotModel);
+
+impl ServoPolicy for PushDown {
+    fn name(&self) -> &str {
+        "push-down"
+    }
+
+    fn estimate(&mut self, _n: Network, o: &Observation) -> clf::Result<Estimate> {
+        let gz: Vector6<f64> = self.0.chain.jacobian_base(o.theta).row(5).transpose();
+        Ok(Estimate {
+            value: 1.0,
+            gradient: gz.into(),
+        })
+    }
+}
+
+/// A start with the tool 8 cm above the table over the demo cubes, pointing down.
+fn low_start(model: &RobotModel) -> JointAngles {
+    let ur = clf::robot::UrGeometry::from_chain(&model.chain).unwrap();
+    let r = Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let pose = clf::se3::Pose::from_parts(Translation3::new(0.45, 0.1, 0.08), r);
+    ur.solve_tool(&pose)
+        .nearest(&JointAngles::from(clf::HOME_THETA))
+        .unwrap()
+}
+
+#[test]
+fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
+    let _one_at_a_time = real_time();
+    let rig = Rig::new();
+    let start = low_start(&rig.model);
+    let mut cfg = ServoConfig::default();
+    cfg.safety.deadline_s = 0.4;
+    cfg.safety.watchdog_hz = 2.0;
+    cfg.control.timeout_s = 1.5;
+    let fake = std::sync::Arc::new(
+        FakeController::start_on_free_loopback(Series::Cb3, start.into()).unwrap(),
+    );
+    let mut options = UrOptions::new(&fake.host().to_string());
+    options.watchdog_hz = cfg.safety.watchdog_hz;
+    let mut ur = UrRobot::connect(&options).unwrap();
+    let f = fake.clone();
+    let mut cam = rig.camera(std::sync::Arc::new(move || JointAngles::from(f.state().q)));
+    let e = rig
+        .run(&cfg, &mut ur, &mut cam, &mut PushDown(rig.model.clone()), false)
+        .unwrap();
+    drop(ur);
+    assert_eq!(e.summary.outcome, Outcome::Timeout, "{}", e.summary.reason);
+    assert!(e.summary.barrier.steps > 10, "{:?}", e.summary.barrier);
+    // The fake arm, not the loop's model of it: its fingertips stay above the table top.
+    let geometry = clf::servo::GripperGeometry::from_model(&rig.model).unwrap();
+    let tip = |q: [f64; 6]| {
+        let tool = rig.model.chain.tool_in_base(&JointAngles::from(q));
+        clf::servo::fingertip_height(&geometry, &tool, geometry.max_opening + geometry.inner_offset)
+    };
+    let lowest = e.trace.iter().map(|r| tip(r.theta)).fold(f64::INFINITY, f64::min);
+    let now = tip(fake.state().q);
+    assert!(lowest > 0.0 && now > 0.0, "lowest fingertip {lowest} m, now {now} m");
+    assert!(now < 0.01, "the arm went down to the margin: fingertips {now} m");
+
+    // Off is refused on the hardware path, by name, before anything moves.
+    let mut off = cfg.clone();
+    off.barrier.enabled = false;
+    let (mut robot, mut cam) = sim_rig_parts(&rig, start);
+    let err = rig
+        .run(&off, &mut robot, &mut cam, &mut OraclePolicy::ur5(), false)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("barrier.enabled"), "{err}");
+    assert!(!robot.calls.contains(&"command"), "{:?}", robot.calls);
+}
+
 // ---- cameras ----
 
 fn ffmpeg_available() {

@@ -607,3 +607,48 @@ fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
     assert!(e.contains("bad.toml") && e.contains("off the table"), "{e}");
     let _ = SceneRenderer::ur5_default().unwrap();
 }
+
+/// The oracle, sleeping on the calls listed (1-based): a slow first network call, a
+/// descheduled step.
+struct SlowOracle {
+    inner: OraclePolicy,
+    calls: usize,
+    slow: Vec<usize>,
+}
+
+impl ServoPolicy for SlowOracle {
+    fn name(&self) -> &str {
+        "slow-oracle"
+    }
+
+    fn estimate(&mut self, n: Network, obs: &Observation) -> clf::Result<Estimate> {
+        self.calls += 1;
+        if self.slow.contains(&self.calls) {
+            std::thread::sleep(std::time::Duration::from_millis(300));
+        }
+        self.inner.estimate(n, obs)
+    }
+}
+
+#[test]
+fn with_period_auto_the_policy_is_warmed_up_and_a_late_step_is_reported_not_integrated() {
+    let rig = Rig::new();
+    let mut cfg = ServoConfig::default();
+    cfg.control.timeout_s = 0.4;
+    let scene = scene_of(&[([0.45, 0.1], 0.0)], "");
+    // Calls 1 and 2: the warm-up of both networks; call 9: a step in the run.
+    let mut policy = SlowOracle {
+        inner: OraclePolicy::ur5(),
+        calls: 0,
+        slow: vec![1, 9],
+    };
+    let e = rig.run(&scene, home(), &cfg, &mut policy);
+    assert_eq!(e.summary.late_steps, 1, "{:?}", e.summary);
+    let longest = e
+        .trace
+        .windows(2)
+        .map(|w| w[1].t - w[0].t)
+        .fold(0.0, f64::max);
+    assert!(longest <= cfg.safety.deadline_s + 1e-9, "a step of {longest} s was integrated");
+    assert!(longest > 0.5 * cfg.safety.deadline_s, "the late step was integrated as the deadline");
+}

@@ -22,8 +22,8 @@ use crate::render::{
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{CubeSpec, Lighting, SceneSpec};
 use crate::servo::{
-    random_start, resolve_thresholds, run_episode, write_episode, EpisodeSetup, NetworkPolicy,
-    OraclePolicy, Outcome, ServoConfig, ServoPolicy, ThresholdChoice,
+    random_start_in, resolve_thresholds, run_episode, write_episode, EpisodeSetup, NetworkPolicy,
+    OraclePolicy, Outcome, ServoConfig, ServoPolicy, StartDistribution, ThresholdChoice,
 };
 use crate::{Error, Result};
 
@@ -38,6 +38,8 @@ pub struct Table2Options {
     pub trials: usize,
     pub lighting: Vec<Lighting>,
     pub seed: u64,
+    /// Where the trials start: the paper's distribution or low starts.
+    pub starts: StartDistribution,
     /// Servo settings; the period must be fixed (deterministic trials).
     pub config: ServoConfig,
     pub sim: SimConfig,
@@ -61,7 +63,7 @@ pub struct TrialSpec {
     pub start: JointAngles,
 }
 
-/// The scene and start pose of trial `index` of `trials` for `seed`.
+/// The scene and start pose of trial `index` of `trials` for `seed`, with the paper's starts.
 pub fn trial_setup(
     model: &RobotModel,
     sim: &SimConfig,
@@ -69,11 +71,23 @@ pub fn trial_setup(
     index: usize,
     trials: usize,
 ) -> Result<TrialSpec> {
+    trial_setup_with(model, sim, seed, index, trials, StartDistribution::Paper)
+}
+
+/// [`trial_setup`] with starts drawn from `starts`.
+pub fn trial_setup_with(
+    model: &RobotModel,
+    sim: &SimConfig,
+    seed: u64,
+    index: usize,
+    trials: usize,
+    starts: StartDistribution,
+) -> Result<TrialSpec> {
     let count = 1 + (3 * index) / trials.max(1);
     let mut rng =
         ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index as u64);
     let cubes = sim.world.place_cubes(&mut rng, count.min(3));
-    let start = random_start(model, &mut rng)?;
+    let start = random_start_in(model, &sim.world, starts, &mut rng)?;
     let scene = SceneSpec {
         cubes: cubes
             .iter()
@@ -107,6 +121,10 @@ pub struct TrialResult {
     pub switches: usize,
     pub no_progress_s: f64,
     pub rate_hz: f64,
+    /// Steps on which the safety filter changed θ̇, and the least room of the table
+    /// barriers over the trial (m above their margins).
+    pub barrier_steps: usize,
+    pub min_table_clearance_m: f64,
 }
 
 /// Mean and sample standard deviation of each pose-error component over converged trials
@@ -207,6 +225,9 @@ pub struct Comparison {
 #[derive(Debug, Clone, Serialize)]
 pub struct Table2 {
     pub seed: u64,
+    pub starts: StartDistribution,
+    /// Whether the safety filter acted (`barrier.enabled`).
+    pub barrier: bool,
     pub trials: usize,
     pub period_s: f64,
     pub lighting: Vec<Lighting>,
@@ -269,7 +290,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
     methods.push(("Oracle".into(), MethodKind::Oracle));
     configs.push(opts.config.clone());
     let specs: Vec<TrialSpec> = (0..opts.trials)
-        .map(|k| trial_setup(&model, &opts.sim, opts.seed, k, opts.trials))
+        .map(|k| trial_setup_with(&model, &opts.sim, opts.seed, k, opts.trials, opts.starts))
         .collect::<Result<_>>()?;
     let jobs: Vec<(usize, Lighting, usize)> = (0..methods.len())
         .flat_map(|m| {
@@ -398,6 +419,8 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
     }
     let table = Table2 {
         seed: opts.seed,
+        starts: opts.starts,
+        barrier: opts.config.barrier.enabled,
         trials: opts.trials,
         period_s: period,
         lighting: opts.lighting.clone(),
@@ -472,6 +495,8 @@ fn run_trial(
         switches: s.switches.len(),
         no_progress_s: s.no_progress_s,
         rate_hz: s.rate_hz,
+        barrier_steps: s.barrier.steps,
+        min_table_clearance_m: s.barrier.min_table_clearance_m,
     })
 }
 
@@ -503,8 +528,15 @@ pub fn table2_markdown(t: &Table2) -> String {
         }
     };
     let mut s = format!(
-        "Simulation, {} trials per condition (a third each with 1, 2, 3 cubes), seed {}, control period {:.4} s, hot swap on. Pose errors ᴳX_H over converged trials only.\n\n",
-        t.trials, t.seed, t.period_s
+        "Simulation, {} trials per condition (a third each with 1, 2, 3 cubes), seed {}, {}, control period {:.4} s, hot swap on, safety filter {}. Pose errors ᴳX_H over converged trials only.\n\n",
+        t.trials,
+        t.seed,
+        match t.starts {
+            StartDistribution::Paper => "the paper's starts (tool 20–45 cm above the table)",
+            StartDistribution::Low => "low starts (tool 5–15 cm above the table)",
+        },
+        t.period_s,
+        if t.barrier { "on" } else { "off" }
     );
     s += "| Condition | Method | x (cm) | y (cm) | z (cm) | roll (°) | pitch (°) | yaw (°) | # Failed grasps | # Diverge | # Timeout | Grasp success |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for r in &t.methods {

@@ -29,6 +29,9 @@ pub struct Chart {
     pub markers: Vec<(f64, [u8; 3])>,
     /// Shaded x ranges (background).
     pub spans: Vec<(f64, f64, [u8; 3])>,
+    /// Short ticks at these x along the bottom of the plot area (events too dense for
+    /// markers, e.g. the steps a safety filter acted on).
+    pub ticks: Vec<(f64, [u8; 3])>,
     /// Where to label the x axis (default: both ends and the middle).
     pub x_ticks: Option<Vec<f64>>,
 }
@@ -43,6 +46,7 @@ impl Chart {
             y_label: y_label.into(),
             series: Vec::new(),
             markers: Vec::new(),
+            ticks: Vec::new(),
             spans: Vec::new(),
             x_ticks: None,
         }
@@ -142,6 +146,11 @@ impl Chart {
         for &(x, rgb) in &self.markers {
             let px = x_of(x);
             line(&mut img, (px, PAD as f64), (px, (h - PAD) as f64), rgb);
+        }
+        let bottom = (h - PAD) as f64;
+        for &(x, rgb) in &self.ticks {
+            let px = x_of(x);
+            line(&mut img, (px, bottom - 8.0), (px, bottom - 1.0), rgb);
         }
         for (a, b) in [
             ((PAD, PAD), (PAD, h - PAD)),

@@ -283,7 +283,10 @@ pub struct BarrierConfig {
     pub alpha_table: f64,
     /// α of the workspace and height barriers (1/s).
     pub alpha_workspace: f64,
-    /// α of the joint-limit barriers (1/s).
+    /// α of the joint-limit barriers (1/s). Above 1 / `safety.lookahead_s`, so that on
+    /// hardware a policy that drives a joint at its limit meets the look-ahead stop first
+    /// (it is driving somewhere it should not); the barrier holds the joint where the
+    /// look-ahead does not run (simulation) or has not fired.
     pub alpha_joint: f64,
 }
 
@@ -296,7 +299,7 @@ impl Default for BarrierConfig {
             workspace_margin: 0.02,
             alpha_table: 10.0,
             alpha_workspace: 5.0,
-            alpha_joint: 5.0,
+            alpha_joint: 10.0,
         }
     }
 }

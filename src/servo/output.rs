@@ -115,6 +115,10 @@ pub fn clf_plot(episode: &Episode) -> RgbImage {
     if let Some(g) = rows.iter().find(|r| r.phase == Phase::Grasp) {
         chart.spans.push((g.t, end, [235, 235, 235]));
     }
+    // The steps on which the safety filter changed θ̇: a red tick each, at the bottom.
+    for r in rows.iter().filter(|r| r.barrier.is_some()) {
+        chart.ticks.push((r.t, [214, 39, 40]));
+    }
     for s in &episode.summary.switches {
         chart.markers.push((s.t, [44, 160, 44]));
     }
