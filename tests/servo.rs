@@ -311,12 +311,15 @@ fn moving_the_cube_is_followed_to_its_new_place() {
     let after = ep.trace.iter().find(|r| r.t >= 0.3).unwrap();
     assert!(after.value_true_eta > 3.0 * before.value_true_eta);
     // The cLf knows no obstacles: moved once the fingers are down at the first cube, the
-    // descent to the new goal sweeps them through the table, which is caught and stopped.
+    // descent to the new goal sweeps them through the table. Without the safety filter that
+    // is caught after contact and stopped (the last line of defence) ...
     let late = events.replace("t = 0.3", "t = 0.6");
+    let mut unfiltered = fixed_config();
+    unfiltered.barrier.enabled = false;
     let ep = rig.run(
         &scene_of(&[([0.50, 0.15], 0.0)], &late),
         home(),
-        &fixed_config(),
+        &unfiltered,
         &mut OraclePolicy::ur5(),
     );
     assert_eq!(ep.summary.outcome, Outcome::Diverged);
@@ -325,6 +328,16 @@ fn moving_the_cube_is_followed_to_its_new_place() {
         "{}",
         ep.summary.reason
     );
+    // ... and with it (the default) the fingers slide over the table to the new goal.
+    let ep = rig.run(
+        &scene_of(&[([0.50, 0.15], 0.0)], &late),
+        home(),
+        &fixed_config(),
+        &mut OraclePolicy::ur5(),
+    );
+    assert_eq!(ep.summary.outcome, Outcome::Grasped, "{}", ep.summary.reason);
+    assert!(ep.summary.barrier.steps > 0);
+    assert!(ep.summary.barrier.min_table_clearance_m > -1e-3);
 }
 
 #[test]

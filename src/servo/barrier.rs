@@ -386,6 +386,8 @@ fn solve_qp(rows: &[Row], u: &Vector6<f64>) -> Option<Vector6<f64>> {
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
+        // P = I and rows of unit-scale Jacobians: already well scaled.
+        .equilibrate_enable(false)
         .build()
         .ok()?;
     let cones = [NonnegativeConeT(m)];
