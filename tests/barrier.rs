@@ -4,15 +4,15 @@
 //! (checked against an independent solver: a dense grid of the KKT conditions); the robot
 //! path refuses a config that turns it off.
 
-use clf::clf::Cube;
+use clf::eval::trial_setup_with;
 use clf::policy::Estimate;
 use clf::render::{Appearance, Camera, CameraConfig};
 use clf::robot::{JointAngles, RobotModel};
-use clf::scene::{CubeSpec, Lighting, SceneSpec, WorldConfig};
+use clf::scene::{Lighting, SceneSpec, WorldConfig};
 use clf::servo::{
-    fingertip_height, random_start_in, run_episode, BarrierFilter, Episode, EpisodeSetup,
-    FilterMethod, GripperGeometry, Network, Observation, OraclePolicy, Outcome, Period,
-    ServoConfig, ServoPolicy, StartDistribution,
+    fingertip_height, run_episode, BarrierFilter, Episode, EpisodeSetup, FilterMethod,
+    GripperGeometry, Network, Observation, OraclePolicy, Outcome, Period, ServoConfig, ServoPolicy,
+    StartDistribution,
 };
 use nalgebra::Vector6;
 use rand::SeedableRng;
@@ -79,25 +79,20 @@ impl Rig {
     }
 }
 
-/// Low start `k`: 1–3 cubes placed in the workspace, the tool 5–15 cm above the table.
+/// Low start `k` of 200 (a third each with 1, 2, 3 cubes): trial k of
+/// `clf eval --table2 --starts low --trials 200 --seed 4711`.
 fn low_trial(rig: &Rig, k: u64) -> (SceneSpec, JointAngles) {
-    let mut rng = ChaCha8Rng::seed_from_u64(0x10_57a7 ^ k);
-    let count = 1 + (k % 3) as usize;
-    let cubes = rig.world.place_cubes(&mut rng, count);
-    let start = random_start_in(&rig.model, &rig.world, StartDistribution::Low, &mut rng).unwrap();
-    let scene = SceneSpec {
-        cubes: cubes
-            .iter()
-            .map(|c: &Cube| CubeSpec {
-                position: c.position_xy,
-                yaw_deg: c.yaw.to_degrees(),
-            })
-            .collect(),
-        start_theta: Some(start.into()),
-        cube_edge: Some(rig.world.cube_edge),
-        ..Default::default()
-    };
-    (scene, start)
+    let sim = clf::render::SimConfig::default();
+    let t = trial_setup_with(
+        &rig.model,
+        &sim,
+        4711,
+        k as usize,
+        200,
+        StartDistribution::Low,
+    )
+    .unwrap();
+    (t.scene, t.start)
 }
 
 #[test]
@@ -238,11 +233,16 @@ fn the_filtered_command_is_the_nearest_one_that_satisfies_every_barrier() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut methods = std::collections::BTreeMap::new();
     for k in 0..300 {
-        let (_, theta) = low_trial(&rig, 1000 + k);
-        // A command that mostly drives the tool down, plus noise.
+        let (_, theta) = low_trial(&rig, k % 200);
+        // A command that mostly drives the tool down, plus noise; every third one faster
+        // than the joints' speed limits in some joint and not down (the interval clamp).
         let jz: Vector6<f64> = rig.model.chain.jacobian_base(&theta).row(5).transpose();
         let noise = Vector6::from_fn(|_, _| rand::Rng::random_range(&mut rng, -1.0..1.0));
-        let wanted = -jz * rand::Rng::random_range(&mut rng, 0.0..8.0) + noise;
+        let wanted = if k % 3 == 0 {
+            noise * 5.0 + jz
+        } else {
+            -jz * rand::Rng::random_range(&mut rng, 0.0..8.0) + noise
+        };
         let out = f.filter(&theta, opening, &wanted, &limits);
         *methods.entry(format!("{:?}", out.method)).or_insert(0) += 1;
         let rows = barrier_rows(&f, &theta, opening);

@@ -88,6 +88,26 @@ impl Rig {
     }
 }
 
+impl Rig {
+    /// A fake CB3 controller at `start`, a UR client connected to it with the config's
+    /// watchdog, and a simulated camera that follows the fake arm.
+    fn fake_controller(
+        &self,
+        start: JointAngles,
+        cfg: &ServoConfig,
+    ) -> (std::sync::Arc<FakeController>, UrRobot, SimCamera) {
+        let fake = std::sync::Arc::new(
+            FakeController::start_on_free_loopback(Series::Cb3, start.into()).unwrap(),
+        );
+        let mut options = UrOptions::new(&fake.host().to_string());
+        options.watchdog_hz = cfg.safety.watchdog_hz;
+        let ur = UrRobot::connect(&options).unwrap();
+        let f = fake.clone();
+        let cam = self.camera(std::sync::Arc::new(move || JointAngles::from(f.state().q)));
+        (fake, ur, cam)
+    }
+}
+
 fn final_tool(model: &RobotModel, e: &Episode) -> clf::se3::Pose {
     model
         .chain
@@ -119,14 +139,7 @@ fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simula
         .run(&cfg, &mut sim, &mut cam, &mut OraclePolicy::ur5(), false)
         .unwrap();
 
-    let fake = std::sync::Arc::new(
-        FakeController::start_on_free_loopback(Series::Cb3, start.into()).unwrap(),
-    );
-    let mut options = UrOptions::new(&fake.host().to_string());
-    options.watchdog_hz = cfg.safety.watchdog_hz;
-    let mut ur = UrRobot::connect(&options).unwrap();
-    let f = fake.clone();
-    let mut cam = rig.camera(std::sync::Arc::new(move || JointAngles::from(f.state().q)));
+    let (fake, mut ur, mut cam) = rig.fake_controller(start, &cfg);
     let on_fake = rig
         .run(&cfg, &mut ur, &mut cam, &mut OraclePolicy::ur5(), false)
         .unwrap();
@@ -471,16 +484,15 @@ fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
     cfg.safety.deadline_s = 0.4;
     cfg.safety.watchdog_hz = 2.0;
     cfg.control.timeout_s = 1.5;
-    let fake = std::sync::Arc::new(
-        FakeController::start_on_free_loopback(Series::Cb3, start.into()).unwrap(),
-    );
-    let mut options = UrOptions::new(&fake.host().to_string());
-    options.watchdog_hz = cfg.safety.watchdog_hz;
-    let mut ur = UrRobot::connect(&options).unwrap();
-    let f = fake.clone();
-    let mut cam = rig.camera(std::sync::Arc::new(move || JointAngles::from(f.state().q)));
+    let (fake, mut ur, mut cam) = rig.fake_controller(start, &cfg);
     let e = rig
-        .run(&cfg, &mut ur, &mut cam, &mut PushDown(rig.model.clone()), false)
+        .run(
+            &cfg,
+            &mut ur,
+            &mut cam,
+            &mut PushDown(rig.model.clone()),
+            false,
+        )
         .unwrap();
     drop(ur);
     assert_eq!(e.summary.outcome, Outcome::Timeout, "{}", e.summary.reason);
@@ -489,12 +501,26 @@ fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
     let geometry = clf::servo::GripperGeometry::from_model(&rig.model).unwrap();
     let tip = |q: [f64; 6]| {
         let tool = rig.model.chain.tool_in_base(&JointAngles::from(q));
-        clf::servo::fingertip_height(&geometry, &tool, geometry.max_opening + geometry.inner_offset)
+        clf::servo::fingertip_height(
+            &geometry,
+            &tool,
+            geometry.max_opening + geometry.inner_offset,
+        )
     };
-    let lowest = e.trace.iter().map(|r| tip(r.theta)).fold(f64::INFINITY, f64::min);
+    let lowest = e
+        .trace
+        .iter()
+        .map(|r| tip(r.theta))
+        .fold(f64::INFINITY, f64::min);
     let now = tip(fake.state().q);
-    assert!(lowest > 0.0 && now > 0.0, "lowest fingertip {lowest} m, now {now} m");
-    assert!(now < 0.01, "the arm went down to the margin: fingertips {now} m");
+    assert!(
+        lowest > 0.0 && now > 0.0,
+        "lowest fingertip {lowest} m, now {now} m"
+    );
+    assert!(
+        now < 0.01,
+        "the arm went down to the margin: fingertips {now} m"
+    );
 
     // Off is refused on the hardware path, by name, before anything moves.
     let mut off = cfg.clone();

@@ -335,7 +335,12 @@ fn moving_the_cube_is_followed_to_its_new_place() {
         &fixed_config(),
         &mut OraclePolicy::ur5(),
     );
-    assert_eq!(ep.summary.outcome, Outcome::Grasped, "{}", ep.summary.reason);
+    assert_eq!(
+        ep.summary.outcome,
+        Outcome::Grasped,
+        "{}",
+        ep.summary.reason
+    );
     assert!(ep.summary.barrier.steps > 0);
     assert!(ep.summary.barrier.min_table_clearance_m > -1e-3);
 }
@@ -662,6 +667,12 @@ fn with_period_auto_the_policy_is_warmed_up_and_a_late_step_is_reported_not_inte
         .windows(2)
         .map(|w| w[1].t - w[0].t)
         .fold(0.0, f64::max);
-    assert!(longest <= cfg.safety.deadline_s + 1e-9, "a step of {longest} s was integrated");
-    assert!(longest > 0.5 * cfg.safety.deadline_s, "the late step was integrated as the deadline");
+    assert!(
+        longest <= cfg.safety.deadline_s + 1e-9,
+        "a step of {longest} s was integrated"
+    );
+    assert!(
+        longest > 0.5 * cfg.safety.deadline_s,
+        "the late step was integrated as the deadline"
+    );
 }

@@ -9,7 +9,7 @@ mod thresholds;
 pub use stats::{binomial_sd, mean_sd, welch_t_test, TTest};
 pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
 pub use table2::{
-    table2, table2_figure, table2_markdown, trial_setup, trial_setup_with, Comparison, MethodResult, PoseErrorStats,
-    Table2, Table2Options, TrialResult, TrialSpec,
+    table2, table2_figure, table2_markdown, trial_setup, trial_setup_with, Comparison,
+    MethodResult, PoseErrorStats, Table2, Table2Options, TrialResult, TrialSpec,
 };
 pub use thresholds::{calibrate_thresholds, cube_in_local_crop, CalibrateOptions, TABLE2_SEED};
