@@ -1,0 +1,238 @@
+//! `clf eval` (Table I and Table II) and `clf thresholds` (ζ, ρ and the convergence value
+//! of a network pair, measured on validation episodes).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+
+use super::{threshold_choice, LightingArg};
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Table I: RMSE and mean relative error of V̂ and ∂V̂.
+    #[arg(long)]
+    pub table1: bool,
+    /// Table II: grasp success and pose error over the trial protocol.
+    #[arg(long)]
+    pub table2: bool,
+    /// Dataset folder (Table I).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Checkpoints for Table I (`best.safetensors` of a training run); repeat for several.
+    #[arg(long = "model")]
+    pub models: Vec<PathBuf>,
+    /// Table I: the near-goal subset holds the held-out samples with true V_η below this.
+    #[arg(long, default_value_t = clf::eval::Table1Options::default().near_goal)]
+    pub near_goal: f64,
+    /// Table I: seed of the image permutation of the vision diagnostic.
+    #[arg(long, default_value_t = clf::eval::Table1Options::default().permute_seed)]
+    pub permute_seed: u64,
+    /// Table II: the Siamese global and local checkpoints.
+    #[arg(long, requires = "siamese_local")]
+    pub siamese_global: Option<PathBuf>,
+    #[arg(long, requires = "siamese_global")]
+    pub siamese_local: Option<PathBuf>,
+    /// Table II: the vanilla (γ = 0) global and local checkpoints.
+    #[arg(long, requires = "vanilla_local")]
+    pub vanilla_global: Option<PathBuf>,
+    #[arg(long, requires = "vanilla_global")]
+    pub vanilla_local: Option<PathBuf>,
+    /// Table II: number of trials per condition (a multiple of 3).
+    #[arg(long, default_value_t = 60)]
+    pub trials: usize,
+    /// Table II: lighting conditions, each a set of the same trials.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "day,night")]
+    pub lighting: Vec<LightingArg>,
+    /// Table II: seed of the trials (scenes and start poses).
+    #[arg(long, default_value_t = 2019)]
+    pub seed: u64,
+    /// Table II: where the trials start: `paper` (the tool 20–45 cm above the table over
+    /// the workspace's middle) or `low` (5–15 cm above the table anywhere over the
+    /// workspace, where the safety filter acts).
+    #[arg(long, value_enum, default_value = "paper")]
+    pub starts: StartsArg,
+    /// Table II: control period (s).
+    #[arg(long, default_value_t = 1.0 / 35.0)]
+    pub period: f64,
+    /// Table II: servo settings (default: built in).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Table II: worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Table II: ζ, ρ and the convergence value of each network pair: `auto` (the
+    /// calibrated `<local>.thresholds.json` of `clf thresholds` when there is one, else
+    /// the servo config's), `config`, or a thresholds file.
+    #[arg(long, default_value = "auto")]
+    pub thresholds: String,
+    /// Where to write table1.{json,md} / table2.{json,md,png} and failures/.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct ThresholdsArgs {
+    /// The global and local checkpoints.
+    #[arg(long)]
+    pub global: PathBuf,
+    #[arg(long)]
+    pub local: PathBuf,
+    /// Validation episodes (Table II's kind of trial: 1-3 cubes, day and night alternating).
+    #[arg(long, default_value_t = 30)]
+    pub episodes: usize,
+    /// Seed of the validation episodes (2019, Table II's, is refused).
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Control period of the exact-cLf descent the states are taken from (s).
+    #[arg(long, default_value_t = 1.0 / 35.0)]
+    pub period: f64,
+    /// Query the networks at every this-many-th state.
+    #[arg(long, default_value_t = 2)]
+    pub stride: usize,
+    /// True V_η below this counts as "at the goal".
+    #[arg(long, default_value_t = 0.02)]
+    pub goal_band: f64,
+    /// Where to write (default: beside the local checkpoint).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StartsArg {
+    Paper,
+    Low,
+}
+
+impl From<StartsArg> for clf::servo::StartDistribution {
+    fn from(s: StartsArg) -> Self {
+        match s {
+            StartsArg::Paper => clf::servo::StartDistribution::Paper,
+            StartsArg::Low => clf::servo::StartDistribution::Low,
+        }
+    }
+}
+
+pub fn run(args: EvalArgs) -> Result<()> {
+    let EvalArgs {
+        table1,
+        table2,
+        data,
+        models,
+        near_goal,
+        permute_seed,
+        siamese_global,
+        siamese_local,
+        vanilla_global,
+        vanilla_local,
+        trials,
+        lighting,
+        seed,
+        starts,
+        period,
+        config,
+        threads,
+        thresholds,
+        out,
+    } = args;
+    anyhow::ensure!(table1 || table2, "choose a table: --table1 and/or --table2");
+    if table1 {
+        let data = data.context("--table1 needs --data DATASET")?;
+        anyhow::ensure!(
+            !models.is_empty(),
+            "--table1 needs --model CHECKPOINT (repeatable)"
+        );
+        anyhow::ensure!(
+            near_goal > 0.0 && near_goal.is_finite(),
+            "--near-goal {near_goal}: must be a positive V_η"
+        );
+        let opts = clf::eval::Table1Options {
+            near_goal,
+            permute_seed,
+        };
+        let rows = clf::eval::table1(&data, &models, &opts)?;
+        let table = clf::eval::table1_markdown(&rows);
+        // Files first: printing to a closed pipe (`| head`) must not lose them.
+        if let Some(dir) = &out {
+            std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+            let json = serde_json::to_string_pretty(&rows)?;
+            clf::io::write_atomic(&dir.join("table1.json"), json.as_bytes())?;
+            clf::io::write_atomic(&dir.join("table1.md"), table.as_bytes())?;
+        }
+        println!("{table}");
+    }
+    if table2 {
+        let out = out.context("--table2 needs --out DIR")?;
+        let mut cfg = match &config {
+            Some(p) => clf::servo::ServoConfig::from_file(p)?,
+            None => clf::servo::ServoConfig::default(),
+        };
+        cfg.control.period_s = clf::servo::Period::Fixed(period);
+        cfg.validate(std::path::Path::new("--period"))?;
+        let opts = clf::eval::Table2Options {
+            siamese: siamese_global.zip(siamese_local),
+            vanilla: vanilla_global.zip(vanilla_local),
+            trials,
+            lighting: lighting.into_iter().map(Into::into).collect(),
+            seed,
+            starts: starts.into(),
+            config: cfg,
+            sim: clf::render::SimConfig::default(),
+            out: out.clone(),
+            threads: threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+            progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            thresholds: threshold_choice(&thresholds),
+        };
+        let t = clf::eval::table2(&opts)?;
+        for (method, line) in &t.thresholds {
+            eprintln!("{method}: {line}");
+        }
+        println!("{}", clf::eval::table2_markdown(&t));
+        eprintln!(
+            "wrote {}/table2.json, table2.md, table2.png ({:.0} s)",
+            out.display(),
+            t.wall_time_s
+        );
+    }
+    Ok(())
+}
+
+pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
+    let ThresholdsArgs {
+        global,
+        local,
+        episodes,
+        seed,
+        period,
+        stride,
+        goal_band,
+        out,
+    } = args;
+    anyhow::ensure!(episodes >= 3, "--episodes {episodes}: at least 3");
+    anyhow::ensure!(
+        period > 0.0 && goal_band > 0.0,
+        "--period and --goal-band must be positive"
+    );
+    let opts = clf::eval::CalibrateOptions {
+        global,
+        local: local.clone(),
+        episodes,
+        seed,
+        sim: clf::render::SimConfig::default(),
+        period,
+        stride,
+        goal_band,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
+    let t = clf::eval::calibrate_thresholds(&opts)?;
+    let path = out.unwrap_or_else(|| clf::servo::thresholds_path(&local));
+    let json = serde_json::to_string_pretty(&t)?;
+    clf::io::write_atomic(&path, json.as_bytes())?;
+    for w in &t.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!("{json}");
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}

@@ -1,0 +1,71 @@
+//! The `clf` command line, one module per subcommand family: each holds its clap arguments
+//! and one function that turns them into library calls and output.
+
+pub mod bench;
+pub mod calibrate;
+pub mod dataset;
+pub mod demo;
+pub mod eval;
+pub mod export;
+pub mod info;
+pub mod kin;
+pub mod label;
+pub mod render;
+pub mod scene;
+pub mod servo;
+pub mod train;
+pub mod ur;
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::ValueEnum;
+
+use clf::clf::ClfParams;
+
+/// Prints one JSON value on a line.
+pub fn print_json(v: &serde_json::Value) {
+    println!(
+        "{}",
+        serde_json::to_string(v).expect("JSON values serialise")
+    );
+}
+
+/// `--thresholds auto|config|FILE`.
+pub fn threshold_choice(arg: &str) -> clf::servo::ThresholdChoice {
+    match arg {
+        "auto" => clf::servo::ThresholdChoice::Auto,
+        "config" => clf::servo::ThresholdChoice::Config,
+        file => clf::servo::ThresholdChoice::File(PathBuf::from(file)),
+    }
+}
+
+pub fn load_sim(sim: &Option<PathBuf>) -> Result<clf::render::SimConfig> {
+    Ok(match sim {
+        Some(p) => clf::render::SimConfig::from_file(p)?,
+        None => clf::render::SimConfig::default(),
+    })
+}
+
+pub fn clf_params(eta: f64) -> Result<ClfParams> {
+    anyhow::ensure!(
+        eta.is_finite() && eta > 0.0,
+        "--eta: {eta} must be a positive number"
+    );
+    Ok(ClfParams { eta })
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum LightingArg {
+    Day,
+    Night,
+}
+
+impl From<LightingArg> for clf::scene::Lighting {
+    fn from(l: LightingArg) -> Self {
+        match l {
+            LightingArg::Day => clf::scene::Lighting::Day,
+            LightingArg::Night => clf::scene::Lighting::Night,
+        }
+    }
+}

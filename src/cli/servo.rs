@@ -1,0 +1,194 @@
+//! `clf servo`: closed-loop reaching and grasping, in simulation or on the hardware
+//! interfaces.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+
+use super::{load_sim, threshold_choice, LightingArg};
+
+#[derive(Args)]
+pub struct ServoArgs {
+    /// Run in simulation (the rendered camera and a simulated arm).
+    #[arg(long, required_unless_present = "robot", conflicts_with = "robot")]
+    pub sim: bool,
+    /// Run on the hardware interfaces: `ur://HOST` (a UR controller), `fake` / `fake:e-series`
+    /// (a fake UR controller in-process on a free loopback address), or `sim`.
+    #[arg(long)]
+    pub robot: Option<clf::servo::RobotChoice>,
+    /// Frames for --robot: a video file (replay), rtsp://..., http://... (MJPEG),
+    /// /dev/videoN, or `sim` (rendered at the arm's θ; needs --scene).
+    #[arg(long, requires = "robot", default_value = "sim")]
+    pub camera: String,
+    /// Camera calibration (TOML, see configs/calib.toml); default: the simulated camera.
+    #[arg(long, requires = "robot")]
+    pub calib: Option<PathBuf>,
+    /// Connect, stream state and frames and run the networks without moving the arm.
+    #[arg(long, requires = "robot")]
+    pub dry_run: bool,
+    /// Record the camera frames the loop used to this video (.avi: MJPEG, .mp4: H.264),
+    /// for replay with --camera FILE.
+    #[arg(long, requires = "robot")]
+    pub record: Option<PathBuf>,
+    /// `network` (needs --global and --local) or `oracle` (the exact cLf).
+    #[arg(long, value_enum, default_value_t = PolicyArg::Network)]
+    pub policy: PolicyArg,
+    /// Global network checkpoint (best.safetensors of `clf train` on global views).
+    #[arg(long)]
+    pub global: Option<PathBuf>,
+    /// Local network checkpoint.
+    #[arg(long)]
+    pub local: Option<PathBuf>,
+    /// Scene file (TOML, may hold [[events]]).
+    #[arg(long, conflicts_with = "scene_seed")]
+    pub scene: Option<PathBuf>,
+    /// A random scene (1–3 cubes as in the paper) from this seed.
+    #[arg(long = "seed")]
+    pub scene_seed: Option<u64>,
+    /// Start from a random pose above the workspace instead of the scene's start_theta.
+    #[arg(long)]
+    pub random_start: bool,
+    /// ζ, ρ and the convergence value for the networks: `auto` (the calibrated
+    /// `<local>.thresholds.json` of `clf thresholds` when there is one, else the config's),
+    /// `config`, or a thresholds file.
+    #[arg(long, default_value = "auto")]
+    pub thresholds: String,
+    /// Servo settings (default: built in, as configs/servo.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Simulation config (world, camera, views).
+    #[arg(long)]
+    pub sim_config: Option<PathBuf>,
+    /// Control period in seconds, or `auto` (simulated time follows the loop's wall time).
+    #[arg(long)]
+    pub period: Option<String>,
+    /// Timeout (simulated s).
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    #[arg(long, value_enum)]
+    pub lighting: Option<LightingArg>,
+    /// Seed of the camera noise (and of the random start).
+    #[arg(long, default_value_t = 0)]
+    pub noise_seed: u64,
+    /// Skip servo.gif.
+    #[arg(long)]
+    pub no_animation: bool,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PolicyArg {
+    Network,
+    Oracle,
+}
+
+pub fn run(args: ServoArgs) -> Result<()> {
+    let ServoArgs {
+        sim: _,
+        robot,
+        camera,
+        calib,
+        dry_run,
+        record,
+        policy,
+        global,
+        local,
+        scene,
+        scene_seed,
+        random_start,
+        thresholds,
+        config,
+        sim_config,
+        period,
+        timeout,
+        lighting,
+        noise_seed,
+        no_animation,
+        out,
+    } = args;
+    let mut cfg = match &config {
+        Some(p) => clf::servo::ServoConfig::from_file(p)?,
+        None => clf::servo::ServoConfig::default(),
+    };
+    if let Some(p) = period {
+        cfg.control.period_s = match p.as_str() {
+            "auto" => clf::servo::Period::Auto(clf::servo::AutoPeriod::Auto),
+            s => clf::servo::Period::Fixed(
+                s.parse()
+                    .with_context(|| format!("--period: '{s}' is not a number or 'auto'"))?,
+            ),
+        };
+    }
+    if let Some(t) = timeout {
+        cfg.control.timeout_s = t;
+    }
+    cfg.validate(std::path::Path::new("command line (--period, --timeout)"))?;
+    let policy = match policy {
+        PolicyArg::Oracle => clf::servo::PolicyChoice::Oracle,
+        PolicyArg::Network => clf::servo::PolicyChoice::Network {
+            global: global.context("--policy network needs --global CHECKPOINT")?,
+            local: local.context("--policy network needs --local CHECKPOINT")?,
+        },
+    };
+    if let clf::servo::PolicyChoice::Network { global, local } = &policy {
+        let (c, line) =
+            clf::servo::resolve_thresholds(&threshold_choice(&thresholds), &cfg, global, local)?;
+        eprintln!("clf servo: {line}");
+        cfg = c;
+    }
+    let scene = match (scene, scene_seed) {
+        (Some(p), _) => clf::servo::SceneChoice::File(p),
+        (None, Some(s)) => clf::servo::SceneChoice::Seed(s),
+        (None, None) if robot.is_some() => clf::servo::SceneChoice::Unknown,
+        (None, None) => anyhow::bail!("give a scene: --scene FILE or --seed N"),
+    };
+    let opts = clf::servo::ServoOptions {
+        policy,
+        scene,
+        random_start,
+        lighting: lighting.map(Into::into),
+        seed: noise_seed,
+        config: cfg,
+        sim: load_sim(&sim_config)?,
+        sim_views_binding: sim_config.is_some(),
+        out: out.clone(),
+        animate: !no_animation,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
+    if let Some(robot) = robot {
+        let hw = clf::servo::HardwareOptions {
+            robot,
+            camera: clf::servo::CameraChoice::parse(&camera),
+            calib,
+            dry_run,
+            record,
+        };
+        let episode = clf::servo::run_hardware(&opts, &hw)?;
+        let s = &episode.summary;
+        println!("{}", serde_json::to_string_pretty(s)?);
+        eprintln!(
+            "wrote trace.jsonl, summary.json, clf.png, final.png to {}",
+            out.display()
+        );
+        anyhow::ensure!(!s.error, "{}", s.reason);
+        return Ok(());
+    }
+    let (episode, files) = clf::servo::run_servo(&opts)?;
+    let s = &episode.summary;
+    println!("{}", serde_json::to_string_pretty(s)?);
+    eprintln!(
+        "wrote {}, {}, {}{}",
+        files.trace.display(),
+        files.summary.display(),
+        files.plot.display(),
+        files
+            .animation
+            .map(|p| format!(", {}", p.display()))
+            .unwrap_or_default()
+    );
+    anyhow::ensure!(!s.error, "{}", s.reason);
+    Ok(())
+}
