@@ -5,6 +5,7 @@ mod adam;
 mod augment;
 mod config;
 mod loader;
+mod metrics;
 mod plot;
 mod trainer;
 
@@ -15,9 +16,9 @@ pub use loader::{
     aux_position_unit, aux_targets, image_permutation, is_eval_scene, spawn as spawn_loader, Batch,
     LoaderSpec, Split, AUX_TARGETS,
 };
+pub use metrics::{EpochMetrics, EvalMetrics, SubsetMetrics};
 pub use plot::loss_plot;
 pub use trainer::{
     evaluate, export_checkpoint, label_stats, load_pretrained_trunk, load_weights, meta_path,
-    train, CheckpointMeta, EpochMetrics, EvalMetrics, EvalPass, SubsetMetrics, TrainOptions,
-    TrainReport, TrainState, CHECKPOINT_FORMAT,
+    train, CheckpointMeta, EvalPass, TrainOptions, TrainReport, TrainState, CHECKPOINT_FORMAT,
 };

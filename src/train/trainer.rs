@@ -11,6 +11,7 @@ use tch::{nn, Device, Kind, Tensor};
 use super::adam::Adam;
 use super::config::{Schedule, TrainConfig, ValueTarget};
 use super::loader::{is_eval_scene, spawn, LoaderSpec, Split};
+use super::metrics::{EpochMetrics, ErrorSums, EvalMetrics, SubsetMetrics};
 use crate::dataset::{Dataset, ViewKind};
 use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
 use crate::robot::RobotModel;
@@ -29,34 +30,6 @@ pub struct TrainOptions {
     pub pretrained: Option<PathBuf>,
     pub epochs: Option<usize>,
     pub progress: bool,
-}
-
-/// Evaluation metrics on a split (Table I and the losses).
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
-pub struct EvalMetrics {
-    pub samples: usize,
-    pub loss: f64,
-    pub data_loss: f64,
-    pub consistency_loss: f64,
-    pub rmse_v: f64,
-    pub rmse_dv: f64,
-    pub mre_v: f64,
-    pub mre_dv: f64,
-    /// The same errors on the samples whose true value lies below [`EvalPass::near_goal`].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub near_goal: Option<SubsetMetrics>,
-}
-
-/// Errors on a subset of an evaluation pass (V_η scale).
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
-pub struct SubsetMetrics {
-    /// The subset: true value below this.
-    pub below: f64,
-    pub samples: usize,
-    pub rmse_v: f64,
-    pub rmse_dv: f64,
-    pub mre_v: f64,
-    pub mre_dv: f64,
 }
 
 /// Which samples an evaluation pass reads and what it measures besides the losses.
@@ -78,59 +51,6 @@ impl EvalPass {
             near_goal: None,
         }
     }
-}
-
-/// Sums of squared and relative errors over (a subset of) a pass.
-#[derive(Default)]
-struct ErrorSums {
-    n: f64,
-    se_v: f64,
-    se_dv: f64,
-    re_v: f64,
-    re_dv: f64,
-}
-
-impl ErrorSums {
-    /// Adds a batch: predictions and labels, and a 0/1 float mask [B] of the samples to count.
-    fn add(&mut self, out: &Tensor, v: &Tensor, dv: &Tensor, mask: &Tensor) {
-        let sum = |t: Tensor| t.sum(Kind::Double).double_value(&[]);
-        let ev = out.select(1, 0) - v;
-        let edv = out.narrow(1, 1, 6) - dv;
-        self.n += sum(mask.shallow_clone());
-        self.se_v += sum(ev.square() * mask);
-        self.se_dv += sum(edv
-            .square()
-            .sum_dim_intlist(&[1i64][..], false, Kind::Float)
-            * mask);
-        self.re_v += sum(ev.abs() / v.abs().clamp_min(1e-6) * mask);
-        let dn = edv.norm_scalaropt_dim(2, [1], false)
-            / dv.norm_scalaropt_dim(2, [1], false).clamp_min(1e-6);
-        self.re_dv += sum(dn * mask);
-    }
-
-    /// (RMSE V̂, RMSE ∂V̂ per component, MRE V̂, MRE ∂V̂).
-    fn finish(&self) -> (f64, f64, f64, f64) {
-        let n = self.n.max(1.0);
-        (
-            (self.se_v / n).sqrt(),
-            (self.se_dv / (6.0 * n)).sqrt(),
-            self.re_v / n,
-            self.re_dv / n,
-        )
-    }
-}
-
-/// One epoch's line of metrics.jsonl.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct EpochMetrics {
-    pub epoch: usize,
-    pub lr: f64,
-    pub train_loss: f64,
-    pub train_data_loss: f64,
-    pub train_consistency_loss: f64,
-    pub train_samples_per_s: f64,
-    pub eval: EvalMetrics,
-    pub seconds: f64,
 }
 
 /// Trainer state saved with each checkpoint.
@@ -354,6 +274,25 @@ pub struct TrainReport {
     pub last: PathBuf,
 }
 
+/// The files of a run in its output folder.
+struct RunFiles {
+    last: PathBuf,
+    best: PathBuf,
+    adam: PathBuf,
+    metrics: PathBuf,
+}
+
+impl RunFiles {
+    fn in_dir(out: &Path) -> Self {
+        RunFiles {
+            last: out.join("last.safetensors"),
+            best: out.join("best.safetensors"),
+            adam: out.join("last.adam.safetensors"),
+            metrics: out.join("metrics.jsonl"),
+        }
+    }
+}
+
 /// Trains one model (global or local, as the dataset says).
 pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     let ds = Dataset::open(&opts.data)?;
@@ -372,82 +311,20 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         tch::set_num_threads(cfg.train.threads as i32);
     }
     let device = Device::cuda_if_available();
-    let gamma = if opts.siamese {
-        match m.view {
-            ViewKind::Global => cfg.loss.gamma_global,
-            ViewKind::Local => cfg.loss.gamma_local,
-        }
-    } else {
-        0.0
-    };
-    let weights = LossWeights {
-        alpha: cfg.loss.alpha,
-        beta: cfg.loss.beta,
-        gamma,
-        delta_theta: cfg.loss.delta_theta,
-    };
+    let weights = loss_weights(cfg, m.view, opts.siamese);
     let epochs = opts.epochs.unwrap_or(cfg.train.epochs);
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
-    let last = opts.out.join("last.safetensors");
-    let best = opts.out.join("best.safetensors");
-    let adam_path = opts.out.join("last.adam.safetensors");
-    let metrics_path = opts.out.join("metrics.jsonl");
+    let files = RunFiles::in_dir(&opts.out);
 
     let mut vs = nn::VarStore::new(device);
     let net = ClfNet::new_seeded(&vs.root(), &cfg.model, cfg.train.seed);
-    if cfg.model.standardised_outputs && !(opts.resume && last.exists()) {
+    if cfg.model.standardised_outputs && !(opts.resume && files.last.exists()) {
         let (mean, sd) = label_stats(&ds, cfg)?;
         net.set_label_stats(&mean, &sd);
     }
-    let steps_per_epoch =
-        (ds.len() as f64 * (1.0 - cfg.train.eval_fraction) / cfg.train.batch_size as f64).max(1.0);
     let mut adam = Adam::new(&vs, cfg.train.lr);
-    let chain = RobotModel::ur5().chain;
-    let mut history: Vec<EpochMetrics> = Vec::new();
-    let mut state = TrainState {
-        epoch: 0,
-        lr: cfg.train.lr,
-        best_eval_loss: f64::INFINITY,
-        best_epoch: 0,
-        epochs_since_lr_change: 0,
-        epochs_since_best: 0,
-        adam_step: 0,
-        stopped_early: false,
-    };
-    if opts.resume && last.exists() {
-        let meta = CheckpointMeta::from_file(&meta_path(&last))?;
-        if meta.siamese != opts.siamese
-            || meta.model != cfg.model
-            || meta.dataset_config_hash != m.config_hash
-        {
-            return Err(Error::InvalidFile { path: meta_path(&last), field: "checkpoint".into(), message: "was trained with another config, dataset or --siamese setting; use another --out".into() });
-        }
-        load_weights(&mut vs, &last)?;
-        adam.load(&adam_path, meta.state.adam_step)?;
-        state = meta.state.clone();
-        // Keep the metrics of completed epochs only.
-        if let Ok(text) = std::fs::read_to_string(&metrics_path) {
-            history = text
-                .lines()
-                .filter_map(|l| serde_json::from_str::<EpochMetrics>(l).ok())
-                .filter(|e| e.epoch <= state.epoch)
-                .collect();
-        }
-    } else {
-        if last.exists() && !opts.resume {
-            return Err(Error::InvalidFile {
-                path: last.clone(),
-                field: "--out".into(),
-                message: "holds a checkpoint; pass --resume to continue it or use another folder"
-                    .into(),
-            });
-        }
-        if let Some(p) = &opts.pretrained {
-            load_pretrained_trunk(&mut vs, p)?;
-        }
-    }
-    rewrite_metrics(&metrics_path, &history)?;
-
+    let (mut state, mut history) = start_or_resume(cfg, opts, &ds, &files, &mut vs, &mut adam)?;
+    rewrite_metrics(&files.metrics, &history)?;
     let meta_for = |state: &TrainState, metrics: Option<&EpochMetrics>| CheckpointMeta {
         format: CHECKPOINT_FORMAT.into(),
         model: cfg.model.clone(),
@@ -464,14 +341,205 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         git_commit: git_commit(),
         crate_version: env!("CARGO_PKG_VERSION").into(),
     };
-
-    let state_first_epoch = state.epoch + 1;
+    let chain = RobotModel::ur5().chain;
+    let epoch_run = EpochRun {
+        cfg,
+        opts,
+        ds: &ds,
+        chain: &chain,
+        weights: &weights,
+        device,
+        epochs,
+        first_epoch: state.epoch + 1,
+        last: &files.last,
+    };
     while state.epoch < epochs && !state.stopped_early {
         let epoch = state.epoch + 1;
         let t0 = Instant::now();
+        let sums = epoch_run.train_epoch(&net, &mut adam, state.lr, epoch)?;
+        let train_seconds = t0.elapsed().as_secs_f64();
+        let eval = evaluate(
+            &net,
+            &ds,
+            &chain,
+            cfg,
+            &weights,
+            device,
+            EvalPass::held_out(),
+        )?;
+        let em = sums.metrics(
+            epoch,
+            adam.lr,
+            train_seconds,
+            eval,
+            t0.elapsed().as_secs_f64(),
+        );
+        state.epoch = epoch;
+        update_schedule(&mut state, &em, cfg);
+        state.adam_step = adam.step;
+        write_checkpoint(
+            &vs,
+            &adam,
+            &files,
+            &meta_for(&state, Some(&em)),
+            state.best_epoch == epoch,
+        )?;
+        history.push(em.clone());
+        rewrite_metrics(&files.metrics, &history)?;
+        super::plot::loss_plot(&history).save_png(opts.out.join("loss.png"))?;
+        if opts.progress {
+            eprintln!(
+                "epoch {epoch}: train {:.4} (ℓ_D {:.4}, ℓ_C {:.4}) eval {:.4} RMSE V {:.3} dV {:.3}  lr {:.1e}  {:.0} samples/s",
+                em.train_loss, em.train_data_loss, em.train_consistency_loss, em.eval.loss, em.eval.rmse_v, em.eval.rmse_dv, em.lr, em.train_samples_per_s
+            );
+        }
+    }
+    Ok(TrainReport {
+        state,
+        history,
+        best: files.best,
+        last: files.last,
+    })
+}
+
+/// The weights of eq. (10): α, β from the config, γ of the view for a Siamese run (0 for
+/// vanilla), Δθ.
+fn loss_weights(cfg: &TrainConfig, view: ViewKind, siamese: bool) -> LossWeights {
+    let gamma = match (siamese, view) {
+        (false, _) => 0.0,
+        (true, ViewKind::Global) => cfg.loss.gamma_global,
+        (true, ViewKind::Local) => cfg.loss.gamma_local,
+    };
+    LossWeights {
+        alpha: cfg.loss.alpha,
+        beta: cfg.loss.beta,
+        gamma,
+        delta_theta: cfg.loss.delta_theta,
+    }
+}
+
+/// A fresh run's state (refusing an `--out` that holds a checkpoint, loading pretrained trunk
+/// weights if asked), or, with `--resume`, the checkpoint's weights, optimizer, state and the
+/// metrics of its completed epochs (refusing one of another config, dataset or loss).
+fn start_or_resume(
+    cfg: &TrainConfig,
+    opts: &TrainOptions,
+    ds: &Dataset,
+    files: &RunFiles,
+    vs: &mut nn::VarStore,
+    adam: &mut Adam,
+) -> Result<(TrainState, Vec<EpochMetrics>)> {
+    let fresh = TrainState {
+        epoch: 0,
+        lr: cfg.train.lr,
+        best_eval_loss: f64::INFINITY,
+        best_epoch: 0,
+        epochs_since_lr_change: 0,
+        epochs_since_best: 0,
+        adam_step: 0,
+        stopped_early: false,
+    };
+    if !(opts.resume && files.last.exists()) {
+        if files.last.exists() {
+            return Err(Error::InvalidFile {
+                path: files.last.clone(),
+                field: "--out".into(),
+                message: "holds a checkpoint; pass --resume to continue it or use another folder"
+                    .into(),
+            });
+        }
+        if let Some(p) = &opts.pretrained {
+            load_pretrained_trunk(vs, p)?;
+        }
+        return Ok((fresh, Vec::new()));
+    }
+    let meta = CheckpointMeta::from_file(&meta_path(&files.last))?;
+    if meta.siamese != opts.siamese
+        || meta.model != cfg.model
+        || meta.dataset_config_hash != ds.manifest.config_hash
+    {
+        return Err(Error::InvalidFile {
+            path: meta_path(&files.last),
+            field: "checkpoint".into(),
+            message:
+                "was trained with another config, dataset or --siamese setting; use another --out"
+                    .into(),
+        });
+    }
+    load_weights(vs, &files.last)?;
+    adam.load(&files.adam, meta.state.adam_step)?;
+    let state = meta.state;
+    // Keep the metrics of completed epochs only.
+    let history = std::fs::read_to_string(&files.metrics)
+        .map(|text| {
+            text.lines()
+                .filter_map(|l| serde_json::from_str::<EpochMetrics>(l).ok())
+                .filter(|e| e.epoch <= state.epoch)
+                .collect()
+        })
+        .unwrap_or_default();
+    Ok((state, history))
+}
+
+/// What every training epoch of a run shares.
+struct EpochRun<'a> {
+    cfg: &'a TrainConfig,
+    opts: &'a TrainOptions,
+    ds: &'a Dataset,
+    chain: &'a crate::robot::Chain,
+    weights: &'a LossWeights,
+    device: Device,
+    epochs: usize,
+    /// The first epoch of this process (it checks every shard's checksum).
+    first_epoch: usize,
+    last: &'a Path,
+}
+
+/// Sample-weighted sums of the training losses over an epoch.
+struct EpochSums {
+    total: f64,
+    data: f64,
+    consistency: f64,
+    samples: usize,
+}
+
+impl EpochSums {
+    fn metrics(
+        &self,
+        epoch: usize,
+        lr: f64,
+        train_seconds: f64,
+        eval: EvalMetrics,
+        seconds: f64,
+    ) -> EpochMetrics {
+        let n = self.samples.max(1) as f64;
+        EpochMetrics {
+            epoch,
+            lr,
+            train_loss: self.total / n,
+            train_data_loss: self.data / n,
+            train_consistency_loss: self.consistency / n,
+            train_samples_per_s: self.samples as f64 / train_seconds,
+            eval,
+            seconds,
+        }
+    }
+}
+
+impl EpochRun<'_> {
+    /// One pass over the training split: eq. (10) (+ the auxiliary loss) per batch, Adam at
+    /// the schedule's rate times `plateau_lr` / the base rate, a progress bar.
+    fn train_epoch(
+        &self,
+        net: &ClfNet,
+        adam: &mut Adam,
+        plateau_lr: f64,
+        epoch: usize,
+    ) -> Result<EpochSums> {
+        let (cfg, ds, device) = (self.cfg, self.ds, self.device);
         let spec = LoaderSpec {
             dataset: ds.clone(),
-            chain: chain.clone(),
+            chain: self.chain.clone(),
             split: Split::Train,
             batch_size: cfg.train.batch_size,
             eval_fraction: cfg.train.eval_fraction,
@@ -479,21 +547,29 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             epoch: epoch as u64,
             augment: Some(cfg.augment.clone()),
             center_crop: None,
-            delta_theta: weights.delta_theta,
+            delta_theta: self.weights.delta_theta,
             value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
             // The first epoch of a run checks every shard; later passes trust it.
-            verify_checksums: epoch == state_first_epoch,
+            verify_checksums: epoch == self.first_epoch,
             permute_images: None,
         };
+        let steps_per_epoch = (ds.len() as f64 * (1.0 - cfg.train.eval_fraction)
+            / cfg.train.batch_size as f64)
+            .max(1.0);
         let (rx, handle) = spawn(spec, cfg.train.prefetch);
-        let bar = if opts.progress {
+        let bar = if self.opts.progress {
             indicatif::ProgressBar::new(ds.len() as u64)
         } else {
             indicatif::ProgressBar::hidden()
         };
         bar.set_style(indicatif::ProgressStyle::with_template("epoch {prefix} [{elapsed_precise}] {wide_bar} {pos}/{len}  {per_sec}  ETA {eta}  {msg}").expect("template"));
-        bar.set_prefix(format!("{epoch}/{epochs}"));
-        let (mut sum, mut sum_d, mut sum_c, mut n) = (0.0, 0.0, 0.0, 0usize);
+        bar.set_prefix(format!("{epoch}/{}", self.epochs));
+        let mut sums = EpochSums {
+            total: 0.0,
+            data: 0.0,
+            consistency: 0.0,
+            samples: 0,
+        };
         for batch in rx {
             let b = batch?;
             let bs = b.thetas.len();
@@ -502,12 +578,12 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             }
             let images = ClfNet::prepare_images(&b.images, device);
             let parts = clf_loss(
-                &net,
+                net,
                 &images,
                 &b.g7.to_device(device),
                 &b.value.to_device(device),
                 &b.gradient.to_device(device),
-                &weights,
+                self.weights,
                 true,
             );
             let total = match net.aux(&parts.features) {
@@ -520,104 +596,71 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             let loss = total.double_value(&[]);
             if !loss.is_finite() {
                 return Err(Error::InvalidFile {
-                    path: opts.out.clone(),
+                    path: self.opts.out.clone(),
                     field: "loss".into(),
-                    message: format!("the loss became {loss} in epoch {epoch}; training stopped, the last good checkpoint is {}", last.display()),
+                    message: format!("the loss became {loss} in epoch {epoch}; training stopped, the last good checkpoint is {}", self.last.display()),
                 });
             }
             adam.zero_grad();
             total.backward();
             // The schedule's rate, times what the plateau rule has taken off so far.
-            adam.lr =
-                cfg.train.lr_at(adam.step + 1, steps_per_epoch, epochs) * state.lr / cfg.train.lr;
+            adam.lr = cfg.train.lr_at(adam.step + 1, steps_per_epoch, self.epochs) * plateau_lr
+                / cfg.train.lr;
             adam.step();
-            sum += loss * bs as f64;
-            sum_d += parts.data.double_value(&[]) * bs as f64;
-            sum_c += parts.consistency.double_value(&[]) * bs as f64;
-            n += bs;
+            sums.total += loss * bs as f64;
+            sums.data += parts.data.double_value(&[]) * bs as f64;
+            sums.consistency += parts.consistency.double_value(&[]) * bs as f64;
+            sums.samples += bs;
             bar.inc(bs as u64);
-            bar.set_message(format!("loss {:.4}", sum / n as f64));
+            bar.set_message(format!("loss {:.4}", sums.total / sums.samples as f64));
         }
         let _ = handle.join();
-        let train_seconds = t0.elapsed().as_secs_f64();
         bar.finish_and_clear();
-        let eval = evaluate(
-            &net,
-            &ds,
-            &chain,
-            cfg,
-            &weights,
-            device,
-            EvalPass::held_out(),
-        )?;
-        let nf = n.max(1) as f64;
-        let em = EpochMetrics {
-            epoch,
-            lr: adam.lr,
-            train_loss: sum / nf,
-            train_data_loss: sum_d / nf,
-            train_consistency_loss: sum_c / nf,
-            train_samples_per_s: n as f64 / train_seconds,
-            eval,
-            seconds: t0.elapsed().as_secs_f64(),
-        };
-        // Plateau schedule on the evaluation loss.
-        state.epoch = epoch;
-        if em.eval.loss < state.best_eval_loss {
-            state.best_eval_loss = em.eval.loss;
-            state.best_epoch = epoch;
-            state.epochs_since_best = 0;
-            state.epochs_since_lr_change = 0;
-        } else {
-            state.epochs_since_best += 1;
-            state.epochs_since_lr_change += 1;
-            if state.epochs_since_lr_change >= cfg.train.lr_patience
-                && cfg.train.schedule == Schedule::Plateau
-            {
-                state.lr *= cfg.train.lr_factor;
-                state.epochs_since_lr_change = 0;
-            }
-            if state.epochs_since_best >= cfg.train.early_stop_patience {
-                state.stopped_early = true;
-            }
-        }
-        state.adam_step = adam.step;
-        // Checkpoint: weights and optimizer first, the JSON that points at them last.
-        save_atomic_weights(&vs, &last)?;
-        adam.save(&opts.out.join("tmp-last.adam.safetensors"))?;
-        std::fs::rename(opts.out.join("tmp-last.adam.safetensors"), &adam_path)
-            .map_err(|e| Error::io(&adam_path, e))?;
-        if state.best_epoch == epoch {
-            save_atomic_weights(&vs, &best)?;
-            crate::io::write_atomic(
-                &meta_path(&best),
-                serde_json::to_string_pretty(&meta_for(&state, Some(&em)))
-                    .expect("json")
-                    .as_bytes(),
-            )?;
-        }
-        crate::io::write_atomic(
-            &meta_path(&last),
-            serde_json::to_string_pretty(&meta_for(&state, Some(&em)))
-                .expect("json")
-                .as_bytes(),
-        )?;
-        history.push(em.clone());
-        rewrite_metrics(&metrics_path, &history)?;
-        super::plot::loss_plot(&history).save_png(opts.out.join("loss.png"))?;
-        if opts.progress {
-            eprintln!(
-                "epoch {epoch}: train {:.4} (ℓ_D {:.4}, ℓ_C {:.4}) eval {:.4} RMSE V {:.3} dV {:.3}  lr {:.1e}  {:.0} samples/s",
-                em.train_loss, em.train_data_loss, em.train_consistency_loss, em.eval.loss, em.eval.rmse_v, em.eval.rmse_dv, em.lr, em.train_samples_per_s
-            );
-        }
+        Ok(sums)
     }
-    Ok(TrainReport {
-        state,
-        history,
-        best,
-        last,
-    })
+}
+
+/// The plateau schedule and early stopping on the evaluation loss.
+fn update_schedule(state: &mut TrainState, em: &EpochMetrics, cfg: &TrainConfig) {
+    if em.eval.loss < state.best_eval_loss {
+        state.best_eval_loss = em.eval.loss;
+        state.best_epoch = em.epoch;
+        state.epochs_since_best = 0;
+        state.epochs_since_lr_change = 0;
+        return;
+    }
+    state.epochs_since_best += 1;
+    state.epochs_since_lr_change += 1;
+    if state.epochs_since_lr_change >= cfg.train.lr_patience
+        && cfg.train.schedule == Schedule::Plateau
+    {
+        state.lr *= cfg.train.lr_factor;
+        state.epochs_since_lr_change = 0;
+    }
+    if state.epochs_since_best >= cfg.train.early_stop_patience {
+        state.stopped_early = true;
+    }
+}
+
+/// Writes the epoch's checkpoint: weights and optimizer first, the JSON that points at them
+/// last (and the best checkpoint too when this epoch is the best).
+fn write_checkpoint(
+    vs: &nn::VarStore,
+    adam: &Adam,
+    files: &RunFiles,
+    meta: &CheckpointMeta,
+    is_best: bool,
+) -> Result<()> {
+    let json = serde_json::to_string_pretty(meta).expect("checkpoint meta serialises");
+    save_atomic_weights(vs, &files.last)?;
+    let tmp = files.adam.with_file_name("tmp-last.adam.safetensors");
+    adam.save(&tmp)?;
+    std::fs::rename(&tmp, &files.adam).map_err(|e| Error::io(&files.adam, e))?;
+    if is_best {
+        save_atomic_weights(vs, &files.best)?;
+        crate::io::write_atomic(&meta_path(&files.best), json.as_bytes())?;
+    }
+    crate::io::write_atomic(&meta_path(&files.last), json.as_bytes())
 }
 
 /// Mean and standard deviation of the 7 labels (value, then the 6 components of ∂V) over

@@ -1,0 +1,86 @@
+//! What training and evaluation measure: the metrics of an evaluation pass (Table I's
+//! columns and the losses), one epoch's line of metrics.jsonl, and the error sums behind them.
+
+use serde::{Deserialize, Serialize};
+use tch::{Kind, Tensor};
+
+/// Evaluation metrics on a split (Table I and the losses).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct EvalMetrics {
+    pub samples: usize,
+    pub loss: f64,
+    pub data_loss: f64,
+    pub consistency_loss: f64,
+    pub rmse_v: f64,
+    pub rmse_dv: f64,
+    pub mre_v: f64,
+    pub mre_dv: f64,
+    /// The same errors on the samples whose true value lies below `EvalPass::near_goal`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near_goal: Option<SubsetMetrics>,
+}
+
+/// Errors on a subset of an evaluation pass (V_η scale).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct SubsetMetrics {
+    /// The subset: true value below this.
+    pub below: f64,
+    pub samples: usize,
+    pub rmse_v: f64,
+    pub rmse_dv: f64,
+    pub mre_v: f64,
+    pub mre_dv: f64,
+}
+
+/// One epoch's line of metrics.jsonl.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EpochMetrics {
+    pub epoch: usize,
+    pub lr: f64,
+    pub train_loss: f64,
+    pub train_data_loss: f64,
+    pub train_consistency_loss: f64,
+    pub train_samples_per_s: f64,
+    pub eval: EvalMetrics,
+    pub seconds: f64,
+}
+
+/// Sums of squared and relative errors over (a subset of) a pass.
+#[derive(Default)]
+pub(super) struct ErrorSums {
+    pub(super) n: f64,
+    se_v: f64,
+    se_dv: f64,
+    re_v: f64,
+    re_dv: f64,
+}
+
+impl ErrorSums {
+    /// Adds a batch: predictions and labels, and a 0/1 float mask [B] of the samples to count.
+    pub(super) fn add(&mut self, out: &Tensor, v: &Tensor, dv: &Tensor, mask: &Tensor) {
+        let sum = |t: Tensor| t.sum(Kind::Double).double_value(&[]);
+        let ev = out.select(1, 0) - v;
+        let edv = out.narrow(1, 1, 6) - dv;
+        self.n += sum(mask.shallow_clone());
+        self.se_v += sum(ev.square() * mask);
+        self.se_dv += sum(edv
+            .square()
+            .sum_dim_intlist(&[1i64][..], false, Kind::Float)
+            * mask);
+        self.re_v += sum(ev.abs() / v.abs().clamp_min(1e-6) * mask);
+        let dn = edv.norm_scalaropt_dim(2, [1], false)
+            / dv.norm_scalaropt_dim(2, [1], false).clamp_min(1e-6);
+        self.re_dv += sum(dn * mask);
+    }
+
+    /// (RMSE V̂, RMSE ∂V̂ per component, MRE V̂, MRE ∂V̂).
+    pub(super) fn finish(&self) -> (f64, f64, f64, f64) {
+        let n = self.n.max(1.0);
+        (
+            (self.se_v / n).sqrt(),
+            (self.se_dv / (6.0 * n)).sqrt(),
+            self.re_v / n,
+            self.re_dv / n,
+        )
+    }
+}
