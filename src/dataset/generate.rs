@@ -219,6 +219,101 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
     let shard_size = cfg.dataset.shard_size;
     let n_shards = total.div_ceil(shard_size);
 
+    prepare_folder(cfg, opts, &hash)?;
+    let ctx = SampleContext::new(cfg.clone(), opts.view)?;
+    let image_size = cfg.views.size;
+    let max_cubes = cfg.world.max_cubes;
+    let selected: Vec<usize> = (0..n_shards)
+        .filter(|k| opts.slice.is_none_or(|(a, n)| k % n == a))
+        .collect();
+    let selected_samples: usize = selected
+        .iter()
+        .map(|&k| shard_size.min(total - k * shard_size))
+        .sum();
+    let bar = progress_bar(opts.progress, selected_samples as u64, opts.view);
+
+    let mut entries = Vec::new();
+    let (mut new_shards, mut reused, mut new_samples, mut rejections) = (0, 0, 0, 0u64);
+    for &k in &selected {
+        let first = k * shard_size;
+        let len = shard_size.min(total - first);
+        let path = dir.join(shard_file_name(k));
+        let reuse = if opts.resume && path.exists() {
+            reusable_shard(&path, first, len, &hash)?
+        } else {
+            None
+        };
+        let (bytes, sha) = match reuse {
+            Some(x) => {
+                reused += 1;
+                bar.inc(len as u64);
+                x
+            }
+            None => {
+                if opts.max_new_shards.is_some_and(|m| new_shards >= m) {
+                    bar.finish_and_clear();
+                    return Ok(GenerateReport {
+                        manifest: None,
+                        new_shards,
+                        reused_shards: reused,
+                        new_samples,
+                        seconds: t0.elapsed().as_secs_f64(),
+                    });
+                }
+                let (samples, rej) = draw_samples(&ctx, first, len, &bar)?;
+                rejections += rej;
+                let data = encode_shard(&samples, image_size, max_cubes, opts.view, &hash)?;
+                crate::io::write_atomic(&path, &data)?;
+                new_shards += 1;
+                new_samples += len;
+                (data.len() as u64, sha256_hex(&data))
+            }
+        };
+        entries.push(ShardEntry {
+            index: k,
+            file: shard_file_name(k),
+            samples: len,
+            first_sample: first as u64,
+            bytes,
+            sha256: sha,
+        });
+    }
+    bar.finish_and_clear();
+    let manifest = Manifest {
+        format: FORMAT.to_string(),
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        view: opts.view,
+        seed: cfg.dataset.seed,
+        samples: total,
+        shard_size,
+        image_size,
+        max_cubes,
+        config_hash: hash,
+        config: cfg.canonical_json(),
+        shards: entries,
+        ik_rejections: rejections,
+        slice: opts.slice,
+    };
+    let mpath = manifest_path(dir, opts.slice);
+    crate::io::write_atomic(
+        &mpath,
+        serde_json::to_string_pretty(&manifest)
+            .expect("json")
+            .as_bytes(),
+    )?;
+    Ok(GenerateReport {
+        manifest: Some(manifest),
+        new_shards,
+        reused_shards: reused,
+        new_samples,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Checks what `opts.out` already holds (another dataset, stray files, this dataset without
+/// `--resume` are refused), removes a killed run's temporary files, and writes dataset.json.
+fn prepare_folder(cfg: &DatasetConfig, opts: &GenerateOptions, hash: &str) -> Result<()> {
+    let dir = &opts.out;
     // What is already there?
     let config_file = dir.join("dataset.json");
     let existing: Vec<String> = std::fs::read_dir(dir)
@@ -276,117 +371,53 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
             .expect("json")
             .as_bytes(),
     )?;
+    Ok(())
+}
 
-    let ctx = SampleContext::new(cfg.clone(), opts.view)?;
-    let image_size = cfg.views.size;
-    let max_cubes = cfg.world.max_cubes;
-    let selected: Vec<usize> = (0..n_shards)
-        .filter(|k| opts.slice.is_none_or(|(a, n)| k % n == a))
-        .collect();
-    let selected_samples: usize = selected
-        .iter()
-        .map(|&k| shard_size.min(total - k * shard_size))
-        .sum();
-    let bar = progress_bar(opts.progress, selected_samples as u64, opts.view);
-
-    let mut entries = Vec::new();
-    let (mut new_shards, mut reused, mut new_samples, mut rejections) = (0, 0, 0, 0u64);
-    for &k in &selected {
-        let first = k * shard_size;
-        let len = shard_size.min(total - first);
-        let path = dir.join(shard_file_name(k));
-        let reuse = if opts.resume && path.exists() {
-            let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-            match decode_shard(&bytes, &path) {
-                Ok(d)
-                    if d.len == len
-                        && d.sample_index.first() == Some(&(first as i64))
-                        && shard_hash(&bytes).as_deref() == Some(&hash) =>
-                {
-                    Some((bytes.len() as u64, sha256_hex(&bytes)))
-                }
-                _ => None, // partial or foreign: regenerate
-            }
-        } else {
-            None
-        };
-        let (bytes, sha) = match reuse {
-            Some(x) => {
-                reused += 1;
-                bar.inc(len as u64);
-                x
-            }
-            None => {
-                if opts.max_new_shards.is_some_and(|m| new_shards >= m) {
-                    bar.finish_and_clear();
-                    return Ok(GenerateReport {
-                        manifest: None,
-                        new_shards,
-                        reused_shards: reused,
-                        new_samples,
-                        seconds: t0.elapsed().as_secs_f64(),
-                    });
-                }
-                let results: Vec<Result<(Sample, u32)>> = (first..first + len)
-                    .into_par_iter()
-                    .map(|i| {
-                        let r = ctx.sample(i as u64);
-                        bar.inc(1);
-                        r
-                    })
-                    .collect();
-                let mut samples = Vec::with_capacity(len);
-                for r in results {
-                    let (s, rej) = r?;
-                    rejections += rej as u64;
-                    samples.push(s);
-                }
-                let data = encode_shard(&samples, image_size, max_cubes, opts.view, &hash)?;
-                crate::io::write_atomic(&path, &data)?;
-                new_shards += 1;
-                new_samples += len;
-                (data.len() as u64, sha256_hex(&data))
-            }
-        };
-        entries.push(ShardEntry {
-            index: k,
-            file: shard_file_name(k),
-            samples: len,
-            first_sample: first as u64,
-            bytes,
-            sha256: sha,
-        });
-    }
-    bar.finish_and_clear();
-    let manifest = Manifest {
-        format: FORMAT.to_string(),
-        crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        view: opts.view,
-        seed: cfg.dataset.seed,
-        samples: total,
-        shard_size,
-        image_size,
-        max_cubes,
-        config_hash: hash,
-        config: cfg.canonical_json(),
-        shards: entries,
-        ik_rejections: rejections,
-        slice: opts.slice,
-    };
-    let mpath = manifest_path(dir, opts.slice);
-    crate::io::write_atomic(
-        &mpath,
-        serde_json::to_string_pretty(&manifest)
-            .expect("json")
-            .as_bytes(),
-    )?;
-    Ok(GenerateReport {
-        manifest: Some(manifest),
-        new_shards,
-        reused_shards: reused,
-        new_samples,
-        seconds: t0.elapsed().as_secs_f64(),
+/// A complete shard of this dataset already at `path` (its bytes and SHA-256), or `None`
+/// when it is partial or foreign (it is then regenerated).
+fn reusable_shard(
+    path: &Path,
+    first: usize,
+    len: usize,
+    hash: &str,
+) -> Result<Option<(u64, String)>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(match decode_shard(&bytes, path) {
+        Ok(d)
+            if d.len == len
+                && d.sample_index.first() == Some(&(first as i64))
+                && shard_hash(&bytes).as_deref() == Some(hash) =>
+        {
+            Some((bytes.len() as u64, sha256_hex(&bytes)))
+        }
+        _ => None,
     })
+}
+
+/// Samples `first .. first + len` in parallel, in order, with their IK rejections.
+fn draw_samples(
+    ctx: &SampleContext,
+    first: usize,
+    len: usize,
+    bar: &indicatif::ProgressBar,
+) -> Result<(Vec<Sample>, u64)> {
+    let results: Vec<Result<(Sample, u32)>> = (first..first + len)
+        .into_par_iter()
+        .map(|i| {
+            let r = ctx.sample(i as u64);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    let mut samples = Vec::with_capacity(len);
+    let mut rejections = 0u64;
+    for r in results {
+        let (s, rej) = r?;
+        rejections += rej as u64;
+        samples.push(s);
+    }
+    Ok((samples, rejections))
 }
 
 /// The config hash recorded in a shard's metadata.
