@@ -247,6 +247,61 @@ enum MethodKind {
 
 /// Runs the protocol and writes table2.json, table2.md, table2.png and the failures' traces.
 pub fn table2(opts: &Table2Options) -> Result<Table2> {
+    let period = check_protocol(opts)?;
+    let model = RobotModel::ur5();
+    let set = method_set(opts, &model)?;
+    let specs: Vec<TrialSpec> = (0..opts.trials)
+        .map(|k| trial_setup_with(&model, &opts.sim, opts.seed, k, opts.trials, opts.starts))
+        .collect::<Result<_>>()?;
+    let jobs: Vec<Job> = (0..set.methods.len())
+        .flat_map(|m| {
+            opts.lighting
+                .iter()
+                .flat_map(move |&l| (0..opts.trials).map(move |k| (m, l, k)))
+        })
+        .collect();
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    let wall0 = std::time::Instant::now();
+    let results = run_jobs(&jobs, &set, &specs, &model, opts)?;
+    let (rows, t_tests) = summarise(&jobs, &results, &set.methods, opts);
+    let table = Table2 {
+        seed: opts.seed,
+        starts: opts.starts,
+        barrier: opts.config.barrier.enabled,
+        trials: opts.trials,
+        period_s: period,
+        lighting: opts.lighting.clone(),
+        methods: rows,
+        t_tests,
+        models: set.models,
+        thresholds: set.thresholds,
+        wall_time_s: wall0.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_string_pretty(&table).expect("table serialises");
+    crate::io::write_atomic(&opts.out.join("table2.json"), json.as_bytes())?;
+    crate::io::write_atomic(
+        &opts.out.join("table2.md"),
+        table2_markdown(&table).as_bytes(),
+    )?;
+    table2_figure(&table).save_png(opts.out.join("table2.png"))?;
+    Ok(table)
+}
+
+/// One trial to run: (method, lighting, trial index).
+type Job = (usize, Lighting, usize);
+
+/// The methods of a table: each network pair given and the oracle, with their servo
+/// configs (thresholds resolved), where the thresholds came from, and the checkpoints.
+struct MethodSet {
+    methods: Vec<(String, MethodKind)>,
+    configs: Vec<ServoConfig>,
+    thresholds: Vec<(String, String)>,
+    models: Vec<(String, String, String)>,
+}
+
+/// The protocol's fixed period; refuses an automatic one and a trial count that is not a
+/// positive multiple of 3.
+fn check_protocol(opts: &Table2Options) -> Result<f64> {
     let period = match opts.config.control.period_s {
         crate::servo::Period::Fixed(p) => p,
         crate::servo::Period::Auto(_) => {
@@ -267,39 +322,48 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
             ),
         });
     }
-    let model = RobotModel::ur5();
-    let mut methods: Vec<(String, MethodKind)> = Vec::new();
-    let mut configs: Vec<ServoConfig> = Vec::new();
-    let mut thresholds = Vec::new();
-    let mut models = Vec::new();
+    Ok(period)
+}
+
+/// Loads each network pair once (failing early, before any trial runs) and resolves its
+/// thresholds; the oracle comes last with the config's.
+fn method_set(opts: &Table2Options, model: &RobotModel) -> Result<MethodSet> {
+    let mut set = MethodSet {
+        methods: Vec::new(),
+        configs: Vec::new(),
+        thresholds: Vec::new(),
+        models: Vec::new(),
+    };
     for (name, pair) in [("Siam.", &opts.siamese), ("Vanilla", &opts.vanilla)] {
         if let Some((g, l)) = pair {
-            // Fail early, before any trial runs.
-            NetworkPolicy::load(g, l, &model, &opts.sim, None)?;
+            NetworkPolicy::load(g, l, model, &opts.sim, None)?;
             let (cfg, line) = resolve_thresholds(&opts.thresholds, &opts.config, g, l)?;
-            configs.push(cfg);
-            thresholds.push((name.to_string(), line));
-            methods.push((name.into(), MethodKind::Network(g.clone(), l.clone())));
-            models.push((
+            set.configs.push(cfg);
+            set.thresholds.push((name.to_string(), line));
+            set.methods
+                .push((name.into(), MethodKind::Network(g.clone(), l.clone())));
+            set.models.push((
                 name.into(),
                 g.display().to_string(),
                 l.display().to_string(),
             ));
         }
     }
-    methods.push(("Oracle".into(), MethodKind::Oracle));
-    configs.push(opts.config.clone());
-    let specs: Vec<TrialSpec> = (0..opts.trials)
-        .map(|k| trial_setup_with(&model, &opts.sim, opts.seed, k, opts.trials, opts.starts))
-        .collect::<Result<_>>()?;
-    let jobs: Vec<(usize, Lighting, usize)> = (0..methods.len())
-        .flat_map(|m| {
-            opts.lighting
-                .iter()
-                .flat_map(move |&l| (0..opts.trials).map(move |k| (m, l, k)))
-        })
-        .collect();
-    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    set.methods.push(("Oracle".into(), MethodKind::Oracle));
+    set.configs.push(opts.config.clone());
+    Ok(set)
+}
+
+/// Runs every job on `opts.threads` workers (each with its own renderer and policies) and
+/// returns the results in job order; the first error stops them all.
+fn run_jobs(
+    jobs: &[Job],
+    set: &MethodSet,
+    specs: &[TrialSpec],
+    model: &RobotModel,
+    opts: &Table2Options,
+) -> Result<Vec<TrialResult>> {
+    let (methods, configs) = (&set.methods, &set.configs);
     let bar = progress_bar(
         opts.progress,
         jobs.len() as u64,
@@ -312,7 +376,6 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new(vec![None; jobs.len()]);
     let first_error: Mutex<Option<Error>> = Mutex::new(None);
-    let wall0 = std::time::Instant::now();
     std::thread::scope(|scope| {
         for _ in 0..threads {
             scope.spawn(|| {
@@ -336,7 +399,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
                             policies[m] = Some(match &methods[m].1 {
                                 MethodKind::Oracle => Box::new(OraclePolicy::ur5()),
                                 MethodKind::Network(g, l) => {
-                                    Box::new(NetworkPolicy::load(g, l, &model, &opts.sim, None)?)
+                                    Box::new(NetworkPolicy::load(g, l, model, &opts.sim, None)?)
                                 }
                             });
                         }
@@ -346,7 +409,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
                             lighting,
                             (&methods[m].0, &configs[m]),
                             policy.as_mut(),
-                            &model,
+                            model,
                             &renderer,
                             opts,
                         )
@@ -372,12 +435,22 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
     if let Some(e) = first_error.into_inner().expect("lock") {
         return Err(e);
     }
-    let results: Vec<TrialResult> = results
+    Ok(results
         .into_inner()
         .expect("lock")
         .into_iter()
         .map(|r| r.expect("every job ran"))
-        .collect();
+        .collect())
+}
+
+/// Per method a row for each lighting and one over all, and the Welch tests of Siamese
+/// against vanilla per condition.
+fn summarise(
+    jobs: &[Job],
+    results: &[TrialResult],
+    methods: &[(String, MethodKind)],
+    opts: &Table2Options,
+) -> (Vec<MethodResult>, Vec<Comparison>) {
     let mut rows = Vec::new();
     let mut all_rows = Vec::new();
     for (m, (name, _)) in methods.iter().enumerate() {
@@ -385,7 +458,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         for &l in &opts.lighting {
             let mine: Vec<TrialResult> = jobs
                 .iter()
-                .zip(&results)
+                .zip(results)
                 .filter(|((jm, jl, _), _)| *jm == m && *jl == l)
                 .map(|(_, r)| r.clone())
                 .collect();
@@ -417,27 +490,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
             });
         }
     }
-    let table = Table2 {
-        seed: opts.seed,
-        starts: opts.starts,
-        barrier: opts.config.barrier.enabled,
-        trials: opts.trials,
-        period_s: period,
-        lighting: opts.lighting.clone(),
-        methods: rows,
-        t_tests,
-        models,
-        thresholds,
-        wall_time_s: wall0.elapsed().as_secs_f64(),
-    };
-    let json = serde_json::to_string_pretty(&table).expect("table serialises");
-    crate::io::write_atomic(&opts.out.join("table2.json"), json.as_bytes())?;
-    crate::io::write_atomic(
-        &opts.out.join("table2.md"),
-        table2_markdown(&table).as_bytes(),
-    )?;
-    table2_figure(&table).save_png(opts.out.join("table2.png"))?;
-    Ok(table)
+    (rows, t_tests)
 }
 
 fn lighting_name(l: Lighting) -> &'static str {
