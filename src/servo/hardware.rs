@@ -160,21 +160,7 @@ fn open_arm(
 pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode> {
     let model = RobotModel::ur5();
     let world = &opts.sim.world;
-    let scene: Option<SceneSpec> = match &opts.scene {
-        super::SceneChoice::File(p) => {
-            let spec = SceneSpec::from_file(p)?;
-            world.check_scene(&spec, &p.display().to_string())?;
-            Some(spec)
-        }
-        super::SceneChoice::Seed(_) => {
-            return Err(Error::InvalidFile {
-                path: "command line".into(),
-                field: "--seed".into(),
-                message: "random scenes are for simulation; on hardware give --scene FILE (the cubes as laid out) or none".into(),
-            })
-        }
-        super::SceneChoice::Unknown => None,
-    };
+    let scene = hardware_scene(opts)?;
     let cubes: Vec<Cube> = scene
         .as_ref()
         .map(|s| s.cubes_with_edge(world.cube_edge))
@@ -217,37 +203,15 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
     };
     // The camera first (its first frame can take a while), then the networks' warm-up on
     // that frame, and only then the arm: the controller's watchdog runs from the connection.
-    let mut frames: Box<dyn FrameSource> = match &hw.camera {
-        CameraChoice::Sim => {
-            let Some(theta) = sim_theta.clone() else {
-                return Err(Error::Camera {
-                    source_name: "sim".into(),
-                    message: "a simulated camera needs a simulated or fake arm to follow".into(),
-                });
-            };
-            if scene.is_none() {
-                return Err(Error::Camera {
-                    source_name: "sim".into(),
-                    message: "a simulated camera needs --scene FILE".into(),
-                });
-            }
-            let lighting = scene.as_ref().and_then(|s| s.lighting).unwrap_or_default();
-            let appearance = Appearance::preset_seeded(lighting, opts.seed);
-            let opening = crate::servo::GripperGeometry::from_model(&model)?.max_opening;
-            Box::new(SimCamera::new(
-                renderer,
-                cubes.clone(),
-                appearance,
-                opening,
-                theta,
-            ))
-        }
-        CameraChoice::Source(s) => Box::new(FfmpegSource::open(
-            s,
-            calibration.camera.width,
-            calibration.camera.height,
-        )?),
-    };
+    let mut frames = open_camera(
+        hw,
+        scene.as_ref(),
+        &cubes,
+        renderer,
+        sim_theta.clone(),
+        &calibration,
+        opts,
+    )?;
     let first = frames.next_frame()?.ok_or_else(|| Error::Camera {
         source_name: frames.describe(),
         message: "no frame".into(),
@@ -313,20 +277,98 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
             hw.record.as_ref().expect("recording").display()
         );
     }
-    write_core_files(&opts.out, &episode)?;
+    write_hardware_outputs(opts, &episode, &frames, &last, scene.as_ref())?;
+    Ok(episode)
+}
+
+/// The scene on hardware: a file (the cubes as laid out, refused off the table), or none
+/// (cubes only seen by the networks); random scenes are for simulation.
+fn hardware_scene(opts: &ServoOptions) -> Result<Option<SceneSpec>> {
+    let world = &opts.sim.world;
+    Ok(match &opts.scene {
+        super::SceneChoice::File(p) => {
+            let spec = SceneSpec::from_file(p)?;
+            world.check_scene(&spec, &p.display().to_string())?;
+            Some(spec)
+        }
+        super::SceneChoice::Seed(_) => {
+            return Err(Error::InvalidFile {
+                path: "command line".into(),
+                field: "--seed".into(),
+                message: "random scenes are for simulation; on hardware give --scene FILE (the cubes as laid out) or none".into(),
+            })
+        }
+        super::SceneChoice::Unknown => None,
+    })
+}
+
+/// The frame source: the simulated camera (following the simulated or fake arm; needs a
+/// scene), or a video file, stream or device through ffmpeg at the calibrated size.
+fn open_camera(
+    hw: &HardwareOptions,
+    scene: Option<&SceneSpec>,
+    cubes: &[Cube],
+    renderer: SceneRenderer,
+    sim_theta: Option<ThetaSource>,
+    calibration: &Calibration,
+    opts: &ServoOptions,
+) -> Result<Box<dyn FrameSource>> {
+    Ok(match &hw.camera {
+        CameraChoice::Sim => {
+            let Some(theta) = sim_theta.clone() else {
+                return Err(Error::Camera {
+                    source_name: "sim".into(),
+                    message: "a simulated camera needs a simulated or fake arm to follow".into(),
+                });
+            };
+            if scene.is_none() {
+                return Err(Error::Camera {
+                    source_name: "sim".into(),
+                    message: "a simulated camera needs --scene FILE".into(),
+                });
+            }
+            let lighting = scene.as_ref().and_then(|s| s.lighting).unwrap_or_default();
+            let appearance = Appearance::preset_seeded(lighting, opts.seed);
+            let opening = crate::servo::GripperGeometry::from_model(&renderer.model)?.max_opening;
+            Box::new(SimCamera::new(
+                renderer,
+                cubes.to_vec(),
+                appearance,
+                opening,
+                theta,
+            ))
+        }
+        CameraChoice::Source(s) => Box::new(FfmpegSource::open(
+            s,
+            calibration.camera.width,
+            calibration.camera.height,
+        )?),
+    })
+}
+
+/// trace.jsonl, summary.json, clf.png; final.png and servo.gif from the recorded frames (or
+/// the last camera frame); scene.toml when there was a scene.
+fn write_hardware_outputs(
+    opts: &ServoOptions,
+    episode: &Episode,
+    frames: &[RgbImage],
+    last: &Rc<RefCell<Option<Frame>>>,
+    scene: Option<&SceneSpec>,
+) -> Result<()> {
+    write_core_files(&opts.out, episode)?;
     if let Some(f) = frames.last() {
         f.save_png(opts.out.join("final.png"))?;
         crate::io::write_atomic(
             &opts.out.join("servo.gif"),
-            &encode_gif(&frames, opts.config.output.animation_fps)?,
+            &encode_gif(frames, opts.config.output.animation_fps)?,
         )?;
     } else if let Some(f) = last.borrow().as_ref() {
         f.image.save_png(opts.out.join("final.png"))?;
     }
-    if let Some(s) = &scene {
+    if let Some(s) = scene {
         crate::io::write_atomic(&opts.out.join("scene.toml"), s.to_toml_string().as_bytes())?;
     }
-    Ok(episode)
+    Ok(())
 }
 
 /// Passes frames through and keeps the newest for the recorder.
