@@ -492,10 +492,9 @@ fn serve_rtde(s: &Arc<Shared>, stream: TcpStream) {
         buf: Vec::new(),
     };
     let mut outputs: Vec<Arc<OutputRecipe>> = Vec::new();
-    let mut inputs: HashMap<u8, (Vec<String>, Vec<VarType>)> = HashMap::new();
+    let mut inputs: InputRecipes = HashMap::new();
     let streaming = Arc::new(AtomicBool::new(false));
     let mut sender: Option<JoinHandle<()>> = None;
-    let rate = s.series.rate_hz();
     while s.running.load(Ordering::SeqCst) {
         let m = match reader.next() {
             Ok(Some(Ok(m))) => m,
@@ -524,81 +523,15 @@ fn serve_rtde(s: &Arc<Shared>, stream: TcpStream) {
             Message::SetupOutputs {
                 frequency_hz,
                 variables,
-            } => {
-                let types: Vec<Option<VarType>> =
-                    variables.iter().map(|n| output_type(n)).collect();
-                let valid =
-                    frequency_hz > 0.0 && frequency_hz <= rate && types.iter().all(Option::is_some);
-                s.log(format!(
-                    "RTDE client {client}: output recipe of {} variables at {frequency_hz} Hz{}",
-                    variables.len(),
-                    if valid {
-                        String::new()
-                    } else {
-                        " refused".into()
-                    }
-                ));
-                let id = if valid { outputs.len() as u8 + 1 } else { 0 };
-                if valid {
-                    outputs.push(Arc::new(OutputRecipe {
-                        id,
-                        names: variables.clone(),
-                        types: types.iter().map(|t| t.expect("valid")).collect(),
-                        divisor: (rate / frequency_hz).round().max(1.0) as u64,
-                    }));
-                }
-                send(&Message::SetupOutputsReply {
-                    recipe_id: id,
-                    types: types
-                        .iter()
-                        .map(|t| t.map_or(NOT_FOUND.to_string(), |t| t.name().to_string()))
-                        .collect(),
-                })
-            }
+            } => send(&setup_outputs(
+                s,
+                client,
+                &mut outputs,
+                frequency_hz,
+                &variables,
+            )),
             Message::SetupInputs { variables } => {
-                let mut c = s.lock();
-                let types: Vec<std::result::Result<VarType, &str>> = variables
-                    .iter()
-                    .map(|n| match (input_type(n), c.input_owner.get(n)) {
-                        (None, _) => Err(NOT_FOUND),
-                        (Some(_), Some(&o)) if o != client => Err(IN_USE),
-                        (Some(t), _) => Ok(t),
-                    })
-                    .collect();
-                let valid = types.iter().all(|t| t.is_ok()) && !variables.is_empty();
-                let line = format!(
-                    "RTDE client {client}: input recipe {}{}",
-                    variables.join(","),
-                    if valid { "" } else { " refused" }
-                );
-                c.log.push(line);
-                // Input recipes are numbered from 1, apart from the output recipes, as the
-                // controller does (ur_rtde relies on it: it sends data for the ids in the
-                // order it asked for the recipes).
-                let id = if valid { inputs.len() as u8 + 1 } else { 0 };
-                if valid {
-                    for n in &variables {
-                        c.input_owner.insert(n.clone(), client);
-                    }
-                    inputs.insert(
-                        id,
-                        (
-                            variables.clone(),
-                            types.iter().map(|t| *t.as_ref().unwrap()).collect(),
-                        ),
-                    );
-                }
-                drop(c);
-                send(&Message::SetupInputsReply {
-                    recipe_id: id,
-                    types: types
-                        .iter()
-                        .map(|t| match t {
-                            Ok(t) => t.name().to_string(),
-                            Err(e) => e.to_string(),
-                        })
-                        .collect(),
-                })
+                send(&setup_inputs(s, client, &mut inputs, &variables))
             }
             Message::Start => {
                 let accepted = !outputs.is_empty() || !inputs.is_empty();
@@ -654,6 +587,103 @@ fn serve_rtde(s: &Arc<Shared>, stream: TcpStream) {
         h.join().ok();
     }
     s.lock().input_owner.retain(|_, o| *o != client);
+}
+
+/// One RTDE client's input recipes: recipe id → (variable names, types).
+type InputRecipes = HashMap<u8, (Vec<String>, Vec<VarType>)>;
+
+/// `RTDE_CONTROL_PACKAGE_SETUP_OUTPUTS`: a recipe of known output variables at a rate the
+/// controller supports gets the next id; otherwise id 0 and `NOT_FOUND` for unknown names.
+fn setup_outputs(
+    s: &Shared,
+    client: u64,
+    outputs: &mut Vec<Arc<OutputRecipe>>,
+    frequency_hz: f64,
+    variables: &[String],
+) -> Message {
+    let rate = s.series.rate_hz();
+
+    let types: Vec<Option<VarType>> = variables.iter().map(|n| output_type(n)).collect();
+    let valid = frequency_hz > 0.0 && frequency_hz <= rate && types.iter().all(Option::is_some);
+    s.log(format!(
+        "RTDE client {client}: output recipe of {} variables at {frequency_hz} Hz{}",
+        variables.len(),
+        if valid {
+            String::new()
+        } else {
+            " refused".into()
+        }
+    ));
+    let id = if valid { outputs.len() as u8 + 1 } else { 0 };
+    if valid {
+        outputs.push(Arc::new(OutputRecipe {
+            id,
+            names: variables.to_vec(),
+            types: types.iter().map(|t| t.expect("valid")).collect(),
+            divisor: (rate / frequency_hz).round().max(1.0) as u64,
+        }));
+    }
+    Message::SetupOutputsReply {
+        recipe_id: id,
+        types: types
+            .iter()
+            .map(|t| t.map_or(NOT_FOUND.to_string(), |t| t.name().to_string()))
+            .collect(),
+    }
+}
+
+/// `RTDE_CONTROL_PACKAGE_SETUP_INPUTS`: a recipe of known input variables that no other
+/// client owns gets the next id and claims them; otherwise id 0, with `NOT_FOUND` or
+/// `IN_USE` per variable.
+fn setup_inputs(
+    s: &Shared,
+    client: u64,
+    inputs: &mut InputRecipes,
+    variables: &[String],
+) -> Message {
+    let mut c = s.lock();
+    let types: Vec<std::result::Result<VarType, &str>> = variables
+        .iter()
+        .map(|n| match (input_type(n), c.input_owner.get(n)) {
+            (None, _) => Err(NOT_FOUND),
+            (Some(_), Some(&o)) if o != client => Err(IN_USE),
+            (Some(t), _) => Ok(t),
+        })
+        .collect();
+    let valid = types.iter().all(|t| t.is_ok()) && !variables.is_empty();
+    let line = format!(
+        "RTDE client {client}: input recipe {}{}",
+        variables.join(","),
+        if valid { "" } else { " refused" }
+    );
+    c.log.push(line);
+    // Input recipes are numbered from 1, apart from the output recipes, as the
+    // controller does (ur_rtde relies on it: it sends data for the ids in the
+    // order it asked for the recipes).
+    let id = if valid { inputs.len() as u8 + 1 } else { 0 };
+    if valid {
+        for n in variables {
+            c.input_owner.insert(n.clone(), client);
+        }
+        inputs.insert(
+            id,
+            (
+                variables.to_vec(),
+                types.iter().map(|t| *t.as_ref().unwrap()).collect(),
+            ),
+        );
+    }
+    drop(c);
+    Message::SetupInputsReply {
+        recipe_id: id,
+        types: types
+            .iter()
+            .map(|t| match t {
+                Ok(t) => t.name().to_string(),
+                Err(e) => e.to_string(),
+            })
+            .collect(),
+    }
 }
 
 fn write_inputs(c: &mut Controller, names: &[String], values: &[Value]) {
