@@ -9,7 +9,7 @@ use crate::dataset::ViewKind;
 use crate::net::{joint_descriptors, ClfNet, ModelConfig};
 use crate::render::RgbImage;
 use crate::robot::{Chain, JointAngles, RobotModel};
-use crate::train::{load_weights, meta_path, CheckpointMeta};
+use crate::train::{load_weights, CheckpointMeta};
 use crate::{Error, Result};
 
 /// A network's estimate at one (image, θ).
@@ -37,7 +37,7 @@ pub struct Policy {
 impl Policy {
     /// Loads `best.safetensors` (or any checkpoint) with its JSON.
     pub fn load(weights: &Path) -> Result<Self> {
-        let meta = CheckpointMeta::from_file(&meta_path(weights))?;
+        let meta = CheckpointMeta::for_weights(weights)?;
         let device = Device::cuda_if_available();
         let mut vs = nn::VarStore::new(device);
         let net = ClfNet::new(&vs.root(), &meta.model);

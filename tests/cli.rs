@@ -597,3 +597,67 @@ fn thresholds_and_train_set_refuse_bad_input_by_name() {
         fails_with(&args, needle);
     }
 }
+
+#[test]
+fn every_subcommand_that_takes_a_scene_refuses_a_cube_off_the_table_by_name() {
+    let off = scene_file("[[cubes]]\nposition = [0.4, 9.0]\nyaw_deg = 0.0\n");
+    let path = off.path().to_str().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().to_str().unwrap();
+    let scene = ["--scene", path];
+    for args in [
+        vec!["label", "--theta", HOME],
+        vec!["render", "--out", dir],
+        vec!["demo"],
+        vec!["servo", "--sim", "--policy", "oracle", "--out", dir],
+        vec![
+            "servo", "--robot", "sim", "--policy", "oracle", "--out", dir,
+        ],
+    ] {
+        let args: Vec<&str> = args.iter().chain(&scene).copied().collect();
+        fails_with(&args, &format!("{path}: cubes[0].position"));
+        fails_with(&args, "off the table");
+    }
+}
+
+#[test]
+fn every_subcommand_that_takes_a_checkpoint_names_one_without_its_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.safetensors");
+    std::fs::write(&bad, b"weights without metadata").unwrap();
+    let bad = bad.to_str().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    let demo = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    let data = dir.path().to_str().unwrap();
+    for args in [
+        vec![
+            "servo", "--sim", "--global", bad, "--local", bad, "--scene", demo, "--out", out,
+        ],
+        vec![
+            "eval",
+            "--table2",
+            "--siamese-global",
+            bad,
+            "--siamese-local",
+            bad,
+            "--trials",
+            "3",
+            "--out",
+            out,
+        ],
+        vec!["thresholds", "--global", bad, "--local", bad],
+        vec!["export", "--checkpoint", bad, "--out", out],
+    ] {
+        let o = clf(&args);
+        assert!(!o.status.success(), "clf {args:?} should fail");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(&format!("{bad}: metadata: the checkpoint has no metadata")),
+            "clf {args:?}:\n{err}"
+        );
+        assert_eq!(err.matches("os error").count(), 0, "clf {args:?}:\n{err}");
+    }
+    // Table I reads the dataset first: an empty folder is named, then the checkpoint.
+    fails_with(&["eval", "--table1", "--data", data, "--model", bad], data);
+}

@@ -7,7 +7,7 @@ use clap::Args;
 
 use clf::clf::{descend, ClfParams, DescentOptions, Labeller, PoseError};
 use clf::robot::RobotModel;
-use clf::scene::SceneSpec;
+use clf::scene::{SceneSpec, WorldConfig};
 
 use super::clf_params;
 
@@ -51,7 +51,10 @@ fn demo(
         "--duration: {duration} must be positive"
     );
     let (spec, name) = match &scene {
-        Some(p) => (SceneSpec::from_file(p)?, p.display().to_string()),
+        Some(p) => (
+            WorldConfig::default().load_scene(p)?,
+            p.display().to_string(),
+        ),
         None => (
             SceneSpec::from_toml_str(DEMO_SCENE, std::path::Path::new("configs/scenes/demo.toml"))?,
             "configs/scenes/demo.toml (built in)".to_string(),

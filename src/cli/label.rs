@@ -7,7 +7,7 @@ use clap::Args;
 
 use clf::clf::{ClfParams, LabelJson, Labeller};
 use clf::robot::{check_joint_angles, RobotModel};
-use clf::scene::SceneSpec;
+use clf::scene::WorldConfig;
 
 use super::{clf_params, print_json};
 
@@ -37,7 +37,7 @@ pub fn run(model: &RobotModel, args: LabelArgs) -> Result<()> {
     } = args;
     let theta = check_joint_angles(&theta, "--theta")?;
     let params = clf_params(eta)?;
-    let spec = SceneSpec::from_file(&scene)?;
+    let spec = WorldConfig::default().load_scene(&scene)?;
     let labeller = Labeller::new(chain.clone(), params, !no_symmetry);
     let label = labeller
         .label(&spec.cubes(), &theta)

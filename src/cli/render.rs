@@ -7,7 +7,6 @@ use clap::Args;
 use serde_json::json;
 
 use clf::robot::{check_joint_angles, RobotModel};
-use clf::scene::SceneSpec;
 
 use super::{load_sim, print_json, LightingArg};
 
@@ -62,9 +61,7 @@ fn render(
 ) -> Result<()> {
     use clf::render::{Appearance, SceneRenderer, SceneState, View};
     let cfg = load_sim(&sim)?;
-    let spec = SceneSpec::from_file(scene)?;
-    let source = scene.display().to_string();
-    cfg.world.check_scene(&spec, &source)?;
+    let spec = cfg.world.load_scene(scene)?;
     let theta = match theta {
         Some(t) => check_joint_angles(&t, "--theta")?,
         None => spec

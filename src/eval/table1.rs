@@ -11,9 +11,7 @@ use tch::{nn, Device};
 use crate::dataset::Dataset;
 use crate::net::ClfNet;
 use crate::robot::RobotModel;
-use crate::train::{
-    evaluate, load_weights, meta_path, CheckpointMeta, EvalMetrics, EvalPass, Split,
-};
+use crate::train::{evaluate, load_weights, CheckpointMeta, EvalMetrics, EvalPass, Split};
 use crate::{Error, Result};
 
 /// One row of Table I.
@@ -60,7 +58,7 @@ pub fn table1(data: &Path, models: &[PathBuf], opts: &Table1Options) -> Result<V
     let device = Device::cuda_if_available();
     let mut rows = Vec::new();
     for path in models {
-        let meta = CheckpointMeta::from_file(&meta_path(path))?;
+        let meta = CheckpointMeta::for_weights(path)?;
         if meta.input_size != ds.manifest.image_size || meta.view != ds.manifest.view {
             return Err(Error::InvalidFile {
                 path: path.clone(),

@@ -23,7 +23,7 @@ use crate::servo::{
     file_sha256, CheckpointRef, GripperGeometry, Network, NetworkPolicy, Observation, Quantiles,
     ServoPolicy, ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
 };
-use crate::train::{meta_path, CheckpointMeta};
+use crate::train::CheckpointMeta;
 use crate::{Error, Result};
 
 use super::table2::{progress_bar, trial_setup};
@@ -151,7 +151,7 @@ pub fn cube_in_local_crop(renderer: &SceneRenderer, theta: &JointAngles, cube: &
 }
 
 fn checkpoint_ref(path: &std::path::Path) -> Result<CheckpointRef> {
-    let meta = CheckpointMeta::from_file(&meta_path(path))?;
+    let meta = CheckpointMeta::for_weights(path)?;
     Ok(CheckpointRef {
         path: path.display().to_string(),
         sha256: file_sha256(path)?,

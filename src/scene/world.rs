@@ -166,6 +166,15 @@ impl WorldConfig {
         Ok(())
     }
 
+    /// Reads a scene file and checks it against this world ([`Self::check_scene`]): the one
+    /// way every command takes a scene, so each refuses the same files with the same error
+    /// (the file and the field at fault).
+    pub fn load_scene(&self, path: &std::path::Path) -> Result<SceneSpec> {
+        let spec = SceneSpec::from_file(path)?;
+        self.check_scene(&spec, &path.display().to_string())?;
+        Ok(spec)
+    }
+
     /// Checks a scene against the world: every cube on the table, no two overlapping, at the
     /// start and after each of its `[[events]]`.
     pub fn check_scene(&self, scene: &SceneSpec, source: &str) -> Result<()> {

@@ -287,9 +287,7 @@ fn hardware_scene(opts: &ServoOptions) -> Result<Option<SceneSpec>> {
     let world = &opts.sim.world;
     Ok(match &opts.scene {
         super::SceneChoice::File(p) => {
-            let spec = SceneSpec::from_file(p)?;
-            world.check_scene(&spec, &p.display().to_string())?;
-            Some(spec)
+            Some(world.load_scene(p)?)
         }
         super::SceneChoice::Seed(_) => {
             return Err(Error::InvalidFile {

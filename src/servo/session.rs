@@ -16,7 +16,7 @@ use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
 use super::record::{Episode, Observer, TraceRow};
 use crate::render::{Appearance, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
-use crate::scene::{Lighting, SceneSpec};
+use crate::scene::Lighting;
 use crate::se3::Pose;
 use crate::{Error, Result};
 
@@ -66,11 +66,7 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
     let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?;
     let world = &opts.sim.world;
     let mut scene = match &opts.scene {
-        SceneChoice::File(p) => {
-            let spec = SceneSpec::from_file(p)?;
-            world.check_scene(&spec, &p.display().to_string())?;
-            spec
-        }
+        SceneChoice::File(p) => world.load_scene(p)?,
         SceneChoice::Seed(s) => {
             let mut rng = ChaCha8Rng::seed_from_u64(*s);
             let lighting = if rng.random_bool(0.5) {

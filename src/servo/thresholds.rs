@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::config::ServoConfig;
-use crate::train::{meta_path, CheckpointMeta};
+use crate::train::CheckpointMeta;
 use crate::{Error, Result};
 
 /// Format tag of a thresholds file.
@@ -128,7 +128,7 @@ impl Thresholds {
             |t: &Thresholds| &t.format,
         )?;
         for (which, r, ckpt) in [("global", &t.global, global), ("local", &t.local, local)] {
-            let meta = CheckpointMeta::from_file(&meta_path(ckpt))?;
+            let meta = CheckpointMeta::for_weights(ckpt)?;
             let view = format!("{:?}", meta.view).to_lowercase();
             if view != r.view || meta.input_size != r.input_size {
                 return Err(Error::InvalidFile {

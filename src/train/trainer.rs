@@ -87,6 +87,24 @@ pub struct CheckpointMeta {
 }
 
 impl CheckpointMeta {
+    /// The metadata of the checkpoint whose weights are at `weights` (the JSON beside them,
+    /// [`meta_path`]): the one way every command reads a checkpoint's metadata. A missing
+    /// JSON is an error naming the checkpoint.
+    pub fn for_weights(weights: &Path) -> Result<Self> {
+        let path = meta_path(weights);
+        if !path.exists() {
+            return Err(Error::InvalidFile {
+                path: weights.to_path_buf(),
+                field: "metadata".into(),
+                message: format!(
+                    "the checkpoint has no metadata: {} is missing (clf train and clf export write it beside the weights)",
+                    path.display()
+                ),
+            });
+        }
+        Self::from_file(&path)
+    }
+
     /// Reads a checkpoint's JSON.
     pub fn from_file(path: &Path) -> Result<Self> {
         crate::io::read_tagged_json(
@@ -453,7 +471,7 @@ fn start_or_resume(
         }
         return Ok((fresh, Vec::new()));
     }
-    let meta = CheckpointMeta::from_file(&meta_path(&files.last))?;
+    let meta = CheckpointMeta::for_weights(&files.last)?;
     if meta.siamese != opts.siamese
         || meta.model != cfg.model
         || meta.dataset_config_hash != ds.manifest.config_hash
@@ -713,7 +731,7 @@ fn rewrite_metrics(path: &Path, history: &[EpochMetrics]) -> Result<()> {
 /// Copies a checkpoint (weights + JSON) to `dst` for shipping, with the weights stored as
 /// f16 when `half` (half the size; loading converts back to f32). Returns the bytes written.
 pub fn export_checkpoint(src: &Path, dst: &Path, half: bool) -> Result<u64> {
-    let meta = CheckpointMeta::from_file(&meta_path(src))?;
+    let meta = CheckpointMeta::for_weights(src)?;
     let tensors = read_named(src)?;
     let mut named: Vec<(String, Tensor)> = tensors
         .into_iter()
