@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use nalgebra::{Point3, Vector6};
 
+use super::actuation::{joint_limit_ahead, limit_acceleration};
 use super::barrier::{BarrierFilter, FilterMethod};
 use super::config::{ServoConfig, TerminationConfig};
 use super::grasp::{fingertip_height, GripperGeometry};
@@ -26,7 +27,6 @@ use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
 use super::record::{
     BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
 };
-use super::robot_loop::{joint_limit_ahead, limit_acceleration};
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
 use crate::hw::{FrameSource, Robot};
 use crate::policy::Estimate;

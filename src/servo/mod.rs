@@ -3,6 +3,7 @@
 //! global → local hot swap with hysteresis, termination and safety checks, the cLf as a live
 //! progress measure, the grasp criterion, dynamic scenes, and the episode's outputs.
 
+mod actuation;
 mod barrier;
 mod config;
 mod control_loop;
@@ -18,6 +19,7 @@ mod robot_loop;
 mod session;
 mod thresholds;
 
+pub use actuation::limit_acceleration;
 pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered};
 pub use config::{
     AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
@@ -34,7 +36,7 @@ pub use policy::{command, NetworkPolicy, Observation, OraclePolicy, PolicyTiming
 pub use record::{
     BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
 };
-pub use robot_loop::{limit_acceleration, run_robot, warm_up, RobotRun};
+pub use robot_loop::{run_robot, warm_up, RobotRun};
 pub use session::{
     random_start, random_start_in, run_servo, PolicyChoice, SceneChoice, ServoOptions,
     StartDistribution,
