@@ -5,10 +5,9 @@
 use super::config::{Period, ServoConfig};
 use super::control_loop::{run_loop, Actuation, Cubes, Deadline, LoopSpec, Workspace};
 use super::grasp::{check_grasp, GraspCheck, GripperGeometry};
-use super::hotswap::Network;
-use super::policy::{Observation, ServoPolicy};
+use super::policy::{warm_up_at, Observation, ServoPolicy};
 use super::record::{Episode, Observer, Outcome, Phase, TraceRow};
-use crate::clf::{grasp_goals, ClfParams, PoseError};
+use crate::clf::grasp_goals;
 use crate::hw::sim::{SimClock, SimRobot};
 use crate::render::{Appearance, Camera};
 use crate::robot::{JointAngles, RobotModel};
@@ -99,14 +98,7 @@ fn warm_up(policy: &mut dyn ServoPolicy, setup: &EpisodeSetup, opening: f64) -> 
         gripper_opening: opening,
         frame: None,
     };
-    for n in [Network::Global, Network::Local] {
-        match policy.estimate(n, &obs) {
-            Ok(_) | Err(Error::NonFinite { .. }) | Err(Error::NoGoals) => {}
-            Err(e) => return Err(e),
-        }
-    }
-    policy.reset_timing();
-    Ok(())
+    warm_up_at(policy, &obs)
 }
 
 /// After convergence: the grasp criterion on the nearest goal's cube, and the gripper's
@@ -121,10 +113,9 @@ fn grasp(
     opening: f64,
 ) -> Result<()> {
     let chain = &model.chain;
-    let goals = grasp_goals(cubes, true);
-    let truth =
-        crate::clf::evaluate(chain, theta, &goals, &ClfParams::default()).ok_or(Error::NoGoals)?;
-    let cube = cubes[goals[truth.goal].cube];
+    // The nearest goal at θ, found by the loop's summary for the same cubes.
+    let goal = episode.summary.goal.ok_or(Error::NoGoals)?;
+    let cube = cubes[grasp_goals(cubes, true)[goal].cube];
     let tool = chain.tool_in_base(theta);
     let term = &cfg.termination;
     let check = check_grasp(
@@ -135,7 +126,6 @@ fn grasp(
         &cube,
     );
     let summary = &mut episode.summary;
-    summary.pose_error = Some(PoseError::from_tool_in_goal(&truth.goal_in_tool.inverse()));
     close_gripper(
         &mut episode.trace,
         &check,

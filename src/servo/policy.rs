@@ -55,6 +55,21 @@ pub trait ServoPolicy {
     fn reset_timing(&mut self) {}
 }
 
+/// One untimed estimate of each network at `obs`, before the clock starts: libtorch
+/// initialises lazily and a first inference takes ~10× a normal one, which would be one late
+/// step in simulation and a missed deadline on hardware. A non-finite output or a scene
+/// without goals is left for the loop to report; the policy's timings start afresh.
+pub(super) fn warm_up_at(policy: &mut dyn ServoPolicy, obs: &Observation) -> Result<()> {
+    for n in [Network::Global, Network::Local] {
+        match policy.estimate(n, obs) {
+            Ok(_) | Err(Error::NonFinite { .. }) | Err(Error::NoGoals) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    policy.reset_timing();
+    Ok(())
+}
+
 /// The exact multi-goal cLf of the true cube poses (eqs. 2, 5): the upper bound of what a
 /// learned cLf can do, and a test of the loop itself. Both "networks" are the same oracle.
 pub struct OraclePolicy {

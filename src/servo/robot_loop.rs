@@ -13,8 +13,7 @@
 use super::config::ServoConfig;
 use super::control_loop::{run_loop, Actuation, Cubes, Deadline, LoopSpec, Workspace};
 use super::grasp::GripperGeometry;
-use super::hotswap::Network;
-use super::policy::{Observation, ServoPolicy};
+use super::policy::{warm_up_at, Observation, ServoPolicy};
 use super::record::{Episode, Observer, Outcome};
 use crate::clf::Cube;
 use crate::hw::calib::Calibration;
@@ -57,13 +56,7 @@ pub fn warm_up(
         gripper_opening: 0.0,
         frame: Some(frame),
     };
-    for n in [Network::Global, Network::Local] {
-        match policy.estimate(n, &obs) {
-            Ok(_) | Err(Error::NonFinite { .. }) => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(())
+    warm_up_at(policy, &obs)
 }
 
 /// Runs the loop until convergence, divergence, a safety stop, the timeout or the end of
