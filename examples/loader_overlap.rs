@@ -28,12 +28,7 @@ fn main() {
     let vs = nn::VarStore::new(Device::Cpu);
     let net = ClfNet::new_seeded(&vs.root(), &cfg.model, 1);
     let mut adam = Adam::new(&vs, 1e-3);
-    let w = LossWeights {
-        alpha: 1.0,
-        beta: 6.0,
-        gamma: 0.5,
-        delta_theta: 0.05,
-    };
+    let w = LossWeights::new(1.0, 6.0, 0.5, 0.05);
     let spec = |epoch| LoaderSpec {
         dataset: ds.clone(),
         chain: chain.clone(),

@@ -27,12 +27,7 @@ fn main() {
     let g7 = siamese_descriptors(&chain, &thetas, 0.05);
     let v = Tensor::rand([b], (Kind::Float, Device::Cpu));
     let dv = Tensor::randn([b, 6], (Kind::Float, Device::Cpu));
-    let w = LossWeights {
-        alpha: 1.0,
-        beta: 6.0,
-        gamma: 0.5,
-        delta_theta: 0.05,
-    };
+    let w = LossWeights::new(1.0, 6.0, 0.5, 0.05);
     let (mut tf, mut tb, mut ta) = (0.0, 0.0, 0.0);
     for k in 0..12 {
         let t0 = Instant::now();

@@ -205,12 +205,7 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
     let g7 = siamese_descriptors(&chain, &thetas, 0.05);
     let v = Tensor::rand([b], (Kind::Float, device));
     let dv = Tensor::randn([b, 6], (Kind::Float, device));
-    let w = LossWeights {
-        alpha: 1.0,
-        beta: 6.0,
-        gamma: 0.5,
-        delta_theta: 0.05,
-    };
+    let w = LossWeights::new(1.0, 6.0, 0.5, 0.05);
     let mut step = || {
         let x = ClfNet::prepare_images(&images, device);
         let parts = clf_loss(&net, &x, &g7, &v, &dv, &w, true);

@@ -75,12 +75,7 @@ fn consistency_loss_equals_seven_separate_passes() {
     let net = ClfNet::new(&vs.root(), &small());
     let chain = common::ur5().chain;
     let (images, thetas, v, dv) = batch(5);
-    let w = LossWeights {
-        alpha: 1.0,
-        beta: 6.0,
-        gamma: 0.5,
-        delta_theta: 0.05,
-    };
+    let w = LossWeights::new(1.0, 6.0, 0.5, 0.05);
     let parts = clf_loss(
         &net,
         &images,
@@ -136,12 +131,7 @@ fn with_gamma_zero_the_gradient_ignores_the_consistency_term() {
         for mut t in vs.trainable_variables() {
             t.zero_grad();
         }
-        let w = LossWeights {
-            alpha: 1.0,
-            beta: 6.0,
-            gamma,
-            delta_theta: 0.05,
-        };
+        let w = LossWeights::new(1.0, 6.0, gamma, 0.05);
         let p = clf_loss(&net, &images, &g7, &v, &dv, &w, true);
         if data_only {
             p.data.backward()
@@ -210,4 +200,58 @@ fn torchvision_resnet18_weights_load_and_compute_the_same_features() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("width must be 1"), "{e}");
+}
+
+#[test]
+fn near_goal_emphasis_weighs_each_samples_data_error_as_documented() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new(&vs.root(), &small());
+    let chain = common::ur5().chain;
+    let (images, thetas, v, dv) = batch(6);
+    let g7 = siamese_descriptors(&chain, &thetas, 0.05);
+    let plain = LossWeights::new(1.0, 6.0, 0.0, 0.05);
+    let emphasis = LossWeights {
+        near_goal_weight: 4.0,
+        near_goal_scale: 0.1,
+        ..plain
+    };
+    let loss = |w: &LossWeights| clf_loss(&net, &images, &g7, &v, &dv, w, false);
+    let p0 = loss(&plain);
+    let p1 = loss(&emphasis);
+    // Independently, in f64: e_i = α (V̂ − V)² + β mean_j (∂V̂_j − ∂V_j)² (no standardised
+    // outputs here), weights 1 + 4 exp(−V_i / 0.1) normalised to mean 1.
+    let out: Vec<Vec<f64>> = Vec::<Vec<f64>>::try_from(&p0.outputs.to_kind(Kind::Double)).unwrap();
+    let vv: Vec<f64> = Vec::<f64>::try_from(&v.to_kind(Kind::Double)).unwrap();
+    let dd: Vec<Vec<f64>> = Vec::<Vec<f64>>::try_from(&dv.to_kind(Kind::Double)).unwrap();
+    let e: Vec<f64> = (0..6)
+        .map(|i| {
+            let ev = (out[i][0] - vv[i]).powi(2);
+            let edv = (0..6)
+                .map(|j| (out[i][1 + j] - dd[i][j]).powi(2))
+                .sum::<f64>()
+                / 6.0;
+            ev + 6.0 * edv
+        })
+        .collect();
+    let w: Vec<f64> = vv.iter().map(|x| 1.0 + 4.0 * (-x / 0.1).exp()).collect();
+    let wm = w.iter().sum::<f64>() / 6.0;
+    let expect0 = e.iter().sum::<f64>() / 6.0;
+    let expect1 = e.iter().zip(&w).map(|(e, w)| e * w / wm).sum::<f64>() / 6.0;
+    let got = |t: &Tensor| t.double_value(&[]);
+    assert!(
+        (got(&p0.data) - expect0).abs() < 1e-4 * expect0,
+        "{} {expect0}",
+        got(&p0.data)
+    );
+    assert!(
+        (got(&p1.data) - expect1).abs() < 1e-4 * expect1,
+        "{} {expect1}",
+        got(&p1.data)
+    );
+    assert!(
+        (expect1 - expect0).abs() > 1e-3 * expect0,
+        "the emphasis changes the loss"
+    );
+    // ℓ_C is not weighted.
+    assert_eq!(got(&p0.consistency), got(&p1.consistency));
 }

@@ -4,13 +4,15 @@
 mod common;
 
 use clf::clf::{grasp_goals, Cube};
-use clf::eval::{calibrate_thresholds, cube_in_local_crop, CalibrateOptions};
+use clf::eval::{calibrate_thresholds, cube_in_local_crop, window_excursions, CalibrateOptions};
 use clf::render::{SceneRenderer, SimConfig};
 use clf::robot::{RobotModel, UrGeometry};
+use clf::se3::Pose;
 use clf::servo::{
-    resolve_thresholds, thresholds_path, Quantiles, ServoConfig, ThresholdChoice, Thresholds,
+    resolve_thresholds, thresholds_path, CheckpointRef, Quantiles, RestMotion, ServoConfig,
+    ThresholdChoice, Thresholds, THRESHOLDS_FORMAT,
 };
-use nalgebra::{Translation3, Vector3};
+use nalgebra::{Rotation3, Translation3, Vector3};
 
 fn options(global: &std::path::Path, local: &std::path::Path, seed: u64) -> CalibrateOptions {
     CalibrateOptions {
@@ -22,8 +24,134 @@ fn options(global: &std::path::Path, local: &std::path::Path, seed: u64) -> Cali
         period: 1.0 / 35.0,
         stride: 8,
         goal_band: 0.02,
+        rest_s: 4.0,
+        servo: ServoConfig::default(),
         progress: false,
     }
+}
+
+#[test]
+fn window_excursions_are_the_largest_distance_and_rotation_over_the_trailing_window() {
+    // The tool moves 10 mm/s along x and turns 2°/s about z, sampled every 0.1 s for 2 s:
+    // over a 0.4 s window the excursion from the current pose is 4 mm and 0.8°.
+    let tools: Vec<(f64, Pose)> = (0..=20)
+        .map(|k| {
+            let t = 0.1 * k as f64;
+            let pose = Pose::from_parts(
+                Translation3::new(0.3 + 0.01 * t, 0.1, 0.2),
+                Rotation3::from_euler_angles(std::f64::consts::PI, 0.0, (2.0 * t).to_radians()),
+            );
+            (t, pose)
+        })
+        .collect();
+    let (mm, deg) = window_excursions(&tools, 0.4);
+    assert_eq!(mm.len(), 17, "rows from t = 0.4 s on");
+    for (m, d) in mm.iter().zip(&deg) {
+        assert!((m - 4.0).abs() < 1e-6, "{m} {mm:?}");
+        assert!((d - 0.8).abs() < 1e-6, "{d}");
+    }
+    // At rest: nothing.
+    let still: Vec<_> = tools.iter().map(|&(t, _)| (t, tools[0].1)).collect();
+    let (mm, deg) = window_excursions(&still, 0.4);
+    assert!(mm.iter().chain(&deg).all(|&x| x.abs() < 1e-9));
+}
+
+#[test]
+fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
+    let cfg = ServoConfig::default();
+    let rest = |mm: f64, deg: f64, n: usize| RestMotion {
+        rest_s: 10.0,
+        episodes_at_rest: n,
+        settle_s: cfg.termination.settle_s,
+        excursion_mm: Quantiles {
+            samples: 100 * n,
+            q05: 0.1,
+            q50: 0.5 * mm,
+            q95: mm,
+        },
+        excursion_deg: Quantiles {
+            samples: 100 * n,
+            q05: 0.1,
+            q50: 0.5 * deg,
+            q95: deg,
+        },
+        local_value: Quantiles {
+            samples: 100 * n,
+            q05: 0.0,
+            q50: 0.04,
+            q95: 0.08,
+        },
+    };
+    let base = || Thresholds {
+        format: THRESHOLDS_FORMAT.into(),
+        global: CheckpointRef {
+            path: "g".into(),
+            sha256: "0".into(),
+            view: "global".into(),
+            input_size: 32,
+        },
+        local: CheckpointRef {
+            path: "l".into(),
+            sha256: "1".into(),
+            view: "local".into(),
+            input_size: 32,
+        },
+        seed: 7,
+        episodes: 3,
+        states: 10,
+        zeta: 0.5,
+        rho: 0.02,
+        converge_value: 0.05,
+        settle_mm: None,
+        settle_deg: None,
+        evidence: Default::default(),
+        warnings: Vec::new(),
+    };
+    // Creeping at the goal: the measured q95.
+    let mut t = base();
+    t.apply_rest(&cfg, rest(6.5, 2.5, 5));
+    assert_eq!((t.settle_mm, t.settle_deg), (Some(6.5), Some(2.5)));
+    assert_eq!(
+        t.converge_value, 0.08,
+        "raised to the local V̂ at rest (q95)"
+    );
+    let c = t.apply(&cfg);
+    assert_eq!(
+        (c.termination.settle_mm, c.termination.settle_deg),
+        (6.5, 2.5)
+    );
+    assert_eq!(c.termination.settle_s, cfg.termination.settle_s);
+    // Stiller than the config asks: the config's; a lower V̂ at rest keeps the value.
+    let mut t = base();
+    t.converge_value = 0.1;
+    t.apply_rest(&cfg, rest(0.5, 0.2, 5));
+    assert_eq!(t.converge_value, 0.1);
+    assert_eq!(
+        (t.settle_mm, t.settle_deg),
+        (
+            Some(cfg.termination.settle_mm),
+            Some(cfg.termination.settle_deg)
+        )
+    );
+    // No episode at rest: unchanged, and said.
+    let mut t = base();
+    let mut r = rest(6.5, 2.5, 0);
+    r.excursion_mm = Quantiles::of(&[]);
+    r.excursion_deg = Quantiles::of(&[]);
+    r.local_value = Quantiles::of(&[]);
+    t.apply_rest(&cfg, r);
+    assert_eq!(t.converge_value, 0.05);
+    assert_eq!((t.settle_mm, t.settle_deg), (None, None));
+    assert_eq!(t.apply(&cfg).termination, cfg.termination);
+    assert!(t.warnings[0].contains("came to rest"), "{:?}", t.warnings);
+    // A file of the format before the rest stage still reads (no settle fields).
+    let mut v = serde_json::to_value(base()).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o.remove("settle_mm");
+    o.remove("settle_deg");
+    o["evidence"].as_object_mut().unwrap().remove("rest");
+    let old: Thresholds = serde_json::from_value(v).unwrap();
+    assert_eq!(old.settle_mm, None);
 }
 
 #[test]
@@ -80,7 +208,23 @@ fn calibration_writes_thresholds_that_servo_and_table2_pick_up_for_those_checkpo
         t.zeta,
         0.5 * (e.global_at_goal.q95 + e.global_cube_outside_crop.q05)
     );
-    assert_eq!(t.converge_value, e.local_at_goal.q95);
+    // The rest stage ran; tiny networks may not bring the arm to rest at the goal, and then
+    // the settle tolerances stay the config's and a warning says so.
+    let rest = e.rest.as_ref().expect("the closed-loop rest stage ran");
+    let at_rest = rest.local_value.q95;
+    match t.settle_mm {
+        Some(mm) => {
+            assert!(mm >= cfg.termination.settle_mm && rest.episodes_at_rest > 0);
+            assert_eq!(t.converge_value, e.local_at_goal.q95.max(at_rest));
+        }
+        None => assert!(
+            rest.episodes_at_rest == 0
+                && t.converge_value == e.local_at_goal.q95
+                && t.warnings.iter().any(|w| w.contains("came to rest")),
+            "{:?}",
+            t.warnings
+        ),
+    }
     let path = thresholds_path(&local);
     clf::io::write_atomic(&path, serde_json::to_string_pretty(&t).unwrap().as_bytes()).unwrap();
 

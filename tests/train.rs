@@ -38,6 +38,7 @@ fn opts(data: &Path, out: &Path, epochs: usize) -> TrainOptions {
         siamese: true,
         resume: false,
         pretrained: None,
+        init: None,
         epochs: Some(epochs),
         progress: false,
     }
@@ -296,4 +297,56 @@ fn the_centre_view_is_the_expected_crop_at_the_scale_training_sees() {
     // Rows are untouched by a horizontal ramp; colour is not jittered.
     assert_eq!(out[3 * (3 * n + 10)], out[3 * (29 * n + 10)]);
     assert_eq!(out[3 * (3 * n + 10)], out[3 * (3 * n + 10) + 2]);
+}
+
+#[test]
+fn init_starts_a_fine_tune_from_a_checkpoints_weights_and_refuses_another_architecture() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 160);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let a = train(&cfg, &opts(&data, &dir.path().join("a"), 1)).unwrap();
+    // A fine-tune at a negligible learning rate keeps the source's weights; a run from
+    // scratch at the same rate keeps its initialisation, which is not the source's.
+    let mut still = cfg.clone();
+    still.train.lr = 1e-12;
+    let fine = train(
+        &still,
+        &TrainOptions {
+            init: Some(a.best.clone()),
+            ..opts(&data, &dir.path().join("b"), 1)
+        },
+    )
+    .unwrap();
+    let scratch = train(&still, &opts(&data, &dir.path().join("c"), 1)).unwrap();
+    let head_distance = |x: &Path, y: &Path| {
+        let load = |p: &Path| {
+            let mut vs = nn::VarStore::new(Device::Cpu);
+            let _net = ClfNet::new(&vs.root(), &cfg.model);
+            load_weights(&mut vs, p).unwrap();
+            vs
+        };
+        let (vx, vy) = (load(x), load(y));
+        let (mx, my) = (vx.variables(), vy.variables());
+        mx.iter()
+            .filter(|(n, _)| n.starts_with("head.") && n.ends_with("weight"))
+            .map(|(n, t)| (t - &my[n]).abs().max().double_value(&[]))
+            .fold(0.0, f64::max)
+    };
+    assert!(head_distance(&a.best, &fine.best) < 1e-6);
+    assert!(head_distance(&a.best, &scratch.best) > 1e-4);
+    let meta = clf::train::CheckpointMeta::for_weights(&fine.best).unwrap();
+    assert_eq!(meta.init_from.as_deref(), a.best.to_str());
+    // Another architecture: refused by name.
+    let mut wide = cfg.clone();
+    wide.model.hidden = [32, 16];
+    let e = train(
+        &wide,
+        &TrainOptions {
+            init: Some(a.best.clone()),
+            ..opts(&data, &dir.path().join("d"), 1)
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("--init") && e.contains("best.json"), "{e}");
 }

@@ -81,6 +81,7 @@ fn trained(data: &Path, out: &Path) -> PathBuf {
         siamese: false,
         resume: false,
         pretrained: None,
+        init: None,
         epochs: None,
         progress: false,
     };

@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
 use super::{threshold_choice, LightingArg};
+use clf::eval::REST_WINDOW_S;
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -93,6 +94,14 @@ pub struct ThresholdsArgs {
     /// True V_η below this counts as "at the goal".
     #[arg(long, default_value_t = 0.02)]
     pub goal_band: f64,
+    /// Simulated seconds of each closed-loop episode that measures the arm's residual motion
+    /// at rest at the goal, from which the settle tolerances come (0: skip).
+    #[arg(long, default_value_t = 10.0)]
+    pub rest_s: f64,
+    /// Servo settings of the closed-loop episodes (default: built in); their settle
+    /// tolerances are the floor of the calibrated ones.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Where to write (default: beside the local checkpoint).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -207,6 +216,8 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         period,
         stride,
         goal_band,
+        rest_s,
+        config,
         out,
     } = args;
     anyhow::ensure!(episodes >= 3, "--episodes {episodes}: at least 3");
@@ -214,6 +225,14 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         period > 0.0 && goal_band > 0.0,
         "--period and --goal-band must be positive"
     );
+    anyhow::ensure!(
+        rest_s == 0.0 || rest_s > REST_WINDOW_S,
+        "--rest-s {rest_s}: 0 or more than the {REST_WINDOW_S} s rest window"
+    );
+    let servo = match &config {
+        Some(p) => clf::servo::ServoConfig::from_file(p)?,
+        None => clf::servo::ServoConfig::default(),
+    };
     let opts = clf::eval::CalibrateOptions {
         global,
         local: local.clone(),
@@ -223,6 +242,8 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         period,
         stride,
         goal_band,
+        rest_s,
+        servo,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
     let t = clf::eval::calibrate_thresholds(&opts)?;

@@ -28,6 +28,10 @@ pub struct TrainArgs {
     /// Torchvision-named ResNet18 weights (safetensors or .ot) for the trunk.
     #[arg(long)]
     pub pretrained: Option<PathBuf>,
+    /// Fine-tune: start from this checkpoint's weights (`best.safetensors` of a run of the
+    /// same architecture and view) with a fresh optimizer and learning-rate schedule.
+    #[arg(long, conflicts_with = "pretrained")]
+    pub init: Option<PathBuf>,
     /// Override the config's maximum number of epochs.
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -45,6 +49,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         siamese,
         resume,
         pretrained,
+        init,
         epochs,
         overrides,
     } = args;
@@ -55,6 +60,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         siamese,
         resume,
         pretrained,
+        init,
         epochs,
         progress: true,
     };

@@ -12,4 +12,7 @@ pub use table2::{
     table2, table2_figure, table2_markdown, trial_setup, trial_setup_with, Comparison,
     MethodResult, PoseErrorStats, Table2, Table2Options, TrialResult, TrialSpec,
 };
-pub use thresholds::{calibrate_thresholds, cube_in_local_crop, CalibrateOptions, TABLE2_SEED};
+pub use thresholds::{
+    calibrate_thresholds, cube_in_local_crop, window_excursions, CalibrateOptions, REST_WINDOW_S,
+    TABLE2_SEED,
+};

@@ -63,6 +63,17 @@ pub struct TrialSpec {
     pub start: JointAngles,
 }
 
+impl TrialSpec {
+    /// The trial under `lighting`: its scene with the lighting set, and its look (the noise
+    /// seeded by the protocol's `seed` and the trial's index).
+    pub fn under(&self, lighting: Lighting, seed: u64) -> (SceneSpec, Appearance) {
+        let mut scene = self.scene.clone();
+        scene.lighting = Some(lighting);
+        let look = Appearance::preset_seeded(lighting, seed ^ ((self.index as u64) << 8));
+        (scene, look)
+    }
+}
+
 /// The scene and start pose of trial `index` of `trials` for `seed`, with the paper's starts.
 pub fn trial_setup(
     model: &RobotModel,
@@ -261,6 +272,11 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         })
         .collect();
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    // The failures of an earlier run into the same folder are not this run's.
+    let failures = opts.out.join("failures");
+    if failures.is_dir() {
+        std::fs::remove_dir_all(&failures).map_err(|e| Error::io(&failures, e))?;
+    }
     let wall0 = std::time::Instant::now();
     let results = run_jobs(&jobs, &set, &specs, &model, opts)?;
     let (rows, t_tests) = summarise(&jobs, &results, &set.methods, opts);
@@ -511,9 +527,7 @@ fn run_trial(
     renderer: &SceneRenderer,
     opts: &Table2Options,
 ) -> Result<TrialResult> {
-    let mut scene = spec.scene.clone();
-    scene.lighting = Some(lighting);
-    let appearance = Appearance::preset_seeded(lighting, opts.seed ^ ((spec.index as u64) << 8));
+    let (scene, appearance) = spec.under(lighting, opts.seed);
     let setup = EpisodeSetup {
         model,
         world: &opts.sim.world,

@@ -12,6 +12,18 @@
 //! - ρ = max(q95 of the local V̂ after a hand-over with the cube in the crop − ζ, 0.02), so the
 //!   local network keeps control while it sees the cube;
 //! - the convergence value is the q95 of the local V̂ at the goal: a bound it actually reaches.
+//!
+//! Then the same episodes run in closed loop under the networks with these ζ and ρ and no
+//! convergence test, for `rest_s` seconds; an episode whose last `REST_WINDOW_S` lie under the
+//! local network at the goal (true V_η < `goal_band` throughout) is "at rest", and there the
+//! settle test's statistic is measured: how far the tool strays from where it is over the
+//! trailing `settle_s` window (the learned ∂V̂ does not vanish exactly at the goal, so the
+//! arm creeps around it). `settle_mm` / `settle_deg` are the q95 of that excursion (never
+//! below the servo config's values): the arm at rest at the goal counts as settled. The local
+//! V̂ there is measured too: where the closed loop comes to rest, the learned ∂V̂ vanishes,
+//! not necessarily V̂, so the convergence value is the larger of the two q95s (at the goal
+//! along the descents, at rest in closed loop) — a bound the local network reaches where it
+//! actually stops.
 
 use std::path::PathBuf;
 
@@ -19,14 +31,17 @@ use crate::clf::{descend, grasp_goals, ClfParams, Cube, DescentOptions};
 use crate::render::{Appearance, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::Lighting;
+use crate::se3::Pose;
 use crate::servo::{
-    file_sha256, CheckpointRef, GripperGeometry, Network, NetworkPolicy, Observation, Quantiles,
-    ServoPolicy, ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
+    file_sha256, run_episode, CheckpointRef, EpisodeSetup, GripperGeometry, Network, NetworkPolicy,
+    Observation, Period, Quantiles, RestMotion, ServoConfig, ServoPolicy, ThresholdEvidence,
+    Thresholds, THRESHOLDS_FORMAT,
 };
 use crate::train::CheckpointMeta;
 use crate::{Error, Result};
 
-use super::table2::{progress_bar, trial_setup};
+use super::table2::{progress_bar, trial_setup, TrialSpec};
+use crate::scene::SceneSpec;
 
 /// Table II's seed: never used for calibration.
 pub const TABLE2_SEED: u64 = 2019;
@@ -45,8 +60,17 @@ pub struct CalibrateOptions {
     pub stride: usize,
     /// True V_η below this is "at the goal".
     pub goal_band: f64,
+    /// Simulated seconds of each closed-loop rest episode (0: skip the stage; the settle
+    /// tolerances stay the servo config's).
+    pub rest_s: f64,
+    /// The servo settings the closed-loop episodes run with (their settle window and
+    /// tolerances are the floor of the calibrated ones).
+    pub servo: ServoConfig,
     pub progress: bool,
 }
+
+/// The trailing part of a rest episode that must lie at the goal under the local network (s).
+pub const REST_WINDOW_S: f64 = 3.0;
 
 /// One queried state.
 struct State {
@@ -83,13 +107,7 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
     );
     let mut states = Vec::new();
     for k in 0..opts.episodes {
-        let spec = trial_setup(&model, &opts.sim, opts.seed, k, opts.episodes)?;
-        let lighting = if k % 2 == 0 {
-            Lighting::Day
-        } else {
-            Lighting::Night
-        };
-        let appearance = Appearance::preset_seeded(lighting, opts.seed ^ ((k as u64) << 8));
+        let (spec, _, appearance) = validation_episode(opts, &model, k)?;
         let cubes = spec.scene.cubes_with_edge(opts.sim.world.cube_edge);
         let goals = grasp_goals(&cubes, true);
         let path = descend(&model.chain, &goals, &params, &spec.start, &descent);
@@ -122,7 +140,120 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    derive(opts, &states)
+    let mut t = derive(opts, &states)?;
+    if opts.rest_s > 0.0 {
+        let rest = rest_motion(opts, &mut policy, &model, &renderer, &t)?;
+        t.apply_rest(&opts.servo, rest);
+    }
+    Ok(t)
+}
+
+/// Validation episode `k`: Table II's kind of trial, day and night alternating; its spec,
+/// scene under that lighting, and look.
+fn validation_episode(
+    opts: &CalibrateOptions,
+    model: &RobotModel,
+    k: usize,
+) -> Result<(TrialSpec, SceneSpec, Appearance)> {
+    let spec = trial_setup(model, &opts.sim, opts.seed, k, opts.episodes)?;
+    let lighting = if k % 2 == 0 {
+        Lighting::Day
+    } else {
+        Lighting::Night
+    };
+    let (scene, look) = spec.under(lighting, opts.seed);
+    Ok((spec, scene, look))
+}
+
+/// The closed-loop stage (module doc): the tool's excursion over the settle window while the
+/// arm rests at the goal under the local network.
+fn rest_motion(
+    opts: &CalibrateOptions,
+    policy: &mut NetworkPolicy,
+    model: &RobotModel,
+    renderer: &SceneRenderer,
+    t: &Thresholds,
+) -> Result<RestMotion> {
+    let mut cfg = t.apply(&opts.servo);
+    cfg.control.period_s = Period::Fixed(opts.period);
+    cfg.control.timeout_s = opts.rest_s;
+    cfg.termination.converge_value = f64::NEG_INFINITY;
+    let bar = progress_bar(
+        opts.progress,
+        opts.episodes as u64,
+        "rest      [{elapsed_precise}] {wide_bar} {pos}/{len} episodes  ETA {eta}",
+    );
+    let (mut mm, mut deg, mut values, mut at_rest) = (Vec::new(), Vec::new(), Vec::new(), 0);
+    for k in 0..opts.episodes {
+        let (spec, scene, appearance) = validation_episode(opts, model, k)?;
+        let setup = EpisodeSetup {
+            model,
+            world: &opts.sim.world,
+            camera: &renderer.camera,
+            scene: &scene,
+            start: spec.start,
+            appearance,
+            config: &cfg,
+        };
+        let trace = run_episode(&setup, policy, &mut ())?.trace;
+        let end = trace.last().map_or(0.0, |r| r.t);
+        let tail = trace.partition_point(|r| r.t < end - REST_WINDOW_S);
+        let rows = &trace[tail..];
+        let resting = end >= opts.rest_s - opts.period
+            && rows
+                .iter()
+                .all(|r| r.network == Network::Local && r.value_true_eta < opts.goal_band);
+        if resting {
+            at_rest += 1;
+            let tools: Vec<_> = rows
+                .iter()
+                .map(|r| (r.t, model.chain.tool_in_base(&JointAngles::from(r.theta))))
+                .collect();
+            let (m, d) = window_excursions(&tools, opts.servo.termination.settle_s);
+            mm.extend(m);
+            deg.extend(d);
+            values.extend(rows.iter().map(|r| r.value_local.unwrap_or(r.value_hat)));
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(RestMotion {
+        rest_s: opts.rest_s,
+        episodes_at_rest: at_rest,
+        settle_s: opts.servo.termination.settle_s,
+        excursion_mm: Quantiles::of(&mm),
+        excursion_deg: Quantiles::of(&deg),
+        local_value: Quantiles::of(&values),
+    })
+}
+
+/// For each tool pose (t in s, pose in the base frame) at least `settle_s` after the first:
+/// the largest distance (mm) and rotation (°) over the trailing `settle_s` from that pose
+/// (the statistic of the servo's settle test).
+pub fn window_excursions(tools: &[(f64, Pose)], settle_s: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut mm, mut deg) = (Vec::new(), Vec::new());
+    let Some(t0) = tools.first().map(|r| r.0) else {
+        return (mm, deg);
+    };
+    // As the settle test: from the last pose at or before t − settle_s (1 ns of slack for
+    // sums of periods).
+    let eps = 1e-9;
+    for (i, (t, now)) in tools
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.0 >= t0 + settle_s - eps)
+    {
+        let k = tools.partition_point(|q| q.0 <= t - settle_s + eps) - 1;
+        let (mut m, mut d) = (0.0f64, 0.0f64);
+        for (_, p) in &tools[k..=i] {
+            let rel = p.inv_mul(now);
+            m = m.max(rel.translation.vector.norm() * 1e3);
+            d = d.max(crate::se3::rotation_angle(&rel.rotation).to_degrees());
+        }
+        mm.push(m);
+        deg.push(d);
+    }
+    (mm, deg)
 }
 
 /// Whether all 8 corners of the cube project inside the local crop of θ (nominal camera).
@@ -212,6 +343,8 @@ fn derive(opts: &CalibrateOptions, states: &[State]) -> Result<Thresholds> {
         zeta,
         rho,
         converge_value: local_at_goal.q95,
+        settle_mm: None,
+        settle_deg: None,
         evidence: ThresholdEvidence {
             goal_band: band,
             global_at_goal,
@@ -219,6 +352,7 @@ fn derive(opts: &CalibrateOptions, states: &[State]) -> Result<Thresholds> {
             local_after_handover: local_after,
             local_cube_outside_crop: local_out,
             local_at_goal,
+            rest: None,
         },
         warnings,
     })

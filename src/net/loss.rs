@@ -16,6 +16,42 @@ pub struct LossWeights {
     pub gamma: f64,
     /// Δθ of the Siamese perturbation (rad; paper: 0.05).
     pub delta_theta: f64,
+    /// Near-goal emphasis of ℓ_D: sample i weighs 1 + `near_goal_weight` · exp(−V_i /
+    /// `near_goal_scale`) (V_i its value label), the weights normalised to mean 1 over the
+    /// batch. 0 (the paper, and checkpoints without the field) weighs every sample alike.
+    #[serde(default)]
+    pub near_goal_weight: f64,
+    #[serde(default = "default_near_goal_scale")]
+    pub near_goal_scale: f64,
+}
+
+/// V_η scale of the near-goal emphasis (0.1 ≈ the tool 7 cm from the goal, or 13° of yaw).
+pub fn default_near_goal_scale() -> f64 {
+    0.1
+}
+
+impl LossWeights {
+    /// Eq. (8)–(10)'s weights with every sample weighing alike.
+    pub fn new(alpha: f64, beta: f64, gamma: f64, delta_theta: f64) -> Self {
+        LossWeights {
+            alpha,
+            beta,
+            gamma,
+            delta_theta,
+            near_goal_weight: 0.0,
+            near_goal_scale: default_near_goal_scale(),
+        }
+    }
+
+    /// The per-sample weights of ℓ_D for value labels `value` [B] (mean 1), or `None` when
+    /// every sample weighs alike.
+    fn sample_weights(&self, value: &Tensor) -> Option<Tensor> {
+        (self.near_goal_weight > 0.0).then(|| {
+            let w =
+                (value.clamp_min(0.0) / -self.near_goal_scale).exp() * self.near_goal_weight + 1.0;
+            &w / w.mean(Kind::Float)
+        })
+    }
 }
 
 /// The loss and its parts, each a scalar tensor.
@@ -55,8 +91,15 @@ pub fn clf_loss(
     // Errors in units of each label's spread when the model standardises its outputs.
     let scale = net.error_scale();
     let (s_v, s_dv) = (scale.get(0), scale.narrow(0, 1, 6));
-    let data = ((&v_hat - value) / &s_v).square().mean(Kind::Float) * w.alpha
-        + ((&dv_hat - gradient) / &s_dv).square().mean(Kind::Float) * w.beta;
+    let e_v = ((&v_hat - value) / &s_v).square();
+    let e_dv = ((&dv_hat - gradient) / &s_dv)
+        .square()
+        .mean_dim(1, false, Kind::Float);
+    let per_sample = e_v * w.alpha + e_dv * w.beta;
+    let data = match w.sample_weights(value) {
+        Some(sw) => (per_sample * sw).mean(Kind::Float),
+        None => per_sample.mean(Kind::Float),
+    };
     // Finite differences (V̂(θ + Δθ e_i) − V̂(θ)) / Δθ, [B, 6].
     let v_pert = out.narrow(0, 1, 6).select(2, 0).transpose(0, 1);
     let fd = (v_pert - v_hat.unsqueeze(1)) / w.delta_theta;

@@ -5,7 +5,7 @@ mod loss;
 mod model;
 mod resnet;
 
-pub use loss::{clf_loss, LossParts, LossWeights};
+pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights};
 pub use model::{joint_descriptors, siamese_descriptors, ClfNet, ModelConfig};
 pub use resnet::{resnet18_trunk, stage_channels};
 

@@ -42,6 +42,6 @@ pub use session::{
     StartDistribution,
 };
 pub use thresholds::{
-    file_sha256, resolve_thresholds, thresholds_path, CheckpointRef, Quantiles, ThresholdChoice,
-    ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
+    file_sha256, resolve_thresholds, thresholds_path, CheckpointRef, Quantiles, RestMotion,
+    ThresholdChoice, ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
 };

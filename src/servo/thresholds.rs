@@ -31,13 +31,21 @@ pub struct CheckpointRef {
     pub input_size: usize,
 }
 
-/// Quantiles of a sample of V̂ values (the evidence behind a threshold).
+/// Quantiles of a sample of V̂ values (the evidence behind a threshold). An empty sample's
+/// quantiles are NaN, written as JSON `null`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Quantiles {
     pub samples: usize,
+    #[serde(deserialize_with = "nan_if_null")]
     pub q05: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub q50: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub q95: f64,
+}
+
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 impl Quantiles {
@@ -80,6 +88,27 @@ pub struct ThresholdEvidence {
     pub local_cube_outside_crop: Quantiles,
     /// Local V̂ at the goal: the convergence value is its q95.
     pub local_at_goal: Quantiles,
+    /// The closed-loop rest stage (files of `clf-thresholds-1` before it: none).
+    #[serde(default)]
+    pub rest: Option<RestMotion>,
+}
+
+/// The arm at rest at the goal under the local network, in closed loop: what the settle test
+/// must accept ([`crate::eval::calibrate_thresholds`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RestMotion {
+    /// Simulated seconds each validation episode ran.
+    pub rest_s: f64,
+    /// Episodes whose last seconds lay at the goal under the local network.
+    pub episodes_at_rest: usize,
+    /// The settle window (s) the excursions are measured over.
+    pub settle_s: f64,
+    /// The tool's largest distance (mm) and rotation (°) from its current pose over the
+    /// window, at every step at rest: `settle_mm` / `settle_deg` are their q95.
+    pub excursion_mm: Quantiles,
+    pub excursion_deg: Quantiles,
+    /// The local V̂ at those steps: the convergence value covers its q95 too.
+    pub local_value: Quantiles,
 }
 
 /// A thresholds file.
@@ -96,6 +125,12 @@ pub struct Thresholds {
     pub zeta: f64,
     pub rho: f64,
     pub converge_value: f64,
+    /// The settle test's tolerances (`termination.settle_mm` / `settle_deg`) measured at rest
+    /// ([`RestMotion`]); `None` (older files, or no rest stage): the servo config's.
+    #[serde(default)]
+    pub settle_mm: Option<f64>,
+    #[serde(default)]
+    pub settle_deg: Option<f64>,
     pub evidence: ThresholdEvidence,
     /// What the calibration would have liked to hold and does not.
     pub warnings: Vec<String>,
@@ -162,6 +197,8 @@ impl Thresholds {
             ("zeta", t.zeta),
             ("rho", t.rho),
             ("converge_value", t.converge_value),
+            ("settle_mm", t.settle_mm.unwrap_or(0.0)),
+            ("settle_deg", t.settle_deg.unwrap_or(0.0)),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::InvalidFile {
@@ -180,7 +217,31 @@ impl Thresholds {
         c.hotswap.zeta = self.zeta;
         c.hotswap.rho = self.rho;
         c.termination.converge_value = self.converge_value;
+        if let Some(mm) = self.settle_mm {
+            c.termination.settle_mm = mm;
+        }
+        if let Some(deg) = self.settle_deg {
+            c.termination.settle_deg = deg;
+        }
         c
+    }
+
+    /// Takes the settle tolerances from the rest stage (the q95 excursions, never below
+    /// `cfg`'s) and raises the convergence value to the q95 of the local V̂ at rest if that is
+    /// higher (no episode at rest: `cfg`'s tolerances and the value as it was, with a warning).
+    pub fn apply_rest(&mut self, cfg: &ServoConfig, rest: RestMotion) {
+        let term = &cfg.termination;
+        if rest.excursion_mm.samples == 0 {
+            self.warnings.push(format!(
+                "no validation episode came to rest at the goal under the local network within {} s: the settle tolerances stay {} mm / {}°",
+                rest.rest_s, term.settle_mm, term.settle_deg
+            ));
+        } else {
+            self.settle_mm = Some(rest.excursion_mm.q95.max(term.settle_mm));
+            self.settle_deg = Some(rest.excursion_deg.q95.max(term.settle_deg));
+            self.converge_value = self.converge_value.max(rest.local_value.q95);
+        }
+        self.evidence.rest = Some(rest);
     }
 }
 
@@ -227,14 +288,18 @@ pub fn resolve_thresholds(
         }
     };
     let t = Thresholds::for_checkpoints(&path, global, local)?;
+    let applied = t.apply(cfg);
     let line = format!(
-        "calibrated thresholds {}: ζ = {:.3}, ρ = {:.3}, converge_value = {:.3} ({} validation episodes, seed {})",
+        "calibrated thresholds {}: ζ = {:.3}, ρ = {:.3}, converge_value = {:.3}, settled within {:.1} mm / {:.1}° over {} s ({} validation episodes, seed {})",
         path.display(),
         t.zeta,
         t.rho,
         t.converge_value,
+        applied.termination.settle_mm,
+        applied.termination.settle_deg,
+        applied.termination.settle_s,
         t.episodes,
         t.seed
     );
-    Ok((t.apply(cfg), line))
+    Ok((applied, line))
 }

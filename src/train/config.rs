@@ -25,6 +25,12 @@ pub struct LossConfig {
     /// [`crate::net::ModelConfig::aux_head`]); added to L of eq. (10) in training only.
     #[serde(default)]
     pub aux_weight: f64,
+    /// Near-goal emphasis of ℓ_D ([`crate::net::LossWeights::near_goal_weight`]); 0 = none.
+    #[serde(default)]
+    pub near_goal_weight: f64,
+    /// Its V_η scale.
+    #[serde(default = "crate::net::default_near_goal_scale")]
+    pub near_goal_scale: f64,
 }
 
 /// Which value label V̂ learns.
@@ -213,6 +219,7 @@ impl TrainConfig {
             ("loss.gamma_global", l.gamma_global),
             ("loss.gamma_local", l.gamma_local),
             ("loss.aux_weight", l.aux_weight),
+            ("loss.near_goal_weight", l.near_goal_weight),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(bad(f, format!("{v} must be a non-negative number")));
@@ -222,6 +229,12 @@ impl TrainConfig {
             return Err(bad(
                 "loss.delta_theta",
                 format!("{} rad is not in (0, 1)", l.delta_theta),
+            ));
+        }
+        if !(l.near_goal_scale > 0.0 && l.near_goal_scale.is_finite()) {
+            return Err(bad(
+                "loss.near_goal_scale",
+                format!("{} must be a positive V_η", l.near_goal_scale),
             ));
         }
         if (l.aux_weight > 0.0) != self.model.aux_head {

@@ -28,6 +28,10 @@ pub struct TrainOptions {
     pub siamese: bool,
     pub resume: bool,
     pub pretrained: Option<PathBuf>,
+    /// Start from this checkpoint's weights (all of them, the label standardisation
+    /// included) with a fresh optimizer and schedule: a fine-tune. Its architecture, input
+    /// size and view must be this run's.
+    pub init: Option<PathBuf>,
     pub epochs: Option<usize>,
     pub progress: bool,
 }
@@ -84,6 +88,10 @@ pub struct CheckpointMeta {
     pub metrics: Option<EpochMetrics>,
     pub git_commit: Option<String>,
     pub crate_version: String,
+    /// The checkpoint a fine-tune started from (`clf train --init`); `None` for a run from
+    /// scratch.
+    #[serde(default)]
+    pub init_from: Option<String>,
 }
 
 impl CheckpointMeta {
@@ -358,6 +366,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         metrics: metrics.cloned(),
         git_commit: git_commit(),
         crate_version: env!("CARGO_PKG_VERSION").into(),
+        init_from: opts.init.as_ref().map(|p| p.display().to_string()),
     };
     let chain = RobotModel::ur5().chain;
     let epoch_run = EpochRun {
@@ -429,10 +438,9 @@ fn loss_weights(cfg: &TrainConfig, view: ViewKind, siamese: bool) -> LossWeights
         (true, ViewKind::Local) => cfg.loss.gamma_local,
     };
     LossWeights {
-        alpha: cfg.loss.alpha,
-        beta: cfg.loss.beta,
-        gamma,
-        delta_theta: cfg.loss.delta_theta,
+        near_goal_weight: cfg.loss.near_goal_weight,
+        near_goal_scale: cfg.loss.near_goal_scale,
+        ..LossWeights::new(cfg.loss.alpha, cfg.loss.beta, gamma, cfg.loss.delta_theta)
     }
 }
 
@@ -469,6 +477,9 @@ fn start_or_resume(
         if let Some(p) = &opts.pretrained {
             load_pretrained_trunk(vs, p)?;
         }
+        if let Some(p) = &opts.init {
+            load_init(vs, p, cfg, ds)?;
+        }
         return Ok((fresh, Vec::new()));
     }
     let meta = CheckpointMeta::for_weights(&files.last)?;
@@ -497,6 +508,41 @@ fn start_or_resume(
         })
         .unwrap_or_default();
     Ok((state, history))
+}
+
+/// Loads a fine-tune's starting weights (`--init`), refusing a checkpoint of another
+/// architecture, input size or view by name.
+fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset) -> Result<()> {
+    let meta = CheckpointMeta::for_weights(path)?;
+    let mismatch = if meta.model != cfg.model {
+        Some((
+            "model",
+            "another architecture than the training config's [model]".to_string(),
+        ))
+    } else if meta.input_size != cfg.input_size {
+        Some((
+            "input_size",
+            format!("{} px, the config has {}", meta.input_size, cfg.input_size),
+        ))
+    } else if meta.view != ds.manifest.view {
+        Some((
+            "view",
+            format!(
+                "a {:?} network, the dataset is {:?}",
+                meta.view, ds.manifest.view
+            ),
+        ))
+    } else {
+        None
+    };
+    if let Some((field, message)) = mismatch {
+        return Err(Error::InvalidFile {
+            path: meta_path(path),
+            field: field.into(),
+            message: format!("--init: {message}"),
+        });
+    }
+    load_weights(vs, path)
 }
 
 /// What every training epoch of a run shares.

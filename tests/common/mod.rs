@@ -118,6 +118,7 @@ pub fn tiny_checkpoints(
                 siamese,
                 resume: false,
                 pretrained: None,
+                init: None,
                 epochs: Some(1),
                 progress: false,
             },
