@@ -395,3 +395,58 @@ fn scenario_draws_depend_only_on_seed_and_index() {
     let goals = grasp_goals(&a.cubes, true);
     assert_eq!(goals.len(), 4 * a.cubes.len());
 }
+
+#[test]
+fn close_pairs_put_a_second_cube_beside_the_first_and_are_absent_from_the_paper_configs() {
+    let mut cfg =
+        DatasetConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml")).unwrap();
+    // Off by default, and then not in the serialised config (so no existing hash changes).
+    assert_eq!(cfg.dataset.close_pair_fraction, 0.0);
+    let json = serde_json::to_string(&cfg).unwrap();
+    assert!(!json.contains("close_pair"), "{json}");
+    let centre_distance = |c: &[Cube]| {
+        let (a, b) = (c[0].position_xy, c[1].position_xy);
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+    };
+    let near = |cfg: &DatasetConfig| {
+        let multi: Vec<_> = (0..400)
+            .map(|s| scenario(cfg, ViewKind::Local, s).cubes)
+            .filter(|c| c.len() >= 2)
+            .collect();
+        let n = multi
+            .iter()
+            .filter(|c| (0.06..=0.16).contains(&centre_distance(c)))
+            .count();
+        (n, multi.len(), multi)
+    };
+    let (n0, m0, _) = near(&cfg);
+    cfg.dataset.close_pair_fraction = 1.0;
+    let (n1, m1, multi) = near(&cfg);
+    assert_eq!(m0, m1, "the number of cubes per scene is unchanged");
+    assert!(
+        n0 < m0 / 4,
+        "independent cubes are that close in a minority of scenes: {n0}/{m0}"
+    );
+    assert_eq!(n1, m1, "every multi-cube scene has its pair");
+    for c in &multi {
+        for (i, a) in c.iter().enumerate() {
+            for b in &c[i + 1..] {
+                assert!(!clf::scene::cubes_overlap(a, b));
+            }
+            let w = &cfg.world;
+            assert!((w.workspace_x[0]..=w.workspace_x[1]).contains(&a.position_xy[0]));
+            assert!((w.workspace_y[0]..=w.workspace_y[1]).contains(&a.position_xy[1]));
+        }
+    }
+    // Bad values are refused by name.
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml"))
+        .unwrap()
+        .replace(
+            "symmetric_goals = true",
+            "symmetric_goals = true\nclose_pair_fraction = 1.5",
+        );
+    let e = DatasetConfig::from_toml_str(&text, Path::new("x.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("close_pair_fraction"), "{e}");
+}

@@ -57,6 +57,30 @@ pub struct DatasetSection {
     pub min_joint_height: f64,
     /// Use each cube's four yaw-symmetric grasp frames in the labels.
     pub symmetric_goals: bool,
+    /// Fraction of the scenes with two or more cubes whose second cube is moved next to the
+    /// first, at a centre distance uniform in `close_pair_radius` (m): scenes where the local
+    /// crop around one cube also holds another (0, the paper: cubes independent). Left out
+    /// of the file (and of the config hash) when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub close_pair_fraction: f64,
+    #[serde(
+        default = "default_close_pair_radius",
+        skip_serializing_if = "is_default_close_pair_radius"
+    )]
+    pub close_pair_radius: [f64; 2],
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// A second cube 6–16 cm from the first: never overlapping, always inside the 130 px crop.
+pub fn default_close_pair_radius() -> [f64; 2] {
+    [0.06, 0.16]
+}
+
+fn is_default_close_pair_radius(r: &[f64; 2]) -> bool {
+    *r == default_close_pair_radius()
 }
 
 /// A whole dataset config.
@@ -132,6 +156,19 @@ impl DatasetConfig {
             return Err(bad(
                 "dataset.gripper_opening",
                 format!("{} m is not in [0, 0.07]", d.gripper_opening),
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.close_pair_fraction) {
+            return Err(bad(
+                "dataset.close_pair_fraction",
+                format!("{} is not in [0, 1]", d.close_pair_fraction),
+            ));
+        }
+        let [r0, r1] = d.close_pair_radius;
+        if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {
+            return Err(bad(
+                "dataset.close_pair_radius",
+                format!("[{r0}, {r1}] is not an interval of positive distances (m)"),
             ));
         }
         if !d.min_joint_height.is_finite() {

@@ -60,12 +60,50 @@ fn view_tag(view: ViewKind) -> u64 {
 /// The scenario of index `s` (cubes as in the paper, lighting uniform over the presets).
 pub fn scenario(cfg: &DatasetConfig, view: ViewKind, s: u64) -> Scenario {
     let mut rng = stream_rng(cfg.dataset.seed, SCENE_STREAM | view_tag(view), s);
-    let cubes = cfg.world.sample_cubes(&mut rng);
+    let mut cubes = cfg.world.sample_cubes(&mut rng);
     let lighting = cfg.dataset.lighting[rng.random_range(0..cfg.dataset.lighting.len())];
+    let d = &cfg.dataset;
+    if cubes.len() >= 2 && d.close_pair_fraction > 0.0 && rng.random_bool(d.close_pair_fraction) {
+        move_next_to_first(&cfg.world, &mut cubes, d.close_pair_radius, &mut rng);
+    }
     Scenario {
         index: s,
         cubes,
         lighting,
+    }
+}
+
+/// Moves `cubes[1]` to a centre distance uniform in `radius` (m) from `cubes[0]`, in a
+/// uniform direction, inside the workspace and overlapping no other cube; left where it was
+/// if 100 draws find no such place.
+pub fn move_next_to_first(
+    world: &crate::scene::WorldConfig,
+    cubes: &mut [Cube],
+    radius: [f64; 2],
+    rng: &mut impl Rng,
+) {
+    let inside = |v: f64, r: [f64; 2]| (r[0]..=r[1]).contains(&v);
+    for _ in 0..100 {
+        let d = rng.random_range(radius[0]..=radius[1]);
+        let a = rng.random_range(0.0..TAU);
+        let c = Cube {
+            position_xy: [
+                cubes[0].position_xy[0] + d * a.cos(),
+                cubes[0].position_xy[1] + d * a.sin(),
+            ],
+            ..cubes[1]
+        };
+        let free = cubes
+            .iter()
+            .enumerate()
+            .all(|(k, o)| k == 1 || !crate::scene::cubes_overlap(&c, o));
+        if free
+            && inside(c.position_xy[0], world.workspace_x)
+            && inside(c.position_xy[1], world.workspace_y)
+        {
+            cubes[1] = c;
+            return;
+        }
     }
 }
 
