@@ -30,18 +30,17 @@ use std::path::PathBuf;
 use crate::clf::{descend, grasp_goals, ClfParams, Cube, DescentOptions};
 use crate::render::{Appearance, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel};
-use crate::scene::Lighting;
+use crate::scene::{Lighting, SceneSpec};
 use crate::se3::Pose;
 use crate::servo::{
-    file_sha256, run_episode, CheckpointRef, EpisodeSetup, GripperGeometry, Network, NetworkPolicy,
-    Observation, Period, Quantiles, RestMotion, ServoConfig, ServoPolicy, ThresholdEvidence,
-    Thresholds, THRESHOLDS_FORMAT,
+    file_sha256, run_episode, tool_excursion, CheckpointRef, EpisodeSetup, GripperGeometry,
+    Network, NetworkPolicy, Observation, Period, Quantiles, RestMotion, ServoConfig, ServoPolicy,
+    ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
 };
 use crate::train::CheckpointMeta;
 use crate::{Error, Result};
 
 use super::table2::{progress_bar, trial_setup, TrialSpec};
-use crate::scene::SceneSpec;
 
 /// Table II's seed: never used for calibration.
 pub const TABLE2_SEED: u64 = 2019;
@@ -244,12 +243,7 @@ pub fn window_excursions(tools: &[(f64, Pose)], settle_s: f64) -> (Vec<f64>, Vec
         .filter(|(_, r)| r.0 >= t0 + settle_s - eps)
     {
         let k = tools.partition_point(|q| q.0 <= t - settle_s + eps) - 1;
-        let (mut m, mut d) = (0.0f64, 0.0f64);
-        for (_, p) in &tools[k..=i] {
-            let rel = p.inv_mul(now);
-            m = m.max(rel.translation.vector.norm() * 1e3);
-            d = d.max(crate::se3::rotation_angle(&rel.rotation).to_degrees());
-        }
+        let (m, d) = tool_excursion(tools[k..=i].iter().map(|(_, p)| p), now);
         mm.push(m);
         deg.push(d);
     }

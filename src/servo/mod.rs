@@ -29,6 +29,7 @@ pub use episode::{run_episode, EpisodeSetup};
 pub use grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
 pub use hardware::{run_hardware, CameraChoice, HardwareOptions, RobotChoice};
 pub use hotswap::{HotSwap, Network, Switch};
+pub use monitor::tool_excursion;
 pub use output::{
     animation_frames, clf_plot, encode_gif, write_core_files, write_episode, OutputFiles,
 };

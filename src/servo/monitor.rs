@@ -87,10 +87,19 @@ fn settled(rows: &[TraceRow], tools: &[Pose], t: f64, cfg: &ServoConfig) -> bool
         return false;
     };
     let now = tools.last().expect("a row was pushed");
-    tools[k..].iter().all(|p| {
+    let (mm, deg) = tool_excursion(&tools[k..], now);
+    mm <= term.settle_mm && deg <= term.settle_deg
+}
+
+/// The settle test's statistic: the largest distance (mm) and rotation (°) of `poses` from
+/// `now` (the calibration measures the same, [`crate::eval::window_excursions`]).
+pub fn tool_excursion<'a>(poses: impl IntoIterator<Item = &'a Pose>, now: &Pose) -> (f64, f64) {
+    poses.into_iter().fold((0.0f64, 0.0f64), |(mm, deg), p| {
         let d = p.inv_mul(now);
-        d.translation.vector.norm() * 1e3 <= term.settle_mm
-            && crate::se3::rotation_angle(&d.rotation).to_degrees() <= term.settle_deg
+        (
+            mm.max(d.translation.vector.norm() * 1e3),
+            deg.max(crate::se3::rotation_angle(&d.rotation).to_degrees()),
+        )
     })
 }
 
