@@ -190,14 +190,16 @@ fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simula
         "{:?}",
         d.translation
     );
-    // The controller's clock: one step per 8 ms cycle; the arm at rest after the run.
-    let dts: Vec<f64> = on_fake.trace.windows(2).map(|w| w[1].t - w[0].t).collect();
-    let median = {
-        let mut d = dts.clone();
-        d.sort_by(f64::total_cmp);
-        d[d.len() / 2]
-    };
-    assert!((median - 0.008).abs() < 1e-9, "median step {median}");
+    // The loop's clock is the controller's: every step spans a whole number (≥ 1) of its
+    // 8 ms cycles, however long the step took on the wall clock (a step that misses a cycle
+    // on a shared CI machine spans two; no step is timed by the host).
+    for dt in on_fake.trace.windows(2).map(|w| w[1].t - w[0].t) {
+        let cycles = dt / 0.008;
+        assert!(
+            cycles.round() >= 1.0 && (cycles - cycles.round()).abs() < 1e-6,
+            "a step of {dt} s is not a whole number of 8 ms cycles"
+        );
+    }
     assert!(fake.state().qd.iter().all(|v| v.abs() < 1e-3));
     assert!(on_fake.trace.len() > 100);
 }
