@@ -9,8 +9,8 @@ use clf::net::{joint_descriptors, ClfNet, ModelConfig};
 use clf::robot::RobotModel;
 use clf::se3::Pose;
 use clf::train::{
-    aux_position_unit, aux_targets, image_permutation, label_stats, train, Schedule, TrainConfig,
-    TrainOptions,
+    aux_position_unit, aux_targets, image_permutation, is_eval_scene, label_stats,
+    neighbour_distance, train, Schedule, TrainConfig, TrainOptions, NO_NEIGHBOUR,
 };
 use rand::{Rng, SeedableRng};
 use tch::{nn, Device, Tensor};
@@ -20,7 +20,8 @@ const SIZE: usize = 32;
 
 /// A synthetic dataset: each image one colour (red t, green 1 − t), θ uniform, and the value
 /// label `label(t, θ)` (its gradient label: the value in the first component). 8 scenes of 4
-/// samples per shard.
+/// samples per shard; the goal's cube (slot 0) has a second cube 10 cm away in the odd scenes,
+/// 30 cm away in every fourth, and none in the others.
 fn synthetic(dir: &Path, label: fn(f32, &[f32; 6]) -> f32) -> PathBuf {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let (shards, per_shard) = (16, 32);
@@ -42,7 +43,11 @@ fn synthetic(dir: &Path, label: fn(f32, &[f32; 6]) -> f32) -> PathBuf {
                 goal: 0,
                 cube: 0,
                 target_cube: 0,
-                cubes: vec![[0.4, 0.0, 0.0, 1.0]],
+                cubes: match (n / 4) % 4 {
+                    1 | 3 => vec![[0.4, 0.0, 0.0, 1.0], [0.46, 0.08, 0.3, 1.0]],
+                    2 => vec![[0.4, 0.0, 0.0, 1.0], [0.4, 0.3, 0.0, 1.0]],
+                    _ => vec![[0.4, 0.0, 0.0, 1.0], [0.0; 4]],
+                },
                 tool_pixel: [16.0, 16.0],
                 sample_index: n,
                 scene_index: n / 4,
@@ -57,7 +62,7 @@ fn synthetic(dir: &Path, label: fn(f32, &[f32; 6]) -> f32) -> PathBuf {
         &out,
         ViewKind::Local,
         SIZE,
-        1,
+        2,
         "synthetic",
         serde_json::Value::Null,
         &all,
@@ -108,6 +113,28 @@ fn permuting_the_images_exposes_a_network_that_uses_them() {
     let near = r.metrics.near_goal.as_ref().unwrap();
     assert_eq!(near.below, 0.5);
     assert!(near.samples > 0 && near.samples < r.metrics.samples);
+    // The neighbour subset (16 cm): exactly the held-out samples of the odd scenes, counted
+    // here from the split's own rule.
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let held_out_odd = (0..16 * 32 / 4)
+        .filter(|&s| s % 2 == 1 && is_eval_scene(s, cfg.train.eval_fraction, cfg.train.seed))
+        .count()
+        * 4;
+    let pair = r.metrics.neighbour.as_ref().unwrap();
+    assert_eq!(pair.below, 0.16);
+    assert!(held_out_odd > 0);
+    assert_eq!(pair.samples, held_out_odd);
+    assert!(pair.rmse_v < 0.3, "{pair:?}");
+}
+
+#[test]
+fn the_neighbour_distance_is_the_nearest_other_cube_on_the_table() {
+    let cubes = [[0.4, 0.0, 0.1], [0.46, 0.08, 0.0], [0.4, -0.05, 1.0]];
+    assert!((neighbour_distance(&cubes, 0) - 0.05).abs() < 1e-6);
+    assert!((neighbour_distance(&cubes, 1) - 0.1).abs() < 1e-6);
+    // from cube 2: (0.06, 0.13) to cube 1, 0.05 to cube 0
+    assert!((neighbour_distance(&cubes, 2) - 0.05).abs() < 1e-6);
+    assert_eq!(neighbour_distance(&cubes[..1], 0), NO_NEIGHBOUR);
 }
 
 #[test]

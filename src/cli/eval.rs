@@ -26,6 +26,10 @@ pub struct EvalArgs {
     /// Table I: the near-goal subset holds the held-out samples with true V_η below this.
     #[arg(long, default_value_t = clf::eval::Table1Options::default().near_goal)]
     pub near_goal: f64,
+    /// Table I: the neighbour subset holds the held-out samples whose goal cube has another
+    /// cube nearer than this (m, on the table): the multi-goal case the local crop sees.
+    #[arg(long, default_value_t = clf::eval::Table1Options::default().neighbour)]
+    pub neighbour: f64,
     /// Table I: seed of the image permutation of the vision diagnostic.
     #[arg(long, default_value_t = clf::eval::Table1Options::default().permute_seed)]
     pub permute_seed: u64,
@@ -129,6 +133,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         data,
         models,
         near_goal,
+        neighbour,
         permute_seed,
         siamese_global,
         siamese_local,
@@ -155,8 +160,13 @@ pub fn run(args: EvalArgs) -> Result<()> {
             near_goal > 0.0 && near_goal.is_finite(),
             "--near-goal {near_goal}: must be a positive V_η"
         );
+        anyhow::ensure!(
+            neighbour > 0.0 && neighbour.is_finite(),
+            "--neighbour {neighbour}: must be a positive distance in metres"
+        );
         let opts = clf::eval::Table1Options {
             near_goal,
+            neighbour,
             permute_seed,
         };
         let rows = clf::eval::table1(&data, &models, &opts)?;

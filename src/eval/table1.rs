@@ -1,7 +1,9 @@
 //! The paper's Table I: learning results on the held-out 10 %, with two vision diagnostics
 //! the paper does not report: the same errors with the images permuted across samples (a
-//! network that ignores its camera is no worse), and on the near-goal subset (a network blind
-//! to what matters near the goal, such as the cube's yaw, floors there).
+//! network that ignores its camera is no worse), on the near-goal subset (a network blind
+//! to what matters near the goal, such as the cube's yaw, floors there), and on the samples
+//! whose goal cube has a neighbour (two cubes in one crop: the ridge of eq. 5's minimum over
+//! goals, which a smooth regressor can average into a basin between them).
 
 use std::path::{Path, PathBuf};
 
@@ -35,16 +37,21 @@ pub struct Table1Row {
 pub struct Table1Options {
     /// Near-goal subset: true V_η below this (V_η scale).
     pub near_goal: f64,
+    /// Neighbour subset: another cube nearer than this to the goal's cube (m, on the table).
+    pub neighbour: f64,
     /// Seed of the image permutation.
     pub permute_seed: u64,
 }
 
 impl Default for Table1Options {
     /// V_η < 0.5: the region where the hot swap hands over (5 cm with 40° of yaw, or 16 cm
-    /// aligned, at η = 20); the permutation seed is fixed so reruns agree.
+    /// aligned, at η = 20); a neighbour within 16 cm (with the tool between the two cubes,
+    /// both lie in the 130 px local crop, ≈ 18 cm on the table); the permutation seed is
+    /// fixed so reruns agree.
     fn default() -> Self {
         Table1Options {
             near_goal: 0.5,
+            neighbour: 0.16,
             permute_seed: 7,
         }
     }
@@ -77,6 +84,7 @@ pub fn table1(data: &Path, models: &[PathBuf], opts: &Table1Options) -> Result<V
                 split: Split::Eval,
                 permute_images,
                 near_goal: Some(opts.near_goal),
+                neighbour_within: Some(opts.neighbour),
             };
             evaluate(
                 &net,
@@ -108,20 +116,26 @@ pub fn table1(data: &Path, models: &[PathBuf], opts: &Table1Options) -> Result<V
 
 /// Table I laid out like the paper's, the diagnostics beside it, and the paper's numbers.
 pub fn table1_markdown(rows: &[Table1Row]) -> String {
-    let mut s = String::from("| Network focus | Regress method | RMSE V̂ | RMSE ∂V̂ | MRE V̂ | MRE ∂V̂ | permuted images: RMSE V̂ (× own) | RMSE ∂V̂ | near goal: RMSE V̂ | RMSE ∂V̂ | samples | eval samples | model |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    let mut s = String::from("| Network focus | Regress method | RMSE V̂ | RMSE ∂V̂ | MRE V̂ | MRE ∂V̂ | permuted images: RMSE V̂ (× own) | RMSE ∂V̂ | near goal: RMSE V̂ | RMSE ∂V̂ | samples | neighbour: RMSE V̂ | RMSE ∂V̂ | samples | eval samples | model |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for r in rows {
         let (m, p) = (&r.metrics, &r.permuted);
         let near = m.near_goal.clone().unwrap_or_default();
+        let pair = m.neighbour.clone().unwrap_or_default();
         s += &format!(
-            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} (×{:.2}) | {:.3} | {:.3} | {:.3} | {} | {} | {} |\n",
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} (×{:.2}) | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} | {} | {} |\n",
             r.focus, r.method, m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv, p.rmse_v, r.permuted_ratio_v,
-            p.rmse_dv, near.rmse_v, near.rmse_dv, near.samples, m.samples, r.model
+            p.rmse_dv, near.rmse_v, near.rmse_dv, near.samples, pair.rmse_v, pair.rmse_dv,
+            pair.samples, m.samples, r.model
         );
     }
     if let Some(near) = rows.first().and_then(|r| r.metrics.near_goal.as_ref()) {
         s += &format!(
-            "\nPermuted images: each held-out sample paired with the image of a sample of another scene (θ and labels unchanged); a network that uses its camera is much worse (× own ≫ 1). Near goal: the held-out samples with true V_η < {}.\n",
-            near.below
+            "\nPermuted images: each held-out sample paired with the image of a sample of another scene (θ and labels unchanged); a network that uses its camera is much worse (× own ≫ 1). Near goal: the held-out samples with true V_η < {}.{}\n",
+            near.below,
+            rows[0].metrics.neighbour.as_ref().map_or(String::new(), |p| format!(
+                " Neighbour: those whose goal cube has another cube within {} m (both in the local crop when the tool is between them).",
+                p.below
+            ))
         );
     }
     s += "\nPaper (Table I): global Siam. 0.27 / 0.99 / 0.14 / 2.14, Dir. 0.32 / 1.07 / 0.12 / 1.60; local Siam. 0.05 / 0.28 / 0.14 / 0.55, Dir. 0.04 / 0.28 / 0.10 / 0.55.\n";

@@ -16,7 +16,8 @@ use crate::Result;
 
 /// A sample waiting for its batch: image, θ, value target, ∂V target, the goal cube's
 /// (x, y, yaw) in the base frame.
-type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6], [f32; 3]);
+/// image, θ, value, gradient, the goal's cube, [`Batch::neighbour`].
+type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6], [f32; 3], f32);
 
 /// What the auxiliary head of [`crate::net::ModelConfig::aux_head`] regresses, from the
 /// sample's θ and the cube of its nearest goal: the cube's offset from the tool in the base
@@ -68,6 +69,24 @@ pub struct Batch {
     pub g7: Tensor,
     /// [B, 4] auxiliary targets ([`AUX_TARGETS`]).
     pub aux: Tensor,
+    /// [B] horizontal distance (m, table frame) from the goal's cube to the nearest other
+    /// cube of the scene ([`neighbour_distance`]); [`NO_NEIGHBOUR`] when it is alone.
+    pub neighbour: Tensor,
+}
+
+/// [`Batch::neighbour`] of a sample whose cube is the scene's only one.
+pub const NO_NEIGHBOUR: f32 = 1e9;
+
+/// Horizontal distance (m) from cube `goal` of `cubes` ((x, y, yaw) in the table frame) to the
+/// nearest other cube; [`NO_NEIGHBOUR`] when there is none. Two cubes this close both lie in
+/// a local crop over the point between them, where the multi-goal cLf (eq. 5) has its ridge.
+pub fn neighbour_distance(cubes: &[[f32; 3]], goal: usize) -> f32 {
+    cubes
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| k != goal)
+        .map(|(_, c)| (c[0] - cubes[goal][0]).hypot(c[1] - cubes[goal][1]))
+        .fold(NO_NEIGHBOUR, f32::min)
 }
 
 /// Which samples a pass reads.
@@ -164,8 +183,10 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
         let b = pending.len() as i64;
         let mut images = Vec::with_capacity(pending.len() * px);
         let (mut thetas, mut v, mut dv, mut aux) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (img, t, val, g, cube) in pending.drain(..) {
+        let mut neighbour = Vec::with_capacity(pending.len());
+        for (img, t, val, g, cube, near) in pending.drain(..) {
             images.extend_from_slice(&img);
+            neighbour.push(near);
             aux.extend(aux_targets(&spec.chain, &t, cube, unit));
             thetas.push(t);
             v.push(val);
@@ -178,6 +199,7 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
             value: Tensor::from_slice(&v),
             gradient: Tensor::from_slice(&dv).view([b, 6]),
             aux: Tensor::from_slice(&aux).view([b, 4]),
+            neighbour: Tensor::from_slice(&neighbour),
         };
         emit(Ok(batch))
     };
@@ -230,12 +252,14 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
                 d.value[i]
             };
             // The goal's cube (slots of absent cubes are skipped, as in the labels).
-            let cube = d
-                .cubes(i)
-                .get(d.cube[i].max(0) as usize)
-                .copied()
-                .unwrap_or([0.0; 3]);
-            pending.push((image, d.theta(i), value, d.gradient(i), cube));
+            let (cubes, goal) = (d.cubes(i), d.cube[i].max(0) as usize);
+            let cube = cubes.get(goal).copied().unwrap_or([0.0; 3]);
+            let near = if goal < cubes.len() {
+                neighbour_distance(&cubes, goal)
+            } else {
+                NO_NEIGHBOUR
+            };
+            pending.push((image, d.theta(i), value, d.gradient(i), cube, near));
             if pending.len() == spec.batch_size && !flush(&mut pending, &mut emit) {
                 return None;
             }

@@ -18,12 +18,17 @@ pub struct EvalMetrics {
     /// The same errors on the samples whose true value lies below `EvalPass::near_goal`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub near_goal: Option<SubsetMetrics>,
+    /// The same errors on the samples whose goal cube has another cube closer than
+    /// `EvalPass::neighbour_within` (m): the multi-goal case, both cubes in the local crop.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub neighbour: Option<SubsetMetrics>,
 }
 
 /// Errors on a subset of an evaluation pass (V_η scale).
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct SubsetMetrics {
-    /// The subset: true value below this.
+    /// The subset's bound: true value below this (near goal), or the other cube nearer than
+    /// this many metres (neighbour).
     pub below: f64,
     pub samples: usize,
     pub rmse_v: f64,
@@ -71,6 +76,19 @@ impl ErrorSums {
         let dn = edv.norm_scalaropt_dim(2, [1], false)
             / dv.norm_scalaropt_dim(2, [1], false).clamp_min(1e-6);
         self.re_dv += sum(dn * mask);
+    }
+
+    /// The errors of a subset bounded by `below` ([`SubsetMetrics::below`]).
+    pub(super) fn subset(&self, below: f64) -> SubsetMetrics {
+        let (rmse_v, rmse_dv, mre_v, mre_dv) = self.finish();
+        SubsetMetrics {
+            below,
+            samples: self.n as usize,
+            rmse_v,
+            rmse_dv,
+            mre_v,
+            mre_dv,
+        }
     }
 
     /// (RMSE V̂, RMSE ∂V̂ per component, MRE V̂, MRE ∂V̂).

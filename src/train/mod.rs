@@ -13,8 +13,8 @@ pub use adam::Adam;
 pub use augment::{augment, center_view, AugmentConfig};
 pub use config::{LossConfig, OptimConfig, Schedule, TrainConfig, ValueTarget};
 pub use loader::{
-    aux_position_unit, aux_targets, image_permutation, is_eval_scene, spawn as spawn_loader, Batch,
-    LoaderSpec, Split, AUX_TARGETS,
+    aux_position_unit, aux_targets, image_permutation, is_eval_scene, neighbour_distance,
+    spawn as spawn_loader, Batch, LoaderSpec, Split, AUX_TARGETS, NO_NEIGHBOUR,
 };
 pub use metrics::{EpochMetrics, EvalMetrics, SubsetMetrics};
 pub use plot::loss_plot;

@@ -11,7 +11,7 @@ use tch::{nn, Device, Kind, Tensor};
 use super::adam::Adam;
 use super::config::{Schedule, TrainConfig, ValueTarget};
 use super::loader::{is_eval_scene, spawn, LoaderSpec, Split};
-use super::metrics::{EpochMetrics, ErrorSums, EvalMetrics, SubsetMetrics};
+use super::metrics::{EpochMetrics, ErrorSums, EvalMetrics};
 use crate::dataset::{Dataset, ViewKind};
 use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
 use crate::robot::RobotModel;
@@ -44,6 +44,9 @@ pub struct EvalPass {
     pub permute_images: Option<u64>,
     /// Also report [`EvalMetrics::near_goal`] for true values below this.
     pub near_goal: Option<f64>,
+    /// Also report [`EvalMetrics::neighbour`] for goal cubes with another cube nearer than
+    /// this (m).
+    pub neighbour_within: Option<f64>,
 }
 
 impl EvalPass {
@@ -53,6 +56,7 @@ impl EvalPass {
             split: Split::Eval,
             permute_images: None,
             near_goal: None,
+            neighbour_within: None,
         }
     }
 }
@@ -252,7 +256,7 @@ pub fn evaluate(
     };
     let (rx, handle) = spawn(spec, cfg.train.prefetch);
     let mut m = EvalMetrics::default();
-    let (mut all, mut near) = (ErrorSums::default(), ErrorSums::default());
+    let (mut all, mut near, mut pair) = <(ErrorSums, ErrorSums, ErrorSums)>::default();
     tch::no_grad(|| -> Result<()> {
         for batch in rx {
             let b = batch?;
@@ -267,6 +271,14 @@ pub fn evaluate(
             if let Some(below) = pass.near_goal {
                 near.add(&parts.outputs, &v, &dv, &v.lt(below).to_kind(Kind::Float));
             }
+            if let Some(within) = pass.neighbour_within {
+                let mask = b
+                    .neighbour
+                    .lt(within)
+                    .to_kind(Kind::Float)
+                    .to_device(device);
+                pair.add(&parts.outputs, &v, &dv, &mask);
+            }
             m.samples += n;
         }
         Ok(())
@@ -277,17 +289,8 @@ pub fn evaluate(
     m.data_loss /= n;
     m.consistency_loss /= n;
     (m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv) = all.finish();
-    m.near_goal = pass.near_goal.map(|below| {
-        let (rmse_v, rmse_dv, mre_v, mre_dv) = near.finish();
-        SubsetMetrics {
-            below,
-            samples: near.n as usize,
-            rmse_v,
-            rmse_dv,
-            mre_v,
-            mre_dv,
-        }
-    });
+    m.near_goal = pass.near_goal.map(|below| near.subset(below));
+    m.neighbour = pass.neighbour_within.map(|within| pair.subset(within));
     Ok(m)
 }
 
