@@ -15,12 +15,17 @@ const TINY_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml"
 const TINY_TRAIN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
 
 fn dataset(dir: &Path, samples: usize) -> PathBuf {
+    dataset_of(dir, samples, ViewKind::Global)
+}
+
+fn dataset_of(dir: &Path, samples: usize, view: ViewKind) -> PathBuf {
     let mut cfg = DatasetConfig::from_file(TINY_DATA).unwrap();
     cfg.dataset.global_samples = samples;
+    cfg.dataset.local_samples = samples;
     cfg.dataset.shard_size = 64;
-    let out = dir.join("data");
+    let out = dir.join(format!("data-{view:?}"));
     let opts = GenerateOptions {
-        view: ViewKind::Global,
+        view,
         out: out.clone(),
         resume: false,
         slice: None,
@@ -202,6 +207,42 @@ fn bad_inputs_are_refused_with_clear_errors() {
         .unwrap_err()
         .to_string()
         .contains("unknown field `depth`"));
+}
+
+#[test]
+fn the_local_network_takes_model_local_over_model_and_the_global_one_does_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(TINY_TRAIN).unwrap();
+    let path = dir.path().join("per-view.toml");
+    let with = |extra: &str| {
+        std::fs::write(&path, format!("{text}\n[model_local]\n{extra}\n")).unwrap();
+        TrainConfig::from_file(&path)
+    };
+    let cfg = with("pool_grid = 2").unwrap();
+    let (global, local) = (
+        cfg.for_view(ViewKind::Global).unwrap(),
+        cfg.for_view(ViewKind::Local).unwrap(),
+    );
+    assert_eq!(global.model, cfg.model);
+    assert_eq!((cfg.model.pool_grid, local.model.pool_grid), (1, 2));
+    let mut back = local.model.clone();
+    back.pool_grid = 1;
+    assert_eq!(back, cfg.model, "only pool_grid differs");
+    assert!(global.model_local.is_none() && local.model_local.is_none());
+    // Refused by name: a key [model] does not have, a value [model] would refuse.
+    let e = with("depth = 34").unwrap_err().to_string();
+    assert!(e.contains("model_local") && e.contains("depth"), "{e}");
+    let e = with("pool_grid = 9").unwrap_err().to_string();
+    assert!(e.contains("model_local") && e.contains("pool_grid"), "{e}");
+    // Each view's checkpoint records the architecture it was trained with.
+    for (view, grid) in [(ViewKind::Global, 1), (ViewKind::Local, 2)] {
+        let data = dataset_of(dir.path(), 64, view);
+        let run = dir.path().join(format!("run-{view:?}"));
+        let best = train(&cfg, &opts(&data, &run, 1)).unwrap().best;
+        let meta = clf::train::CheckpointMeta::for_weights(&best).unwrap();
+        assert_eq!(meta.model.pool_grid, grid, "{view:?}");
+        assert!(meta.train_config.model_local.is_none());
+    }
 }
 
 #[test]

@@ -5,6 +5,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::augment::AugmentConfig;
+use crate::dataset::ViewKind;
 use crate::net::ModelConfig;
 use crate::{Error, Result};
 
@@ -133,6 +134,12 @@ pub struct TrainConfig {
     pub train: OptimConfig,
     #[serde(default)]
     pub augment: AugmentConfig,
+    /// The local network's `[model]` where it differs from the global one's: a table of
+    /// `[model]` keys (e.g. `pool_grid = 4`) laid over `[model]` when the dataset is of the
+    /// local view ([`TrainConfig::for_view`]). Absent: one architecture for both (the paper,
+    /// section IV-D).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_local: Option<toml::Table>,
 }
 
 impl TrainConfig {
@@ -160,12 +167,45 @@ impl TrainConfig {
         Ok(cfg)
     }
 
+    /// The config a network of `view` trains with: `[model_local]` laid over `[model]` for
+    /// the local view, `[model]` as it is for the global one; the result has no
+    /// `[model_local]` (it is what the checkpoint records). The error names the key.
+    pub fn for_view(&self, view: ViewKind) -> std::result::Result<TrainConfig, String> {
+        let mut cfg = self.clone();
+        cfg.model_local = None;
+        if let (ViewKind::Local, Some(patch)) = (view, &self.model_local) {
+            let mut model = toml::Table::try_from(&self.model).map_err(|e| e.to_string())?;
+            model.extend(patch.clone());
+            cfg.model = toml::Value::Table(model)
+                .try_into()
+                .map_err(|e: toml::de::Error| e.message().to_string())?;
+        }
+        Ok(cfg)
+    }
+
     pub fn validate(&self, path: &Path) -> Result<()> {
         let bad = |field: &str, message: String| Error::InvalidFile {
             path: path.to_path_buf(),
             field: field.into(),
             message,
         };
+        if self.model_local.is_some() {
+            let local = self
+                .for_view(ViewKind::Local)
+                .map_err(|m| bad("model_local", m))?;
+            local.validate(path).map_err(|e| match e {
+                Error::InvalidFile {
+                    path,
+                    field,
+                    message,
+                } => Error::InvalidFile {
+                    path,
+                    field: format!("model_local (the local network's {field})"),
+                    message,
+                },
+                e => e,
+            })?;
+        }
         if !(self.model.width > 0.0 && self.model.width <= 4.0) {
             return Err(bad(
                 "model.width",

@@ -326,6 +326,15 @@ impl RunFiles {
 pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     let ds = Dataset::open(&opts.data)?;
     let m = &ds.manifest;
+    // The view's architecture (`[model_local]` for a local dataset).
+    let cfg = &cfg.for_view(m.view).map_err(|message| Error::InvalidFile {
+        path: opts.data.join("manifest.json"),
+        field: "model_local".into(),
+        message: format!(
+            "the training config's [model_local] for this {:?} view: {message}",
+            m.view
+        ),
+    })?;
     if m.image_size != cfg.input_size {
         return Err(Error::InvalidFile {
             path: opts.data.join("manifest.json"),
