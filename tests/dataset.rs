@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use clf::clf::{grasp_goals, ClfParams, Cube, Labeller};
 use clf::dataset::{
-    decode_shard, draw_pose, draw_tool_pose, generate, merge_slices, scenario, stream_rng, Dataset,
-    DatasetConfig, GenerateOptions, Manifest, ViewKind,
+    between_centre, decode_shard, draw_pose, draw_tool_pose, generate, merge_slices, scenario,
+    stream_rng, Dataset, DatasetConfig, GenerateOptions, Manifest, ViewKind,
 };
 use clf::robot::{JointAngles, UrGeometry};
 use rand::Rng;
@@ -449,4 +449,79 @@ fn close_pairs_put_a_second_cube_beside_the_first_and_are_absent_from_the_paper_
         .unwrap_err()
         .to_string();
     assert!(e.contains("close_pair_fraction"), "{e}");
+}
+
+#[test]
+fn between_samples_lie_on_the_segment_to_a_close_neighbour_and_are_absent_from_the_paper_configs() {
+    let mut cfg =
+        DatasetConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml")).unwrap();
+    assert_eq!(cfg.dataset.between_fraction, 0.0);
+    assert!(!serde_json::to_string(&cfg).unwrap().contains("between"));
+    let cube = |x: f64, y: f64| Cube {
+        position_xy: [x, y],
+        yaw: 0.3,
+        edge: 0.05,
+    };
+    let scene = |cubes: Vec<Cube>| clf::dataset::Scenario {
+        index: 0,
+        cubes,
+        lighting: clf::scene::Lighting::Day,
+    };
+    let (a, b) = (cube(0.45, 0.0), cube(0.51, 0.08)); // 10 cm apart
+    let pair = scene(vec![a, b]);
+    // Fraction 0: the target itself, and nothing drawn from the stream.
+    let mut rng = stream_rng(1, 9, 0);
+    assert_eq!(between_centre(&cfg, &pair, 0, &mut rng), a);
+    assert_eq!(rng.random::<u64>(), stream_rng(1, 9, 0).random::<u64>());
+    // Fraction 1: points on the segment A–B, spread along it, the target's yaw and edge kept.
+    cfg.dataset.between_fraction = 1.0;
+    let ts: Vec<f64> = (0..400)
+        .map(|_| {
+            let c = between_centre(&cfg, &pair, 0, &mut rng);
+            let d = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
+            let (da, db) = (
+                d(c.position_xy, a.position_xy),
+                d(c.position_xy, b.position_xy),
+            );
+            assert!((da + db - 0.1).abs() < 1e-9, "off the segment: {c:?}");
+            assert_eq!((c.yaw, c.edge), (a.yaw, a.edge));
+            da / 0.1
+        })
+        .collect();
+    let mean = ts.iter().sum::<f64>() / ts.len() as f64;
+    assert!(
+        (mean - 0.5).abs() < 0.05 && ts.iter().any(|&t| t < 0.1) && ts.iter().any(|&t| t > 0.9)
+    );
+    // From B the segment runs back to A; a cube 30 cm away (beyond 16 cm) is no neighbour.
+    let c = between_centre(&cfg, &pair, 1, &mut rng);
+    assert!(c.position_xy[0] <= b.position_xy[0] && c.position_xy[0] >= a.position_xy[0]);
+    let far = scene(vec![a, cube(0.45, 0.3)]);
+    assert!((0..50).all(|_| between_centre(&cfg, &far, 0, &mut rng) == a));
+    // draw_pose uses it: the tool's mean position over the draws lies near the midpoint.
+    let model = common::ur5();
+    let ur = UrGeometry::from_chain(&model.chain).unwrap();
+    let n = 200;
+    let mean_xy = (0..n).fold([0.0; 2], |m, i| {
+        let p = draw_pose(&cfg, ViewKind::Local, &model.chain, &ur, &pair, i, 0)
+            .unwrap()
+            .tool_in_base
+            .translation;
+        [m[0] + p.x / n as f64, m[1] + p.y / n as f64]
+    });
+    let mid = [0.48, 0.04];
+    assert!(
+        (mean_xy[0] - mid[0]).hypot(mean_xy[1] - mid[1]) < 0.015,
+        "mean tool position {mean_xy:?}, midpoint {mid:?}"
+    );
+    // Bad values are refused by name.
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml"))
+        .unwrap()
+        .replace(
+            "symmetric_goals = true",
+            "symmetric_goals = true\nbetween_fraction = -0.1",
+        );
+    let e = DatasetConfig::from_toml_str(&text, Path::new("x.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("between_fraction"), "{e}");
 }

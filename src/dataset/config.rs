@@ -68,6 +68,14 @@ pub struct DatasetSection {
         skip_serializing_if = "is_default_close_pair_radius"
     )]
     pub close_pair_radius: [f64; 2],
+    /// Fraction of the poses whose target cube has another cube within
+    /// `close_pair_radius[1]` that are drawn around a point uniform on the segment between
+    /// the two cubes instead of around the target ([`super::sampling::draw_pose`]): samples
+    /// of the ridge of eq. 5's minimum over goals, where a second cube in the local crop
+    /// misleads the network (0, the paper: around the target only). Left out of the file
+    /// (and of the config hash) when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub between_fraction: f64,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -162,6 +170,12 @@ impl DatasetConfig {
             return Err(bad(
                 "dataset.close_pair_fraction",
                 format!("{} is not in [0, 1]", d.close_pair_fraction),
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.between_fraction) {
+            return Err(bad(
+                "dataset.between_fraction",
+                format!("{} is not in [0, 1]", d.between_fraction),
             ));
         }
         let [r0, r1] = d.close_pair_radius;

@@ -147,6 +147,41 @@ pub fn draw_tool_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose
     Pose::from_parts(Translation3::from(p), r)
 }
 
+/// What sample poses are drawn around: the target cube, or, with probability
+/// `dataset.between_fraction` when another cube lies within `close_pair_radius[1]` of it, a
+/// cube-shaped point uniform on the segment from the target to its nearest such neighbour.
+/// Draws nothing from `rng` when the fraction is 0 (the paper's datasets stay as they were).
+pub fn between_centre(
+    cfg: &DatasetConfig,
+    scene: &Scenario,
+    target: usize,
+    rng: &mut impl Rng,
+) -> Cube {
+    let (d, a) = (&cfg.dataset, scene.cubes[target]);
+    if d.between_fraction == 0.0 {
+        return a;
+    }
+    let dist =
+        |c: &Cube| (c.position_xy[0] - a.position_xy[0]).hypot(c.position_xy[1] - a.position_xy[1]);
+    let neighbour = scene
+        .cubes
+        .iter()
+        .enumerate()
+        .filter(|&(k, c)| k != target && dist(c) <= d.close_pair_radius[1])
+        .min_by(|x, y| dist(x.1).total_cmp(&dist(y.1)));
+    match neighbour {
+        Some((_, b)) if rng.random_bool(d.between_fraction) => {
+            let t: f64 = rng.random_range(0.0..=1.0);
+            let lerp = |k: usize| a.position_xy[k] + t * (b.position_xy[k] - a.position_xy[k]);
+            Cube {
+                position_xy: [lerp(0), lerp(1)],
+                ..a
+            }
+        }
+        _ => a,
+    }
+}
+
 /// Whether θ keeps every joint frame origin at least `min_height` above the table top and the
 /// tool above it.
 pub fn arm_above_table(chain: &Chain, theta: &JointAngles, min_height: f64) -> bool {
@@ -172,8 +207,9 @@ pub fn draw_pose(
     let target_cube = j % scene.cubes.len();
     let mut rng = stream_rng(cfg.dataset.seed, POSE_STREAM | view_tag(view), sample_index);
     let home = JointAngles::from(crate::HOME_THETA);
+    let centre = between_centre(cfg, scene, target_cube, &mut rng);
     for rejected in 0..10_000u32 {
-        let tool_in_base = draw_tool_pose(cfg.sampling(view), &scene.cubes[target_cube], &mut rng);
+        let tool_in_base = draw_tool_pose(cfg.sampling(view), &centre, &mut rng);
         let Some(theta) = ur.solve_tool(&tool_in_base).nearest(&home) else {
             continue;
         };
