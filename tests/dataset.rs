@@ -439,15 +439,7 @@ fn close_pairs_put_a_second_cube_beside_the_first_and_are_absent_from_the_paper_
         }
     }
     // Bad values are refused by name.
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml"))
-        .unwrap()
-        .replace(
-            "symmetric_goals = true",
-            "symmetric_goals = true\nclose_pair_fraction = 1.5",
-        );
-    let e = DatasetConfig::from_toml_str(&text, Path::new("x.toml"))
-        .unwrap_err()
-        .to_string();
+    let e = cpu_config_error("close_pair_fraction = 1.5");
     assert!(e.contains("close_pair_fraction"), "{e}");
 }
 
@@ -514,14 +506,19 @@ fn between_samples_lie_on_the_segment_to_a_close_neighbour_and_are_absent_from_t
         "mean tool position {mean_xy:?}, midpoint {mid:?}"
     );
     // Bad values are refused by name.
+    let e = cpu_config_error("between_fraction = -0.1");
+    assert!(e.contains("between_fraction"), "{e}");
+}
+
+/// The error of configs/cpu.toml with `line` added to its [dataset] section.
+fn cpu_config_error(line: &str) -> String {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml"))
         .unwrap()
         .replace(
             "symmetric_goals = true",
-            "symmetric_goals = true\nbetween_fraction = -0.1",
+            &format!("symmetric_goals = true\n{line}"),
         );
-    let e = DatasetConfig::from_toml_str(&text, Path::new("x.toml"))
+    DatasetConfig::from_toml_str(&text, Path::new("x.toml"))
         .unwrap_err()
-        .to_string();
-    assert!(e.contains("between_fraction"), "{e}");
+        .to_string()
 }
