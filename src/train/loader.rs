@@ -15,8 +15,7 @@ use crate::robot::Chain;
 use crate::Result;
 
 /// A sample waiting for its batch: image, θ, value target, ∂V target, the goal cube's
-/// (x, y, yaw) in the base frame.
-/// image, θ, value, gradient, the goal's cube, [`Batch::neighbour`].
+/// (x, y, yaw) in the base frame, and its [`Batch::neighbour`] distance.
 type Pending = (Vec<u8>, [f32; 6], f32, [f32; 6], [f32; 3], f32);
 
 /// What the auxiliary head of [`crate::net::ModelConfig::aux_head`] regresses, from the
@@ -253,11 +252,9 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
             };
             // The goal's cube (slots of absent cubes are skipped, as in the labels).
             let (cubes, goal) = (d.cubes(i), d.cube[i].max(0) as usize);
-            let cube = cubes.get(goal).copied().unwrap_or([0.0; 3]);
-            let near = if goal < cubes.len() {
-                neighbour_distance(&cubes, goal)
-            } else {
-                NO_NEIGHBOUR
+            let (cube, near) = match cubes.get(goal) {
+                Some(&c) => (c, neighbour_distance(&cubes, goal)),
+                None => ([0.0; 3], NO_NEIGHBOUR),
             };
             pending.push((image, d.theta(i), value, d.gradient(i), cube, near));
             if pending.len() == spec.batch_size && !flush(&mut pending, &mut emit) {
