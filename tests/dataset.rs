@@ -512,13 +512,120 @@ fn between_samples_lie_on_the_segment_to_a_close_neighbour_and_are_absent_from_t
 
 /// The error of configs/cpu.toml with `line` added to its [dataset] section.
 fn cpu_config_error(line: &str) -> String {
+    cpu_config_error_after("symmetric_goals = true", line)
+}
+
+/// The error of configs/cpu.toml with `line` added after its first line `anchor`.
+fn cpu_config_error_after(anchor: &str, line: &str) -> String {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml"))
         .unwrap()
-        .replace(
-            "symmetric_goals = true",
-            &format!("symmetric_goals = true\n{line}"),
-        );
+        .replacen(anchor, &format!("{anchor}\n{line}"), 1);
     DatasetConfig::from_toml_str(&text, Path::new("x.toml"))
         .unwrap_err()
         .to_string()
+}
+
+#[test]
+fn goal_poses_lie_near_a_grasp_frame_and_are_absent_from_the_paper_configs() {
+    use std::f64::consts::FRAC_PI_2;
+    let mut cfg =
+        DatasetConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml")).unwrap();
+    assert_eq!(cfg.local.goal_fraction, 0.0);
+    assert!(!serde_json::to_string(&cfg).unwrap().contains("goal_"));
+    let cube = Cube {
+        position_xy: [0.45, 0.1],
+        yaw: 0.3,
+        edge: 0.05,
+    };
+    // Every draw near a grasp frame: offsets N(0, 2 cm) (above the centre), the rotation from
+    // the nearest of the four frames a few times 10°, each frame as often as the others.
+    cfg.local.goal_fraction = 1.0;
+    let s = &cfg.local;
+    let mut rng = stream_rng(3, 0, 0);
+    let n = 4000;
+    let (mut sum, mut sq, mut angle_sum, mut per_k) = ([0.0; 3], [0.0; 3], 0.0, [0usize; 4]);
+    for _ in 0..n {
+        let p = draw_tool_pose(s, &cube, &mut rng);
+        let d = p.translation.vector - nalgebra::Vector3::from(cube.centre());
+        assert!(d.z >= 0.0, "below the cube centre: {d}");
+        for a in 0..3 {
+            sum[a] += d[a] / n as f64;
+            sq[a] += d[a] * d[a] / n as f64;
+        }
+        // The angle to each grasp frame R_G = Rz(yaw + kπ/2) Rx(π), computed from the matrices.
+        let angles: Vec<f64> = (0..4)
+            .map(|k| {
+                let g = nalgebra::Rotation3::from_axis_angle(
+                    &nalgebra::Vector3::z_axis(),
+                    cube.yaw + k as f64 * FRAC_PI_2,
+                ) * nalgebra::Rotation3::from_axis_angle(
+                    &nalgebra::Vector3::x_axis(),
+                    std::f64::consts::PI,
+                );
+                (g.inverse() * p.rotation).angle()
+            })
+            .collect();
+        let (k, a) = angles
+            .iter()
+            .enumerate()
+            .min_by(|x, y| x.1.total_cmp(y.1))
+            .unwrap();
+        assert!(
+            a.to_degrees() < 60.0,
+            "{}° from the nearest grasp",
+            a.to_degrees()
+        );
+        angle_sum += a.to_degrees() / n as f64;
+        per_k[k] += 1;
+    }
+    assert!(
+        sum[0].abs() < 0.002 && sum[1].abs() < 0.002,
+        "mean offset {sum:?}"
+    );
+    for (a, m) in sq.iter().enumerate() {
+        assert!(
+            (m.sqrt() - 0.02).abs() < 0.002,
+            "rms offset on axis {a}: {}",
+            m.sqrt()
+        );
+    }
+    // Three independent N(0, 10°) angles: a mean rotation of 10° · √(8/π) ≈ 16°.
+    assert!((angle_sum - 16.0).abs() < 1.5, "mean angle {angle_sum}°");
+    assert!(per_k.iter().all(|&c| c > n / 5), "{per_k:?}");
+    // Through draw_pose and the exact cLf: most goal draws, few of the paper's, below V_η = 0.1.
+    let model = common::ur5();
+    let ur = UrGeometry::from_chain(&model.chain).unwrap();
+    let scene = clf::dataset::Scenario {
+        index: 0,
+        cubes: vec![cube],
+        lighting: clf::scene::Lighting::Day,
+    };
+    let goals = grasp_goals(&[cube], true);
+    // (2 cm on each axis is 20 · 3 · 0.02² = 0.024 of V_η on average, three 10° angles
+    // 4 (1 − cos 16°) ≈ 0.16.)
+    let shares = |cfg: &DatasetConfig| {
+        let values: Vec<f64> = (0..400u64)
+            .map(|i| {
+                let d = draw_pose(cfg, ViewKind::Local, &model.chain, &ur, &scene, i, 0).unwrap();
+                clf::clf::evaluate(&model.chain, &d.theta, &goals, &ClfParams::default())
+                    .unwrap()
+                    .value_weighted
+            })
+            .collect();
+        let below = |v: f64| values.iter().filter(|&&x| x < v).count() as f64 / 400.0;
+        [below(0.1), below(0.25)]
+    };
+    let goal = shares(&cfg);
+    cfg.local.goal_fraction = 0.0;
+    let paper = shares(&cfg);
+    assert!(goal[0] > 0.15 && goal[1] > 0.6, "goal draws: {goal:?}");
+    assert!(
+        paper[0] < 0.05 && paper[1] < 0.15,
+        "the paper's draws: {paper:?}"
+    );
+    // Bad values are refused by name.
+    let e = cpu_config_error_after("[local]", "goal_fraction = 2.0");
+    assert!(e.contains("local.goal_fraction"), "{e}");
+    let e = cpu_config_error_after("[local]", "goal_sigma = 0.0");
+    assert!(e.contains("local.goal_sigma"), "{e}");
 }

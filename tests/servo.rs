@@ -223,6 +223,116 @@ fn a_policy_that_pushes_away_is_stopped_as_divergent() {
     );
 }
 
+/// The oracle with V̂ raised by a constant: a learned cLf that floors above the convergence
+/// value at the goal, with an exact gradient (the arm reaches the goal and rests there).
+struct Floored(OraclePolicy, f64);
+
+impl ServoPolicy for Floored {
+    fn name(&self) -> &str {
+        "floored"
+    }
+    fn estimate(&mut self, n: Network, obs: &Observation) -> clf::Result<Estimate> {
+        let mut e = self.0.estimate(n, obs)?;
+        e.value += self.1;
+        Ok(e)
+    }
+}
+
+#[test]
+fn a_floored_cl_f_at_rest_under_the_local_network_converges_by_the_rest_rule_only() {
+    let rig = Rig::new();
+    let scene = scene_of(&[([0.45, 0.1], 20.0)], "");
+    let mut cfg = fixed_config();
+    cfg.control.timeout_s = 12.0;
+    cfg.hotswap.zeta = 0.3;
+    // V̂ never falls below 0.1 > converge_value: without the rest rule the arm rests at the
+    // goal until the time limit.
+    let floor = 0.1;
+    let off = rig.run(
+        &scene,
+        home(),
+        &cfg,
+        &mut Floored(OraclePolicy::ur5(), floor),
+    );
+    assert_eq!(
+        off.summary.outcome,
+        Outcome::Timeout,
+        "{}",
+        off.summary.reason
+    );
+    assert!(!off.summary.at_rest);
+    assert!(off.summary.pose_error.unwrap().distance_cm() < 1.0);
+    // With it, the episode converges 1.5 s of stalled time after the hand-over, and grasps.
+    cfg.termination.rest_converge_s = 1.5;
+    let on = rig.run(
+        &scene,
+        home(),
+        &cfg,
+        &mut Floored(OraclePolicy::ur5(), floor),
+    );
+    let s = &on.summary;
+    assert_eq!(s.outcome, Outcome::Grasped, "{}", s.reason);
+    assert!(s.at_rest);
+    let handover = s
+        .switches
+        .iter()
+        .rfind(|sw| sw.to == Network::Local)
+        .expect("handed over")
+        .t;
+    let reach: Vec<_> = on
+        .trace
+        .iter()
+        .filter(|r| r.phase == clf::servo::Phase::Reach)
+        .collect();
+    let end = reach.last().unwrap().t;
+    // The stalled time since the hand-over, summed from the trace: the rule's 1.5 s.
+    let stalled: f64 = reach
+        .windows(2)
+        .filter(|w| w[1].t > handover && w[1].no_progress)
+        .map(|w| w[1].t - w[0].t)
+        .sum();
+    assert!(
+        (stalled - 1.5).abs() <= 0.021,
+        "stalled {stalled} s, end {end}, swap {handover}"
+    );
+    assert!(end < off.summary.sim_time_s - 1.0);
+    // The exact cLf settles below the convergence value first: the rule never fires.
+    let exact = rig.run(&scene, home(), &cfg, &mut OraclePolicy::ur5());
+    assert_eq!(exact.summary.outcome, Outcome::Grasped);
+    assert!(!exact.summary.at_rest);
+    // Under the global network alone (no hot swap) it does not apply.
+    cfg.hotswap.enabled = false;
+    let global = rig.run(
+        &scene,
+        home(),
+        &cfg,
+        &mut Floored(OraclePolicy::ur5(), floor),
+    );
+    assert_eq!(
+        global.summary.outcome,
+        Outcome::Timeout,
+        "{}",
+        global.summary.reason
+    );
+    // What `clf thresholds` measures for the rule, on a trace of known rows (0.02 s apart):
+    // stalled steps under the local network count from its latest take-over to the first
+    // step at the goal; a stall before a hand-back to the global network does not.
+    let mut trace = off.trace[..120].to_vec();
+    for (i, r) in trace.iter_mut().enumerate() {
+        r.network = if (40..50).contains(&i) {
+            Network::Global
+        } else {
+            Network::Local
+        };
+        r.no_progress = (20..30).contains(&i) || (60..70).contains(&i) || i >= 101;
+        r.value_true_eta = if i == 100 { 0.01 } else { 1.0 };
+    }
+    let s = clf::eval::local_stall_before_goal(&trace, 0.02).unwrap();
+    assert!((s - 0.2).abs() < 1e-9, "{s}");
+    trace[100].value_true_eta = 1.0;
+    assert_eq!(clf::eval::local_stall_before_goal(&trace, 0.02), None);
+}
+
 /// Returns NaN after `after` calls.
 struct NanAfter(OraclePolicy, usize);
 

@@ -81,6 +81,12 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
             q50: 0.04,
             q95: 0.08,
         },
+        local_stall_before_goal_s: Quantiles {
+            samples: n,
+            q05: 0.0,
+            q50: 0.5,
+            q95: 2.5,
+        },
     };
     let base = || Thresholds {
         format: THRESHOLDS_FORMAT.into(),
@@ -104,6 +110,7 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
         converge_value: 0.05,
         settle_mm: None,
         settle_deg: None,
+        rest_converge_s: None,
         evidence: Default::default(),
         warnings: Vec::new(),
     };
@@ -121,6 +128,15 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
         (6.5, 2.5)
     );
     assert_eq!(c.termination.settle_s, cfg.termination.settle_s);
+    // The rest rule: the q95 of the stalled time before arrival, never below two monitor
+    // windows.
+    assert_eq!(t.rest_converge_s, Some(2.5));
+    assert_eq!(c.termination.rest_converge_s, 2.5);
+    let mut quick = base();
+    let mut r = rest(6.5, 2.5, 5);
+    r.local_stall_before_goal_s.q95 = 0.1;
+    quick.apply_rest(&cfg, r);
+    assert_eq!(quick.rest_converge_s, Some(2.0 * cfg.monitor.window_s));
     // Stiller than the config asks: the config's; a lower V̂ at rest keeps the value.
     let mut t = base();
     t.converge_value = 0.1;
@@ -139,19 +155,23 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
     r.excursion_mm = Quantiles::of(&[]);
     r.excursion_deg = Quantiles::of(&[]);
     r.local_value = Quantiles::of(&[]);
+    r.local_stall_before_goal_s = Quantiles::of(&[]);
     t.apply_rest(&cfg, r);
     assert_eq!(t.converge_value, 0.05);
     assert_eq!((t.settle_mm, t.settle_deg), (None, None));
+    assert_eq!(t.rest_converge_s, None);
     assert_eq!(t.apply(&cfg).termination, cfg.termination);
     assert!(t.warnings[0].contains("came to rest"), "{:?}", t.warnings);
+    assert!(t.warnings[1].contains("rest rule"), "{:?}", t.warnings);
     // A file of the format before the rest stage still reads (no settle fields).
     let mut v = serde_json::to_value(base()).unwrap();
     let o = v.as_object_mut().unwrap();
     o.remove("settle_mm");
     o.remove("settle_deg");
+    o.remove("rest_converge_s");
     o["evidence"].as_object_mut().unwrap().remove("rest");
     let old: Thresholds = serde_json::from_value(v).unwrap();
-    assert_eq!(old.settle_mm, None);
+    assert_eq!((old.settle_mm, old.rest_converge_s), (None, None));
 }
 
 #[test]

@@ -391,3 +391,66 @@ fn init_starts_a_fine_tune_from_a_checkpoints_weights_and_refuses_another_archit
     .to_string();
     assert!(e.contains("--init") && e.contains("best.json"), "{e}");
 }
+
+#[test]
+fn weight_averaging_takes_the_mean_of_fine_tunes_of_one_checkpoint_and_refuses_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 160);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let a = train(&cfg, &opts(&data, &dir.path().join("a"), 1)).unwrap();
+    let fine_tune = |name: &str, seed: u64| {
+        let mut c = cfg.clone();
+        c.train.seed = seed;
+        let o = TrainOptions {
+            init: Some(a.best.clone()),
+            ..opts(&data, &dir.path().join(name), 1)
+        };
+        train(&c, &o).unwrap().best
+    };
+    let (b, c) = (fine_tune("b", 2), fine_tune("c", 3));
+    let soup = dir.path().join("soup/best.safetensors");
+    clf::train::average_checkpoints(&[b.clone(), c.clone()], &soup, false).unwrap();
+    // Every float tensor is the members' mean, read back independently of the loader.
+    let read = |p: &Path| -> std::collections::HashMap<String, Tensor> {
+        Tensor::read_safetensors(p).unwrap().into_iter().collect()
+    };
+    let (tb, tc, ts) = (read(&b), read(&c), read(&soup));
+    assert_eq!(ts.len(), tb.len());
+    let mut moved = 0.0f64;
+    for (name, s) in &ts {
+        if s.is_floating_point() {
+            let mean = (&tb[name] + &tc[name]) / 2.0;
+            let err = (s - &mean).abs().max().double_value(&[]);
+            assert!(err < 1e-6, "{name}: {err}");
+            moved = moved.max((&tb[name] - &tc[name]).abs().max().double_value(&[]));
+        } else {
+            assert!(s.equal(&tb[name]), "{name}: not the first member's");
+        }
+    }
+    assert!(moved > 1e-4, "the two fine-tunes are the same network");
+    let meta = clf::train::CheckpointMeta::for_weights(&soup).unwrap();
+    assert_eq!(
+        meta.averaged_from,
+        [b.display().to_string(), c.display().to_string()]
+    );
+    assert!(meta.metrics.is_none());
+    // It loads as any checkpoint; f16 on request.
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let _net = ClfNet::new(&vs.root(), &meta.model);
+    load_weights(&mut vs, &soup).unwrap();
+    let half = dir.path().join("half.safetensors");
+    clf::train::average_checkpoints(&[b.clone(), c.clone()], &half, true).unwrap();
+    assert!(read(&half)
+        .values()
+        .filter(|t| t.is_floating_point())
+        .all(|t| t.kind() == tch::Kind::Half));
+    // Not fine-tunes of one checkpoint, or a single member: refused by name.
+    let e = clf::train::average_checkpoints(&[b.clone(), a.best.clone()], &soup, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("init_from") && e.contains("a/best"), "{e}");
+    let e = clf::train::average_checkpoints(std::slice::from_ref(&b), &soup, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("at least two"), "{e}");
+}

@@ -1,4 +1,5 @@
-//! `clf export`: copy a checkpoint for shipping, optionally as f16.
+//! `clf export`: copy a checkpoint for shipping, optionally as f16, or average the weights of
+//! several fine-tunes of one network into one (a model soup).
 
 use std::path::PathBuf;
 
@@ -10,9 +11,11 @@ use super::print_json;
 
 #[derive(Args)]
 pub struct ExportArgs {
-    /// The checkpoint's weights (e.g. runs/cpu/global-siamese/best.safetensors).
-    #[arg(long)]
-    pub checkpoint: PathBuf,
+    /// The checkpoint's weights (e.g. runs/cpu/global-siamese/best.safetensors). Given more
+    /// than once, the uniform mean of their weights is written: they must be fine-tunes of one
+    /// checkpoint (`clf train --init`) with one architecture, view and method.
+    #[arg(long, required = true)]
+    pub checkpoint: Vec<PathBuf>,
     /// Destination weights file; the JSON goes beside it.
     #[arg(long)]
     pub out: PathBuf,
@@ -27,7 +30,10 @@ pub fn run(args: ExportArgs) -> Result<()> {
         out,
         half,
     } = args;
-    let bytes = clf::train::export_checkpoint(&checkpoint, &out, half)?;
-    print_json(&json!({"out": out, "bytes": bytes, "half": half}));
+    let bytes = match checkpoint.as_slice() {
+        [one] => clf::train::export_checkpoint(one, &out, half)?,
+        many => clf::train::average_checkpoints(many, &out, half)?,
+    };
+    print_json(&json!({"out": out, "bytes": bytes, "half": half, "members": checkpoint}));
     Ok(())
 }

@@ -33,6 +33,41 @@ pub struct PoseSampling {
     pub pitch_max_deg: f64,
     /// Bound (degrees) of the uniform yaw about the vertical.
     pub yaw_max_deg: f64,
+    /// Fraction of the poses drawn instead close to one of the target's grasp frames
+    /// ([`super::sampling::draw_goal_pose`]): offsets N(0, `goal_sigma`) on each axis (above
+    /// the cube's centre), roll, pitch and yaw off the grasp N(0, `goal_angle_deg`). The
+    /// paper's radii put 2 % of the local samples below V_η = 0.1, where the servo must stop
+    /// on the cube. 0 (the paper): none; left out of the file (and of the config hash) when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub goal_fraction: f64,
+    #[serde(
+        default = "default_goal_sigma",
+        skip_serializing_if = "is_default_goal_sigma"
+    )]
+    pub goal_sigma: f64,
+    #[serde(
+        default = "default_goal_angle_deg",
+        skip_serializing_if = "is_default_goal_angle_deg"
+    )]
+    pub goal_angle_deg: f64,
+}
+
+/// 2 cm: the stalls and failed grasps of the learned servo lie 1–7 cm from the goal.
+pub fn default_goal_sigma() -> f64 {
+    0.02
+}
+
+fn is_default_goal_sigma(x: &f64) -> bool {
+    *x == default_goal_sigma()
+}
+
+/// 10°: V_η ≈ 0.06 for a yaw error of 10° at η = 20.
+pub fn default_goal_angle_deg() -> f64 {
+    10.0
+}
+
+fn is_default_goal_angle_deg(x: &f64) -> bool {
+    *x == default_goal_angle_deg()
 }
 
 /// What to generate.
@@ -218,6 +253,24 @@ impl DatasetConfig {
                         format!("{v}° is not in [0, 90): the gripper must point downward"),
                     ));
                 }
+            }
+            if !(0.0..=1.0).contains(&s.goal_fraction) {
+                return Err(bad(
+                    &format!("{name}.goal_fraction"),
+                    format!("{} is not in [0, 1]", s.goal_fraction),
+                ));
+            }
+            if !pos(s.goal_sigma) {
+                return Err(bad(
+                    &format!("{name}.goal_sigma"),
+                    format!("{} m must be positive", s.goal_sigma),
+                ));
+            }
+            if !(s.goal_angle_deg.is_finite() && s.goal_angle_deg >= 0.0) {
+                return Err(bad(
+                    &format!("{name}.goal_angle_deg"),
+                    format!("{}° must be a finite angle, 0 or more", s.goal_angle_deg),
+                ));
             }
             if !(0.0..=180.0).contains(&s.yaw_max_deg) {
                 return Err(bad(

@@ -115,8 +115,12 @@ pub fn appearance_rng(cfg: &DatasetConfig, view: ViewKind, i: u64) -> ChaCha8Rng
 /// A tool pose around `cube`: position uniform on the upper half-sphere of a radius drawn
 /// from |N(0, σ)| (with probability `normal_fraction`) or U[0, r_max]; orientation
 /// Rz(yaw) Ry(pitch) Rx(roll) · Rx(π) (straight down, tilted), each angle uniform within its
-/// bound.
+/// bound. With probability `goal_fraction` (no draw when 0) a pose near one of the cube's
+/// grasp frames instead ([`draw_goal_pose`]).
 pub fn draw_tool_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose {
+    if s.goal_fraction > 0.0 && rng.random_bool(s.goal_fraction) {
+        return draw_goal_pose(s, cube, rng);
+    }
     let r = if rng.random_bool(s.normal_fraction) {
         Normal::new(0.0, s.sigma)
             .expect("σ > 0 validated")
@@ -142,6 +146,32 @@ pub fn draw_tool_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose
     let roll = uniform(s.roll_max_deg, rng);
     let pitch = uniform(s.pitch_max_deg, rng);
     let yaw = uniform(s.yaw_max_deg, rng);
+    let r = Rotation3::from_euler_angles(roll, pitch, yaw)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
+    Pose::from_parts(Translation3::from(p), r)
+}
+
+/// A tool pose near one of `cube`'s four grasp frames G_k = Rz(yaw + kπ/2) Rx(π) (k uniform;
+/// README "Frames and conventions"): the tool at the cube's centre offset by N(0, σ) along x
+/// and y and |N(0, σ)| up (σ = `goal_sigma`), turned off G_k by roll, pitch and yaw each
+/// N(0, `goal_angle_deg`), roll and pitch clamped to their bounds so the gripper points down.
+pub fn draw_goal_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose {
+    let offset = Normal::new(0.0, s.goal_sigma).expect("σ > 0 validated");
+    let p = Vector3::from(cube.centre())
+        + Vector3::new(
+            offset.sample(rng),
+            offset.sample(rng),
+            offset.sample(rng).abs(),
+        );
+    let angle = Normal::new(0.0, s.goal_angle_deg.to_radians()).expect("angle ≥ 0 validated");
+    let mut tilt = |max_deg: f64| {
+        let m = max_deg.to_radians();
+        angle.sample(rng).clamp(-m, m)
+    };
+    let roll = tilt(s.roll_max_deg);
+    let pitch = tilt(s.pitch_max_deg);
+    let k = f64::from(rng.random_range(0..4u8));
+    let yaw = cube.yaw + k * PI / 2.0 + angle.sample(rng);
     let r = Rotation3::from_euler_angles(roll, pitch, yaw)
         * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
     Pose::from_parts(Translation3::from(p), r)

@@ -13,6 +13,6 @@ pub use table2::{
     MethodResult, PoseErrorStats, Table2, Table2Options, TrialResult, TrialSpec,
 };
 pub use thresholds::{
-    calibrate_thresholds, cube_in_local_crop, window_excursions, CalibrateOptions, REST_WINDOW_S,
-    TABLE2_SEED,
+    calibrate_thresholds, cube_in_local_crop, local_stall_before_goal, window_excursions,
+    CalibrateOptions, REST_WINDOW_S, TABLE2_SEED,
 };

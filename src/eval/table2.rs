@@ -131,6 +131,8 @@ pub struct TrialResult {
     pub steps: usize,
     pub switches: usize,
     pub no_progress_s: f64,
+    /// Converged by the rest rule (no progress under the local network), not the settle test.
+    pub at_rest: bool,
     pub rate_hz: f64,
     /// Steps on which the safety filter changed θ̇, and the least room of the table
     /// barriers over the trial (m above their margins).
@@ -561,6 +563,7 @@ fn run_trial(
         steps: s.steps,
         switches: s.switches.len(),
         no_progress_s: s.no_progress_s,
+        at_rest: s.at_rest,
         rate_hz: s.rate_hz,
         barrier_steps: s.barrier.steps,
         min_table_clearance_m: s.barrier.min_table_clearance_m,

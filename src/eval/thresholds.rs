@@ -23,7 +23,11 @@
 //! V̂ there is measured too: where the closed loop comes to rest, the learned ∂V̂ vanishes,
 //! not necessarily V̂, so the convergence value is the larger of the two q95s (at the goal
 //! along the descents, at rest in closed loop) — a bound the local network reaches where it
-//! actually stops.
+//! actually stops. Last, the rest rule (`termination.rest_converge_s`): in the rest episodes
+//! whose arm reaches the goal under the local network, the monitor's "no progress" time from
+//! the hand-over to that arrival is measured; its q95 (never below two monitor windows) is
+//! how long the local network may stall on its way to a goal it then reaches, so an episode
+//! stalled longer than that has come to rest and converges there.
 
 use std::path::PathBuf;
 
@@ -35,7 +39,7 @@ use crate::se3::Pose;
 use crate::servo::{
     file_sha256, run_episode, tool_excursion, CheckpointRef, EpisodeSetup, GripperGeometry,
     Network, NetworkPolicy, Observation, Period, Quantiles, RestMotion, ServoConfig, ServoPolicy,
-    ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
+    ThresholdEvidence, Thresholds, TraceRow, THRESHOLDS_FORMAT,
 };
 use crate::train::CheckpointMeta;
 use crate::{Error, Result};
@@ -177,12 +181,14 @@ fn rest_motion(
     cfg.control.period_s = Period::Fixed(opts.period);
     cfg.control.timeout_s = opts.rest_s;
     cfg.termination.converge_value = f64::NEG_INFINITY;
+    cfg.termination.rest_converge_s = 0.0;
     let bar = progress_bar(
         opts.progress,
         opts.episodes as u64,
         "rest      [{elapsed_precise}] {wide_bar} {pos}/{len} episodes  ETA {eta}",
     );
     let (mut mm, mut deg, mut values, mut at_rest) = (Vec::new(), Vec::new(), Vec::new(), 0);
+    let mut stalled_before_goal = Vec::new();
     for k in 0..opts.episodes {
         let (spec, scene, appearance) = validation_episode(opts, model, k)?;
         let setup = EpisodeSetup {
@@ -195,6 +201,7 @@ fn rest_motion(
             config: &cfg,
         };
         let trace = run_episode(&setup, policy, &mut ())?.trace;
+        stalled_before_goal.extend(local_stall_before_goal(&trace, opts.goal_band));
         let end = trace.last().map_or(0.0, |r| r.t);
         let tail = trace.partition_point(|r| r.t < end - REST_WINDOW_S);
         let rows = &trace[tail..];
@@ -223,7 +230,32 @@ fn rest_motion(
         excursion_mm: Quantiles::of(&mm),
         excursion_deg: Quantiles::of(&deg),
         local_value: Quantiles::of(&values),
+        local_stall_before_goal_s: Quantiles::of(&stalled_before_goal),
     })
+}
+
+/// The time (s) the monitor flagged "no progress" under the local network between its latest
+/// take-over and the first step at the goal (true V_η below `goal_band`) under it; `None` when
+/// the episode never gets there under the local network.
+pub fn local_stall_before_goal(trace: &[TraceRow], goal_band: f64) -> Option<f64> {
+    let mut stalled = 0.0;
+    let mut previous_t = None;
+    for r in trace {
+        let dt = previous_t.map_or(0.0, |p| r.t - p);
+        previous_t = Some(r.t);
+        match r.network {
+            Network::Global => stalled = 0.0,
+            Network::Local => {
+                if r.no_progress {
+                    stalled += dt;
+                }
+                if r.value_true_eta < goal_band {
+                    return Some(stalled);
+                }
+            }
+        }
+    }
+    None
 }
 
 /// For each tool pose (t in s, pose in the base frame) at least `settle_s` after the first:
@@ -339,6 +371,7 @@ fn derive(opts: &CalibrateOptions, states: &[State]) -> Result<Thresholds> {
         converge_value: local_at_goal.q95,
         settle_mm: None,
         settle_deg: None,
+        rest_converge_s: None,
         evidence: ThresholdEvidence {
             goal_band: band,
             global_at_goal,

@@ -96,6 +96,12 @@ pub struct TerminationConfig {
     pub settle_s: f64,
     pub settle_mm: f64,
     pub settle_deg: f64,
+    /// Converged also when the local network has been in control, without progress (the
+    /// monitor's test), for this many seconds since it took over: the loop has come to rest
+    /// where the learned cLf takes it no further — V̂ floors above `converge_value` a
+    /// centimetre from the cube, or the arm dithers about the goal faster than the settle
+    /// test allows. 0 (the default): off; `clf thresholds` measures it for a network pair.
+    pub rest_converge_s: f64,
     /// Diverged: V̂ rose over every window of `diverge_window_s` for `diverge_time_s` on end,
     /// each time by more than `diverge_margin` + `diverge_relative` · V̂ at the window start.
     pub diverge_window_s: f64,
@@ -115,6 +121,7 @@ impl Default for TerminationConfig {
             settle_s: 0.4,
             settle_mm: 2.0,
             settle_deg: 1.0,
+            rest_converge_s: 0.0,
             diverge_window_s: 0.5,
             diverge_time_s: 1.0,
             diverge_margin: 0.02,
@@ -356,6 +363,7 @@ impl ServoConfig {
         let non_negative: Vec<(&str, f64)> = vec![
             ("hotswap.rho", h.rho),
             ("hotswap.blend_s", h.blend_s),
+            ("termination.rest_converge_s", t.rest_converge_s),
             ("termination.diverge_margin", t.diverge_margin),
             ("termination.diverge_relative", t.diverge_relative),
             ("termination.max_table_penetration", t.max_table_penetration),

@@ -22,7 +22,7 @@ use super::barrier::{BarrierFilter, FilterMethod};
 use super::config::{ServoConfig, TerminationConfig};
 use super::grasp::{fingertip_height, GripperGeometry};
 use super::hotswap::{HotSwap, Network, Switch};
-use super::monitor::Monitor;
+use super::monitor::{Convergence, Monitor};
 use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
 use super::record::{
     BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
@@ -129,6 +129,7 @@ struct Run<'s, 'a> {
     wall0: Instant,
     late_steps: usize,
     filtering: bool,
+    at_rest: bool,
 }
 
 /// Runs the loop until convergence, divergence, a safety stop, the time limit or the end of
@@ -154,6 +155,7 @@ pub(super) fn run_loop(
         wall0: Instant::now(),
         late_steps: 0,
         filtering: false,
+        at_rest: false,
     };
     let first = robot.read_state()?;
     let t0 = first.t;
@@ -281,7 +283,9 @@ impl Run<'_, '_> {
         let truth = evaluate(chain, theta, &goals, &ClfParams::default());
         let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * dt;
         // The cLf as a progress measure: V̂'s fall over the window against eq. (3)'s prediction.
-        let stalled = self.monitor.stalled(active.value, t, dt, observer);
+        let stalled = self
+            .monitor
+            .stalled(active.value, t, dt, self.swap.active(), observer);
         let tool = chain.tool_in_base(theta);
         let row = TraceRow {
             t,
@@ -317,11 +321,25 @@ impl Run<'_, '_> {
         if let Some(why) = self.monitor.diverged(active.value, t) {
             return Ok(Some((Outcome::Diverged, why, false)));
         }
-        if self.monitor.converged(active.value, t) {
+        if let Some(how) = self.monitor.converged(active.value, t) {
+            if let Convergence::AtRest { no_progress_s } = how {
+                self.at_rest = true;
+                observer.note(
+                    t,
+                    &format!(
+                        "at rest under the local network: no progress for {no_progress_s:.1} s since the hand-over, V̂ = {:.4}",
+                        active.value
+                    ),
+                );
+            }
             let why = match act.on_converge {
                 Outcome::Converged => format!(
-                    "converged at V̂ = {:.4}; arm stopped (no gripper is driven)",
-                    active.value
+                    "converged at V̂ = {:.4} ({}); arm stopped (no gripper is driven)",
+                    active.value,
+                    match how {
+                        Convergence::Settled => "settled below the convergence value",
+                        Convergence::AtRest { .. } => "at rest under the local network",
+                    }
                 ),
                 _ => String::new(),
             };
@@ -440,6 +458,7 @@ impl Run<'_, '_> {
             error,
             barrier,
             late_steps: self.late_steps,
+            at_rest: self.at_rest,
         };
         Episode {
             trace: rows,

@@ -1,8 +1,10 @@
 //! The episode's record and the cLf monitors over it, shared by the simulated and the
 //! hardware loop: "no progress" (V̂ falling less than eq. (3) predicts), divergence (V̂
-//! rising over every window) and convergence (V̂ below the threshold with the tool settled).
+//! rising over every window) and convergence (V̂ below the threshold with the tool settled, or
+//! the loop at rest under the local network).
 
 use super::config::ServoConfig;
+use super::hotswap::Network;
 use super::record::{Observer, TraceRow};
 use crate::se3::Pose;
 
@@ -15,6 +17,18 @@ pub(super) struct Monitor<'a> {
     was_stalled: bool,
     /// Time flagged "no progress" (s).
     pub no_progress_s: f64,
+    /// Of it, the time since the local network last took over (0 while the global one acts).
+    local_no_progress_s: f64,
+}
+
+/// How an episode converged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Convergence {
+    /// V̂ below `termination.converge_value` with the tool settled.
+    Settled,
+    /// Under the local network, "no progress" for `termination.rest_converge_s` since the
+    /// hand-over: the loop has come to rest where the learned cLf can take it no further.
+    AtRest { no_progress_s: f64 },
 }
 
 impl<'a> Monitor<'a> {
@@ -26,16 +40,18 @@ impl<'a> Monitor<'a> {
             rising_since: None,
             was_stalled: false,
             no_progress_s: 0.0,
+            local_no_progress_s: 0.0,
         }
     }
 
     /// Whether V̂ is short of the progress eq. (3) predicts at `t`; notes the moment it
-    /// becomes so and counts `dt` of stalled time.
+    /// becomes so and counts `dt` of stalled time (apart for the `active` local network).
     pub fn stalled(
         &mut self,
         value_hat: f64,
         t: f64,
         dt: f64,
+        active: Network,
         observer: &mut dyn Observer,
     ) -> bool {
         let stalled = no_progress(&self.rows, value_hat, t, self.cfg);
@@ -45,6 +61,11 @@ impl<'a> Monitor<'a> {
         self.was_stalled = stalled;
         if stalled {
             self.no_progress_s += dt;
+        }
+        match active {
+            Network::Global => self.local_no_progress_s = 0.0,
+            Network::Local if stalled => self.local_no_progress_s += dt,
+            Network::Local => {}
         }
         stalled
     }
@@ -67,10 +88,18 @@ impl<'a> Monitor<'a> {
         )
     }
 
-    /// After [`Self::push`]: V̂ below the convergence threshold with the tool settled.
-    pub fn converged(&self, value_hat: f64, t: f64) -> bool {
-        value_hat < self.cfg.termination.converge_value
-            && settled(&self.rows, &self.tools, t, self.cfg)
+    /// After [`Self::push`]: V̂ below the convergence threshold with the tool settled, or the
+    /// local network without progress for `termination.rest_converge_s` (when above 0).
+    pub fn converged(&self, value_hat: f64, t: f64) -> Option<Convergence> {
+        let term = &self.cfg.termination;
+        if value_hat < term.converge_value && settled(&self.rows, &self.tools, t, self.cfg) {
+            return Some(Convergence::Settled);
+        }
+        (term.rest_converge_s > 0.0 && self.local_no_progress_s >= term.rest_converge_s).then_some(
+            Convergence::AtRest {
+                no_progress_s: self.local_no_progress_s,
+            },
+        )
     }
 }
 

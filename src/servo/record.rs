@@ -149,6 +149,9 @@ pub struct Summary {
     /// Simulation: steps whose wall time exceeded `safety.deadline_s`; each was integrated
     /// as the deadline, not as the time it took (hardware stops at the first instead).
     pub late_steps: usize,
+    /// Converged by the rest rule (`termination.rest_converge_s`: no progress under the local
+    /// network), not by the settle test below the convergence value.
+    pub at_rest: bool,
 }
 
 /// A finished episode.

@@ -109,6 +109,10 @@ pub struct RestMotion {
     pub excursion_deg: Quantiles,
     /// The local V̂ at those steps: the convergence value covers its q95 too.
     pub local_value: Quantiles,
+    /// In the episodes that reach the goal under the local network, the "no progress" time
+    /// from its take-over to the arrival: `rest_converge_s` is its q95 (files before it: none).
+    #[serde(default)]
+    pub local_stall_before_goal_s: Quantiles,
 }
 
 /// A thresholds file.
@@ -131,6 +135,11 @@ pub struct Thresholds {
     pub settle_mm: Option<f64>,
     #[serde(default)]
     pub settle_deg: Option<f64>,
+    /// The rest rule (`termination.rest_converge_s`) measured in the rest stage
+    /// ([`RestMotion::local_stall_before_goal_s`]); `None` (older files, or no episode reached
+    /// the goal): the servo config's.
+    #[serde(default)]
+    pub rest_converge_s: Option<f64>,
     pub evidence: ThresholdEvidence,
     /// What the calibration would have liked to hold and does not.
     pub warnings: Vec<String>,
@@ -199,6 +208,7 @@ impl Thresholds {
             ("converge_value", t.converge_value),
             ("settle_mm", t.settle_mm.unwrap_or(0.0)),
             ("settle_deg", t.settle_deg.unwrap_or(0.0)),
+            ("rest_converge_s", t.rest_converge_s.unwrap_or(0.0)),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::InvalidFile {
@@ -223,12 +233,17 @@ impl Thresholds {
         if let Some(deg) = self.settle_deg {
             c.termination.settle_deg = deg;
         }
+        if let Some(s) = self.rest_converge_s {
+            c.termination.rest_converge_s = s;
+        }
         c
     }
 
     /// Takes the settle tolerances from the rest stage (the q95 excursions, never below
     /// `cfg`'s) and raises the convergence value to the q95 of the local V̂ at rest if that is
-    /// higher (no episode at rest: `cfg`'s tolerances and the value as it was, with a warning).
+    /// higher (no episode at rest: `cfg`'s tolerances and the value as it was, with a warning);
+    /// the rest rule is the q95 of the local network's stalled time before it reaches the goal,
+    /// never below two monitor windows (no episode gets there: `cfg`'s, with a warning).
     pub fn apply_rest(&mut self, cfg: &ServoConfig, rest: RestMotion) {
         let term = &cfg.termination;
         if rest.excursion_mm.samples == 0 {
@@ -240,6 +255,15 @@ impl Thresholds {
             self.settle_mm = Some(rest.excursion_mm.q95.max(term.settle_mm));
             self.settle_deg = Some(rest.excursion_deg.q95.max(term.settle_deg));
             self.converge_value = self.converge_value.max(rest.local_value.q95);
+        }
+        if rest.local_stall_before_goal_s.samples == 0 {
+            self.warnings.push(format!(
+                "no validation episode reached the goal under the local network within {} s: the rest rule stays rest_converge_s = {} s",
+                rest.rest_s, term.rest_converge_s
+            ));
+        } else {
+            let floor = 2.0 * cfg.monitor.window_s;
+            self.rest_converge_s = Some(rest.local_stall_before_goal_s.q95.max(floor));
         }
         self.evidence.rest = Some(rest);
     }
@@ -290,7 +314,7 @@ pub fn resolve_thresholds(
     let t = Thresholds::for_checkpoints(&path, global, local)?;
     let applied = t.apply(cfg);
     let line = format!(
-        "calibrated thresholds {}: ζ = {:.3}, ρ = {:.3}, converge_value = {:.3}, settled within {:.1} mm / {:.1}° over {} s ({} validation episodes, seed {})",
+        "calibrated thresholds {}: ζ = {:.3}, ρ = {:.3}, converge_value = {:.3}, settled within {:.1} mm / {:.1}° over {} s, at rest after {} ({} validation episodes, seed {})",
         path.display(),
         t.zeta,
         t.rho,
@@ -298,6 +322,10 @@ pub fn resolve_thresholds(
         applied.termination.settle_mm,
         applied.termination.settle_deg,
         applied.termination.settle_s,
+        match applied.termination.rest_converge_s {
+            s if s > 0.0 => format!("{s:.1} s without progress under the local network"),
+            _ => "never (rest rule off)".into(),
+        },
         t.episodes,
         t.seed
     );

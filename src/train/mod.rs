@@ -7,6 +7,7 @@ mod config;
 mod loader;
 mod metrics;
 mod plot;
+mod soup;
 mod trainer;
 
 pub use adam::Adam;
@@ -18,6 +19,7 @@ pub use loader::{
 };
 pub use metrics::{EpochMetrics, EvalMetrics, SubsetMetrics};
 pub use plot::loss_plot;
+pub use soup::average_checkpoints;
 pub use trainer::{
     evaluate, export_checkpoint, label_stats, load_pretrained_trunk, load_weights, meta_path,
     train, CheckpointMeta, EvalPass, TrainOptions, TrainReport, TrainState, CHECKPOINT_FORMAT,

@@ -96,6 +96,10 @@ pub struct CheckpointMeta {
     /// scratch.
     #[serde(default)]
     pub init_from: Option<String>,
+    /// The checkpoints whose weights were averaged into this one (`clf export --average`);
+    /// empty for a trained checkpoint.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub averaged_from: Vec<String>,
 }
 
 impl CheckpointMeta {
@@ -134,7 +138,7 @@ pub fn meta_path(weights: &Path) -> PathBuf {
 }
 
 /// Reads named tensors from a safetensors (or libtorch `.ot`) file.
-fn read_named(path: &Path) -> Result<std::collections::HashMap<String, Tensor>> {
+pub(super) fn read_named(path: &Path) -> Result<std::collections::HashMap<String, Tensor>> {
     let tensors = if path.extension().is_some_and(|e| e == "ot") {
         Tensor::load_multi(path)
     } else {
@@ -379,6 +383,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         git_commit: git_commit(),
         crate_version: env!("CARGO_PKG_VERSION").into(),
         init_from: opts.init.as_ref().map(|p| p.display().to_string()),
+        averaged_from: Vec::new(),
     };
     let chain = RobotModel::ur5().chain;
     let epoch_run = EpochRun {
@@ -790,7 +795,17 @@ fn rewrite_metrics(path: &Path, history: &[EpochMetrics]) -> Result<()> {
 /// f16 when `half` (half the size; loading converts back to f32). Returns the bytes written.
 pub fn export_checkpoint(src: &Path, dst: &Path, half: bool) -> Result<u64> {
     let meta = CheckpointMeta::for_weights(src)?;
-    let tensors = read_named(src)?;
+    write_named_checkpoint(read_named(src)?, &meta, dst, half)
+}
+
+/// Writes named tensors (sorted by name, floats as f16 when `half`) and their JSON to `dst`,
+/// each atomically. Returns the bytes of the weights file.
+pub(super) fn write_named_checkpoint(
+    tensors: std::collections::HashMap<String, Tensor>,
+    meta: &CheckpointMeta,
+    dst: &Path,
+    half: bool,
+) -> Result<u64> {
     let mut named: Vec<(String, Tensor)> = tensors
         .into_iter()
         .map(|(n, t)| {
@@ -812,7 +827,7 @@ pub fn export_checkpoint(src: &Path, dst: &Path, half: bool) -> Result<u64> {
     ));
     Tensor::write_safetensors(&named, &tmp).map_err(|e| Error::Torch(e.to_string()))?;
     std::fs::rename(&tmp, dst).map_err(|e| Error::io(dst, e))?;
-    let json = serde_json::to_string_pretty(&meta).expect("checkpoint meta serialises");
+    let json = serde_json::to_string_pretty(meta).expect("checkpoint meta serialises");
     crate::io::write_atomic(&meta_path(dst), json.as_bytes())?;
     std::fs::metadata(dst)
         .map(|m| m.len())
