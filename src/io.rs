@@ -54,3 +54,44 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Re
         message: e.to_string().trim_end().to_string(),
     })
 }
+
+/// Reads a TOML file into a table with `KEY=VALUE` overrides applied (`--set`): KEY a dotted
+/// path such as `train.epochs` or `local.goal_fraction`, VALUE a TOML value (`true`, `0.9`,
+/// `"cosine"`, `[1024, 512]`). A bad override is an error naming the file and `--set KEY=VALUE`;
+/// one of a key the format does not have is refused when the table is deserialised.
+pub fn read_toml_with(path: &Path, overrides: &[String]) -> Result<toml::Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut table: toml::Table = parse_toml(&text, path)?;
+    for o in overrides {
+        apply_override(&mut table, o).map_err(|message| Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: format!("--set {o}"),
+            message,
+        })?;
+    }
+    Ok(table)
+}
+
+/// Sets `a.b.c = value` in a TOML table from "a.b.c=value".
+fn apply_override(table: &mut toml::Table, text: &str) -> std::result::Result<(), String> {
+    let (key, value) = text
+        .split_once('=')
+        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
+    let value: toml::Value = format!("v = {}", value.trim())
+        .parse::<toml::Table>()
+        .map_err(|e| format!("the value is not TOML: {}", e.to_string().trim_end()))?
+        .remove("v")
+        .expect("parsed v");
+    let path: Vec<&str> = key.trim().split('.').collect();
+    let (last, sections) = path.split_last().expect("split gives one part");
+    let mut t = table;
+    for s in sections {
+        t = t
+            .entry(s.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+            .as_table_mut()
+            .ok_or_else(|| format!("{s} is not a section"))?;
+    }
+    t.insert(last.to_string(), value);
+    Ok(())
+}

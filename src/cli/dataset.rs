@@ -31,6 +31,10 @@ pub struct GenDatasetArgs {
     /// Override the number of samples of the chosen view.
     #[arg(long)]
     pub samples: Option<usize>,
+    /// Override a config key: `--set local.goal_fraction=0` (dotted path = TOML value);
+    /// repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
     /// Stop after writing this many new shards, without a manifest (to test resuming).
     #[arg(long, hide = true)]
     pub max_new_shards: Option<usize>,
@@ -75,10 +79,11 @@ pub fn gen_dataset(args: GenDatasetArgs) -> Result<()> {
         shard,
         seed,
         samples,
+        overrides,
         max_new_shards,
     } = args;
     use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
-    let mut cfg = DatasetConfig::from_file(&config)?;
+    let mut cfg = DatasetConfig::from_file_with(&config, &overrides)?;
     let view = match view {
         ViewArg::Global => ViewKind::Global,
         ViewArg::Local => ViewKind::Local,

@@ -166,6 +166,14 @@ impl DatasetConfig {
         Self::from_toml_str(&text, path)
     }
 
+    /// Reads a config with `KEY=VALUE` overrides applied first (`clf gen-dataset --set`, as
+    /// [`crate::io::read_toml_with`]), then validates it.
+    pub fn from_file_with(path: impl AsRef<Path>, overrides: &[String]) -> Result<Self> {
+        let path = path.as_ref();
+        let table = crate::io::read_toml_with(path, overrides)?;
+        Self::from_toml_str(&table.to_string(), path)
+    }
+
     /// Parses and validates config TOML; `path` names it in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
         let cfg: DatasetConfig = crate::io::parse_toml(text, path)?;

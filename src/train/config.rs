@@ -70,30 +70,6 @@ pub struct OptimConfig {
     pub warmup_epochs: f64,
 }
 
-/// Sets `a.b.c = value` in a TOML table from "a.b.c=value".
-fn apply_override(table: &mut toml::Table, text: &str) -> std::result::Result<(), String> {
-    let (key, value) = text
-        .split_once('=')
-        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
-    let value: toml::Value = format!("v = {}", value.trim())
-        .parse::<toml::Table>()
-        .map_err(|e| format!("the value is not TOML: {}", e.to_string().trim_end()))?
-        .remove("v")
-        .expect("parsed v");
-    let path: Vec<&str> = key.trim().split('.').collect();
-    let (last, sections) = path.split_last().expect("split gives one part");
-    let mut t = table;
-    for s in sections {
-        t = t
-            .entry(s.to_string())
-            .or_insert_with(|| toml::Value::Table(Default::default()))
-            .as_table_mut()
-            .ok_or_else(|| format!("{s} is not a section"))?;
-    }
-    t.insert(last.to_string(), value);
-    Ok(())
-}
-
 /// Learning-rate schedules.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -153,15 +129,7 @@ impl TrainConfig {
     /// not have is refused like one in the file.
     pub fn from_file_with(path: impl AsRef<Path>, overrides: &[String]) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut table: toml::Table = crate::io::parse_toml(&text, path)?;
-        for o in overrides {
-            apply_override(&mut table, o).map_err(|message| Error::InvalidFile {
-                path: path.to_path_buf(),
-                field: format!("--set {o}"),
-                message,
-            })?;
-        }
+        let table = crate::io::read_toml_with(path, overrides)?;
         let cfg: TrainConfig = crate::io::parse_toml(&table.to_string(), path)?;
         cfg.validate(path)?;
         Ok(cfg)
