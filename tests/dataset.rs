@@ -532,6 +532,19 @@ fn goal_poses_lie_near_a_grasp_frame_and_are_absent_from_the_paper_configs() {
         DatasetConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml")).unwrap();
     assert_eq!(cfg.local.goal_fraction, 0.0);
     assert!(!serde_json::to_string(&cfg).unwrap().contains("goal_"));
+    // `clf gen-dataset --set local.goal_fraction=0.3` (configs/ablation/cpu_goal.toml's set).
+    let cpu = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml");
+    let with = DatasetConfig::from_file_with(cpu, &["local.goal_fraction=0.3".into()]).unwrap();
+    let ablation = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/ablation/cpu_goal.toml");
+    assert_eq!(with, DatasetConfig::from_file(ablation).unwrap());
+    let e = DatasetConfig::from_file_with(cpu, &["local.goal_fraction=2".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("local.goal_fraction"), "{e}");
+    let e = DatasetConfig::from_file_with(cpu, &["local.goal_fractio=0".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("goal_fractio") && e.contains("cpu.toml"), "{e}");
     let cube = Cube {
         position_xy: [0.45, 0.1],
         yaw: 0.3,
