@@ -535,7 +535,10 @@ fn goal_poses_lie_near_a_grasp_frame_and_are_absent_from_the_paper_configs() {
     // `clf gen-dataset --set local.goal_fraction=0.3` (configs/ablation/cpu_goal.toml's set).
     let cpu = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml");
     let with = DatasetConfig::from_file_with(cpu, &["local.goal_fraction=0.3".into()]).unwrap();
-    let ablation = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/ablation/cpu_goal.toml");
+    let ablation = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/ablation/cpu_goal.toml"
+    );
     assert_eq!(with, DatasetConfig::from_file(ablation).unwrap());
     let e = DatasetConfig::from_file_with(cpu, &["local.goal_fraction=2".into()])
         .unwrap_err()
