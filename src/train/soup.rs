@@ -17,17 +17,11 @@ use crate::{Error, Result};
 /// none) into `dst`, floats as f16 when `half`. Integer tensors (batch-norm step counters) are
 /// the first member's. Returns the bytes of the weights file.
 pub fn average_checkpoints(members: &[PathBuf], dst: &Path, half: bool) -> Result<u64> {
-    let (first, rest) = members.split_first().ok_or_else(|| Error::InvalidFile {
-        path: dst.to_path_buf(),
-        field: "members".into(),
-        message: "weight averaging needs at least two checkpoints, none given".into(),
-    })?;
+    let [first, rest @ ..] = members else {
+        return Err(too_few(dst, 0));
+    };
     if rest.is_empty() {
-        return Err(Error::InvalidFile {
-            path: first.clone(),
-            field: "members".into(),
-            message: "weight averaging needs at least two checkpoints, one given".into(),
-        });
+        return Err(too_few(first, 1));
     }
     let mut meta = CheckpointMeta::for_weights(first)?;
     let mut sums: HashMap<String, Tensor> = read_named(first)?
@@ -122,6 +116,14 @@ fn check_compatible(first: &CheckpointMeta, m: &CheckpointMeta, path: &Path) -> 
             format!("{b}, the first member's is {a}"),
         )),
         None => Ok(()),
+    }
+}
+
+fn too_few(path: &Path, given: usize) -> Error {
+    Error::InvalidFile {
+        path: path.to_path_buf(),
+        field: "members".into(),
+        message: format!("weight averaging needs at least two checkpoints, {given} given"),
     }
 }
 
