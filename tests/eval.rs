@@ -111,6 +111,14 @@ fn the_oracle_grasps_every_trial_of_a_shortened_protocol() {
         assert_eq!(m.success_rate, 1.0);
         assert_eq!(m.diverged, 0);
         assert!(m.pose_error.x_cm[1].is_finite());
+        assert_eq!(
+            (m.stops.between_cubes, m.stops.beside_cube, m.stops.away),
+            (0, 0, 0)
+        );
+        assert!(m
+            .results
+            .iter()
+            .all(|r| r.placement.unwrap().nearest_cm < 5.0));
     }
     assert_eq!(t.methods[2].trials, 24);
     let json: serde_json::Value =
@@ -210,8 +218,34 @@ fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
             }
             let scene = clf::scene::SceneSpec::from_file(d.join("scene.toml")).unwrap();
             assert!(scene.start_theta.is_some() && scene.lighting == Some(Lighting::Day));
+            // Where it stopped: the kept trace's last tool position against the scene's cubes.
+            let trace = std::fs::read_to_string(d.join("trace.jsonl")).unwrap();
+            let last: serde_json::Value =
+                serde_json::from_str(trace.lines().last().unwrap()).unwrap();
+            let tool: Vec<f64> = serde_json::from_value(last["tool_xyz"].clone()).unwrap();
+            let nearest = scene
+                .cubes
+                .iter()
+                .map(|c| (tool[0] - c.position[0]).hypot(tool[1] - c.position[1]))
+                .fold(f64::INFINITY, f64::min);
+            let p = r.placement.expect("a placement for every trial");
+            assert!(
+                (p.nearest_cm - 100.0 * nearest).abs() < 1e-6,
+                "{p:?} vs {nearest}"
+            );
+            assert_eq!(p.second_cm.is_some(), scene.cubes.len() > 1);
         }
+        let c = m.stops;
+        assert_eq!(
+            c.between_cubes + c.beside_cube + c.away,
+            m.trials - m.grasped
+        );
     }
+    let md = std::fs::read_to_string(out.join("table2.md")).unwrap();
+    assert!(
+        md.contains("| between two cubes | beside one cube | away |"),
+        "{md}"
+    );
 }
 
 #[test]

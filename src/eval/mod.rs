@@ -1,16 +1,18 @@
 //! Evaluation: the paper's Table I (learning results on the held-out 10 %) and Table II (the
 //! grasping experiments: Siamese against vanilla regression, with the oracle as upper bound).
 
+mod placement;
 mod stats;
 mod table1;
 mod table2;
 mod thresholds;
 
+pub use placement::{Placement, Stop};
 pub use stats::{binomial_sd, mean_sd, welch_t_test, TTest};
 pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
 pub use table2::{
     table2, table2_figure, table2_markdown, trial_setup, trial_setup_with, Comparison,
-    MethodResult, PoseErrorStats, Table2, Table2Options, TrialResult, TrialSpec,
+    MethodResult, PoseErrorStats, StopCounts, Table2, Table2Options, TrialResult, TrialSpec,
 };
 pub use thresholds::{
     calibrate_thresholds, cube_in_local_crop, local_stall_before_goal, window_excursions,

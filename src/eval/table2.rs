@@ -14,6 +14,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use super::placement::{Placement, Stop, BETWEEN_ALONG, BETWEEN_OFF_AXIS, NEAR_CM};
 use super::stats::{binomial_sd, mean_sd, welch_t_test, TTest};
 use crate::clf::PoseError;
 use crate::render::{
@@ -138,6 +139,8 @@ pub struct TrialResult {
     /// barriers over the trial (m above their margins).
     pub barrier_steps: usize,
     pub min_table_clearance_m: f64,
+    /// Where the tool ended among the cubes (table plane).
+    pub placement: Option<Placement>,
 }
 
 /// Mean and sample standard deviation of each pose-error component over converged trials
@@ -169,7 +172,31 @@ pub struct MethodResult {
     pub converged: usize,
     pub pose_error: PoseErrorStats,
     pub mean_sim_time_s: f64,
+    /// The trials that did not grasp, by where the tool stopped (see [`Stop`]).
+    pub stops: StopCounts,
     pub results: Vec<TrialResult>,
+}
+
+/// Trials that did not grasp, counted by where the tool stopped.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct StopCounts {
+    pub between_cubes: usize,
+    pub beside_cube: usize,
+    pub away: usize,
+}
+
+impl StopCounts {
+    fn of(results: &[TrialResult]) -> Self {
+        let mut c = StopCounts::default();
+        for r in results.iter().filter(|r| r.outcome != Outcome::Grasped) {
+            match r.placement.map(|p| p.stop()) {
+                Some(Stop::BetweenCubes) => c.between_cubes += 1,
+                Some(Stop::BesideCube) => c.beside_cube += 1,
+                Some(Stop::Away) | None => c.away += 1,
+            }
+        }
+        c
+    }
 }
 
 impl MethodResult {
@@ -212,6 +239,7 @@ impl MethodResult {
                 yaw_deg: stat(&|e| e.yaw_deg),
             },
             mean_sim_time_s: mean_sd(&results.iter().map(|r| r.sim_time_s).collect::<Vec<_>>()).0,
+            stops: StopCounts::of(&results),
             results,
         }
     }
@@ -567,6 +595,10 @@ fn run_trial(
         rate_hz: s.rate_hz,
         barrier_steps: s.barrier.steps,
         min_table_clearance_m: s.barrier.min_table_clearance_m,
+        placement: ep.trace.last().and_then(|r| {
+            let centres: Vec<[f64; 2]> = scene.cubes.iter().map(|c| c.position).collect();
+            Placement::of(r.tool_xyz, &centres)
+        }),
     })
 }
 
@@ -629,6 +661,24 @@ pub fn table2_markdown(t: &Table2) -> String {
             r.trials,
             100.0 * r.success_rate,
             100.0 * r.success_sd
+        );
+    }
+    s += &format!(
+        "\nWhere the trials that did not grasp stopped (the tool in the table plane): between two cubes ({:.0}–{:.0} % of the way from the nearest cube's centre to the second's, at most {:.0} % of their separation off the line), beside one cube (within {NEAR_CM:.0} cm of its centre), or away from them:\n\n| Condition | Method | not grasped | between two cubes | beside one cube | away |\n| --- | --- | --- | --- | --- | --- |\n",
+        100.0 * BETWEEN_ALONG,
+        100.0 * (1.0 - BETWEEN_ALONG),
+        100.0 * BETWEEN_OFF_AXIS
+    );
+    for r in &t.methods {
+        let c = &r.stops;
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            r.lighting,
+            r.method,
+            r.trials - r.grasped,
+            c.between_cubes,
+            c.beside_cube,
+            c.away
         );
     }
     s += "\nPaper, Table II (simulation, 60 trials): Siam. x −0.2 ± 1.5, y −1.3 ± 1.6, z 0.7 ± 1.3 cm, roll 7.8 ± 5.3, pitch −0.8 ± 4.2, yaw −1.7 ± 7.9°, 3/60 failed grasps, 0/60 diverged, 95 ± 2.28 % success; Vanilla x −0.3 ± 1.2, y −1.3 ± 1.4, z 0.01 ± 1.06 cm, roll 6.2 ± 4.6, pitch −0.5 ± 4.0, yaw −0.8 ± 6.6°, 7/60 diverged, 75 ± 5.6 % success.\n";
