@@ -1,0 +1,109 @@
+//! Does a second cube in the local view pull the local network off the first? For every
+//! kept failure of a Table II run that stopped between two cubes, the local network is
+//! evaluated at the failure's final θ three times: with the scene as it was, with only the
+//! nearest cube, and with only the second one. For each it prints V̂ (against the true V_η of
+//! the same cubes, eq. 2 with the metric of eq. 4) and the tool velocity that the descent
+//! θ̇ = −∂V̂ (eq. 3, μ = 1) would give, resolved along the line from the tool to the nearest
+//! cube (cm/s, positive: toward it).
+//!
+//! `cargo run --release --example neighbour_probe -- GLOBAL LOCAL TABLE2_DIR`
+
+use clf::clf::{evaluate, grasp_goals, ClfParams, Cube};
+use clf::eval::{Placement, Stop};
+use clf::render::{Appearance, SimConfig};
+use clf::robot::{JointAngles, RobotModel};
+use clf::scene::SceneSpec;
+use clf::servo::{Network, NetworkPolicy, Observation, ServoPolicy};
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    anyhow::ensure!(
+        args.len() == 4,
+        "usage: neighbour_probe GLOBAL LOCAL TABLE2_DIR"
+    );
+    let model = RobotModel::ur5();
+    let sim = SimConfig::default();
+    let mut policy = NetworkPolicy::load(args[1].as_ref(), args[2].as_ref(), &model, &sim, None)?;
+    let dir = std::path::Path::new(&args[3]);
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("table2.json"))?)?;
+    let seed = table["seed"].as_u64().unwrap_or(0);
+    let mut failures: Vec<_> = std::fs::read_dir(dir.join("failures"))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("siam-"))
+        })
+        .collect();
+    failures.sort();
+    let params = ClfParams::default();
+    let edge = sim.world.cube_edge;
+    println!(
+        "trial                  cubes: V̂ (V_η) toward-nearest cm/s | nearest only | second only"
+    );
+    let mut sums = [[0.0f64; 2]; 3];
+    let mut n = 0.0;
+    for path in failures {
+        let scene = SceneSpec::from_file(path.join("scene.toml"))?;
+        let trace = std::fs::read_to_string(path.join("trace.jsonl"))?;
+        let last: serde_json::Value = serde_json::from_str(trace.lines().last().unwrap_or("{}"))?;
+        let theta: [f64; 6] = serde_json::from_value(last["theta"].clone())?;
+        let theta = JointAngles::from(theta);
+        let cubes = scene.cubes_with_edge(edge);
+        let tool = model.chain.tool_in_base(&theta).translation.vector;
+        let centres: Vec<[f64; 2]> = cubes.iter().map(|c| c.position_xy).collect();
+        let Some(place) = Placement::of(tool.into(), &centres) else {
+            continue;
+        };
+        if place.stop() != Stop::BetweenCubes {
+            continue;
+        }
+        let by_distance = {
+            let mut v: Vec<&Cube> = cubes.iter().collect();
+            let d = |c: &Cube| (tool.x - c.position_xy[0]).hypot(tool.y - c.position_xy[1]);
+            v.sort_by(|a, b| d(a).total_cmp(&d(b)));
+            v
+        };
+        let (a, b) = (*by_distance[0], *by_distance[1]);
+        let toward =
+            nalgebra::Vector3::new(a.position_xy[0] - tool.x, a.position_xy[1] - tool.y, 0.0)
+                .normalize();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        let index: u64 = name.rsplit('-').next().unwrap_or("0").parse().unwrap_or(0);
+        let lighting = scene.lighting.unwrap_or(clf::scene::Lighting::Day);
+        let look = Appearance::preset_seeded(lighting, seed ^ (index << 8));
+        let jac = model.chain.jacobian_base(&theta);
+        let mut line = format!("{name:22}");
+        for (k, set) in [cubes.clone(), vec![a], vec![b]].iter().enumerate() {
+            let obs = Observation {
+                t: 0.0,
+                theta: &theta,
+                cubes: set,
+                appearance: &look,
+                gripper_opening: 0.07,
+                frame: None,
+            };
+            let est = policy.estimate(Network::Local, &obs)?;
+            let truth = evaluate(&model.chain, &theta, &grasp_goals(set, true), &params)
+                .map_or(f64::NAN, |e| e.value_weighted);
+            let theta_dot = -nalgebra::Vector6::from(est.gradient);
+            let v = (jac * theta_dot).fixed_rows::<3>(3).into_owned();
+            let along = 100.0 * v.dot(&toward);
+            line += &format!(" | {:6.3} ({:5.3}) {:+6.2}", est.value, truth, along);
+            sums[k][0] += est.value;
+            sums[k][1] += along;
+        }
+        n += 1.0;
+        println!("{line}");
+    }
+    println!(
+        "mean over {n} between-cube stops: V̂ {:.3} / {:.3} / {:.3}; toward the nearest {:+.2} / {:+.2} / {:+.2} cm/s",
+        sums[0][0] / n,
+        sums[1][0] / n,
+        sums[2][0] / n,
+        sums[0][1] / n,
+        sums[1][1] / n,
+        sums[2][1] / n
+    );
+    Ok(())
+}
