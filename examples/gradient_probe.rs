@@ -45,7 +45,7 @@ fn main() -> anyhow::Result<()> {
         augment: None,
         center_crop: cfg.augment.enabled.then_some(cfg.augment.crop_fraction),
         delta_theta: delta,
-        value_is_weighted: true,
+        value_target: clf::train::ValueTarget::VEta,
         verify_checksums: false,
         permute_images: None,
     };

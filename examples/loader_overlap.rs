@@ -40,7 +40,7 @@ fn main() {
         augment: Some(cfg.augment.clone()),
         center_crop: None,
         delta_theta: 0.05,
-        value_is_weighted: true,
+        value_target: clf::train::ValueTarget::VEta,
         verify_checksums: epoch == 0,
         permute_images: None,
     };

@@ -4,7 +4,7 @@
 //! nearest cube, and with only the second one. For each it prints V̂ (against the true V_η of
 //! the same cubes, eq. 2 with the metric of eq. 4) and the tool velocity that the descent
 //! θ̇ = −∂V̂ (eq. 3, μ = 1) would give, resolved along the line from the tool to the nearest
-//! cube (cm/s, positive: toward it).
+//! cube (cm/s, positive: toward it), beside the same for the exact cLf's −∂V_η.
 //!
 //! `cargo run --release --example neighbour_probe -- GLOBAL LOCAL TABLE2_DIR`
 
@@ -41,8 +41,9 @@ fn main() -> anyhow::Result<()> {
     println!(
         "trial                  cubes: V̂ (V_η) toward-nearest cm/s | nearest only | second only"
     );
-    let mut sums = [[0.0f64; 2]; 3];
+    let mut sums = [[0.0f64; 3]; 3];
     let mut n = 0.0;
+    let mut escapes = 0;
     for path in failures {
         let scene = SceneSpec::from_file(path.join("scene.toml"))?;
         let trace = std::fs::read_to_string(path.join("trace.jsonl"))?;
@@ -84,26 +85,43 @@ fn main() -> anyhow::Result<()> {
                 frame: None,
             };
             let est = policy.estimate(Network::Local, &obs)?;
-            let truth = evaluate(&model.chain, &theta, &grasp_goals(set, true), &params)
-                .map_or(f64::NAN, |e| e.value_weighted);
-            let theta_dot = -nalgebra::Vector6::from(est.gradient);
-            let v = (jac * theta_dot).fixed_rows::<3>(3).into_owned();
-            let along = 100.0 * v.dot(&toward);
-            line += &format!(" | {:6.3} ({:5.3}) {:+6.2}", est.value, truth, along);
+            let exact = evaluate(&model.chain, &theta, &grasp_goals(set, true), &params);
+            let truth = exact.as_ref().map_or(f64::NAN, |e| e.value_weighted);
+            let toward_nearest = |grad: nalgebra::Vector6<f64>| {
+                100.0 * (jac * -grad).fixed_rows::<3>(3).dot(&toward)
+            };
+            let along = toward_nearest(nalgebra::Vector6::from(est.gradient));
+            let along_true = exact.map_or(f64::NAN, |e| toward_nearest(e.gradient));
+            line += &format!(
+                " | {:6.3} ({:5.3}) {:+6.1} ({:+6.1})",
+                est.value, truth, along, along_true
+            );
+            if k == 0 && along * along_true > 0.0 && along.abs() > ESCAPE_CM_S {
+                escapes += 1;
+            }
             sums[k][0] += est.value;
             sums[k][1] += along;
+            sums[k][2] += along_true;
         }
         n += 1.0;
         println!("{line}");
     }
+    for (k, what) in ["the scene's cubes", "the nearest alone", "the second alone"]
+        .iter()
+        .enumerate()
+    {
+        println!(
+            "mean over {n} between-cube stops, {what}: V̂ {:.3}; toward the nearest {:+.1} cm/s (exact cLf {:+.1})",
+            sums[k][0] / n,
+            sums[k][1] / n,
+            sums[k][2] / n
+        );
+    }
     println!(
-        "mean over {n} between-cube stops: V̂ {:.3} / {:.3} / {:.3}; toward the nearest {:+.2} / {:+.2} / {:+.2} cm/s",
-        sums[0][0] / n,
-        sums[1][0] / n,
-        sums[2][0] / n,
-        sums[0][1] / n,
-        sums[1][1] / n,
-        sums[2][1] / n
+        "with the scene's cubes, the descent moves the tool faster than {ESCAPE_CM_S} cm/s the way the exact cLf does at {escapes} of the {n} stops"
     );
     Ok(())
 }
+
+/// A tool speed along the line to the nearest cube that counts as leaving the stop (cm/s).
+const ESCAPE_CM_S: f64 = 3.0;

@@ -9,7 +9,7 @@ use crate::dataset::ViewKind;
 use crate::net::{joint_descriptors, ClfNet, ModelConfig};
 use crate::render::RgbImage;
 use crate::robot::{Chain, JointAngles, RobotModel};
-use crate::train::{load_weights, CheckpointMeta};
+use crate::train::{load_weights, CheckpointMeta, ValueTarget};
 use crate::{Error, Result};
 
 /// A network's estimate at one (image, θ).
@@ -32,6 +32,9 @@ pub struct Policy {
     /// The centre crop fraction matching the checkpoint's training crops (none: the image
     /// is used as it is).
     pub center_crop: Option<f64>,
+    /// What the network's outputs are; [`Policy::infer`] maps them to V̂ and ∂V̂ on V_η's
+    /// scale ([`ValueTarget::estimate_to_value_scale`]).
+    pub value_target: ValueTarget,
 }
 
 impl Policy {
@@ -55,6 +58,7 @@ impl Policy {
                 .enabled
                 .then_some(meta.train_config.augment.crop_fraction)
                 .filter(|&f| f < 1.0),
+            value_target: meta.train_config.loss.value_target,
         })
     }
 
@@ -70,6 +74,7 @@ impl Policy {
             input_size,
             view: None,
             center_crop: None,
+            value_target: ValueTarget::VEta,
         }
     }
 
@@ -112,9 +117,9 @@ impl Policy {
                 value: f64::NAN,
             });
         }
-        Ok(Estimate {
-            value: v[0],
-            gradient: [v[1], v[2], v[3], v[4], v[5], v[6]],
-        })
+        let (value, gradient) = self
+            .value_target
+            .estimate_to_value_scale(v[0], [v[1], v[2], v[3], v[4], v[5], v[6]]);
+        Ok(Estimate { value, gradient })
     }
 }

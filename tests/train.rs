@@ -8,6 +8,7 @@ use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
 use clf::net::{joint_descriptors, ClfNet};
 use clf::train::{
     augment, load_weights, train, AugmentConfig, EpochMetrics, TrainConfig, TrainOptions,
+    ValueTarget,
 };
 use tch::{nn, Device, Tensor};
 
@@ -453,4 +454,82 @@ fn weight_averaging_takes_the_mean_of_fine_tunes_of_one_checkpoint_and_refuses_o
         .unwrap_err()
         .to_string();
     assert!(e.contains("at least two"), "{e}");
+}
+
+/// The √V_η target (`loss.value_target = "sqrt_v_eta"`): its gradient label is the gradient of
+/// √V_η (central differences of the exact multi-goal cLf over θ), and mapping labels or
+/// outputs back to the value scale gives V_η and ∂V_η again, for one estimate and for a batch.
+#[test]
+fn the_sqrt_target_labels_the_gradient_of_sqrt_v_eta_and_maps_back() {
+    use clf::clf::{evaluate, grasp_goals, ClfParams, Cube};
+    use clf::robot::{JointAngles, RobotModel};
+    let chain = RobotModel::ur5().chain;
+    let cubes = [
+        Cube {
+            position_xy: [0.45, 0.05],
+            yaw: 0.3,
+            edge: 0.05,
+        },
+        Cube {
+            position_xy: [0.40, -0.15],
+            yaw: -0.7,
+            edge: 0.05,
+        },
+    ];
+    let goals = grasp_goals(&cubes, true);
+    let params = ClfParams::default();
+    let target = ValueTarget::SqrtVEta;
+    for theta in [
+        [0.1, -1.4, 1.6, -1.8, -1.57, 0.2],
+        [-0.3, -1.2, 1.3, -1.7, -1.5, 0.9],
+        [0.05, -0.9, 1.9, -2.4, -1.6, -0.4],
+    ] {
+        let e = evaluate(&chain, &JointAngles::from(theta), &goals, &params).unwrap();
+        let grad: [f32; 6] = e.gradient.map(|g| g as f32).into();
+        let (s, ds) = target.labels(e.value as f32, e.value_weighted as f32, grad);
+        assert!((f64::from(s) - e.value_weighted.sqrt()).abs() < 1e-6);
+        let h = 1e-5;
+        for i in 0..6 {
+            let at = |d: f64| {
+                let mut t = theta;
+                t[i] += d;
+                evaluate(&chain, &JointAngles::from(t), &goals, &params)
+                    .unwrap()
+                    .value_weighted
+                    .sqrt()
+            };
+            let fd = (at(h) - at(-h)) / (2.0 * h);
+            assert!(
+                (f64::from(ds[i]) - fd).abs() < 1e-3 * (1.0 + fd.abs()),
+                "θ {theta:?}, joint {i}: label {} vs finite difference {fd}",
+                ds[i]
+            );
+        }
+        // Back to V_η's scale: one estimate and a batch row.
+        let (v, g) = target.estimate_to_value_scale(f64::from(s), ds.map(f64::from));
+        assert!((v - e.value_weighted).abs() < 1e-6);
+        for (gi, ei) in g.iter().zip(e.gradient.iter()) {
+            assert!((gi - ei).abs() < 1e-4 * (1.0 + ei.abs()));
+        }
+        let row: Vec<f32> = std::iter::once(s).chain(ds).collect();
+        let back = target.to_value_scale(&Tensor::from_slice(&row).view([1, 7]));
+        let back: Vec<f32> = Vec::try_from(back.view([7])).unwrap();
+        assert!((f64::from(back[0]) - e.value_weighted).abs() < 1e-5);
+        for i in 0..6 {
+            assert!(
+                (f64::from(back[i + 1]) - e.gradient[i]).abs() < 1e-3 * (1.0 + e.gradient[i].abs())
+            );
+        }
+    }
+    // A negative ŝ is at the goal: V̂ = 0 and no push, never a climb.
+    assert_eq!(
+        target.estimate_to_value_scale(-0.2, [1.0; 6]),
+        (0.0, [0.0; 6])
+    );
+    // The other targets are the identity.
+    assert_eq!(
+        ValueTarget::VEta.labels(2.0, 1.0, [3.0; 6]),
+        (1.0, [3.0; 6])
+    );
+    assert_eq!(ValueTarget::V.labels(2.0, 1.0, [3.0; 6]), (2.0, [3.0; 6]));
 }

@@ -102,7 +102,7 @@ impl ServoPolicy for OraclePolicy {
         let goals = grasp_goals(obs.cubes, self.symmetric);
         let e = evaluate(&self.chain, obs.theta, &goals, &self.params).ok_or(Error::NoGoals)?;
         let value = match self.value {
-            ValueTarget::VEta => e.value_weighted,
+            ValueTarget::VEta | ValueTarget::SqrtVEta => e.value_weighted,
             ValueTarget::V => e.value,
         };
         Ok(Estimate {

@@ -40,6 +40,59 @@ pub struct LossConfig {
 pub enum ValueTarget {
     VEta,
     V,
+    /// s = √V_η and ∂s = ∂V_η / (2 s): the same cLf's minima, reparametrised so that the
+    /// gradient's size does not grow with the distance to a goal. Why: where a network cannot
+    /// tell which of two goals is the nearer (between two cubes), its MSE estimate of the
+    /// gradient is the average of the two goals' gradients weighted by how likely each is.
+    /// With V_η's gradients (∝ distance) the farther goal pulls harder and the average has a
+    /// *stable* zero between the goals, a rest point that grasps neither; with s's gradients
+    /// (of unit size) the average points to the likelier goal and its zero is unstable. The
+    /// network's outputs are mapped back before anything reads them
+    /// ([`ValueTarget::to_value_scale`]): V̂ = max(ŝ, 0)², ∂V̂ = 2 max(ŝ, 0) ∂ŝ, so the
+    /// controller (eq. 3), the thresholds and Table I all see V_η's scale.
+    SqrtVEta,
+}
+
+/// The least s = √V_η that the gradient label ∂V_η / (2 s) divides by.
+pub const SQRT_TARGET_FLOOR: f32 = 1e-3;
+
+impl ValueTarget {
+    /// The (value, gradient) labels this target regresses, from a sample's V, V_η and ∂V_η.
+    pub fn labels(self, v: f32, v_eta: f32, gradient: [f32; 6]) -> (f32, [f32; 6]) {
+        match self {
+            ValueTarget::VEta => (v_eta, gradient),
+            ValueTarget::V => (v, gradient),
+            ValueTarget::SqrtVEta => {
+                let s = v_eta.max(0.0).sqrt();
+                let k = 0.5 / s.max(SQRT_TARGET_FLOOR);
+                (s, gradient.map(|g| g * k))
+            }
+        }
+    }
+
+    /// Outputs or labels `[B, 7]` (value, then ∂) of this target on the value scale the
+    /// servo and Table I read: V_η (or V) and its gradient. The identity except for
+    /// [`ValueTarget::SqrtVEta`].
+    pub fn to_value_scale(self, x: &tch::Tensor) -> tch::Tensor {
+        match self {
+            ValueTarget::VEta | ValueTarget::V => x.shallow_clone(),
+            ValueTarget::SqrtVEta => {
+                let s = x.narrow(1, 0, 1).clamp_min(0.0);
+                tch::Tensor::cat(&[s.square(), x.narrow(1, 1, 6) * &s * 2.0], 1)
+            }
+        }
+    }
+
+    /// [`ValueTarget::to_value_scale`] for one estimate.
+    pub fn estimate_to_value_scale(self, value: f64, gradient: [f64; 6]) -> (f64, [f64; 6]) {
+        match self {
+            ValueTarget::VEta | ValueTarget::V => (value, gradient),
+            ValueTarget::SqrtVEta => {
+                let s = value.max(0.0);
+                (s * s, gradient.map(|g| 2.0 * s * g))
+            }
+        }
+    }
 }
 
 /// Optimisation settings (section IV-B).

@@ -9,6 +9,7 @@ use rand::seq::SliceRandom;
 use tch::Tensor;
 
 use super::augment::{augment, center_view, AugmentConfig};
+use super::config::ValueTarget;
 use crate::dataset::{stream_rng, Dataset, ViewKind};
 use crate::net::siamese_descriptors;
 use crate::robot::Chain;
@@ -119,8 +120,8 @@ pub struct LoaderSpec {
     /// evaluation sees images at the scale training did ([`super::augment::center_view`]).
     pub center_crop: Option<f64>,
     pub delta_theta: f64,
-    /// Train on V_η (consistent with the ∂V labels) instead of V.
-    pub value_is_weighted: bool,
+    /// Which (value, gradient) labels the batches carry ([`ValueTarget::labels`]).
+    pub value_target: ValueTarget,
     /// Check each shard's SHA-256 (the trainer does in its first epoch and evaluation only).
     pub verify_checksums: bool,
     /// The vision diagnostic of Table I: when set, every sample is paired with the image of
@@ -245,18 +246,16 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
                     _ => src.to_vec(),
                 },
             };
-            let value = if spec.value_is_weighted {
-                d.value_weighted[i]
-            } else {
-                d.value[i]
-            };
+            let (value, gradient) =
+                spec.value_target
+                    .labels(d.value[i], d.value_weighted[i], d.gradient(i));
             // The goal's cube (slots of absent cubes are skipped, as in the labels).
             let (cubes, goal) = (d.cubes(i), d.cube[i].max(0) as usize);
             let (cube, near) = match cubes.get(goal) {
                 Some(&c) => (c, neighbour_distance(&cubes, goal)),
                 None => ([0.0; 3], NO_NEIGHBOUR),
             };
-            pending.push((image, d.theta(i), value, d.gradient(i), cube, near));
+            pending.push((image, d.theta(i), value, gradient, cube, near));
             if pending.len() == spec.batch_size && !flush(&mut pending, &mut emit) {
                 return None;
             }

@@ -254,7 +254,7 @@ pub fn evaluate(
         augment: None,
         center_crop: cfg.augment.enabled.then_some(cfg.augment.crop_fraction),
         delta_theta: w.delta_theta,
-        value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
+        value_target: cfg.loss.value_target,
         verify_checksums: false,
         permute_images: pass.permute_images,
     };
@@ -271,9 +271,15 @@ pub fn evaluate(
             m.loss += parts.total.double_value(&[]) * n as f64;
             m.data_loss += parts.data.double_value(&[]) * n as f64;
             m.consistency_loss += parts.consistency.double_value(&[]) * n as f64;
-            all.add(&parts.outputs, &v, &dv, &v.ones_like());
+            // Errors on the value scale the servo reads (V_η), whatever the target.
+            let target = cfg.loss.value_target;
+            let outputs = target.to_value_scale(&parts.outputs);
+            let labels =
+                target.to_value_scale(&Tensor::cat(&[v.unsqueeze(1), dv.shallow_clone()], 1));
+            let (v, dv) = (labels.select(1, 0), labels.narrow(1, 1, 6));
+            all.add(&outputs, &v, &dv, &v.ones_like());
             if let Some(below) = pass.near_goal {
-                near.add(&parts.outputs, &v, &dv, &v.lt(below).to_kind(Kind::Float));
+                near.add(&outputs, &v, &dv, &v.lt(below).to_kind(Kind::Float));
             }
             if let Some(within) = pass.neighbour_within {
                 let mask = b
@@ -281,7 +287,7 @@ pub fn evaluate(
                     .lt(within)
                     .to_kind(Kind::Float)
                     .to_device(device);
-                pair.add(&parts.outputs, &v, &dv, &mask);
+                pair.add(&outputs, &v, &dv, &mask);
             }
             m.samples += n;
         }
@@ -629,7 +635,7 @@ impl EpochRun<'_> {
             augment: Some(cfg.augment.clone()),
             center_crop: None,
             delta_theta: self.weights.delta_theta,
-            value_is_weighted: cfg.loss.value_target == ValueTarget::VEta,
+            value_target: cfg.loss.value_target,
             // The first epoch of a run checks every shard; later passes trust it.
             verify_checksums: epoch == self.first_epoch,
             permute_images: None,
@@ -754,11 +760,10 @@ pub fn label_stats(ds: &Dataset, cfg: &TrainConfig) -> Result<([f32; 7], [f32; 7
             if is_eval_scene(d.scene_index[i], cfg.train.eval_fraction, cfg.train.seed) {
                 continue;
             }
-            let v = match cfg.loss.value_target {
-                ValueTarget::VEta => d.value_weighted[i],
-                ValueTarget::V => d.value[i],
-            };
-            let g = d.gradient(i);
+            let (v, g) =
+                cfg.loss
+                    .value_target
+                    .labels(d.value[i], d.value_weighted[i], d.gradient(i));
             for (j, x) in std::iter::once(v).chain(g).enumerate() {
                 sum[j] += f64::from(x);
                 sq[j] += f64::from(x) * f64::from(x);
