@@ -88,12 +88,12 @@ impl Placement {
             (self.along, self.off_axis),
             (Some(u), Some(o)) if (BETWEEN_ALONG..=1.0 - BETWEEN_ALONG).contains(&u) && o <= BETWEEN_OFF_AXIS
         );
-        if between && self.nearest_cm < NEAR_CM {
-            Stop::BetweenCubes
-        } else if self.nearest_cm < NEAR_CM {
-            Stop::BesideCube
-        } else {
+        if self.nearest_cm >= NEAR_CM {
             Stop::Away
+        } else if between {
+            Stop::BetweenCubes
+        } else {
+            Stop::BesideCube
         }
     }
 }
