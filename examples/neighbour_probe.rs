@@ -8,8 +8,8 @@
 //!
 //! `cargo run --release --example neighbour_probe -- GLOBAL LOCAL TABLE2_DIR`
 
-use clf::clf::{evaluate, grasp_goals, ClfParams, Cube};
-use clf::eval::{Placement, Stop};
+use clf::clf::{evaluate, grasp_goals, ClfParams};
+use clf::eval::{by_distance, Placement, Stop};
 use clf::render::{Appearance, SimConfig};
 use clf::robot::{JointAngles, RobotModel};
 use clf::scene::SceneSpec;
@@ -59,13 +59,8 @@ fn main() -> anyhow::Result<()> {
         if place.stop() != Stop::BetweenCubes {
             continue;
         }
-        let by_distance = {
-            let mut v: Vec<&Cube> = cubes.iter().collect();
-            let d = |c: &Cube| (tool.x - c.position_xy[0]).hypot(tool.y - c.position_xy[1]);
-            v.sort_by(|a, b| d(a).total_cmp(&d(b)));
-            v
-        };
-        let (a, b) = (*by_distance[0], *by_distance[1]);
+        let order = by_distance(tool.into(), &centres);
+        let (a, b) = (cubes[order[0]], cubes[order[1]]);
         let toward =
             nalgebra::Vector3::new(a.position_xy[0] - tool.x, a.position_xy[1] - tool.y, 0.0)
                 .normalize();

@@ -140,6 +140,15 @@ fn resume_gives_the_same_next_epoch_as_an_uninterrupted_run() {
         .contains("--resume"));
     let mut o = opts(&data, &part, 3);
     o.resume = true;
+    // A resume under another loss (value target, weights) is refused by name.
+    let mut other = cfg.clone();
+    other.loss.value_target = ValueTarget::SqrtVEta;
+    let e = train(&other, &o).unwrap_err().to_string();
+    assert!(e.contains("value_target"), "{e}");
+    let mut other = cfg.clone();
+    other.loss.gamma_global += 0.25;
+    let e = train(&other, &o).unwrap_err().to_string();
+    assert!(e.contains("weights"), "{e}");
     let resumed = train(&cfg, &o).unwrap();
     let (a, b): (&EpochMetrics, &EpochMetrics) = (&whole.history[2], &resumed.history[2]);
     assert_eq!(resumed.history.len(), 3);

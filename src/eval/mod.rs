@@ -7,7 +7,7 @@ mod table1;
 mod table2;
 mod thresholds;
 
-pub use placement::{Placement, Stop};
+pub use placement::{by_distance, Placement, Stop};
 pub use stats::{binomial_sd, mean_sd, welch_t_test, TTest};
 pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
 pub use table2::{

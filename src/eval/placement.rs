@@ -49,20 +49,24 @@ pub const BETWEEN_OFF_AXIS: f64 = 0.3;
 /// the local crop at the table is ≈ 9 cm.
 pub const NEAR_CM: f64 = 10.0;
 
+/// The indices of `cubes` (centres, m) ordered by their distance from `tool` (m, base frame;
+/// z ignored) in the table plane, nearest first.
+pub fn by_distance(tool: [f64; 3], cubes: &[[f64; 2]]) -> Vec<usize> {
+    let d = |c: &[f64; 2]| (tool[0] - c[0]).hypot(tool[1] - c[1]);
+    let mut order: Vec<usize> = (0..cubes.len()).collect();
+    order.sort_by(|&i, &j| d(&cubes[i]).total_cmp(&d(&cubes[j])));
+    order
+}
+
 impl Placement {
     /// The placement of `tool` (m, base frame; z ignored) among `cubes` (centres, m).
     /// `None` without cubes.
     pub fn of(tool: [f64; 3], cubes: &[[f64; 2]]) -> Option<Placement> {
         let p = nalgebra::Vector2::new(tool[0], tool[1]);
-        let mut by_distance: Vec<(f64, nalgebra::Vector2<f64>)> = cubes
-            .iter()
-            .map(|c| {
-                let c = nalgebra::Vector2::new(c[0], c[1]);
-                ((p - c).norm(), c)
-            })
-            .collect();
-        by_distance.sort_by(|x, y| x.0.total_cmp(&y.0));
-        let &(d_a, a) = by_distance.first()?;
+        let centre = |i: usize| nalgebra::Vector2::new(cubes[i][0], cubes[i][1]);
+        let order = by_distance(tool, cubes);
+        let a = centre(*order.first()?);
+        let d_a = (p - a).norm();
         let mut out = Placement {
             nearest_cm: 100.0 * d_a,
             second_cm: None,
@@ -70,7 +74,9 @@ impl Placement {
             along: None,
             off_axis: None,
         };
-        if let Some(&(d_b, b)) = by_distance.get(1) {
+        if let Some(&j) = order.get(1) {
+            let b = centre(j);
+            let d_b = (p - b).norm();
             let ab = b - a;
             let sep = ab.norm();
             let rel = p - a;
@@ -142,5 +148,16 @@ mod tests {
         assert!((p.off_axis.unwrap() - 0.05 / 0.12).abs() < 1e-9);
         assert_eq!(p.stop(), Stop::BesideCube);
         assert!(Placement::of([0.0; 3], &[]).is_none());
+    }
+
+    #[test]
+    fn cubes_in_any_order_give_the_same_placement() {
+        let tool = [0.40, 0.02, 0.05];
+        let cubes = [[0.70, 0.0], [0.35, 0.0], [0.47, 0.05]];
+        // Distances 30.0, 5.4, 7.6 cm: b (index 1) nearest, then c, then a.
+        assert_eq!(by_distance(tool, &cubes), vec![1, 2, 0]);
+        let sorted = [cubes[1], cubes[2], cubes[0]];
+        assert_eq!(Placement::of(tool, &cubes), Placement::of(tool, &sorted));
+        assert!(by_distance(tool, &[]).is_empty());
     }
 }

@@ -506,16 +506,24 @@ fn start_or_resume(
         return Ok((fresh, Vec::new()));
     }
     let meta = CheckpointMeta::for_weights(&files.last)?;
-    if meta.siamese != opts.siamese
-        || meta.model != cfg.model
-        || meta.dataset_config_hash != ds.manifest.config_hash
-    {
+    let differs = if meta.siamese != opts.siamese {
+        Some("--siamese")
+    } else if meta.model != cfg.model {
+        Some("model")
+    } else if meta.dataset_config_hash != ds.manifest.config_hash {
+        Some("dataset")
+    } else if meta.value_target != cfg.loss.value_target {
+        Some("value_target")
+    } else if meta.weights != loss_weights(cfg, ds.manifest.view, opts.siamese) {
+        Some("weights")
+    } else {
+        None
+    };
+    if let Some(field) = differs {
         return Err(Error::InvalidFile {
             path: meta_path(&files.last),
-            field: "checkpoint".into(),
-            message:
-                "was trained with another config, dataset or --siamese setting; use another --out"
-                    .into(),
+            field: field.into(),
+            message: "was trained with another setting than this run's; use another --out".into(),
         });
     }
     load_weights(vs, &files.last)?;
