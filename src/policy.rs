@@ -33,7 +33,7 @@ pub struct Policy {
     /// is used as it is).
     pub center_crop: Option<f64>,
     /// What the network's outputs are; [`Policy::infer`] maps them to V̂ and ∂V̂ on V_η's
-    /// scale ([`ValueTarget::estimate_to_value_scale`]).
+    /// scale ([`ValueTarget::to_value_scale`]).
     pub value_target: ValueTarget,
 }
 
@@ -103,9 +103,9 @@ impl Policy {
             let x = ClfNet::prepare_images(&img, self.device);
             let t: [f32; 6] = theta.map(|v| v as f32).into();
             let g = joint_descriptors(&self.chain, &[t]).to_device(self.device);
-            self.net
-                .forward(&x, &g, false)
-                .to_kind(Kind::Double)
+            let raw = self.net.forward(&x, &g, false).to_kind(Kind::Double);
+            self.value_target
+                .to_value_scale(&raw)
                 .to_device(Device::Cpu)
         });
         let v: Vec<f64> =
@@ -117,9 +117,9 @@ impl Policy {
                 value: f64::NAN,
             });
         }
-        let (value, gradient) = self
-            .value_target
-            .estimate_to_value_scale(v[0], [v[1], v[2], v[3], v[4], v[5], v[6]]);
-        Ok(Estimate { value, gradient })
+        Ok(Estimate {
+            value: v[0],
+            gradient: [v[1], v[2], v[3], v[4], v[5], v[6]],
+        })
     }
 }

@@ -514,8 +514,11 @@ fn the_sqrt_target_labels_the_gradient_of_sqrt_v_eta_and_maps_back() {
                 ds[i]
             );
         }
-        // Back to V_η's scale: one estimate and a batch row.
-        let (v, g) = target.estimate_to_value_scale(f64::from(s), ds.map(f64::from));
+        // Back to V_η's scale: one estimate in f64 (as `Policy::infer` maps it) and a batch row.
+        let one: Vec<f64> = std::iter::once(s).chain(ds).map(f64::from).collect();
+        let one = target.to_value_scale(&Tensor::from_slice(&one).view([1, 7]));
+        let one: Vec<f64> = Vec::try_from(one.view([7])).unwrap();
+        let (v, g) = (one[0], &one[1..]);
         assert!((v - e.value_weighted).abs() < 1e-6);
         for (gi, ei) in g.iter().zip(e.gradient.iter()) {
             assert!((gi - ei).abs() < 1e-4 * (1.0 + ei.abs()));
@@ -531,10 +534,9 @@ fn the_sqrt_target_labels_the_gradient_of_sqrt_v_eta_and_maps_back() {
         }
     }
     // A negative ŝ is at the goal: V̂ = 0 and no push, never a climb.
-    assert_eq!(
-        target.estimate_to_value_scale(-0.2, [1.0; 6]),
-        (0.0, [0.0; 6])
-    );
+    let below = target
+        .to_value_scale(&Tensor::from_slice(&[-0.2f64, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]).view([1, 7]));
+    assert_eq!(Vec::<f64>::try_from(below.view([7])).unwrap(), vec![0.0; 7]);
     // The other targets are the identity.
     assert_eq!(
         ValueTarget::VEta.labels(2.0, 1.0, [3.0; 6]),

@@ -82,17 +82,6 @@ impl ValueTarget {
             }
         }
     }
-
-    /// [`ValueTarget::to_value_scale`] for one estimate.
-    pub fn estimate_to_value_scale(self, value: f64, gradient: [f64; 6]) -> (f64, [f64; 6]) {
-        match self {
-            ValueTarget::VEta | ValueTarget::V => (value, gradient),
-            ValueTarget::SqrtVEta => {
-                let s = value.max(0.0);
-                (s * s, gradient.map(|g| 2.0 * s * g))
-            }
-        }
-    }
 }
 
 /// Optimisation settings (section IV-B).
