@@ -4,7 +4,12 @@ the yaw alone; NORM is "plain", "l2" (features L2-normalised before the head, as
 or "bnl2" (batch norm, then L2). Prints the held-out MSE every 100 steps (a constant
 predictor scores 0.5).
 
-Usage: python probe_cube_yaw.py DATASET_DIR SHARDS EPOCHS NORM   (numpy, torch, safetensors)"""
+DOWN (default 2) is the downsampling factor of the views (1: the dataset's own resolution);
+SINGLE = 1 keeps only the scenes with one cube (in a global view the network must otherwise
+also find which cube is the goal).
+
+Usage: python probe_cube_yaw.py DATASET_DIR SHARDS EPOCHS NORM [DOWN [SINGLE]]
+       (numpy, torch, safetensors)"""
 import glob, sys, time
 import numpy as np, torch, torch.nn as nn
 from safetensors.numpy import load_file
@@ -12,12 +17,16 @@ from safetensors.numpy import load_file
 torch.set_num_threads(1); torch.manual_seed(0)
 files = sorted(glob.glob(sys.argv[1] + "/shard-*.safetensors"))[:int(sys.argv[2])]
 epochs, norm = int(sys.argv[3]), sys.argv[4]
+down = int(sys.argv[5]) if len(sys.argv) > 5 else 2
+single = len(sys.argv) > 6 and sys.argv[6] == "1"
 I, Y, sc = [], [], []
 for f in files:
     d = load_file(f)
+    keep = d["cubes"][:, :, 3].sum(1) == 1 if single else np.ones(len(d["cube"]), bool)
+    d = {k: v[keep] for k, v in d.items()}
     n, s = d["images"].shape[:2]
     c = d["cubes"][np.arange(n), d["cube"]]
-    I.append(d["images"].astype(np.float32).reshape(n, s // 2, 2, s // 2, 2, 3).mean((2, 4)).astype(np.uint8))
+    I.append(d["images"].astype(np.float32).reshape(n, s // down, down, s // down, down, 3).mean((2, 4)).astype(np.uint8))
     Y.append(np.stack([np.cos(4 * c[:, 2]), np.sin(4 * c[:, 2])], 1)); sc.append(d["scene_index"])
 I, Y, sc = map(np.concatenate, (I, Y, sc))
 ev = (sc * 2654435761 % 10) == 0

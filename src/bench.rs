@@ -180,9 +180,11 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
 }
 
 /// Network benchmarks: one Siamese training step (forward, ℓ_D + γ ℓ_C, backward, Adam) of
-/// the quarter-width ResNet18 at N = 128, batch 32, on synthetic inputs; and one batch-1
-/// forward pass of the same network (`infer_global`).
+/// the quarter-width ResNet18 at N = 128, batch 32, on synthetic inputs, with the trunk in
+/// fp32 (`train_step`) and in mixed bf16 (`train_step_bf16`, `train.precision = "bf16"`);
+/// and one batch-1 forward pass of the same network (`infer_global`).
 pub fn run_network(round: Duration) -> Vec<BenchResult> {
+    use crate::net::TrunkPrecision;
     use crate::net::{clf_loss, siamese_descriptors, ClfNet, LossWeights, ModelConfig};
     use crate::policy::Policy;
     use tch::{nn, Device, Kind, Tensor};
@@ -194,7 +196,7 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
     let device = Device::Cpu;
     tch::manual_seed(0);
     let vs = nn::VarStore::new(device);
-    let net = ClfNet::new(&vs.root(), &model);
+    let mut net = ClfNet::new(&vs.root(), &model);
     let mut adam = crate::train::Adam::new(&vs, 1e-3);
     let chain = RobotModel::ur5().chain;
     let b = 32;
@@ -206,17 +208,22 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
     let v = Tensor::rand([b], (Kind::Float, device));
     let dv = Tensor::randn([b, 6], (Kind::Float, device));
     let w = LossWeights::new(1.0, 6.0, 0.5, 0.05);
-    let mut step = || {
-        let x = ClfNet::prepare_images(&images, device);
-        let parts = clf_loss(&net, &x, &g7, &v, &dv, &w, true);
-        adam.zero_grad();
-        parts.total.backward();
-        adam.step();
+    let mut time_step = |net: &ClfNet| {
+        let mut step = || {
+            let x = ClfNet::prepare_images(&images, device);
+            let parts = clf_loss(net, &x, &g7, &v, &dv, &w, true);
+            adam.zero_grad();
+            parts.total.backward();
+            adam.step();
+        };
+        for _ in 0..2 {
+            step(); // warm-up
+        }
+        time_ns(round, |_| step())
     };
-    for _ in 0..2 {
-        step(); // warm-up
-    }
-    let train_ns = time_ns(round, |_| step());
+    let train_ns = time_step(&net);
+    net.set_trunk_precision(TrunkPrecision::Bf16);
+    let train_bf16_ns = time_step(&net);
     let policy = Policy::untrained(&model, 128, device);
     let image = crate::render::RgbImage::new(128, 128);
     let theta = JointAngles::from(crate::HOME_THETA);
@@ -230,6 +237,10 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
         BenchResult {
             name: "train_step".into(),
             ns_per_call: train_ns,
+        },
+        BenchResult {
+            name: "train_step_bf16".into(),
+            ns_per_call: train_bf16_ns,
         },
         BenchResult {
             name: "infer_global".into(),

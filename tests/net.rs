@@ -5,6 +5,7 @@ mod common;
 
 use clf::net::{
     clf_loss, joint_descriptors, siamese_descriptors, ClfNet, LossWeights, ModelConfig,
+    TrunkPrecision,
 };
 use tch::{nn, Device, Kind, Tensor};
 
@@ -254,4 +255,88 @@ fn near_goal_emphasis_weighs_each_samples_data_error_as_documented() {
     );
     // ℓ_C is not weighted.
     assert_eq!(got(&p0.consistency), got(&p1.consistency));
+}
+
+#[test]
+fn bf16_trunk_runs_in_bf16_in_training_and_trains_the_fp32_weights() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let mut net = ClfNet::new_seeded(&vs.root(), &small(), 7);
+    let chain = common::ur5().chain;
+    let (_, thetas, v, dv) = batch(16);
+    let images = clf::net::with_torch_seed(8, || {
+        Tensor::randn([16, 3, 64, 64], (Kind::Float, Device::Cpu))
+    });
+    let g7 = siamese_descriptors(&chain, &thetas, 0.05);
+    let w = LossWeights::new(1.0, 6.0, 0.5, 0.05);
+    let conv1 = || vs.variables()["conv1.weight"].shallow_clone();
+    // Features and the gradient of conv1's weight for one training-mode pass.
+    let pass = |net: &ClfNet| {
+        for mut t in vs.trainable_variables() {
+            t.zero_grad();
+        }
+        let f = net.features(&images, true);
+        clf_loss(net, &images, &g7, &v, &dv, &w, true)
+            .total
+            .backward();
+        let all: Vec<Tensor> = vs
+            .trainable_variables()
+            .iter()
+            .map(|t| t.grad().flatten(0, -1))
+            .collect();
+        (
+            f,
+            conv1().grad().flatten(0, -1).copy(),
+            Tensor::cat(&all, 0),
+        )
+    };
+    let (f32_features, f32_grad, f32_all) = pass(&net);
+    net.set_trunk_precision(TrunkPrecision::Bf16);
+    let (bf_features, bf_grad, bf_all) = pass(&net);
+    assert_eq!(bf_features.kind(), Kind::Float);
+    assert_eq!(conv1().kind(), Kind::Float, "the weights stay fp32");
+    assert_eq!(bf_grad.kind(), Kind::Float);
+    // Close to the fp32 pass but not equal: bf16 ran. (bf16 keeps 8 bits of mantissa: the
+    // features move by 2.8 % here; PyTorch's CPU autocast moves this trunk's by 1.5–5.7 %.)
+    let rel =
+        |a: &Tensor, b: &Tensor| ((a - b).norm().double_value(&[]), b.norm().double_value(&[]));
+    let (d, n) = rel(&bf_features, &f32_features);
+    assert!(
+        d > 1e-5 * n,
+        "bf16 features equal the fp32 ones: no bf16 pass"
+    );
+    assert!(d < 0.06 * n, "features differ by {d} of {n}");
+    // The gradients agree in direction (cosine 0.93 for all of them here, 0.89 for conv1's,
+    // 17 bf16 layers down at random initial weights; PyTorch's autocast gives 0.91–0.93 for
+    // this trunk's conv1). A cast that dropped the gradient would leave conv1's at zero.
+
+    let cos = |a: &Tensor, b: &Tensor| {
+        (a * b).sum(Kind::Float).double_value(&[])
+            / (a.norm().double_value(&[]) * b.norm().double_value(&[]))
+    };
+    let (c_all, c_conv1) = (cos(&bf_all, &f32_all), cos(&bf_grad, &f32_grad));
+    assert!(c_all > 0.85, "gradient cosine {c_all}");
+    assert!(c_conv1 > 0.8, "conv1 gradient cosine {c_conv1}");
+    // Evaluation passes stay fp32, bit for bit.
+    let bf_eval = net.features(&images, false);
+    net.set_trunk_precision(TrunkPrecision::Fp32);
+    let f32_eval = net.features(&images, false);
+    net.set_trunk_precision(TrunkPrecision::Bf16);
+    assert_eq!((&bf_eval - &f32_eval).abs().max().double_value(&[]), 0.0);
+    // And Adam on the bf16 passes lowers the loss of a fixed batch.
+    let mut adam = clf::train::Adam::new(&vs, 1e-3);
+    let loss = |net: &ClfNet| {
+        clf_loss(net, &images, &g7, &v, &dv, &w, false)
+            .total
+            .double_value(&[])
+    };
+    let before = loss(&net);
+    for _ in 0..20 {
+        adam.zero_grad();
+        clf_loss(&net, &images, &g7, &v, &dv, &w, true)
+            .total
+            .backward();
+        adam.step();
+    }
+    let after = loss(&net);
+    assert!(after < 0.8 * before, "loss {before} -> {after}");
 }

@@ -544,3 +544,28 @@ fn the_sqrt_target_labels_the_gradient_of_sqrt_v_eta_and_maps_back() {
     );
     assert_eq!(ValueTarget::V.labels(2.0, 1.0, [3.0; 6]), (2.0, [3.0; 6]));
 }
+
+#[test]
+fn train_precision_is_fp32_by_default_unwritten_and_bf16_on_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(TINY_TRAIN).unwrap();
+    let path = dir.path().join("precision.toml");
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    assert_eq!(cfg.train.precision, clf::net::TrunkPrecision::Fp32);
+    // An fp32 config serialises as before the field existed (checkpoint JSON, config hashes).
+    let json = serde_json::to_string(&cfg).unwrap();
+    assert!(!json.contains("precision"), "{json}");
+    let over = ["train.precision=\"bf16\"".to_string()];
+    let bf = TrainConfig::from_file_with(TINY_TRAIN, &over).unwrap();
+    assert_eq!(bf.train.precision, clf::net::TrunkPrecision::Bf16);
+    assert!(serde_json::to_string(&bf)
+        .unwrap()
+        .contains("\"precision\":\"bf16\""));
+    std::fs::write(
+        &path,
+        text.replacen("[train]", "[train]\nprecision = \"fp16\"", 1),
+    )
+    .unwrap();
+    let e = TrainConfig::from_file(&path).unwrap_err().to_string();
+    assert!(e.contains("precision") && e.contains("fp16"), "{e}");
+}

@@ -20,8 +20,9 @@ const SIZE: usize = 32;
 
 /// A synthetic dataset: each image one colour (red t, green 1 − t), θ uniform, and the value
 /// label `label(t, θ)` (its gradient label: the value in the first component). 8 scenes of 4
-/// samples per shard; the goal's cube (slot 0) has a second cube 10 cm away in the odd scenes,
-/// 30 cm away in every fourth, and none in the others.
+/// samples per shard; the goal's cube (slot 0) is turned by 0.35 t rad (so its 4-fold yaw is
+/// in the image) and has a second cube 10 cm away in the odd scenes, 30 cm away in every
+/// fourth, and none in the others.
 fn synthetic(dir: &Path, label: fn(f32, &[f32; 6]) -> f32) -> PathBuf {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let (shards, per_shard) = (16, 32);
@@ -44,9 +45,9 @@ fn synthetic(dir: &Path, label: fn(f32, &[f32; 6]) -> f32) -> PathBuf {
                 cube: 0,
                 target_cube: 0,
                 cubes: match (n / 4) % 4 {
-                    1 | 3 => vec![[0.4, 0.0, 0.0, 1.0], [0.46, 0.08, 0.3, 1.0]],
-                    2 => vec![[0.4, 0.0, 0.0, 1.0], [0.4, 0.3, 0.0, 1.0]],
-                    _ => vec![[0.4, 0.0, 0.0, 1.0], [0.0; 4]],
+                    1 | 3 => vec![[0.4, 0.0, 0.35 * t, 1.0], [0.46, 0.08, 0.3, 1.0]],
+                    2 => vec![[0.4, 0.0, 0.35 * t, 1.0], [0.4, 0.3, 0.0, 1.0]],
+                    _ => vec![[0.4, 0.0, 0.35 * t, 1.0], [0.0; 4]],
                 },
                 tool_pixel: [16.0, 16.0],
                 sample_index: n,
@@ -74,8 +75,14 @@ fn synthetic(dir: &Path, label: fn(f32, &[f32; 6]) -> f32) -> PathBuf {
 /// The tiny recipe with standardised outputs and no augmentation (a colour jitter would
 /// blur the label), trained on `data`; returns the best checkpoint.
 fn trained(data: &Path, out: &Path) -> PathBuf {
+    trained_with(data, out, false)
+}
+
+fn trained_with(data: &Path, out: &Path, aux_head: bool) -> PathBuf {
     let mut cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
     cfg.model.standardised_outputs = true;
+    cfg.model.aux_head = aux_head;
+    cfg.loss.aux_weight = if aux_head { 5.0 } else { 0.0 };
     cfg.augment.enabled = false;
     cfg.train.epochs = 12;
     cfg.train.schedule = Schedule::Cosine;
@@ -125,6 +132,44 @@ fn permuting_the_images_exposes_a_network_that_uses_them() {
     assert!(held_out_odd > 0);
     assert_eq!(pair.samples, held_out_odd);
     assert!(pair.rmse_v < 0.3, "{pair:?}");
+}
+
+#[test]
+fn the_auxiliary_diagnostic_says_whether_the_trunk_sees_the_cubes_yaw() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = synthetic(dir.path(), |_, th| 1.0 + th[0].sin());
+    let plain = trained(&data, &dir.path().join("plain"));
+    let rows = table1(&data, &[plain], &Table1Options::default()).unwrap();
+    assert!(
+        rows[0].metrics.aux.is_none(),
+        "no auxiliary head, no diagnostic"
+    );
+    assert!(clf::eval::table1_markdown(&rows).contains("| – |"));
+    let best = trained_with(&data, &dir.path().join("aux"), true);
+    let rows = table1(&data, &[best], &Table1Options::default()).unwrap();
+    let (own, foreign) = (
+        rows[0].metrics.aux.clone().unwrap(),
+        rows[0].permuted.aux.clone().unwrap(),
+    );
+    // The sd is the targets' own, independently: cos 4ψ and sin 4ψ of ψ = 0.35 t on the
+    // held-out samples vary; the head reads the yaw off the colour, and a foreign image
+    // leaves it guessing.
+    assert!(own.sd[2] > 0.1 && own.sd[3] > 0.1, "{own:?}");
+    assert_eq!(own.sd, foreign.sd);
+    for k in [2, 3] {
+        assert!((own.ratio[k] - own.rmse[k] / own.sd[k]).abs() < 1e-12);
+        assert!(own.ratio[k] < 0.5, "yaw target {k}: {own:?}");
+        assert!(
+            foreign.ratio[k] > 0.9,
+            "yaw target {k} with permuted images: {foreign:?}"
+        );
+    }
+    let md = clf::eval::table1_markdown(&rows);
+    assert!(
+        md.contains("trunk sees")
+            && md.contains(&format!("{:.2}", 0.5 * (own.ratio[2] + own.ratio[3]))),
+        "{md}"
+    );
 }
 
 #[test]

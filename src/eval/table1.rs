@@ -116,16 +116,16 @@ pub fn table1(data: &Path, models: &[PathBuf], opts: &Table1Options) -> Result<V
 
 /// Table I laid out like the paper's, the diagnostics beside it, and the paper's numbers.
 pub fn table1_markdown(rows: &[Table1Row]) -> String {
-    let mut s = String::from("| Network focus | Regress method | RMSE V̂ | RMSE ∂V̂ | MRE V̂ | MRE ∂V̂ | permuted images: RMSE V̂ (× own) | RMSE ∂V̂ | near goal: RMSE V̂ | RMSE ∂V̂ | samples | neighbour: RMSE V̂ | RMSE ∂V̂ | samples | eval samples | model |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    let mut s = String::from("| Network focus | Regress method | RMSE V̂ | RMSE ∂V̂ | MRE V̂ | MRE ∂V̂ | permuted images: RMSE V̂ (× own) | RMSE ∂V̂ | near goal: RMSE V̂ | RMSE ∂V̂ | samples | neighbour: RMSE V̂ | RMSE ∂V̂ | samples | trunk sees (RMSE / sd): cube offset, cube yaw | eval samples | model |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for r in rows {
         let (m, p) = (&r.metrics, &r.permuted);
         let near = m.near_goal.clone().unwrap_or_default();
         let pair = m.neighbour.clone().unwrap_or_default();
         s += &format!(
-            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} (×{:.2}) | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} | {} | {} |\n",
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} (×{:.2}) | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
             r.focus, r.method, m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv, p.rmse_v, r.permuted_ratio_v,
             p.rmse_dv, near.rmse_v, near.rmse_dv, near.samples, pair.rmse_v, pair.rmse_dv,
-            pair.samples, m.samples, r.model
+            pair.samples, aux_cell(m), m.samples, r.model
         );
     }
     if let Some(near) = rows.first().and_then(|r| r.metrics.near_goal.as_ref()) {
@@ -138,6 +138,21 @@ pub fn table1_markdown(rows: &[Table1Row]) -> String {
             ))
         );
     }
+    if rows.iter().any(|r| r.metrics.aux.is_some()) {
+        s += "\nTrunk sees: the auxiliary head (image features alone, training only) regressing the goal cube's offset from the tool (dx, dy) and its 4-fold yaw (cos 4ψ, sin 4ψ) on the held-out split, RMSE over the targets' standard deviation, each pair averaged: ≈ 1 where the features carry nothing of it, ≪ 1 where the trunk sees it (– without an auxiliary head).\n";
+    }
     s += "\nPaper (Table I): global Siam. 0.27 / 0.99 / 0.14 / 2.14, Dir. 0.32 / 1.07 / 0.12 / 1.60; local Siam. 0.05 / 0.28 / 0.14 / 0.55, Dir. 0.04 / 0.28 / 0.10 / 0.55.\n";
     s
+}
+
+/// "offset, yaw" of [`crate::train::AuxMetrics::ratio`], each pair averaged; – without an
+/// auxiliary head.
+fn aux_cell(m: &EvalMetrics) -> String {
+    m.aux.as_ref().map_or("–".into(), |a| {
+        format!(
+            "{:.2}, {:.2}",
+            0.5 * (a.ratio[0] + a.ratio[1]),
+            0.5 * (a.ratio[2] + a.ratio[3])
+        )
+    })
 }

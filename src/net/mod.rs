@@ -6,7 +6,7 @@ mod model;
 mod resnet;
 
 pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights};
-pub use model::{joint_descriptors, siamese_descriptors, ClfNet, ModelConfig};
+pub use model::{joint_descriptors, siamese_descriptors, ClfNet, ModelConfig, TrunkPrecision};
 pub use resnet::{resnet18_trunk, stage_channels};
 
 /// Runs `f` with libtorch's global random generator seeded with `seed`, holding a process-wide

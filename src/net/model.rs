@@ -76,6 +76,27 @@ impl Default for ModelConfig {
     }
 }
 
+/// The precision of the trunk's training-mode passes (`train.precision`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrunkPrecision {
+    /// Everything in fp32 (the paper, and checkpoints without the field).
+    #[default]
+    Fp32,
+    /// Mixed precision for the trunk: its convolutions and batch norms run in bfloat16 on
+    /// fp32 weights (cast per pass, as PyTorch's CPU autocast does; AVX-512 BF16 / AMX
+    /// kernels where the CPU has them), its pooled features return to fp32 before the L2
+    /// normalisation. The head, ℓ_D, ℓ_C's finite differences (eq. 9) and Adam stay fp32,
+    /// and evaluation and inference (`train = false`) always run fp32.
+    Bf16,
+}
+
+impl TrunkPrecision {
+    pub fn is_fp32(&self) -> bool {
+        *self == TrunkPrecision::Fp32
+    }
+}
+
 /// ImageNet normalisation used by torchvision's ResNet weights.
 const MEAN: [f64; 3] = [0.485, 0.456, 0.406];
 const STD: [f64; 3] = [0.229, 0.224, 0.225];
@@ -95,6 +116,8 @@ pub struct ClfNet {
     aux: Option<(nn::Linear, nn::Linear)>,
     /// [`ModelConfig::feature_bn`].
     feature_bn: Option<nn::BatchNorm>,
+    /// [`TrunkPrecision`] of training-mode passes ([`ClfNet::set_trunk_precision`]).
+    trunk_precision: TrunkPrecision,
     pub feature_dim: i64,
 }
 
@@ -144,8 +167,14 @@ impl ClfNet {
                     nn::linear(&head / "aux2", 256, 4, Default::default()),
                 )
             }),
+            trunk_precision: TrunkPrecision::Fp32,
             feature_dim,
         }
+    }
+
+    /// Sets the precision of the trunk's training-mode passes (fp32 when built).
+    pub fn set_trunk_precision(&mut self, precision: TrunkPrecision) {
+        self.trunk_precision = precision;
     }
 
     /// The auxiliary head's outputs [B, 4] from normalised image features [B, F], when the
@@ -211,9 +240,16 @@ impl ClfNet {
         (x - mean) / std
     }
 
-    /// f̃_φ(I): L2-normalised image features [B, F].
+    /// f̃_φ(I): L2-normalised image features [B, F] (fp32; a training-mode pass runs the
+    /// trunk in [`TrunkPrecision`]).
     pub fn features(&self, images: &Tensor, train: bool) -> Tensor {
-        let f = images.apply_t(&self.trunk, train);
+        let f = match self.trunk_precision {
+            TrunkPrecision::Bf16 if train => images
+                .to_kind(Kind::BFloat16)
+                .apply_t(&self.trunk, train)
+                .to_kind(Kind::Float),
+            _ => images.apply_t(&self.trunk, train),
+        };
         match &self.feature_bn {
             Some(bn) => l2_normalise(&f.apply_t(bn, train)),
             None => l2_normalise(&f),

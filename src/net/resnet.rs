@@ -3,16 +3,46 @@
 //! `layer2.0.downsample.0`, ...), so ImageNet weights converted from torchvision load at
 //! width 1.
 
-use tch::nn::{self, Conv2D, FuncT, ModuleT};
+use tch::nn::{self, FuncT, Module, ModuleT};
+use tch::Tensor;
 
-fn conv2d(p: nn::Path, c_in: i64, c_out: i64, ksize: i64, padding: i64, stride: i64) -> Conv2D {
+/// A bias-free 2-D convolution that computes in its input's precision: the weight is held in
+/// fp32 (what Adam updates and checkpoints store) and cast to the input's kind in the forward
+/// pass, as PyTorch's autocast does, so a bf16 input ([`super::TrunkPrecision::Bf16`]) runs
+/// the bf16 kernels and the gradient reaches the fp32 weight through the cast. An fp32 input
+/// runs exactly as `nn::Conv2D`.
+#[derive(Debug)]
+struct Conv {
+    inner: nn::Conv2D,
+    stride: i64,
+    padding: i64,
+}
+
+impl Module for Conv {
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        let w = &self.inner.ws;
+        let w = if w.kind() == xs.kind() {
+            w.shallow_clone()
+        } else {
+            w.to_kind(xs.kind())
+        };
+        let (s, p) = (self.stride, self.padding);
+        xs.conv2d(&w, None::<&Tensor>, [s, s], [p, p], [1, 1], 1)
+    }
+}
+
+fn conv2d(p: nn::Path, c_in: i64, c_out: i64, ksize: i64, padding: i64, stride: i64) -> Conv {
     let cfg = nn::ConvConfig {
         stride,
         padding,
         bias: false,
         ..Default::default()
     };
-    nn::conv2d(p, c_in, c_out, ksize, cfg)
+    Conv {
+        inner: nn::conv2d(p, c_in, c_out, ksize, cfg),
+        stride,
+        padding,
+    }
 }
 
 fn downsample(p: nn::Path, c_in: i64, c_out: i64, stride: i64) -> nn::SequentialT {

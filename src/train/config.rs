@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::augment::AugmentConfig;
 use crate::dataset::ViewKind;
-use crate::net::ModelConfig;
+use crate::net::{ModelConfig, TrunkPrecision};
 use crate::{Error, Result};
 
 /// Loss settings (eqs. 8–10).
@@ -110,6 +110,11 @@ pub struct OptimConfig {
     /// Linear warm-up from 0 to `lr` over this many epochs (fractions allowed; 0 = none).
     #[serde(default)]
     pub warmup_epochs: f64,
+    /// The trunk's precision in training steps ([`crate::net::TrunkPrecision`]): `"fp32"`
+    /// (default) or `"bf16"` (mixed precision, ≈ 1.4× the samples per second on a CPU with
+    /// AVX-512 BF16; README "Speed"). Evaluation and inference run fp32 either way.
+    #[serde(default, skip_serializing_if = "TrunkPrecision::is_fp32")]
+    pub precision: TrunkPrecision,
 }
 
 /// Learning-rate schedules.

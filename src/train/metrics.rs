@@ -22,6 +22,64 @@ pub struct EvalMetrics {
     /// `EvalPass::neighbour_within` (m): the multi-goal case, both cubes in the local crop.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub neighbour: Option<SubsetMetrics>,
+    /// What the trunk sees, for a model with an auxiliary head ([`crate::net::ModelConfig::aux_head`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aux: Option<AuxMetrics>,
+}
+
+/// The auxiliary head's held-out errors, per target of [`super::AUX_TARGETS`] (the goal
+/// cube's offset from the tool, dx and dy in units of [`super::aux_position_unit`], and its
+/// 4-fold yaw, cos 4ψ and sin 4ψ): RMSE, and the targets' standard deviation (the RMSE of the
+/// best constant). `ratio` = RMSE / sd: ≈ 1 where the image features carry nothing of that
+/// quantity, ≪ 1 where the trunk sees it (the head reads the features alone, no θ). The
+/// global network's floor near the goal is the cube's yaw it cannot resolve; this says so.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct AuxMetrics {
+    pub rmse: [f64; 4],
+    pub sd: [f64; 4],
+    pub ratio: [f64; 4],
+}
+
+/// Running sums for [`AuxMetrics`].
+#[derive(Debug, Default)]
+pub(super) struct AuxSums {
+    n: f64,
+    se: [f64; 4],
+    sum: [f64; 4],
+    sq: [f64; 4],
+}
+
+impl AuxSums {
+    /// Adds a batch: the head's outputs and the targets, each [B, 4].
+    pub(super) fn add(&mut self, out: &Tensor, target: &Tensor) {
+        let col = |t: Tensor| -> Vec<f64> {
+            Vec::<f64>::try_from(t.sum_dim_intlist(&[0i64][..], false, Kind::Double))
+                .expect("[4] sums")
+        };
+        let (se, sum, sq) = (
+            col((out - target).square()),
+            col(target.shallow_clone()),
+            col(target.square()),
+        );
+        for k in 0..4 {
+            self.se[k] += se[k];
+            self.sum[k] += sum[k];
+            self.sq[k] += sq[k];
+        }
+        self.n += target.size()[0] as f64;
+    }
+
+    pub(super) fn finish(&self) -> Option<AuxMetrics> {
+        (self.n > 0.0).then(|| {
+            let n = self.n;
+            let rmse = self.se.map(|e| (e / n).sqrt());
+            let sd: [f64; 4] = std::array::from_fn(|k| {
+                (self.sq[k] / n - (self.sum[k] / n).powi(2)).max(0.0).sqrt()
+            });
+            let ratio = std::array::from_fn(|k| rmse[k] / sd[k].max(1e-9));
+            AuxMetrics { rmse, sd, ratio }
+        })
+    }
 }
 
 /// Errors on a subset of an evaluation pass (V_η scale).

@@ -17,7 +17,7 @@ pub use loader::{
     aux_position_unit, aux_targets, image_permutation, is_eval_scene, neighbour_distance,
     spawn as spawn_loader, Batch, LoaderSpec, Split, AUX_TARGETS, NO_NEIGHBOUR,
 };
-pub use metrics::{EpochMetrics, EvalMetrics, SubsetMetrics};
+pub use metrics::{AuxMetrics, EpochMetrics, EvalMetrics, SubsetMetrics};
 pub use plot::loss_plot;
 pub use soup::average_checkpoints;
 pub use trainer::{

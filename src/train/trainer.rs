@@ -11,7 +11,7 @@ use tch::{nn, Device, Kind, Tensor};
 use super::adam::Adam;
 use super::config::{Schedule, TrainConfig, ValueTarget};
 use super::loader::{is_eval_scene, spawn, LoaderSpec, Split};
-use super::metrics::{EpochMetrics, ErrorSums, EvalMetrics};
+use super::metrics::{AuxSums, EpochMetrics, ErrorSums, EvalMetrics};
 use crate::dataset::{Dataset, ViewKind};
 use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
 use crate::robot::RobotModel;
@@ -261,6 +261,7 @@ pub fn evaluate(
     let (rx, handle) = spawn(spec, cfg.train.prefetch);
     let mut m = EvalMetrics::default();
     let (mut all, mut near, mut pair) = <(ErrorSums, ErrorSums, ErrorSums)>::default();
+    let mut aux = AuxSums::default();
     tch::no_grad(|| -> Result<()> {
         for batch in rx {
             let b = batch?;
@@ -268,6 +269,9 @@ pub fn evaluate(
             let images = ClfNet::prepare_images(&b.images, device);
             let (v, dv) = (b.value.to_device(device), b.gradient.to_device(device));
             let parts = clf_loss(net, &images, &b.g7.to_device(device), &v, &dv, w, false);
+            if let Some(out) = net.aux(&parts.features) {
+                aux.add(&out, &b.aux.to_device(device));
+            }
             m.loss += parts.total.double_value(&[]) * n as f64;
             m.data_loss += parts.data.double_value(&[]) * n as f64;
             m.consistency_loss += parts.consistency.double_value(&[]) * n as f64;
@@ -301,6 +305,7 @@ pub fn evaluate(
     (m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv) = all.finish();
     m.near_goal = pass.near_goal.map(|below| near.subset(below));
     m.neighbour = pass.neighbour_within.map(|within| pair.subset(within));
+    m.aux = aux.finish();
     Ok(m)
 }
 
@@ -365,7 +370,8 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     let files = RunFiles::in_dir(&opts.out);
 
     let mut vs = nn::VarStore::new(device);
-    let net = ClfNet::new_seeded(&vs.root(), &cfg.model, cfg.train.seed);
+    let mut net = ClfNet::new_seeded(&vs.root(), &cfg.model, cfg.train.seed);
+    net.set_trunk_precision(cfg.train.precision);
     if cfg.model.standardised_outputs && !(opts.resume && files.last.exists()) {
         let (mean, sd) = label_stats(&ds, cfg)?;
         net.set_label_stats(&mean, &sd);
