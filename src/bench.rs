@@ -160,20 +160,27 @@ impl RenderBenchInputs {
     }
 }
 
-/// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene.
+/// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene,
+/// and the global view as two bands of the workspace (`render_global_bands`,
+/// `views.global = "workspace"`, `global_bands = 2`; two crops drawn instead of one).
 pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
     let inputs = RenderBenchInputs::default();
     let state = inputs.state();
+    let mut config = renderer.config.clone();
+    config.views.global = crate::render::GlobalFrame::Workspace;
+    config.views.global_bands = 2;
+    let bands = SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
     [
-        ("render_raw", View::Raw),
-        ("render_global", View::Global),
-        ("render_local", View::Local),
+        ("render_raw", renderer, View::Raw),
+        ("render_global", renderer, View::Global),
+        ("render_global_bands", &bands, View::Global),
+        ("render_local", renderer, View::Local),
     ]
     .into_iter()
-    .map(|(name, view)| BenchResult {
+    .map(|(name, r, view)| BenchResult {
         name: name.to_string(),
         ns_per_call: time_ns(round, |_| {
-            black_box(renderer.render(black_box(&state), view));
+            black_box(r.render(black_box(&state), view));
         }),
     })
     .collect()

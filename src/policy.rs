@@ -35,6 +35,9 @@ pub struct Policy {
     /// What the network's outputs are; [`Policy::infer`] maps them to V̂ and ∂V̂ on V_η's
     /// scale ([`ValueTarget::to_value_scale`]).
     pub value_target: ValueTarget,
+    /// A global network's view when not the paper's whole frame (its checkpoint's
+    /// `global_view`).
+    pub global_view: Option<crate::render::GlobalViewSpec>,
 }
 
 impl Policy {
@@ -59,6 +62,7 @@ impl Policy {
                 .then_some(meta.train_config.augment.crop_fraction)
                 .filter(|&f| f < 1.0),
             value_target: meta.train_config.loss.value_target,
+            global_view: meta.global_view,
         })
     }
 
@@ -75,6 +79,7 @@ impl Policy {
             view: None,
             center_crop: None,
             value_target: ValueTarget::VEta,
+            global_view: None,
         }
     }
 

@@ -212,6 +212,7 @@ fn bench_json_names_every_hot_path() {
         "label",
         "render_raw",
         "render_global",
+        "render_global_bands",
         "render_local",
     ] {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}");

@@ -1075,20 +1075,30 @@ fn lens_distortion_is_undone_before_the_network_views() {
         hidden: [64, 32],
         ..Default::default()
     };
-    let policy = || NetworkPolicy::untrained(&rig.model, &net, 128, tch::Device::Cpu).unwrap();
-    let truth = policy().with_frame_camera(rig.calibration.clone());
-    let corrected = policy().with_frame_camera(lens);
-    let naive = policy().with_frame_camera(rig.calibration.clone());
-    for n in [Network::Global, Network::Local] {
-        let want = truth.views_of_frame(n, &pinhole_frame, &theta).unwrap();
-        let good = corrected.views_of_frame(n, &distorted, &theta).unwrap();
-        let bad = naive.views_of_frame(n, &distorted, &theta).unwrap();
-        let (e_good, e_bad) = (want.mean_abs_diff(&good), want.mean_abs_diff(&bad));
-        assert!(
-            e_good < 0.5 * e_bad,
-            "{n:?}: corrected {e_good:.2} vs ignoring the lens {e_bad:.2}"
-        );
-        assert!(e_good < 4.0, "{n:?}: {e_good:.2}");
+    // The paper's views, and a global view in two bands of the workspace.
+    let mut paper = SimConfig::default();
+    paper.views.size = 128;
+    let mut bands = paper.clone();
+    bands.views.global = clf::render::GlobalFrame::Workspace;
+    bands.views.global_bands = 2;
+    for sim in [paper, bands] {
+        let policy =
+            || NetworkPolicy::untrained_in(&rig.model, &net, &sim, tch::Device::Cpu).unwrap();
+        let truth = policy().with_frame_camera(rig.calibration.clone());
+        let corrected = policy().with_frame_camera(lens.clone());
+        let naive = policy().with_frame_camera(rig.calibration.clone());
+        for n in [Network::Global, Network::Local] {
+            let want = truth.views_of_frame(n, &pinhole_frame, &theta).unwrap();
+            let good = corrected.views_of_frame(n, &distorted, &theta).unwrap();
+            let bad = naive.views_of_frame(n, &distorted, &theta).unwrap();
+            let (e_good, e_bad) = (want.mean_abs_diff(&good), want.mean_abs_diff(&bad));
+            let g = sim.views.global;
+            assert!(
+                e_good < 0.5 * e_bad,
+                "{n:?} ({g:?}): corrected {e_good:.2} vs ignoring the lens {e_bad:.2}"
+            );
+            assert!(e_good < 4.0, "{n:?} ({g:?}): {e_good:.2}");
+        }
     }
 }
 

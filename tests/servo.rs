@@ -786,3 +786,124 @@ fn with_period_auto_the_policy_is_warmed_up_and_a_late_step_is_reported_not_inte
         "the late step was integrated as the deadline"
     );
 }
+
+#[test]
+fn a_global_network_trained_on_workspace_bands_is_served_that_view_and_mismatches_are_refused() {
+    use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+    use clf::render::{global_bands, global_view_of_frame, GlobalFrame, SceneState, View};
+    use clf::servo::NetworkPolicy;
+    use clf::train::{train, CheckpointMeta, TrainConfig, TrainOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let (frame_global, local) = common::tiny_checkpoints(dir.path(), true);
+    let mut cfg =
+        DatasetConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml"))
+            .unwrap();
+    cfg.views.global = GlobalFrame::Workspace;
+    cfg.views.global_bands = 2;
+    let data = dir.path().join("data-ws");
+    let gen = GenerateOptions {
+        view: ViewKind::Global,
+        out: data.clone(),
+        resume: false,
+        slice: None,
+        progress: false,
+        max_new_shards: None,
+    };
+    generate(&cfg, &gen).unwrap();
+    let tcfg = TrainConfig::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/train_tiny.toml"
+    ))
+    .unwrap();
+    let run = dir.path().join("run-ws");
+    let topts = TrainOptions {
+        data,
+        out: run.clone(),
+        siamese: true,
+        resume: false,
+        pretrained: None,
+        init: None,
+        epochs: Some(1),
+        progress: false,
+    };
+    train(&tcfg, &topts).unwrap();
+    let ws_global = run.join("best.safetensors");
+    let spec = CheckpointMeta::for_weights(&ws_global)
+        .unwrap()
+        .global_view
+        .expect("the checkpoint records its global view");
+    assert_eq!(
+        (spec.global, spec.global_bands),
+        (GlobalFrame::Workspace, 2)
+    );
+    assert_eq!(spec.workspace_x, cfg.world.workspace_x);
+    assert!(CheckpointMeta::for_weights(&frame_global)
+        .unwrap()
+        .global_view
+        .is_none());
+
+    // A raw frame of the default world; the views the servo cuts from it.
+    let model = RobotModel::ur5();
+    let raw_renderer = SceneRenderer::new(model.clone(), SimConfig::default()).unwrap();
+    let theta = JointAngles::from(clf::HOME_THETA);
+    let app = Appearance::preset(Lighting::Day);
+    let cubes = [Cube {
+        position_xy: [0.45, 0.2],
+        yaw: 0.4,
+        edge: 0.05,
+    }];
+    let state = SceneState {
+        theta: &theta,
+        cubes: &cubes,
+        gripper_opening: 0.07,
+        appearance: &app,
+    };
+    let frame = raw_renderer.render(&state, View::Raw).image;
+    let n = spec_size(&ws_global);
+    let mut ws_views = SimConfig::default().views;
+    ws_views.size = n;
+    ws_views.global = GlobalFrame::Workspace;
+    ws_views.global_bands = 2;
+    let want_ws = global_view_of_frame(
+        &frame,
+        &global_bands(&raw_renderer.camera, &raw_renderer.config.world, &ws_views),
+        n,
+    );
+    let want_frame = frame.resize_area(n, n);
+    // An unbound sim config that asks for the workspace view does not change a frame-trained
+    // network's view; the workspace-trained one gets its bands from its checkpoint.
+    let mut ws_sim = SimConfig::default();
+    ws_sim.views.global = GlobalFrame::Workspace;
+    ws_sim.views.global_bands = 2;
+    for (global, sim, want) in [
+        (&ws_global, SimConfig::default(), &want_ws),
+        (&frame_global, ws_sim.clone(), &want_frame),
+    ] {
+        let p = NetworkPolicy::load(global, &local, &model, &sim, None).unwrap();
+        let got = p.views_of_frame(Network::Global, &frame, &theta).unwrap();
+        assert_eq!(got.data, want.data, "{}", global.display());
+    }
+    // Refused by name: a sim config file asking for another global view, or a world whose
+    // workspace is another part of the table.
+    let e = NetworkPolicy::load(&frame_global, &local, &model, &ws_sim, Some(n))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("global_view") && e.contains("best.safetensors"),
+        "{e}"
+    );
+    let mut moved = SimConfig::default();
+    moved.world.workspace_x = [0.3, 0.6];
+    let e = NetworkPolicy::load(&ws_global, &local, &model, &moved, None)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("global_view.workspace"), "{e}");
+}
+
+fn spec_size(weights: &Path) -> usize {
+    clf::train::CheckpointMeta::for_weights(weights)
+        .unwrap()
+        .input_size
+}

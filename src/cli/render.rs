@@ -110,6 +110,7 @@ fn render(
         "tool_pixel": project(tool),
         "cubes": cubes.iter().map(|c| project(c.centre())).collect::<Vec<_>>(),
         "local_crop": renderer.local_crop_origin(&theta).map(|o| [o[0], o[1], renderer.config.views.local_crop as i64]),
+        "global_bands": renderer.global_bands(),
         "lighting": format!("{lighting:?}").to_lowercase(),
         "files": files,
     }));

@@ -164,10 +164,21 @@ impl SampleContext {
             return [f32::NAN; 2];
         };
         match self.view {
-            ViewKind::Global => [
-                (uv[0] * n / r.camera.width as f64) as f32,
-                (uv[1] * n / r.camera.height as f64) as f32,
-            ],
+            ViewKind::Global => {
+                // The first band that holds the point (bands overlap at their seams).
+                let bands = r.global_bands();
+                let inside = |b: &&crate::render::GlobalBand| {
+                    let [u0, v0, w, h] = b.rect.map(|x| x as f64);
+                    (u0..u0 + w).contains(&uv[0]) && (v0..v0 + h).contains(&uv[1])
+                };
+                let b = bands.iter().find(inside).unwrap_or(&bands[0]);
+                let [u0, v0, w, h] = b.rect.map(|x| x as f64);
+                let rows = (b.rows[1] - b.rows[0]) as f64;
+                [
+                    ((uv[0] - u0) * n / w) as f32,
+                    (b.rows[0] as f64 + (uv[1] - v0) * rows / h) as f32,
+                ]
+            }
             ViewKind::Local => {
                 let o = r.local_crop_origin(theta).unwrap_or([0, 0]);
                 let s = n / r.config.views.local_crop as f64;

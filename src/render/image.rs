@@ -98,6 +98,31 @@ impl RgbImage {
         out
     }
 
+    /// Images of width `w` stacked top to bottom.
+    pub fn stack_rows(parts: impl IntoIterator<Item = RgbImage>, w: usize) -> RgbImage {
+        let mut out = RgbImage::new(w, 0);
+        for p in parts {
+            assert_eq!(p.width, w, "stacked images must share their width");
+            out.height += p.height;
+            out.data.extend_from_slice(&p.data);
+        }
+        out
+    }
+
+    /// The `w × h` sub-image whose top-left pixel is (x0, y0); the rectangle must lie inside.
+    pub fn crop(&self, x0: usize, y0: usize, w: usize, h: usize) -> RgbImage {
+        assert!(
+            x0 + w <= self.width && y0 + h <= self.height,
+            "crop outside the image"
+        );
+        let mut out = RgbImage::new(w, h);
+        for y in 0..h {
+            let src = 3 * ((y0 + y) * self.width + x0);
+            out.data[3 * y * w..3 * (y + 1) * w].copy_from_slice(&self.data[src..src + 3 * w]);
+        }
+        out
+    }
+
     /// Area-averaging resize to `w × h` (each output pixel is the mean of the input area it
     /// covers): the "whole raw frame resized to N × N" of the global view.
     pub fn resize_area(&self, w: usize, h: usize) -> RgbImage {

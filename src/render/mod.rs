@@ -18,5 +18,6 @@ pub use mesh::{Mesh, ROUND_SEGMENTS};
 pub use plot::{line, put, Chart, Series};
 pub use raster::{Framebuffer, Light, Material, NEAR};
 pub use scene_renderer::{
-    ids, Rendered, SceneRenderer, SceneState, SimConfig, View, ViewConfig, ViewMode,
+    global_bands, global_view_of_frame, ids, workspace_rect, GlobalBand, GlobalFrame,
+    GlobalViewSpec, Rendered, SceneRenderer, SceneState, SimConfig, View, ViewConfig, ViewMode,
 };

@@ -51,6 +51,135 @@ pub struct ViewConfig {
     /// Supersampling factor of direct rendering (1 = none).
     pub supersample: usize,
     pub mode: ViewMode,
+    /// What the global view frames (paper: the whole raw frame).
+    #[serde(skip_serializing_if = "GlobalFrame::is_frame")]
+    pub global: GlobalFrame,
+    /// With `global = "workspace"`: the margin (m) added around the workspace on the table
+    /// on each side before it is projected.
+    #[serde(skip_serializing_if = "is_default_global_margin")]
+    pub global_margin: f64,
+    /// The global view as this many bands of its rectangle, side by side in the frame,
+    /// stacked top to bottom in the view, each overlapping its neighbours by
+    /// [`BAND_OVERLAP`] of its width ([`global_bands`]): 2 bands of the workspace give its
+    /// cubes ≈ 2× the pixels across at the same N (1: the rectangle as it is).
+    #[serde(skip_serializing_if = "is_one")]
+    pub global_bands: usize,
+}
+
+fn is_one(k: &usize) -> bool {
+    *k == 1
+}
+
+/// How much of a band's width it shares with each neighbour ([`ViewConfig::global_bands`]):
+/// enough for a cube on the seam to be whole in one band.
+pub const BAND_OVERLAP: f64 = 0.075;
+
+/// One band of the global view: the raw-frame rectangle `[u0, v0, w, h]` (pixels) it shows,
+/// resized into the view's rows `rows[0]..rows[1]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct GlobalBand {
+    pub rect: [i64; 4],
+    pub rows: [usize; 2],
+}
+
+/// The bands of the global view for `camera` (nominal in simulation, the calibrated one for
+/// hardware frames): the rectangle [`ViewConfig::global`] frames, cut into
+/// `views.global_bands` vertical slices (each widened by [`BAND_OVERLAP`] on both sides,
+/// within the frame), which fill the N rows of the view in equal parts, left slice on top.
+pub fn global_bands(camera: &Camera, world: &WorldConfig, views: &ViewConfig) -> Vec<GlobalBand> {
+    let [u0, v0, w, h] = match views.global {
+        GlobalFrame::Frame => [0, 0, camera.width as i64, camera.height as i64],
+        GlobalFrame::Workspace => workspace_rect(camera, world, views.global_margin),
+    };
+    let (k, n) = (views.global_bands.max(1), views.size);
+    (0..k)
+        .map(|i| {
+            let slice = w as f64 / k as f64;
+            let pad = if k > 1 { BAND_OVERLAP * slice } else { 0.0 };
+            let a = (u0 as f64 + i as f64 * slice - pad).floor().max(0.0) as i64;
+            let b = (u0 as f64 + (i + 1) as f64 * slice + pad)
+                .ceil()
+                .min(camera.width as f64) as i64;
+            GlobalBand {
+                rect: [a, v0, (b - a).max(1), h],
+                rows: [n * i / k, n * (i + 1) / k],
+            }
+        })
+        .collect()
+}
+
+/// The global view cut from a raw frame: each band's rectangle area-resized into its rows
+/// (the paper's "whole frame resized to N × N" for one band of the whole frame).
+pub fn global_view_of_frame(frame: &RgbImage, bands: &[GlobalBand], n: usize) -> RgbImage {
+    let parts = bands.iter().map(|b| {
+        let [u0, v0, w, h] = b.rect.map(|x| x as usize);
+        let rows = b.rows[1] - b.rows[0];
+        if [u0, v0, w, h] == [0, 0, frame.width, frame.height] {
+            frame.resize_area(n, rows)
+        } else {
+            frame.crop(u0, v0, w, h).resize_area(n, rows)
+        }
+    });
+    RgbImage::stack_rows(parts, n)
+}
+
+/// What part of the raw frame the global view resizes to N × N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GlobalFrame {
+    /// The whole raw frame (the paper's global view, section III-D).
+    #[default]
+    Frame,
+    /// The bounding rectangle of the cube workspace's projection ([`workspace_rect`]): the
+    /// only part of the frame the global network needs to see, since θ is its other input.
+    /// Alone it gives the cubes ≈ 1.5× the pixels across (the rectangle is 836 of the frame's
+    /// 1280 px wide); in two bands ([`ViewConfig::global_bands`]) ≈ 2.6×.
+    Workspace,
+}
+
+impl GlobalFrame {
+    fn is_frame(&self) -> bool {
+        *self == GlobalFrame::Frame
+    }
+}
+
+const DEFAULT_GLOBAL_MARGIN: f64 = 0.05;
+
+fn is_default_global_margin(m: &f64) -> bool {
+    *m == DEFAULT_GLOBAL_MARGIN
+}
+
+/// The rectangle `[u0, v0, w, h]` (whole raw pixels of `camera`, inside its frame) that holds
+/// the projection of the workspace box — `world.workspace_x` × `world.workspace_y` widened by
+/// `margin` (m) on each side, from the table top to one cube edge above it — rounded
+/// outwards. The global view of [`GlobalFrame::Workspace`]; hardware frames use the
+/// calibrated camera, so the view frames the same part of the table.
+pub fn workspace_rect(camera: &Camera, world: &WorldConfig, margin: f64) -> [i64; 4] {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for x in world.workspace_x {
+        for y in world.workspace_y {
+            for z in [0.0, world.cube_edge] {
+                let sx = if x == world.workspace_x[0] { -1.0 } else { 1.0 };
+                let sy = if y == world.workspace_y[0] { -1.0 } else { 1.0 };
+                let p = Point3::new(x + sx * margin, y + sy * margin, z);
+                if let Some(uv) = camera.project(&p) {
+                    for k in 0..2 {
+                        lo[k] = lo[k].min(uv[k]);
+                        hi[k] = hi[k].max(uv[k]);
+                    }
+                }
+            }
+        }
+    }
+    let (w, h) = (camera.width as f64, camera.height as f64);
+    if !(lo[0] < hi[0] && lo[1] < hi[1]) {
+        return [0, 0, camera.width as i64, camera.height as i64];
+    }
+    let u0 = lo[0].floor().clamp(0.0, w - 1.0);
+    let v0 = lo[1].floor().clamp(0.0, h - 1.0);
+    let u1 = hi[0].ceil().clamp(u0 + 1.0, w);
+    let v1 = hi[1].ceil().clamp(v0 + 1.0, h);
+    [u0 as i64, v0 as i64, (u1 - u0) as i64, (v1 - v0) as i64]
 }
 
 impl Default for ViewConfig {
@@ -60,6 +189,9 @@ impl Default for ViewConfig {
             local_crop: 130,
             supersample: 2,
             mode: ViewMode::Direct,
+            global: GlobalFrame::Frame,
+            global_margin: DEFAULT_GLOBAL_MARGIN,
+            global_bands: 1,
         }
     }
 }
@@ -87,7 +219,7 @@ impl SimConfig {
 pub enum View {
     /// The full camera frame (1280 × 768 by default).
     Raw,
-    /// The whole frame at N × N.
+    /// The whole frame (or the workspace's rectangle, [`GlobalFrame`]) at N × N.
     Global,
     /// The `local_crop` square centred on the projected tool frame, at N × N.
     Local,
@@ -147,6 +279,17 @@ impl SceneRenderer {
                 path: "sim config [views]".into(),
                 field: "size/local_crop/supersample".into(),
                 message: format!("{v:?}: sizes must be positive, supersample in 1..=8"),
+            });
+        }
+        let margin_ok = v.global_margin.is_finite() && v.global_margin >= 0.0;
+        if v.global_bands == 0 || v.global_bands > v.size || !margin_ok {
+            return Err(Error::InvalidFile {
+                path: "sim config [views]".into(),
+                field: "global_bands/global_margin".into(),
+                message: format!(
+                    "{} bands, margin {} m: bands must be in 1..=size ({}), the margin ≥ 0",
+                    v.global_bands, v.global_margin, v.size
+                ),
             });
         }
         let mut parts = Vec::new();
@@ -250,6 +393,11 @@ impl SceneRenderer {
         Some([(uv[0] - half).round() as i64, (uv[1] - half).round() as i64])
     }
 
+    /// The bands of the global view with the nominal camera ([`global_bands`]).
+    pub fn global_bands(&self) -> Vec<GlobalBand> {
+        global_bands(&self.camera, &self.config.world, &self.config.views)
+    }
+
     /// Link poses in the base frame, one per attachment.
     fn link_poses(&self, theta: &JointAngles, opening: f64) -> Vec<Pose> {
         let frames = self.model.chain.forward_kinematics(theta);
@@ -339,10 +487,7 @@ impl SceneRenderer {
         // The camera to draw with, and how its image becomes the view.
         let (camera, post) = match (view, v.mode) {
             (View::Raw, _) => (cam, Post::None),
-            (View::Global, ViewMode::Direct) => {
-                let (w, h) = (cam.width as f64, cam.height as f64);
-                (cam.crop(0.0, 0.0, w, h, s * n, s * n), Post::Downsample)
-            }
+            (View::Global, ViewMode::Direct) => return self.render_global_direct(state, &cam),
             (View::Local, ViewMode::Direct) => {
                 let o = crop_origin().map(|x| x as f64);
                 let size = v.local_crop as f64;
@@ -356,12 +501,11 @@ impl SceneRenderer {
         let ids_width = camera.width;
         image = match post {
             Post::None => image,
-            Post::Downsample => image.downsample_box(s),
             Post::MaskDownsample(origin, scale) => {
                 mask_outside_raw(&mut image, origin, scale, cam.width, cam.height);
                 image.downsample_box(s)
             }
-            Post::ResizeArea => image.resize_area(n, n),
+            Post::ResizeArea => global_view_of_frame(&image, &self.global_bands(), n),
             Post::CropUpscale(o) => image.crop_upscale(o[0], o[1], v.local_crop, n),
         };
         let a = state.appearance;
@@ -373,12 +517,41 @@ impl SceneRenderer {
             camera,
         }
     }
+
+    /// The direct global view: each band drawn through the jittered camera cropped to its
+    /// rectangle at s× its rows, box-filtered, stacked. `ids` are the bands' id buffers
+    /// stacked the same way; `camera` is the first band's.
+    fn render_global_direct(&self, state: &SceneState, cam: &Camera) -> Rendered {
+        let (s, n) = (self.config.views.supersample, self.config.views.size);
+        let mut ids = Vec::new();
+        let mut first = None;
+        let parts: Vec<RgbImage> = self
+            .global_bands()
+            .iter()
+            .map(|b| {
+                let [u0, v0, w, h] = b.rect.map(|x| x as f64);
+                let c = cam.crop(u0, v0, w, h, s * n, s * (b.rows[1] - b.rows[0]));
+                let (img, band_ids) = self.draw(state, &c).into_parts();
+                ids.extend(band_ids);
+                first.get_or_insert(c);
+                img.downsample_box(s)
+            })
+            .collect();
+        let mut image = RgbImage::stack_rows(parts, n);
+        let a = state.appearance;
+        add_noise(&mut image.data, a.noise_amplitude, a.noise_seed);
+        Rendered {
+            image,
+            ids,
+            ids_width: s * n,
+            camera: first.expect("at least one band"),
+        }
+    }
 }
 
 /// What turns a drawn image into a view.
 enum Post {
     None,
-    Downsample,
     MaskDownsample([f64; 2], f64),
     ResizeArea,
     CropUpscale([i64; 2]),
@@ -407,5 +580,61 @@ fn mask_outside_raw(img: &mut RgbImage, origin: [f64; 2], scale: f64, raw_w: usi
                 img.data[i..i + 3].fill(0);
             }
         }
+    }
+}
+
+/// How a global network's view framed the raw frame, as its checkpoint records it (from its
+/// dataset's config): the servo must cut the same view. Absent from a checkpoint: the whole
+/// frame in one band (the paper).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GlobalViewSpec {
+    pub global: GlobalFrame,
+    pub global_margin: f64,
+    pub global_bands: usize,
+    /// The dataset's workspace box (m, base frame) that a `workspace` view frames.
+    pub workspace_x: [f64; 2],
+    pub workspace_y: [f64; 2],
+    pub cube_edge: f64,
+}
+
+impl GlobalViewSpec {
+    /// The spec of a dataset's views; `None` for the paper's global view.
+    pub fn of(views: &ViewConfig, world: &WorldConfig) -> Option<Self> {
+        (views.global != GlobalFrame::Frame || views.global_bands > 1).then_some(GlobalViewSpec {
+            global: views.global,
+            global_margin: views.global_margin,
+            global_bands: views.global_bands,
+            workspace_x: world.workspace_x,
+            workspace_y: world.workspace_y,
+            cube_edge: world.cube_edge,
+        })
+    }
+
+    /// Sets `sim`'s global view to this one. A `workspace` view frames the dataset's
+    /// workspace box: a sim config with another box is refused (naming `source`), since the
+    /// view would then show another part of the table than the network was trained on.
+    pub fn apply(&self, sim: &mut SimConfig, source: &Path) -> Result<()> {
+        let w = &sim.world;
+        if self.global == GlobalFrame::Workspace
+            && (w.workspace_x != self.workspace_x
+                || w.workspace_y != self.workspace_y
+                || w.cube_edge != self.cube_edge)
+        {
+            return Err(Error::InvalidFile {
+                path: source.to_path_buf(),
+                field: "global_view.workspace".into(),
+                message: format!(
+                    "the global network frames the workspace x {:?}, y {:?} (cube edge {}) of its dataset, \
+                     but the sim config's world has x {:?}, y {:?} (cube edge {})",
+                    self.workspace_x, self.workspace_y, self.cube_edge,
+                    w.workspace_x, w.workspace_y, w.cube_edge
+                ),
+            });
+        }
+        sim.views.global = self.global;
+        sim.views.global_margin = self.global_margin;
+        sim.views.global_bands = self.global_bands;
+        Ok(())
     }
 }

@@ -11,7 +11,10 @@ use crate::clf::{evaluate, grasp_goals, ClfParams, Cube};
 use crate::dataset::ViewKind;
 use crate::hw::calib::Calibration;
 use crate::policy::{Estimate, Policy};
-use crate::render::{Appearance, RgbImage, SceneRenderer, SceneState, SimConfig, View};
+use crate::render::{
+    global_bands, global_view_of_frame, Appearance, GlobalViewSpec, RgbImage, SceneRenderer,
+    SceneState, SimConfig, View, ViewConfig,
+};
 use crate::robot::{Chain, JointAngles, RobotModel};
 use crate::train::ValueTarget;
 use crate::{Error, Result};
@@ -112,6 +115,40 @@ impl ServoPolicy for OraclePolicy {
     }
 }
 
+/// Gives `sim` the global view the checkpoint at `path` was trained on (`spec`; `None`: the
+/// paper's whole frame). `bound`: the sim config came from a file, which must then ask for
+/// that view or leave it at the default.
+fn set_global_view(
+    sim: &mut SimConfig,
+    spec: Option<GlobalViewSpec>,
+    bound: bool,
+    path: &Path,
+) -> Result<()> {
+    let asked = GlobalViewSpec::of(&sim.views, &sim.world);
+    let framing =
+        |s: Option<GlobalViewSpec>| s.map(|s| (s.global, s.global_bands, s.global_margin));
+    if bound && asked.is_some() && framing(asked) != framing(spec) {
+        return Err(Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: "global_view".into(),
+            message: format!(
+                "the checkpoint was trained on the global view {:?}; the sim config asks for {:?}",
+                framing(spec),
+                framing(asked)
+            ),
+        });
+    }
+    match spec {
+        Some(s) => s.apply(sim, path),
+        None => {
+            let paper = ViewConfig::default();
+            sim.views.global = paper.global;
+            sim.views.global_bands = paper.global_bands;
+            Ok(())
+        }
+    }
+}
+
 /// The trained global and local networks, each fed its view rendered for the current θ.
 pub struct NetworkPolicy {
     global: (Policy, SceneRenderer),
@@ -162,6 +199,9 @@ impl NetworkPolicy {
             }
             let mut cfg = sim.clone();
             cfg.views.size = policy.input_size;
+            if want == ViewKind::Global {
+                set_global_view(&mut cfg, policy.global_view, required_size.is_some(), path)?;
+            }
             let renderer = SceneRenderer::new(model.clone(), cfg)?;
             Ok((policy, renderer))
         };
@@ -194,8 +234,18 @@ impl NetworkPolicy {
     ) -> Result<Self> {
         let mut sim = SimConfig::default();
         sim.views.size = size;
+        Self::untrained_in(model, net, &sim, device)
+    }
+
+    /// [`NetworkPolicy::untrained`] with the views (size, global framing) of `sim`.
+    pub fn untrained_in(
+        model: &RobotModel,
+        net: &crate::net::ModelConfig,
+        sim: &SimConfig,
+        device: tch::Device,
+    ) -> Result<Self> {
         let part = || -> Result<(Policy, SceneRenderer)> {
-            let mut policy = Policy::untrained(net, size, device);
+            let mut policy = Policy::untrained(net, sim.views.size, device);
             policy.center_crop = Some(180.0 / 224.0);
             Ok((policy, SceneRenderer::new(model.clone(), sim.clone())?))
         };
@@ -208,7 +258,9 @@ impl NetworkPolicy {
         self
     }
 
-    /// The paper's views of a raw frame: global = the whole frame resized to N × N; local =
+    /// The paper's views of a raw frame: global = the whole frame resized to N × N (or the
+    /// bands of the workspace the network was trained on, placed through the calibrated
+    /// camera: [`global_bands`]); local =
     /// the square around the tool point projected through the calibrated camera, of the
     /// simulation's `local_crop` side scaled by the focal-length ratio (the same field of
     /// view as in training), upscaled to N × N. With lens distortion in the calibration, both
@@ -243,12 +295,18 @@ impl NetworkPolicy {
         let half = side as f64 / 2.0;
         let tool = renderer.model.chain.tool_in_base(theta);
         let tool = nalgebra::Point3::from(tool.translation.vector);
+        let bands = global_bands(&cal.camera, &renderer.config.world, &renderer.config.views);
         if cal.has_distortion() {
             // The networks were trained on pinhole images: sample the views from the
             // undistorted image, with the crop placed by the pinhole projection.
-            let (w, h) = (cal.camera.width as f64, cal.camera.height as f64);
             return Ok(match network {
-                Network::Global => cal.undistorted_view(frame, 0.0, 0.0, w, h, n, n, 4),
+                Network::Global => RgbImage::stack_rows(
+                    bands.iter().map(|b| {
+                        let [u0, v0, w, h] = b.rect.map(|x| x as f64);
+                        cal.undistorted_view(frame, u0, v0, w, h, n, b.rows[1] - b.rows[0], 4)
+                    }),
+                    n,
+                ),
                 Network::Local => {
                     let uv = cal.camera.project(&tool).unwrap_or([0.0, 0.0]);
                     let (u0, v0) = ((uv[0] - half).round(), (uv[1] - half).round());
@@ -257,7 +315,7 @@ impl NetworkPolicy {
             });
         }
         Ok(match network {
-            Network::Global => frame.resize_area(n, n),
+            Network::Global => global_view_of_frame(frame, &bands, n),
             Network::Local => {
                 let uv = cal.project(&tool).unwrap_or([0.0, 0.0]);
                 frame.crop_upscale(

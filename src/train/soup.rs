@@ -97,6 +97,11 @@ fn check_compatible(first: &CheckpointMeta, m: &CheckpointMeta, path: &Path) -> 
             m.input_size.to_string(),
         ),
         ("view", format!("{:?}", first.view), format!("{:?}", m.view)),
+        (
+            "global_view",
+            format!("{:?}", first.global_view),
+            format!("{:?}", m.global_view),
+        ),
         ("siamese", first.siamese.to_string(), m.siamese.to_string()),
         (
             "value_target",

@@ -14,7 +14,9 @@ use super::loader::{is_eval_scene, spawn, LoaderSpec, Split};
 use super::metrics::{AuxSums, EpochMetrics, ErrorSums, EvalMetrics};
 use crate::dataset::{Dataset, ViewKind};
 use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
+use crate::render::{GlobalViewSpec, ViewConfig};
 use crate::robot::RobotModel;
+use crate::scene::WorldConfig;
 use crate::{Error, Result};
 
 /// Format tag of checkpoint metadata.
@@ -100,6 +102,32 @@ pub struct CheckpointMeta {
     /// empty for a trained checkpoint.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub averaged_from: Vec<String>,
+    /// A global network's view when it is not the paper's whole frame (its dataset's
+    /// `views.global`, `global_bands`, with the workspace it frames); the servo cuts the same.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub global_view: Option<GlobalViewSpec>,
+}
+
+/// The global view a dataset's images show ([`GlobalViewSpec::of`]), from its manifest's
+/// config (`views`, `world`; absent keys take their defaults).
+fn global_view_of(config: &serde_json::Value, data: &Path) -> Result<Option<GlobalViewSpec>> {
+    fn section<T: serde::de::DeserializeOwned + Default>(
+        config: &serde_json::Value,
+        key: &str,
+        data: &Path,
+    ) -> Result<T> {
+        match config.get(key) {
+            None => Ok(T::default()),
+            Some(v) => serde_json::from_value(v.clone()).map_err(|e| Error::InvalidFile {
+                path: data.join("manifest.json"),
+                field: format!("config.{key}"),
+                message: e.to_string(),
+            }),
+        }
+    }
+    let views: ViewConfig = section(config, "views", data)?;
+    let world: WorldConfig = section(config, "world", data)?;
+    Ok(GlobalViewSpec::of(&views, &world))
 }
 
 impl CheckpointMeta {
@@ -379,6 +407,10 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     let mut adam = Adam::new(&vs, cfg.train.lr);
     let (mut state, mut history) = start_or_resume(cfg, opts, &ds, &files, &mut vs, &mut adam)?;
     rewrite_metrics(&files.metrics, &history)?;
+    let global_view = match m.view {
+        ViewKind::Global => global_view_of(&m.config, &opts.data)?,
+        ViewKind::Local => None,
+    };
     let meta_for = |state: &TrainState, metrics: Option<&EpochMetrics>| CheckpointMeta {
         format: CHECKPOINT_FORMAT.into(),
         model: cfg.model.clone(),
@@ -396,6 +428,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         crate_version: env!("CARGO_PKG_VERSION").into(),
         init_from: opts.init.as_ref().map(|p| p.display().to_string()),
         averaged_from: Vec::new(),
+        global_view,
     };
     let chain = RobotModel::ur5().chain;
     let epoch_run = EpochRun {
