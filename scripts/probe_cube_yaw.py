@@ -6,19 +6,24 @@ predictor scores 0.5).
 
 DOWN (default 2) is the downsampling factor of the views (1: the dataset's own resolution);
 SINGLE = 1 keeps only the scenes with one cube (in a global view the network must otherwise
-also find which cube is the goal).
+also find which cube is the goal). ARCH (default "cnn") is the network: "cnn" the 5-layer
+CNN, "resnet" clf's trunk (torchvision's ResNet18 at quarter width: 16–128 channels, 7 × 7
+stride-2 stem and stride-2 max-pool) with the same head, "resnet-nopool" that trunk without
+the stem's max-pool (each later map 2× larger each way, ≈ 4× the cost).
 
-Usage: python probe_cube_yaw.py DATASET_DIR SHARDS EPOCHS NORM [DOWN [SINGLE]]
-       (numpy, torch, safetensors)"""
+Usage: python probe_cube_yaw.py DATASET_DIR SHARDS EPOCHS NORM [DOWN [SINGLE [ARCH]]]
+       (numpy, torch, torchvision, safetensors)"""
 import glob, sys, time
 import numpy as np, torch, torch.nn as nn
 from safetensors.numpy import load_file
 
-torch.set_num_threads(1); torch.manual_seed(0)
+torch.manual_seed(0)
 files = sorted(glob.glob(sys.argv[1] + "/shard-*.safetensors"))[:int(sys.argv[2])]
 epochs, norm = int(sys.argv[3]), sys.argv[4]
 down = int(sys.argv[5]) if len(sys.argv) > 5 else 2
 single = len(sys.argv) > 6 and sys.argv[6] == "1"
+arch = sys.argv[7] if len(sys.argv) > 7 else "cnn"
+torch.set_num_threads(2 if arch != "cnn" else 1)
 I, Y, sc = [], [], []
 for f in files:
     d = load_file(f)
@@ -44,10 +49,26 @@ def block(i, o):
 
 
 mid = {"plain": [], "l2": [L2()], "bnl2": [nn.BatchNorm1d(128), L2()]}[norm]
-net = nn.Sequential(block(3, 32), nn.MaxPool2d(2), block(32, 64), nn.MaxPool2d(2), block(64, 96),
-                    nn.MaxPool2d(2), block(96, 128), nn.MaxPool2d(2), block(128, 128),
-                    nn.AdaptiveAvgPool2d(1), nn.Flatten(), *mid, nn.Linear(128, 256), nn.ReLU(),
-                    nn.Linear(256, 2))
+head = [nn.AdaptiveAvgPool2d(1), nn.Flatten(), *mid, nn.Linear(128, 256), nn.ReLU(), nn.Linear(256, 2)]
+if arch == "cnn":
+    net = nn.Sequential(block(3, 32), nn.MaxPool2d(2), block(32, 64), nn.MaxPool2d(2), block(64, 96),
+                        nn.MaxPool2d(2), block(96, 128), nn.MaxPool2d(2), block(128, 128), *head)
+else:
+    import torchvision
+    # Quarter width: rebuild with 16 channels in the first stage, as clf's trunk.
+    class Quarter(torchvision.models.resnet.ResNet):
+        def __init__(self):
+            nn.Module.__init__(self)
+            self._norm_layer, self.inplanes, self.dilation, self.groups, self.base_width = nn.BatchNorm2d, 16, 1, 1, 64
+            self.conv1 = nn.Conv2d(3, 16, 7, 2, 3, bias=False); self.bn1 = nn.BatchNorm2d(16); self.relu = nn.ReLU()
+            self.maxpool = nn.MaxPool2d(3, 2, 1) if arch == "resnet" else nn.Identity()
+            B = torchvision.models.resnet.BasicBlock
+            self.layer1 = self._make_layer(B, 16, 2); self.layer2 = self._make_layer(B, 32, 2, stride=2)
+            self.layer3 = self._make_layer(B, 64, 2, stride=2); self.layer4 = self._make_layer(B, 128, 2, stride=2)
+        def forward(self, x):
+            x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
+            return self.layer4(self.layer3(self.layer2(self.layer1(x))))
+    net = nn.Sequential(Quarter(), *head)
 opt = torch.optim.Adam(net.parameters(), 1e-3)
 idx = np.where(~ev)[0]
 e = torch.tensor(np.where(ev)[0])

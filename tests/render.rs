@@ -424,6 +424,15 @@ fn the_workspace_rectangle_holds_the_projected_workspace_and_a_spec_is_bound_to_
         e.contains("g.safetensors") && e.contains("global_view.workspace"),
         "{e}"
     );
+    // The paper's view serialises as before the framing existed (dataset config hashes of
+    // earlier datasets still match); a workspace view names its framing.
+    let paper = serde_json::to_value(SimConfig::default().views).unwrap();
+    for k in ["global", "global_margin", "global_bands"] {
+        assert!(paper.get(k).is_none(), "{k} in {paper}");
+    }
+    let banded = serde_json::to_value(&sim.views).unwrap();
+    assert_eq!(banded["global"], "workspace");
+    assert_eq!(banded["global_bands"], 2);
     // Bad framing input is refused by field.
     for (bands, margin) in [(0, 0.05), (129, 0.05), (2, -0.1), (2, f64::NAN)] {
         let mut c = SimConfig::default();
