@@ -220,7 +220,27 @@ fn an_interrupted_run_resumes_to_the_same_bytes() {
         Manifest::from_file(&whole.join("manifest.json")).unwrap(),
         Manifest::from_file(&part.join("manifest.json")).unwrap(),
     );
-    assert_eq!(a.shards, b.shards);
+    // The shard kept from before the kill has no manifest entry to take its rejection count
+    // from; the others are counted, so the total is a lower bound.
+    let uncounted = |m: &Manifest| {
+        let mut s = m.shards.clone();
+        s[0].ik_rejections = None;
+        s
+    };
+    assert!(a.shards.iter().all(|e| e.ik_rejections.is_some()));
+    assert_eq!(b.shards[0].ik_rejections, None);
+    assert_eq!(uncounted(&a), b.shards);
+    let kept = a.shards[0].ik_rejections.unwrap();
+    assert_eq!(b.ik_rejections, a.ik_rejections - kept);
+    // Resuming a complete dataset keeps everything, its rejection counts included.
+    let mut o = opts(ViewKind::Global, &whole);
+    o.resume = true;
+    let r = generate(&cfg, &o).unwrap();
+    assert_eq!((r.reused_shards, r.new_shards), (3, 0));
+    assert_eq!(
+        Manifest::from_file(&whole.join("manifest.json")).unwrap(),
+        a
+    );
 }
 
 #[test]

@@ -245,6 +245,13 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
 
     let mut entries = Vec::new();
     let (mut new_shards, mut reused, mut new_samples, mut rejections) = (0, 0, 0, 0u64);
+    // A resumed run's kept shards: their rejection counts from the manifest being replaced.
+    let previous = if opts.resume {
+        previous_manifest(&manifest_path(dir, opts.slice), &hash)
+    } else {
+        None
+    };
+    let mut kept_uncounted = false;
     for &k in &selected {
         let first = k * shard_size;
         let len = shard_size.min(total - first);
@@ -254,11 +261,19 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
         } else {
             None
         };
-        let (bytes, sha) = match reuse {
-            Some(x) => {
+        let (bytes, sha, shard_rejections) = match reuse {
+            Some((bytes, sha)) => {
                 reused += 1;
                 bar.inc(len as u64);
-                x
+                let counted = previous.as_ref().and_then(|m| {
+                    m.shards
+                        .iter()
+                        .find(|e| e.index == k && e.sha256 == sha)
+                        .and_then(|e| e.ik_rejections)
+                });
+                kept_uncounted |= counted.is_none();
+                rejections += counted.unwrap_or(0);
+                (bytes, sha, counted)
             }
             None => {
                 if opts.max_new_shards.is_some_and(|m| new_shards >= m) {
@@ -273,11 +288,12 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
                 }
                 let (samples, rej) = draw_samples(&ctx, first, len, &bar)?;
                 rejections += rej;
+                let shard_rejections = Some(rej);
                 let data = encode_shard(&samples, image_size, max_cubes, opts.view, &hash)?;
                 crate::io::write_atomic(&path, &data)?;
                 new_shards += 1;
                 new_samples += len;
-                (data.len() as u64, sha256_hex(&data))
+                (data.len() as u64, sha256_hex(&data), shard_rejections)
             }
         };
         entries.push(ShardEntry {
@@ -287,9 +303,17 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
             first_sample: first as u64,
             bytes,
             sha256: sha,
+            ik_rejections: shard_rejections,
         });
     }
     bar.finish_and_clear();
+    // Shards kept from a manifest without per-shard counts: when every shard was kept, its
+    // total still holds.
+    if kept_uncounted && new_shards == 0 {
+        if let Some(m) = &previous {
+            rejections = m.ik_rejections;
+        }
+    }
     let manifest = Manifest {
         format: FORMAT.to_string(),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -319,6 +343,13 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
         new_samples,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// The manifest at `path` when it is one of this config's (`hash`); `None` otherwise.
+fn previous_manifest(path: &Path, hash: &str) -> Option<Manifest> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let m: Manifest = serde_json::from_str(&text).ok()?;
+    (m.config_hash == hash).then_some(m)
 }
 
 /// Checks what `opts.out` already holds (another dataset, stray files, this dataset without

@@ -277,6 +277,10 @@ pub struct ShardEntry {
     pub first_sample: u64,
     pub bytes: u64,
     pub sha256: String,
+    /// Pose draws rejected while making this shard (absent in manifests written before it
+    /// was recorded), so that a resumed run that keeps the shard still counts them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ik_rejections: Option<u64>,
 }
 
 /// The manifest: what a dataset folder holds. Written last.
@@ -293,7 +297,9 @@ pub struct Manifest {
     pub config_hash: String,
     pub config: serde_json::Value,
     pub shards: Vec<ShardEntry>,
-    /// Pose draws rejected by the IK / above-table check and redrawn.
+    /// Pose draws rejected by the IK / above-table check and redrawn (a lower bound when a
+    /// resumed run kept shards of a run killed before it wrote its manifest: their counts
+    /// are not known).
     pub ik_rejections: u64,
     /// For a slice made with `--shard k/n`: (k, n); absent for a whole dataset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -361,6 +367,7 @@ pub fn write_dataset(
             first_sample,
             bytes: bytes.len() as u64,
             sha256: sha256_hex(&bytes),
+            ik_rejections: None,
         });
         first_sample += samples.len() as u64;
     }
