@@ -859,7 +859,7 @@ fn a_global_network_trained_on_workspace_bands_is_served_that_view_and_mismatche
         appearance: &app,
     };
     let frame = raw_renderer.render(&state, View::Raw).image;
-    let n = spec_size(&ws_global);
+    let n = CheckpointMeta::for_weights(&ws_global).unwrap().input_size;
     let mut ws_views = SimConfig::default().views;
     ws_views.size = n;
     ws_views.global = GlobalFrame::Workspace;
@@ -900,10 +900,4 @@ fn a_global_network_trained_on_workspace_bands_is_served_that_view_and_mismatche
         .unwrap()
         .to_string();
     assert!(e.contains("global_view.workspace"), "{e}");
-}
-
-fn spec_size(weights: &Path) -> usize {
-    clf::train::CheckpointMeta::for_weights(weights)
-        .unwrap()
-        .input_size
 }

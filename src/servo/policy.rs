@@ -295,13 +295,14 @@ impl NetworkPolicy {
         let half = side as f64 / 2.0;
         let tool = renderer.model.chain.tool_in_base(theta);
         let tool = nalgebra::Point3::from(tool.translation.vector);
-        let bands = global_bands(&cal.camera, &renderer.config.world, &renderer.config.views);
+        // The global view's bands, placed through this camera (only the global view has them).
+        let bands = || global_bands(&cal.camera, &renderer.config.world, &renderer.config.views);
         if cal.has_distortion() {
             // The networks were trained on pinhole images: sample the views from the
             // undistorted image, with the crop placed by the pinhole projection.
             return Ok(match network {
                 Network::Global => RgbImage::stack_rows(
-                    bands.iter().map(|b| {
+                    bands().iter().map(|b| {
                         let [u0, v0, w, h] = b.rect.map(|x| x as f64);
                         cal.undistorted_view(frame, u0, v0, w, h, n, b.rows[1] - b.rows[0], 4)
                     }),
@@ -315,7 +316,7 @@ impl NetworkPolicy {
             });
         }
         Ok(match network {
-            Network::Global => global_view_of_frame(frame, &bands, n),
+            Network::Global => global_view_of_frame(frame, &bands(), n),
             Network::Local => {
                 let uv = cal.project(&tool).unwrap_or([0.0, 0.0]);
                 frame.crop_upscale(
