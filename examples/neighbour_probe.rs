@@ -23,7 +23,7 @@ fn main() -> anyhow::Result<()> {
     );
     let model = RobotModel::ur5();
     let sim = SimConfig::default();
-    let mut policy = NetworkPolicy::load(args[1].as_ref(), args[2].as_ref(), &model, &sim, None)?;
+    let mut policy = NetworkPolicy::load(args[1].as_ref(), args[2].as_ref(), &model, &sim, false)?;
     let dir = std::path::Path::new(&args[3]);
     let table: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("table2.json"))?)?;

@@ -126,7 +126,9 @@ fn sampled_poses_follow_the_documented_distributions() {
 #[test]
 fn shard_labels_equal_a_fresh_labeller_call() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny();
+    let mut cfg = tiny();
+    // The global view at its own size (views.global_size), the local one at views.size.
+    cfg.views.global_size = Some(cfg.views.size + 16);
     for view in [ViewKind::Global, ViewKind::Local] {
         let out = dir.path().join(format!("{view:?}"));
         generate(&cfg, &opts(view, &out)).unwrap();
@@ -136,7 +138,11 @@ fn shard_labels_equal_a_fresh_labeller_call() {
         let mut seen = 0;
         for shard in ds.shards() {
             let d = shard.unwrap();
-            assert_eq!(d.image_size, cfg.views.size);
+            let want = match view {
+                ViewKind::Global => cfg.views.size + 16,
+                ViewKind::Local => cfg.views.size,
+            };
+            assert_eq!(d.image_size, want);
             for k in 0..d.len {
                 let theta = JointAngles::from(d.theta(k).map(f64::from));
                 let cubes: Vec<Cube> = d
@@ -554,12 +560,17 @@ fn goal_poses_lie_near_a_grasp_frame_and_are_absent_from_the_paper_configs() {
     assert!(!serde_json::to_string(&cfg).unwrap().contains("goal_"));
     // `clf gen-dataset --set local.goal_fraction=0.3` (configs/ablation/cpu_goal.toml's set).
     let cpu = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml");
-    let with = DatasetConfig::from_file_with(cpu, &["local.goal_fraction=0.3".into()]).unwrap();
+    let mut with = DatasetConfig::from_file_with(cpu, &["local.goal_fraction=0.3".into()]).unwrap();
     let ablation = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/configs/ablation/cpu_goal.toml"
     );
-    assert_eq!(with, DatasetConfig::from_file(ablation).unwrap());
+    // The ablation ran before configs/cpu.toml framed the global view in workspace bands
+    // (which no local image shows): equal in everything else.
+    let ablation = DatasetConfig::from_file(ablation).unwrap();
+    assert_ne!(with.views, ablation.views);
+    with.views = ablation.views.clone();
+    assert_eq!(with, ablation);
     let e = DatasetConfig::from_file_with(cpu, &["local.goal_fraction=2".into()])
         .unwrap_err()
         .to_string();

@@ -335,6 +335,50 @@ fn the_workspace_view_in_bands_matches_from_raw_and_holds_every_cube_whole() {
 }
 
 #[test]
+fn a_global_size_renders_the_global_view_at_its_own_size_and_the_local_view_at_size() {
+    // One renderer with views.size = 64 and global_size = 96 against two with one size each:
+    // the same pixels, view by view.
+    let with = |size: usize, global_size: Option<usize>| {
+        let mut r = renderer();
+        r.config.views.size = size;
+        r.config.views.global_size = global_size;
+        workspace_bands(&mut r, 2);
+        r
+    };
+    let (both, at64, at96) = (with(64, Some(96)), with(64, None), with(96, None));
+    let theta = JointAngles::from(clf::HOME_THETA);
+    let cubes = [Cube {
+        position_xy: [0.5, 0.1],
+        yaw: 0.4,
+        edge: both.config.world.cube_edge,
+    }];
+    let app = Appearance::preset(Lighting::Night);
+    let state = SceneState {
+        theta: &theta,
+        cubes: &cubes,
+        gripper_opening: 0.07,
+        appearance: &app,
+    };
+    let g = both.render(&state, View::Global).image;
+    assert_eq!((g.width, g.height), (96, 96));
+    assert_eq!(g.data, at96.render(&state, View::Global).image.data);
+    let l = both.render(&state, View::Local).image;
+    assert_eq!((l.width, l.height), (64, 64));
+    assert_eq!(l.data, at64.render(&state, View::Local).image.data);
+    assert_eq!(both.global_bands(), at96.global_bands());
+    // Serialised only when given; a zero size is refused by field.
+    let v = serde_json::to_value(&both.config.views).unwrap();
+    assert_eq!(v["global_size"], 96);
+    let mut c = SimConfig::default();
+    c.views.global_size = Some(0);
+    let e = SceneRenderer::new(both.model.clone(), c)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("global_size"), "{e}");
+}
+
+#[test]
 fn two_workspace_bands_give_a_cube_twice_the_columns_of_the_papers_global_view() {
     let mut paper = renderer();
     paper.config.views.size = 128;
@@ -427,7 +471,7 @@ fn the_workspace_rectangle_holds_the_projected_workspace_and_a_spec_is_bound_to_
     // The paper's view serialises as before the framing existed (dataset config hashes of
     // earlier datasets still match); a workspace view names its framing.
     let paper = serde_json::to_value(SimConfig::default().views).unwrap();
-    for k in ["global", "global_margin", "global_bands"] {
+    for k in ["global", "global_margin", "global_bands", "global_size"] {
         assert!(paper.get(k).is_none(), "{k} in {paper}");
     }
     let banded = serde_json::to_value(&sim.views).unwrap();

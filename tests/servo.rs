@@ -873,19 +873,20 @@ fn a_global_network_trained_on_workspace_bands_is_served_that_view_and_mismatche
     // An unbound sim config that asks for the workspace view does not change a frame-trained
     // network's view; the workspace-trained one gets its bands from its checkpoint.
     let mut ws_sim = SimConfig::default();
+    ws_sim.views.size = n;
     ws_sim.views.global = GlobalFrame::Workspace;
     ws_sim.views.global_bands = 2;
     for (global, sim, want) in [
         (&ws_global, SimConfig::default(), &want_ws),
         (&frame_global, ws_sim.clone(), &want_frame),
     ] {
-        let p = NetworkPolicy::load(global, &local, &model, &sim, None).unwrap();
+        let p = NetworkPolicy::load(global, &local, &model, &sim, false).unwrap();
         let got = p.views_of_frame(Network::Global, &frame, &theta).unwrap();
         assert_eq!(got.data, want.data, "{}", global.display());
     }
     // Refused by name: a sim config file asking for another global view, or a world whose
     // workspace is another part of the table.
-    let e = NetworkPolicy::load(&frame_global, &local, &model, &ws_sim, Some(n))
+    let e = NetworkPolicy::load(&frame_global, &local, &model, &ws_sim, true)
         .err()
         .unwrap()
         .to_string();
@@ -893,9 +894,20 @@ fn a_global_network_trained_on_workspace_bands_is_served_that_view_and_mismatche
         e.contains("global_view") && e.contains("best.safetensors"),
         "{e}"
     );
+    // A bound sim config's views.global_size sizes the global view: the checkpoint's size
+    // loads, another is refused naming the key.
+    let mut sized = ws_sim.clone();
+    sized.views.global_size = Some(n);
+    assert!(NetworkPolicy::load(&ws_global, &local, &model, &sized, true).is_ok());
+    sized.views.global_size = Some(n + 8);
+    let e = NetworkPolicy::load(&ws_global, &local, &model, &sized, true)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("views.global_size"), "{e}");
     let mut moved = SimConfig::default();
     moved.world.workspace_x = [0.3, 0.6];
-    let e = NetworkPolicy::load(&ws_global, &local, &model, &moved, None)
+    let e = NetworkPolicy::load(&ws_global, &local, &model, &moved, false)
         .err()
         .unwrap()
         .to_string();

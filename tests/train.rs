@@ -256,6 +256,46 @@ fn the_local_network_takes_model_local_over_model_and_the_global_one_does_not() 
 }
 
 #[test]
+fn the_global_network_takes_global_input_size_and_the_local_one_input_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(TINY_TRAIN).unwrap();
+    let path = dir.path().join("sizes.toml");
+    let with = |n: usize| {
+        let line = format!("global_input_size = {n}\n");
+        std::fs::write(
+            &path,
+            text.replacen("input_size", &format!("{line}input_size"), 1),
+        )
+        .unwrap();
+        TrainConfig::from_file(&path)
+    };
+    let cfg = with(160).unwrap();
+    let (global, local) = (
+        cfg.for_view(ViewKind::Global).unwrap(),
+        cfg.for_view(ViewKind::Local).unwrap(),
+    );
+    assert_eq!((global.input_size, local.input_size), (160, cfg.input_size));
+    assert!(global.global_input_size.is_none() && local.global_input_size.is_none());
+    // Absent: both at input_size, and not written (earlier configs serialise as before).
+    let plain = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    assert_eq!(
+        plain.for_view(ViewKind::Global).unwrap().input_size,
+        plain.input_size
+    );
+    assert!(!serde_json::to_string(&plain)
+        .unwrap()
+        .contains("global_input_size"));
+    // Refused by name: a size too small; a global dataset at input_size.
+    let e = with(8).unwrap_err().to_string();
+    assert!(e.contains("global_input_size"), "{e}");
+    let data = dataset_of(dir.path(), 64, ViewKind::Global);
+    let e = train(&cfg, &opts(&data, &dir.path().join("run"), 1))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("image_size") && e.contains("160"), "{e}");
+}
+
+#[test]
 fn augmentation_is_the_identity_when_neutral_and_bounded_otherwise() {
     let mut rng = common::rng(1);
     let n = 24;

@@ -159,7 +159,7 @@ impl SampleContext {
     /// view's crop follows the tool), with the nominal camera.
     pub fn point_in_view(&self, theta: &crate::robot::JointAngles, point: [f64; 3]) -> [f32; 2] {
         let r = &self.renderer;
-        let n = r.config.views.size as f64;
+        let n = r.config.views.size_of(self.view) as f64;
         let Some(uv) = r.camera.project(&nalgebra::Point3::from(point)) else {
             return [f32::NAN; 2];
         };
@@ -232,7 +232,7 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
 
     prepare_folder(cfg, opts, &hash)?;
     let ctx = SampleContext::new(cfg.clone(), opts.view)?;
-    let image_size = cfg.views.size;
+    let image_size = cfg.views.size_of(opts.view);
     let max_cubes = cfg.world.max_cubes;
     let selected: Vec<usize> = (0..n_shards)
         .filter(|k| opts.slice.is_none_or(|(a, n)| k % n == a))

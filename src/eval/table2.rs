@@ -382,7 +382,7 @@ fn method_set(opts: &Table2Options, model: &RobotModel) -> Result<MethodSet> {
     };
     for (name, pair) in [("Siam.", &opts.siamese), ("Vanilla", &opts.vanilla)] {
         if let Some((g, l)) = pair {
-            NetworkPolicy::load(g, l, model, &opts.sim, None)?;
+            NetworkPolicy::load(g, l, model, &opts.sim, false)?;
             let (cfg, line) = resolve_thresholds(&opts.thresholds, &opts.config, g, l)?;
             set.configs.push(cfg);
             set.thresholds.push((name.to_string(), line));
@@ -445,7 +445,7 @@ fn run_jobs(
                             policies[m] = Some(match &methods[m].1 {
                                 MethodKind::Oracle => Box::new(OraclePolicy::ur5()),
                                 MethodKind::Network(g, l) => {
-                                    Box::new(NetworkPolicy::load(g, l, model, &opts.sim, None)?)
+                                    Box::new(NetworkPolicy::load(g, l, model, &opts.sim, false)?)
                                 }
                             });
                         }

@@ -94,7 +94,7 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
     }
     let model = RobotModel::ur5();
     let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?;
-    let mut policy = NetworkPolicy::load(&opts.global, &opts.local, &model, &opts.sim, None)?;
+    let mut policy = NetworkPolicy::load(&opts.global, &opts.local, &model, &opts.sim, false)?;
     let opening = GripperGeometry::from_model(&model)?.max_opening;
     let params = ClfParams::default();
     let descent = DescentOptions {

@@ -64,6 +64,26 @@ pub struct ViewConfig {
     /// cubes ≈ 2× the pixels across at the same N (1: the rectangle as it is).
     #[serde(skip_serializing_if = "is_one")]
     pub global_bands: usize,
+    /// N of the global view when it differs from the local view's `size` (a view in
+    /// workspace bands shows the cubes' yaw at 192 px but not at 128: README "Framing the
+    /// workspace at 192 px"). Absent: `size` for both (the paper).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub global_size: Option<usize>,
+}
+
+impl ViewConfig {
+    /// N of the N × N global view: `global_size`, else `size`.
+    pub fn global_n(&self) -> usize {
+        self.global_size.unwrap_or(self.size)
+    }
+
+    /// N of `view`'s N × N image (the raw frame is the camera's, not a view).
+    pub fn size_of(&self, view: crate::dataset::ViewKind) -> usize {
+        match view {
+            crate::dataset::ViewKind::Global => self.global_n(),
+            crate::dataset::ViewKind::Local => self.size,
+        }
+    }
 }
 
 fn is_one(k: &usize) -> bool {
@@ -91,7 +111,7 @@ pub fn global_bands(camera: &Camera, world: &WorldConfig, views: &ViewConfig) ->
         GlobalFrame::Frame => [0, 0, camera.width as i64, camera.height as i64],
         GlobalFrame::Workspace => workspace_rect(camera, world, views.global_margin),
     };
-    let (k, n) = (views.global_bands.max(1), views.size);
+    let (k, n) = (views.global_bands.max(1), views.global_n());
     (0..k)
         .map(|i| {
             let slice = w as f64 / k as f64;
@@ -192,6 +212,7 @@ impl Default for ViewConfig {
             global: GlobalFrame::Frame,
             global_margin: DEFAULT_GLOBAL_MARGIN,
             global_bands: 1,
+            global_size: None,
         }
     }
 }
@@ -274,21 +295,26 @@ impl SceneRenderer {
             config.world.validate(&ur, "sim config [world]")?;
         }
         let v = &config.views;
-        if v.size == 0 || v.local_crop == 0 || v.supersample == 0 || v.supersample > 8 {
+        if v.size == 0
+            || v.global_n() == 0
+            || v.local_crop == 0
+            || v.supersample == 0
+            || v.supersample > 8
+        {
             return Err(Error::InvalidFile {
                 path: "sim config [views]".into(),
-                field: "size/local_crop/supersample".into(),
+                field: "size/global_size/local_crop/supersample".into(),
                 message: format!("{v:?}: sizes must be positive, supersample in 1..=8"),
             });
         }
         let margin_ok = v.global_margin.is_finite() && v.global_margin >= 0.0;
-        if v.global_bands == 0 || v.global_bands > v.size || !margin_ok {
+        if v.global_bands == 0 || v.global_bands > v.global_n() || !margin_ok {
             return Err(Error::InvalidFile {
                 path: "sim config [views]".into(),
                 field: "global_bands/global_margin".into(),
                 message: format!(
-                    "{} bands, margin {} m: bands must be in 1..=size ({}), the margin ≥ 0",
-                    v.global_bands, v.global_margin, v.size
+                    "{} bands, margin {} m: bands must be in 1..=the global view's size ({}), the margin ≥ 0",
+                    v.global_bands, v.global_margin, v.global_n()
                 ),
             });
         }
@@ -494,7 +520,7 @@ impl SceneRenderer {
                 let c = cam.crop(o[0], o[1], size, size, s * n, s * n);
                 (c, Post::MaskDownsample(o, size / (s * n) as f64))
             }
-            (View::Global, ViewMode::FromRaw) => (cam, Post::ResizeArea),
+            (View::Global, ViewMode::FromRaw) => (cam, Post::ResizeArea(v.global_n())),
             (View::Local, ViewMode::FromRaw) => (cam, Post::CropUpscale(crop_origin())),
         };
         let (mut image, ids) = self.draw(state, &camera).into_parts();
@@ -505,7 +531,7 @@ impl SceneRenderer {
                 mask_outside_raw(&mut image, origin, scale, cam.width, cam.height);
                 image.downsample_box(s)
             }
-            Post::ResizeArea => global_view_of_frame(&image, &self.global_bands(), n),
+            Post::ResizeArea(n) => global_view_of_frame(&image, &self.global_bands(), n),
             Post::CropUpscale(o) => image.crop_upscale(o[0], o[1], v.local_crop, n),
         };
         let a = state.appearance;
@@ -522,7 +548,7 @@ impl SceneRenderer {
     /// rectangle at s× its rows, box-filtered, stacked. `ids` are the bands' id buffers
     /// stacked the same way; `camera` is the first band's.
     fn render_global_direct(&self, state: &SceneState, cam: &Camera) -> Rendered {
-        let (s, n) = (self.config.views.supersample, self.config.views.size);
+        let (s, n) = (self.config.views.supersample, self.config.views.global_n());
         let mut ids = Vec::new();
         let mut first = None;
         let parts: Vec<RgbImage> = self
@@ -553,7 +579,7 @@ impl SceneRenderer {
 enum Post {
     None,
     MaskDownsample([f64; 2], f64),
-    ResizeArea,
+    ResizeArea(usize),
     CropUpscale([i64; 2]),
 }
 

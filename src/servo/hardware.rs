@@ -197,7 +197,7 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
             Box::new(OraclePolicy::ur5())
         }
         PolicyChoice::Network { global, local } => Box::new(
-            NetworkPolicy::load(global, local, &model, &opts.sim, None)?
+            NetworkPolicy::load(global, local, &model, &opts.sim, false)?
                 .with_frame_camera(calibration.clone()),
         ),
     };

@@ -160,14 +160,16 @@ pub struct NetworkPolicy {
 
 impl NetworkPolicy {
     /// Loads the two checkpoints and makes a renderer for each at its input size. Errors when
-    /// a checkpoint is missing, was trained on the other view, or was trained at another image
-    /// size than `required_size` (the views a sim config asks for), when given.
+    /// a checkpoint is missing or was trained on the other view, and, when `bound` (the sim
+    /// config came from a file), when it was trained at another image size than the one
+    /// `sim` asks for its view (`views.global_size` or `views.size` for the global network,
+    /// `views.size` for the local one).
     pub fn load(
         global: &Path,
         local: &Path,
         model: &RobotModel,
         sim: &SimConfig,
-        required_size: Option<usize>,
+        bound: bool,
     ) -> Result<Self> {
         let open = |path: &Path, want: ViewKind| -> Result<(Policy, SceneRenderer)> {
             if !path.exists() {
@@ -187,20 +189,27 @@ impl NetworkPolicy {
                     ),
                 });
             }
-            if let Some(n) = required_size.filter(|&n| n != policy.input_size) {
+            let asked = sim.views.size_of(want);
+            if bound && asked != policy.input_size {
+                let key = match (want, sim.views.global_size) {
+                    (ViewKind::Global, Some(_)) => "views.global_size",
+                    _ => "views.size",
+                };
                 return Err(Error::InvalidFile {
                     path: path.to_path_buf(),
                     field: "input_size".into(),
                     message: format!(
-                        "checkpoint was trained on {0} x {0} images but the sim config's views.size is {n}",
+                        "checkpoint was trained on {0} x {0} images but the sim config's {key} is {asked}",
                         policy.input_size
                     ),
                 });
             }
+            // This renderer draws only `want`'s view, at the checkpoint's size.
             let mut cfg = sim.clone();
             cfg.views.size = policy.input_size;
+            cfg.views.global_size = None;
             if want == ViewKind::Global {
-                set_global_view(&mut cfg, policy.global_view, required_size.is_some(), path)?;
+                set_global_view(&mut cfg, policy.global_view, bound, path)?;
             }
             let renderer = SceneRenderer::new(model.clone(), cfg)?;
             Ok((policy, renderer))
@@ -244,12 +253,18 @@ impl NetworkPolicy {
         sim: &SimConfig,
         device: tch::Device,
     ) -> Result<Self> {
-        let part = || -> Result<(Policy, SceneRenderer)> {
-            let mut policy = Policy::untrained(net, sim.views.size, device);
+        let part = |view: ViewKind| -> Result<(Policy, SceneRenderer)> {
+            let n = sim.views.size_of(view);
+            let mut policy = Policy::untrained(net, n, device);
             policy.center_crop = Some(180.0 / 224.0);
-            Ok((policy, SceneRenderer::new(model.clone(), sim.clone())?))
+            let mut cfg = sim.clone();
+            (cfg.views.size, cfg.views.global_size) = (n, None);
+            Ok((policy, SceneRenderer::new(model.clone(), cfg)?))
         };
-        Ok(Self::from_parts(part()?, part()?))
+        Ok(Self::from_parts(
+            part(ViewKind::Global)?,
+            part(ViewKind::Local)?,
+        ))
     }
 
     /// Cut views from observed frames of this calibrated camera (instead of rendering).

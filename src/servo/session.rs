@@ -103,8 +103,10 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
     let mut policy: Box<dyn ServoPolicy> = match &opts.policy {
         PolicyChoice::Oracle => Box::new(OraclePolicy::ur5()),
         PolicyChoice::Network { global, local } => {
-            let size = opts.sim_views_binding.then_some(opts.sim.views.size);
-            Box::new(NetworkPolicy::load(global, local, &model, &opts.sim, size)?)
+            let bound = opts.sim_views_binding;
+            Box::new(NetworkPolicy::load(
+                global, local, &model, &opts.sim, bound,
+            )?)
         }
     };
     let appearance = Appearance::preset_seeded(scene.lighting.unwrap_or_default(), opts.seed);

@@ -153,6 +153,10 @@ pub struct TrainConfig {
     pub model: ModelConfig,
     /// Image side the model expects (the dataset must match).
     pub input_size: usize,
+    /// The global network's image side where it differs from `input_size` (a dataset with
+    /// `views.global_size`; [`TrainConfig::for_view`]). Absent: `input_size` for both.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub global_input_size: Option<usize>,
     pub loss: LossConfig,
     pub train: OptimConfig,
     #[serde(default)]
@@ -183,11 +187,16 @@ impl TrainConfig {
     }
 
     /// The config a network of `view` trains with: `[model_local]` laid over `[model]` for
-    /// the local view, `[model]` as it is for the global one; the result has no
-    /// `[model_local]` (it is what the checkpoint records). The error names the key.
+    /// the local view, `[model]` as it is for the global one, whose `input_size` is
+    /// `global_input_size` when given; the result has neither `[model_local]` nor
+    /// `global_input_size` (it is what the checkpoint records). The error names the key.
     pub fn for_view(&self, view: ViewKind) -> std::result::Result<TrainConfig, String> {
         let mut cfg = self.clone();
         cfg.model_local = None;
+        cfg.global_input_size = None;
+        if let (ViewKind::Global, Some(n)) = (view, self.global_input_size) {
+            cfg.input_size = n;
+        }
         if let (ViewKind::Local, Some(patch)) = (view, &self.model_local) {
             let mut model = toml::Table::try_from(&self.model).map_err(|e| e.to_string())?;
             model.extend(patch.clone());
@@ -235,6 +244,12 @@ impl TrainConfig {
         }
         if self.model.hidden.iter().any(|&h| h <= 0) {
             return Err(bad("model.hidden", "sizes must be positive".into()));
+        }
+        if let Some(n) = self.global_input_size.filter(|&n| n < 16) {
+            return Err(bad(
+                "global_input_size",
+                format!("{n} px is too small (>= 16)"),
+            ));
         }
         if self.input_size < 16 {
             return Err(bad(
