@@ -257,10 +257,12 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
 }
 
 /// One control step of `clf servo` with untrained networks of the CPU config (quarter width,
-/// 128 px) and of the paper config (full width, 224 px): rendering the view(s), inference and
-/// the control law. `servo_step_global` runs the global network only (before the hot swap),
-/// `servo_step_both` the global and the local network (after it, as the paper runs them in
-/// parallel). 1e9 / ns is the achievable closed-loop rate.
+/// 128 px), of the CPU recipe's views (`_bands192`: the global view in two workspace bands at
+/// 192 px, the local one at 128, as `configs/cpu.toml`) and of the paper config (full width,
+/// 224 px): rendering the view(s), inference and the control law. `servo_step_global` runs the
+/// global network only (before the hot swap), `servo_step_both` the global and the local
+/// network (after it, as the paper runs them in parallel). 1e9 / ns is the achievable
+/// closed-loop rate.
 pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
     use crate::net::ModelConfig;
     use crate::servo::{command, Network, NetworkPolicy, Observation, ServoPolicy};
@@ -269,14 +271,29 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
     let appearance = Appearance::preset(Lighting::Day);
     let theta = JointAngles::from(crate::HOME_THETA);
     let mut out = Vec::new();
-    for (tag, width, size) in [("", 0.25, 128usize), ("_paper", 1.0, 224)] {
+    let sim = |size: usize, global_size: Option<usize>| {
+        let mut sim = crate::render::SimConfig::default();
+        sim.views.size = size;
+        if global_size.is_some() {
+            sim.views.global_size = global_size;
+            sim.views.global = crate::render::GlobalFrame::Workspace;
+            sim.views.global_bands = 2;
+        }
+        sim
+    };
+    let configs = [
+        ("", 0.25, sim(128, None)),
+        ("_bands192", 0.25, sim(128, Some(192))),
+        ("_paper", 1.0, sim(224, None)),
+    ];
+    for (tag, width, sim) in configs {
         let cfg = ModelConfig {
             width,
             hidden: [2048, 1024],
             ..Default::default()
         };
-        let mut policy =
-            NetworkPolicy::untrained(&model, &cfg, size, tch::Device::cuda_if_available())?;
+        let device = tch::Device::cuda_if_available();
+        let mut policy = NetworkPolicy::untrained_in(&model, &cfg, &sim, device)?;
         let obs = Observation {
             t: 0.0,
             theta: &theta,
