@@ -149,6 +149,15 @@ fn resume_gives_the_same_next_epoch_as_an_uninterrupted_run() {
     other.loss.gamma_global += 0.25;
     let e = train(&other, &o).unwrap_err().to_string();
     assert!(e.contains("weights"), "{e}");
+    // … and under another trunk precision or augmentation (the epochs would not be one run's).
+    let mut other = cfg.clone();
+    other.train.precision = clf::net::TrunkPrecision::Bf16;
+    let e = train(&other, &o).unwrap_err().to_string();
+    assert!(e.contains("train.precision"), "{e}");
+    let mut other = cfg.clone();
+    other.augment.crop_fraction = 0.9;
+    let e = train(&other, &o).unwrap_err().to_string();
+    assert!(e.contains("augment"), "{e}");
     let resumed = train(&cfg, &o).unwrap();
     let (a, b): (&EpochMetrics, &EpochMetrics) = (&whole.history[2], &resumed.history[2]);
     assert_eq!(resumed.history.len(), 3);

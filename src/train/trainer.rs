@@ -555,6 +555,12 @@ fn start_or_resume(
         Some("value_target")
     } else if meta.weights != loss_weights(cfg, ds.manifest.view, opts.siamese) {
         Some("weights")
+    } else if meta.input_size != cfg.input_size {
+        Some("input_size")
+    } else if meta.train_config.train.precision != cfg.train.precision {
+        Some("train.precision")
+    } else if meta.train_config.augment != cfg.augment {
+        Some("augment")
     } else {
         None
     };
