@@ -257,8 +257,9 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
 }
 
 /// One control step of `clf servo` with untrained networks of the CPU config (quarter width,
-/// 128 px), of the CPU recipe's views (`_bands192`: the global view in two workspace bands at
-/// 192 px, the local one at 128, as `configs/cpu.toml`) and of the paper config (full width,
+/// 128 px), of the CPU recipe's views (`_bands192_l160`: the global view in two workspace bands
+/// at 192 px, the local one at 160, as `configs/cpu.toml`; `_bands192`: the same with the local
+/// view at 128, the recipe until 2026-12-17) and of the paper config (full width,
 /// 224 px): rendering the view(s), inference and the control law. `servo_step_global` runs the
 /// global network only (before the hot swap), `servo_step_both` the global and the local
 /// network (after it, as the paper runs them in parallel). 1e9 / ns is the achievable
@@ -284,6 +285,7 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
     let configs = [
         ("", 0.25, sim(128, None)),
         ("_bands192", 0.25, sim(128, Some(192))),
+        ("_bands192_l160", 0.25, sim(160, Some(192))),
         ("_paper", 1.0, sim(224, None)),
     ];
     for (tag, width, sim) in configs {
