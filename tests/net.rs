@@ -340,3 +340,36 @@ fn bf16_trunk_runs_in_bf16_in_training_and_trains_the_fp32_weights() {
     let after = loss(&net);
     assert!(after < 0.8 * before, "loss {before} -> {after}");
 }
+
+/// `prepare_images` hands the trunk an NCHW tensor laid out channels-last (the stored HWC
+/// bytes permuted as a view, then converted with their strides kept), the layout in which
+/// libtorch's oneDNN convolutions run ≈ 1.35× faster on this CPU than NCHW-contiguous
+/// (`scripts/probe_channels_last.py`; README "Speed"). A `.contiguous()` in it would pass every
+/// numerical test and silently slow training: this test is what notices. The values are checked
+/// against a direct computation of ((u8 / 255) − μ_c) / σ_c.
+#[test]
+fn prepared_images_are_channels_last_and_normalised() {
+    let (b, n) = (2_i64, 5_i64);
+    let bytes: Vec<u8> = (0..b * n * n * 3).map(|k| (k * 37 % 256) as u8).collect();
+    let u8s = Tensor::from_slice(&bytes).view([b, n, n, 3]);
+    let x = ClfNet::prepare_images(&u8s, Device::Cpu);
+    assert_eq!(x.size(), [b, 3, n, n]);
+    // Channels-last strides: C fastest, then W, then H.
+    assert_eq!(
+        x.stride(),
+        [n * n * 3, 1, n * 3, 3],
+        "prepare_images lost the channels-last layout"
+    );
+    // Kept through the bf16 cast of a mixed-precision pass.
+    assert_eq!(x.to_kind(Kind::BFloat16).stride(), x.stride());
+    let (mean, sd) = ([0.485, 0.456, 0.406], [0.229, 0.224, 0.225]);
+    for (bi, h, w, c) in [(0, 0, 0, 0), (0, 1, 3, 2), (1, 4, 2, 1), (1, 4, 4, 2)] {
+        let byte = bytes[(((bi * n + h) * n + w) * 3 + c) as usize] as f64;
+        let want = (byte / 255.0 - mean[c as usize]) / sd[c as usize];
+        let got = x.double_value(&[bi, c, h, w]);
+        assert!(
+            (got - want).abs() < 1e-5,
+            "({bi}, {c}, {h}, {w}): {got} vs {want}"
+        );
+    }
+}
