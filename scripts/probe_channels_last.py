@@ -7,47 +7,19 @@ autocast. Prints samples/s (median of 7 steps after one warm-up).
 
     .deps/venv/bin/python scripts/probe_channels_last.py
 """
+import sys
 import time
+from pathlib import Path
 
 import torch
-import torch.nn as nn
-import torch.nn.functional as F
 
-torch.set_num_threads(2)
-
-
-def block(cin, cout, stride):
-    down = None
-    if stride != 1 or cin != cout:
-        down = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
-    body = nn.Sequential(
-        nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(),
-        nn.Conv2d(cout, cout, 3, 1, 1, bias=False), nn.BatchNorm2d(cout))
-    return body, down
-
-
-class Block(nn.Module):
-    def __init__(self, cin, cout, stride):
-        super().__init__()
-        self.body, self.down = block(cin, cout, stride)
-
-    def forward(self, x):
-        return F.relu(self.body(x) + (self.down(x) if self.down is not None else x))
-
-
-def trunk(width=0.25):
-    c = [round(64 * width * k) for k in (1, 2, 4, 8)]
-    layers, cin = [nn.Conv2d(3, c[0], 7, 2, 3, bias=False), nn.BatchNorm2d(c[0]), nn.ReLU(),
-                   nn.MaxPool2d(3, 2, 1)], c[0]
-    for i, co in enumerate(c):
-        layers += [Block(cin, co, 1 if i == 0 else 2), Block(co, co, 1)]
-        cin = co
-    return nn.Sequential(*layers, nn.AdaptiveAvgPool2d(1), nn.Flatten())
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_pytorch_step import Net  # noqa: E402  (the trunk the step benchmark uses; 2 threads)
 
 
 def samples_per_s(channels_last, bf16, size=160, batch=64, steps=8):
     torch.manual_seed(0)
-    net = trunk()
+    net = Net()
     opt = torch.optim.Adam(net.parameters(), 1e-3)
     x = torch.rand(batch, size, size, 3).permute(0, 3, 1, 2)  # HWC as stored: channels-last
     if not channels_last:
@@ -56,8 +28,8 @@ def samples_per_s(channels_last, bf16, size=160, batch=64, steps=8):
     for _ in range(steps):
         t = time.perf_counter()
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            f = net(x)
-        loss = F.normalize(f.float(), dim=1).sum()
+            f = net.features(x)  # trunk + L2 normalisation
+        loss = f.float().sum()
         opt.zero_grad()
         loss.backward()
         opt.step()

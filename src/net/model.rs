@@ -224,7 +224,7 @@ impl ClfNet {
 
     /// u8 images [B, N, N, 3] (HWC, as stored) → normalised float [B, 3, N, N] on `device`,
     /// laid out channels-last (the permute is a view, and the conversions keep its strides):
-    /// the layout in which libtorch's convolutions run ≈ 1.3× faster on the CPU than
+    /// the layout in which libtorch's convolutions run 1.15–1.4× faster on the CPU than
     /// NCHW-contiguous (README "Speed"), so no `.contiguous()` belongs here.
     pub fn prepare_images(images_u8: &Tensor, device: tch::Device) -> Tensor {
         let x = images_u8
