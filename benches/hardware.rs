@@ -97,6 +97,7 @@ fn benches(c: &mut Criterion) {
                 cubes: &cubes,
                 gripper_opening: 0.04,
                 appearance: &appearance,
+                distractors: &[],
             },
             View::Raw,
         )

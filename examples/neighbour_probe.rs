@@ -78,6 +78,7 @@ fn main() -> anyhow::Result<()> {
                 appearance: &look,
                 gripper_opening: 0.07,
                 frame: None,
+                seen: None,
             };
             let est = policy.estimate(Network::Local, &obs)?;
             let exact = evaluate(&model.chain, &theta, &grasp_goals(set, true), &params);

@@ -156,6 +156,7 @@ impl RenderBenchInputs {
             cubes: &self.cubes,
             gripper_opening: 0.07,
             appearance: &self.appearance,
+            distractors: &[],
         }
     }
 }
@@ -303,6 +304,7 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
             appearance: &appearance,
             gripper_opening: 0.07,
             frame: None,
+            seen: None,
         };
         let mut step = |both: bool| {
             let g = policy.estimate(Network::Global, &obs).expect("finite");
@@ -368,6 +370,7 @@ pub fn run_barrier(round: Duration) -> crate::Result<Vec<BenchResult>> {
             start,
             appearance,
             config: &cfg,
+            shift: None,
         };
         let mut oracle = OraclePolicy::ur5();
         let e = run_episode(&setup, &mut oracle, &mut ())?;
@@ -380,6 +383,7 @@ pub fn run_barrier(round: Duration) -> crate::Result<Vec<BenchResult>> {
                 appearance: &appearance,
                 gripper_opening: opening,
                 frame: None,
+                seen: None,
             };
             let est = oracle.estimate(Network::Local, &obs)?;
             steps.push((theta, limit_velocity(&command(&est), &limits)));

@@ -98,6 +98,14 @@ pub enum Error {
         message: String,
     },
 
+    /// A command-line argument has an invalid value (`flag` names the option).
+    #[error("{flag}: {field}: {message}")]
+    InvalidArgument {
+        flag: String,
+        field: String,
+        message: String,
+    },
+
     /// A cLf was asked for with no goal (no cube in the scene).
     #[error("the scene has no cube, so the cLf has no goal")]
     NoGoals,

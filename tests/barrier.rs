@@ -59,6 +59,7 @@ impl Rig {
             start,
             appearance: Appearance::preset(Lighting::Night),
             config: cfg,
+            shift: None,
         };
         run_episode(&setup, policy, &mut ()).unwrap()
     }

@@ -91,10 +91,12 @@ fn the_oracle_grasps_every_trial_of_a_shortened_protocol() {
         starts: clf::servo::StartDistribution::Paper,
         config: cfg,
         sim: SimConfig::default(),
+        sim_views_binding: false,
         out: dir.path().to_path_buf(),
         threads: 2,
         progress: false,
         thresholds: clf::servo::ThresholdChoice::Config,
+        shift: clf::servo::ShiftSpec::none(),
     };
     let t = table2(&opts).unwrap();
     let names: Vec<(&str, &str)> = t
@@ -154,10 +156,12 @@ fn table2_refuses_a_bad_protocol_and_missing_checkpoints() {
         starts: clf::servo::StartDistribution::Paper,
         config: ServoConfig::default(),
         sim: SimConfig::default(),
+        sim_views_binding: false,
         out: dir.path().to_path_buf(),
         threads: 1,
         progress: false,
         thresholds: clf::servo::ThresholdChoice::Config,
+        shift: clf::servo::ShiftSpec::none(),
     };
     let e = table2(&base).unwrap_err().to_string();
     assert!(e.contains("period"), "{e}");
@@ -192,10 +196,12 @@ fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
         starts: clf::servo::StartDistribution::Paper,
         config: cfg,
         sim: SimConfig::default(),
+        sim_views_binding: false,
         out: out.clone(),
         threads: 2,
         progress: false,
         thresholds: clf::servo::ThresholdChoice::Config,
+        shift: clf::servo::ShiftSpec::none(),
     })
     .unwrap();
     let names: Vec<&str> = t.methods.iter().map(|m| m.method.as_str()).collect();

@@ -156,6 +156,7 @@ fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simula
         start,
         appearance: Appearance::preset(Lighting::Day),
         config: &pure_cfg,
+        shift: None,
     };
     let pure = run_episode(&setup, &mut OraclePolicy::ur5(), &mut ()).unwrap();
 
@@ -1049,6 +1050,7 @@ fn lens_distortion_is_undone_before_the_network_views() {
                 cubes: &cubes,
                 gripper_opening: 0.04,
                 appearance: &appearance,
+                distractors: &[],
             },
             View::Raw,
         )
@@ -1127,6 +1129,7 @@ fn marker_pixel(
         cubes: &[],
         gripper_opening: 0.04,
         appearance: &appearance,
+        distractors: &[],
     };
     let mut fb = renderer.draw(&state, camera);
     fb.draw_mesh(camera, &marker, &tool, &material, &appearance.light);

@@ -108,6 +108,7 @@ fn the_tool_point_is_inside_the_local_crop_and_on_the_gripper() {
             cubes: &[],
             gripper_opening: 0.0,
             appearance: &app,
+            distractors: &[],
         };
         let uv = r.tool_pixel(&theta).unwrap();
         let o = r.local_crop_origin(&theta).unwrap();
@@ -148,6 +149,7 @@ fn a_visible_cube_shows_its_colour_and_the_arm_occludes_it_from_in_front() {
         cubes: &[cube],
         gripper_opening: 0.07,
         appearance: &app,
+        distractors: &[],
     };
     let raw = r.render(&state, View::Raw);
     assert_eq!(id_at(&raw, centre), ids::CUBE);
@@ -170,6 +172,7 @@ fn a_visible_cube_shows_its_colour_and_the_arm_occludes_it_from_in_front() {
         cubes: &[cube],
         gripper_opening: 0.0,
         appearance: &app,
+        distractors: &[],
     };
     let raw = r.render(&state, View::Raw);
     let id = id_at(&raw, centre);
@@ -201,6 +204,7 @@ fn golden_state_hashes() -> [u64; 3] {
         cubes: &cubes,
         gripper_opening: 0.05,
         appearance: &app,
+        distractors: &[],
     };
     [View::Raw, View::Global, View::Local].map(|v| fnv1a(&r.render(&state, v).image.data))
 }
@@ -241,6 +245,7 @@ fn direct_views_match_the_papers_resize_and_crop() {
             cubes: &cubes,
             gripper_opening: 0.07,
             appearance: &app,
+            distractors: &[],
         };
         for view in [View::Global, View::Local] {
             let a = direct.render(&state, view).image;
@@ -325,6 +330,7 @@ fn the_workspace_view_in_bands_matches_from_raw_and_holds_every_cube_whole() {
         cubes: &cubes,
         gripper_opening: 0.07,
         appearance: &app,
+        distractors: &[],
     };
     let a = direct.render(&state, View::Global);
     let b = from_raw.render(&state, View::Global).image;
@@ -358,6 +364,7 @@ fn a_global_size_renders_the_global_view_at_its_own_size_and_the_local_view_at_s
         cubes: &cubes,
         gripper_opening: 0.07,
         appearance: &app,
+        distractors: &[],
     };
     let g = both.render(&state, View::Global).image;
     assert_eq!((g.width, g.height), (96, 96));
@@ -401,6 +408,7 @@ fn two_workspace_bands_give_a_cube_twice_the_columns_of_the_papers_global_view()
             cubes: &cubes,
             gripper_opening: 0.07,
             appearance: &app,
+            distractors: &[],
         };
         // Columns of the view (at the supersampled resolution) that show the cube.
         let columns = |r: &SceneRenderer| {
@@ -521,6 +529,7 @@ fn local_view_near_the_border_is_black_outside_the_frame() {
         cubes: &[],
         gripper_opening: 0.07,
         appearance: &app,
+        distractors: &[],
     };
     for mode in [ViewMode::Direct, ViewMode::FromRaw] {
         r.config.views.mode = mode;

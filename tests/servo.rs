@@ -55,6 +55,7 @@ impl Rig {
             start,
             appearance: Appearance::preset(Lighting::Day),
             config: cfg,
+            shift: None,
         };
         run_episode(&setup, policy, &mut ()).unwrap()
     }
@@ -683,6 +684,7 @@ fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
             config: cfg.clone(),
             sim,
             sim_views_binding: binding,
+            shift: clf::servo::ShiftSpec::none(),
             out: dir.path().join("servo"),
             animate: true,
             progress: false,
@@ -857,6 +859,7 @@ fn a_global_network_trained_on_workspace_bands_is_served_that_view_and_mismatche
         cubes: &cubes,
         gripper_opening: 0.07,
         appearance: &app,
+        distractors: &[],
     };
     let frame = raw_renderer.render(&state, View::Raw).image;
     let n = CheckpointMeta::for_weights(&ws_global).unwrap().input_size;

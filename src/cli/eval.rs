@@ -71,6 +71,15 @@ pub struct EvalArgs {
     /// the servo config's), `config`, or a thresholds file.
     #[arg(long, default_value = "auto")]
     pub thresholds: String,
+    /// Table II: shift the world away from the one the networks were trained in, the same
+    /// draw per trial for every method and lighting: `realistic`, or `key=value,…`
+    /// (docs/reality-gap.md lists the keys).
+    #[arg(long)]
+    pub shift: Option<String>,
+    /// Table II: a simulation config (camera, world, views); its view sizes, if it states
+    /// them, must match the checkpoints'.
+    #[arg(long)]
+    pub sim_config: Option<PathBuf>,
     /// Where to write table1.{json,md} / table2.{json,md,png} and failures/.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -147,8 +156,14 @@ pub fn run(args: EvalArgs) -> Result<()> {
         config,
         threads,
         thresholds,
+        shift,
+        sim_config,
         out,
     } = args;
+    anyhow::ensure!(
+        table2 || (shift.is_none() && sim_config.is_none()),
+        "--shift and --sim-config apply to --table2 only"
+    );
     anyhow::ensure!(table1 || table2, "choose a table: --table1 and/or --table2");
     if table1 {
         let data = data.context("--table1 needs --data DATASET")?;
@@ -196,7 +211,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
             seed,
             starts: starts.into(),
             config: cfg,
-            sim: clf::render::SimConfig::default(),
+            sim: super::load_sim(&sim_config)?,
+            sim_views_binding: super::views_binding(&sim_config)?,
+            shift: match &shift {
+                Some(spec) => clf::servo::ShiftSpec::parse(spec, "--shift")?,
+                None => clf::servo::ShiftSpec::none(),
+            },
             out: out.clone(),
             threads: threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),

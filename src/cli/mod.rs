@@ -47,6 +47,16 @@ pub fn load_sim(sim: &Option<PathBuf>) -> Result<clf::render::SimConfig> {
     })
 }
 
+/// Whether a `--sim-config` file binds the networks' view sizes: only when it states
+/// `views.size` or `views.global_size` itself (a file that moves the camera or changes the
+/// world leaves the views to the checkpoints).
+pub fn views_binding(sim: &Option<PathBuf>) -> Result<bool> {
+    match sim {
+        Some(p) => Ok(clf::render::SimConfig::states_view_sizes(p)?),
+        None => Ok(false),
+    }
+}
+
 pub fn clf_params(eta: f64) -> Result<ClfParams> {
     anyhow::ensure!(
         eta.is_finite() && eta > 0.0,

@@ -88,6 +88,7 @@ fn render(
         cubes: &cubes,
         gripper_opening: spec.gripper_opening.unwrap_or(0.07),
         appearance: &appearance,
+        distractors: &[],
     };
     std::fs::create_dir_all(out).with_context(|| format!("{}", out.display()))?;
     let mut files = Vec::new();

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use super::{load_sim, threshold_choice, LightingArg};
+use super::{load_sim, threshold_choice, views_binding, LightingArg};
 
 #[derive(Args)]
 pub struct ServoArgs {
@@ -71,6 +71,13 @@ pub struct ServoArgs {
     /// Seed of the camera noise (and of the random start).
     #[arg(long, default_value_t = 0)]
     pub noise_seed: u64,
+    /// Simulation only: shift the world away from the one the networks were trained in:
+    /// `realistic`, or `key=value,…` (camera_mm, camera_deg, focal_pct, principal_px,
+    /// distortion_k1, latency_ms, lag_ms, jitter_ms, noise, blur, jpeg, exposure,
+    /// white_balance, light, distractors, encoder_deg, cube_mm; docs/reality-gap.md), drawn
+    /// from --noise-seed.
+    #[arg(long, conflicts_with = "robot")]
+    pub shift: Option<String>,
     /// Skip servo.gif.
     #[arg(long)]
     pub no_animation: bool,
@@ -106,9 +113,14 @@ pub fn run(args: ServoArgs) -> Result<()> {
         timeout,
         lighting,
         noise_seed,
+        shift,
         no_animation,
         out,
     } = args;
+    let shift = match &shift {
+        Some(spec) => clf::servo::ShiftSpec::parse(spec, "--shift")?,
+        None => clf::servo::ShiftSpec::none(),
+    };
     let mut cfg = match &config {
         Some(p) => clf::servo::ServoConfig::from_file(p)?,
         None => clf::servo::ServoConfig::default(),
@@ -153,7 +165,8 @@ pub fn run(args: ServoArgs) -> Result<()> {
         seed: noise_seed,
         config: cfg,
         sim: load_sim(&sim_config)?,
-        sim_views_binding: sim_config.is_some(),
+        sim_views_binding: views_binding(&sim_config)?,
+        shift,
         out: out.clone(),
         animate: !no_animation,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),

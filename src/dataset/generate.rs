@@ -102,6 +102,7 @@ impl SampleContext {
             cubes: &scene.cubes,
             gripper_opening: cfg.dataset.gripper_opening,
             appearance: &appearance,
+            distractors: &[],
         };
         let view = match self.view {
             ViewKind::Global => View::Global,

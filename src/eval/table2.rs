@@ -24,7 +24,8 @@ use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{CubeSpec, Lighting, SceneSpec};
 use crate::servo::{
     random_start_in, resolve_thresholds, run_episode, write_episode, EpisodeSetup, NetworkPolicy,
-    OraclePolicy, Outcome, ServoConfig, ServoPolicy, StartDistribution, ThresholdChoice,
+    OraclePolicy, Outcome, ServoConfig, ServoPolicy, ShiftSpec, StartDistribution, ThresholdChoice,
+    TrialShift,
 };
 use crate::{Error, Result};
 
@@ -44,6 +45,8 @@ pub struct Table2Options {
     /// Servo settings; the period must be fixed (deterministic trials).
     pub config: ServoConfig,
     pub sim: SimConfig,
+    /// `sim` came from a file that states the view sizes: they must match the checkpoints'.
+    pub sim_views_binding: bool,
     /// Output folder (table2.json, table2.md, table2.png, failures/).
     pub out: PathBuf,
     /// Worker threads (trials run in parallel; libtorch gets one thread each).
@@ -52,6 +55,10 @@ pub struct Table2Options {
     /// Where each network pair's ζ, ρ and convergence value come from (the oracle always
     /// uses `config`'s).
     pub thresholds: ThresholdChoice,
+    /// The world of the trials against the one the networks were trained in (`--shift`);
+    /// each trial's draw depends on `seed` and its index only, so it is the same for every
+    /// method and lighting.
+    pub shift: ShiftSpec,
 }
 
 /// One trial's scene and start.
@@ -141,6 +148,9 @@ pub struct TrialResult {
     pub min_table_clearance_m: f64,
     /// Where the tool ended among the cubes (table plane).
     pub placement: Option<Placement>,
+    /// The run ended with the tool over a distractor (`--shift distractors=N`): nearer to one
+    /// than to any cube, within its footprint plus 2 cm.
+    pub at_distractor: bool,
 }
 
 /// Mean and sample standard deviation of each pose-error component over converged trials
@@ -172,6 +182,8 @@ pub struct MethodResult {
     pub converged: usize,
     pub pose_error: PoseErrorStats,
     pub mean_sim_time_s: f64,
+    /// Trials that ended over a distractor.
+    pub at_distractor: usize,
     /// The trials that did not grasp, by where the tool stopped (see [`Stop`]).
     pub stops: StopCounts,
     pub results: Vec<TrialResult>,
@@ -239,6 +251,7 @@ impl MethodResult {
                 yaw_deg: stat(&|e| e.yaw_deg),
             },
             mean_sim_time_s: mean_sd(&results.iter().map(|r| r.sim_time_s).collect::<Vec<_>>()).0,
+            at_distractor: results.iter().filter(|r| r.at_distractor).count(),
             stops: StopCounts::of(&results),
             results,
         }
@@ -278,6 +291,9 @@ pub struct Table2 {
     pub models: Vec<(String, String, String)>,
     /// Per method: where its thresholds came from, and their values.
     pub thresholds: Vec<(String, String)>,
+    /// The shift of the trials (`none`, or `key=value,…`) and its magnitudes.
+    pub shift: String,
+    pub shift_spec: ShiftSpec,
     pub wall_time_s: f64,
 }
 
@@ -321,6 +337,8 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         t_tests,
         models: set.models,
         thresholds: set.thresholds,
+        shift: opts.shift.to_string(),
+        shift_spec: opts.shift,
         wall_time_s: wall0.elapsed().as_secs_f64(),
     };
     let json = serde_json::to_string_pretty(&table).expect("table serialises");
@@ -382,7 +400,7 @@ fn method_set(opts: &Table2Options, model: &RobotModel) -> Result<MethodSet> {
     };
     for (name, pair) in [("Siam.", &opts.siamese), ("Vanilla", &opts.vanilla)] {
         if let Some((g, l)) = pair {
-            NetworkPolicy::load(g, l, model, &opts.sim, false)?;
+            NetworkPolicy::load(g, l, model, &opts.sim, opts.sim_views_binding)?;
             let (cfg, line) = resolve_thresholds(&opts.thresholds, &opts.config, g, l)?;
             set.configs.push(cfg);
             set.thresholds.push((name.to_string(), line));
@@ -444,9 +462,13 @@ fn run_jobs(
                         if policies[m].is_none() {
                             policies[m] = Some(match &methods[m].1 {
                                 MethodKind::Oracle => Box::new(OraclePolicy::ur5()),
-                                MethodKind::Network(g, l) => {
-                                    Box::new(NetworkPolicy::load(g, l, model, &opts.sim, false)?)
-                                }
+                                MethodKind::Network(g, l) => Box::new(NetworkPolicy::load(
+                                    g,
+                                    l,
+                                    model,
+                                    &opts.sim,
+                                    opts.sim_views_binding,
+                                )?),
                             });
                         }
                         let policy = policies[m].as_mut().expect("just made");
@@ -558,6 +580,14 @@ fn run_trial(
     opts: &Table2Options,
 ) -> Result<TrialResult> {
     let (scene, appearance) = spec.under(lighting, opts.seed);
+    let shift = (!opts.shift.is_none()).then(|| {
+        TrialShift::draw(
+            &opts.shift,
+            opts.seed,
+            spec.index,
+            config.safety.max_acceleration,
+        )
+    });
     let setup = EpisodeSetup {
         model,
         world: &opts.sim.world,
@@ -566,6 +596,7 @@ fn run_trial(
         start: spec.start,
         appearance,
         config,
+        shift: shift.as_ref(),
     };
     let ep = run_episode(&setup, policy, &mut ())?;
     let s = &ep.summary;
@@ -599,6 +630,32 @@ fn run_trial(
             let centres: Vec<[f64; 2]> = scene.cubes.iter().map(|c| c.position).collect();
             Placement::of(r.tool_xyz, &centres)
         }),
+        at_distractor: match (&shift, ep.trace.last()) {
+            (Some(shift), Some(last)) => {
+                let cubes = scene.cubes_with_edge(opts.sim.world.cube_edge);
+                let distractors = shift.distractors(&opts.sim.world, &cubes);
+                over_distractor(last.tool_xyz, &cubes, &distractors)
+            }
+            _ => false,
+        },
+    })
+}
+
+/// `true` when the tool (base frame, m) is over a distractor: within its footprint radius
+/// plus 2 cm in the table plane, and nearer to its centre than to any cube's.
+pub fn over_distractor(
+    tool_xyz: [f64; 3],
+    cubes: &[crate::clf::Cube],
+    distractors: &[crate::scene::Distractor],
+) -> bool {
+    let d = |p: [f64; 2]| (tool_xyz[0] - p[0]).hypot(tool_xyz[1] - p[1]);
+    let nearest_cube = cubes
+        .iter()
+        .map(|c| d(c.position_xy))
+        .fold(f64::INFINITY, f64::min);
+    distractors.iter().any(|o| {
+        let r = d(o.position_xy);
+        r <= o.footprint_radius() + 0.02 && r < nearest_cube
     })
 }
 
@@ -640,6 +697,12 @@ pub fn table2_markdown(t: &Table2) -> String {
         t.period_s,
         if t.barrier { "on" } else { "off" }
     );
+    if t.shift != "none" {
+        s += &format!(
+            "Shift between the world and the policy (docs/reality-gap.md): `{}`.\n\n",
+            t.shift
+        );
+    }
     s += "| Condition | Method | x (cm) | y (cm) | z (cm) | roll (°) | pitch (°) | yaw (°) | # Failed grasps | # Diverge | # Timeout | Grasp success |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for r in &t.methods {
         let e = &r.pose_error;

@@ -129,6 +129,7 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
                 appearance: &appearance,
                 gripper_opening: opening,
                 frame: None,
+                seen: None,
             };
             let global = policy.estimate(Network::Global, &obs)?.value;
             let local = policy.estimate(Network::Local, &obs)?.value;
@@ -199,6 +200,7 @@ fn rest_motion(
             start: spec.start,
             appearance,
             config: &cfg,
+            shift: None,
         };
         let trace = run_episode(&setup, policy, &mut ())?.trace;
         stalled_before_goal.extend(local_stall_before_goal(&trace, opts.goal_band));

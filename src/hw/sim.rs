@@ -22,15 +22,48 @@ pub enum SimClock {
     Wall(f64),
 }
 
-/// An ideal velocity-controlled arm: θ += θ̇ dt between reads.
+/// How the simulated arm follows commands and how its steps are timed, beyond the ideal
+/// arm (`--shift lag_ms, jitter_ms, encoder_deg`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmDynamics {
+    /// First-order time constant of the joint velocity (s); 0 = the command at once.
+    pub lag_s: f64,
+    /// Per-joint acceleration limit while following a command with a lag (rad/s²).
+    pub max_acceleration: f64,
+    /// σ of the half-normal lateness of each fixed step (s): a step never runs early.
+    pub jitter_s: f64,
+    /// Encoder offsets: the θ read is the true θ plus this (rad).
+    pub encoder_offset: Vector6<f64>,
+    /// Seed of the per-step jitter.
+    pub seed: u64,
+}
+
+impl Default for ArmDynamics {
+    /// The ideal arm.
+    fn default() -> Self {
+        ArmDynamics {
+            lag_s: 0.0,
+            max_acceleration: f64::INFINITY,
+            jitter_s: 0.0,
+            encoder_offset: Vector6::zeros(),
+            seed: 0,
+        }
+    }
+}
+
+/// A velocity-controlled arm: θ += θ̇ dt between reads, with θ̇ the command (ideal) or the
+/// command followed through [`ArmDynamics`].
 pub struct SimRobot {
     theta: JointAngles,
     theta_dot: Vector6<f64>,
+    commanded: Vector6<f64>,
     t: f64,
     clock: SimClock,
     last_read: Option<Instant>,
     published: Arc<Mutex<JointAngles>>,
     max_step: f64,
+    dynamics: ArmDynamics,
+    rng: rand_chacha::ChaCha8Rng,
 }
 
 impl SimRobot {
@@ -38,11 +71,49 @@ impl SimRobot {
         SimRobot {
             theta: start,
             theta_dot: Vector6::zeros(),
+            commanded: Vector6::zeros(),
             t: 0.0,
             clock,
             last_read: None,
             published: Arc::new(Mutex::new(start)),
             max_step: f64::INFINITY,
+            dynamics: ArmDynamics::default(),
+            rng: rand::SeedableRng::seed_from_u64(0),
+        }
+    }
+
+    /// Follows commands through `dynamics` instead of at once.
+    pub fn with_dynamics(mut self, dynamics: ArmDynamics) -> Self {
+        self.dynamics = dynamics;
+        self.rng = rand::SeedableRng::seed_from_u64(dynamics.seed);
+        self
+    }
+
+    /// Advances the true state by `dt` (s): ideal, or the first-order lag within the
+    /// acceleration limit, integrated in steps of at most 1 ms.
+    fn advance(&mut self, dt: f64) {
+        let d = &self.dynamics;
+        if d.lag_s <= 0.0 {
+            self.theta_dot = self.commanded;
+            self.theta += self.theta_dot * dt;
+            return;
+        }
+        let n = (dt / 1e-3).ceil().max(1.0) as usize;
+        let h = dt / n as f64;
+        for _ in 0..n {
+            let a = ((self.commanded - self.theta_dot) / d.lag_s)
+                .map(|x| x.clamp(-d.max_acceleration, d.max_acceleration));
+            // Never past the command within one sub-step (stiff when h > lag).
+            let next = self.theta_dot + a * h;
+            self.theta_dot = Vector6::from_fn(|i, _| {
+                let (v, c) = (next[i], self.commanded[i]);
+                if (v - c) * (self.theta_dot[i] - c) < 0.0 {
+                    c
+                } else {
+                    v
+                }
+            });
+            self.theta += self.theta_dot * h;
         }
     }
 
@@ -54,7 +125,8 @@ impl SimRobot {
         self
     }
 
-    /// θ as of the last read, for a [`SimCamera`] that follows this arm.
+    /// The true θ as of the last read (without encoder offsets), for a [`SimCamera`] that
+    /// follows this arm and for the world the simulator draws.
     pub fn theta_source(&self) -> ThetaSource {
         let p = self.published.clone();
         Arc::new(move || *p.lock().unwrap_or_else(|e| e.into_inner()))
@@ -73,32 +145,41 @@ impl Robot for SimRobot {
         let now = Instant::now();
         if let Some(last) = self.last_read {
             let dt = match self.clock {
-                SimClock::Fixed(p) => p,
+                SimClock::Fixed(p) => {
+                    let late: f64 = rand_distr::Distribution::sample(
+                        &rand_distr::StandardNormal,
+                        &mut self.rng,
+                    );
+                    p + (late * self.dynamics.jitter_s).abs()
+                }
                 SimClock::Wall(min) => now
                     .duration_since(last)
                     .as_secs_f64()
                     .max(min)
                     .min(self.max_step),
             };
-            self.theta += self.theta_dot * dt;
+            self.advance(dt);
             self.t += dt;
         }
         self.last_read = Some(now);
         *self.published.lock().unwrap_or_else(|e| e.into_inner()) = self.theta;
         Ok(JointState {
             t: self.t,
-            theta: self.theta,
+            theta: self.theta + self.dynamics.encoder_offset,
             theta_dot: self.theta_dot,
         })
     }
 
     fn command_velocity(&mut self, theta_dot: &Vector6<f64>) -> Result<()> {
-        self.theta_dot = *theta_dot;
+        self.commanded = *theta_dot;
         Ok(())
     }
 
     fn stop(&mut self) -> Result<()> {
-        self.theta_dot = Vector6::zeros();
+        self.commanded = Vector6::zeros();
+        if self.dynamics.lag_s <= 0.0 {
+            self.theta_dot = Vector6::zeros();
+        }
         Ok(())
     }
 
@@ -159,6 +240,7 @@ impl FrameSource for SimCamera {
             cubes: &self.cubes,
             gripper_opening: self.gripper_opening,
             appearance: &appearance,
+            distractors: &[],
         };
         let image = self.renderer.render(&state, View::Raw).image;
         let frame = Frame {

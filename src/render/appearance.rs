@@ -6,6 +6,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 use super::raster::Light;
+use super::sensor::{Lens, Sensor};
 use crate::scene::Lighting;
 use crate::se3::Pose;
 
@@ -24,6 +25,10 @@ pub struct Appearance {
     pub noise_seed: u64,
     /// Camera pose error (in the camera frame) applied when rendering; identity = nominal.
     pub camera_jitter: Pose,
+    /// The true lens against the calibrated pinhole (identity: the calibration is exact).
+    pub lens: Lens,
+    /// The sensor's gains and compression (identity: none).
+    pub sensor: Sensor,
 }
 
 /// The default cube colour (a saturated red, linear RGB).
@@ -48,6 +53,8 @@ impl Appearance {
                 noise_amplitude: 2.0,
                 noise_seed: 0,
                 camera_jitter: Pose::identity(),
+                lens: Lens::default(),
+                sensor: Sensor::default(),
             },
             Lighting::Night => Appearance {
                 light: Light {
@@ -64,6 +71,8 @@ impl Appearance {
                 noise_amplitude: 5.0,
                 noise_seed: 0,
                 camera_jitter: Pose::identity(),
+                lens: Lens::default(),
+                sensor: Sensor::default(),
             },
         }
     }

@@ -9,6 +9,7 @@ mod mesh;
 mod plot;
 mod raster;
 mod scene_renderer;
+mod sensor;
 
 pub use appearance::{add_noise, Appearance, CUBE_COLOUR};
 pub use camera::{Camera, CameraConfig};
@@ -21,3 +22,4 @@ pub use scene_renderer::{
     global_bands, global_view_of_frame, ids, workspace_rect, GlobalBand, GlobalFrame,
     GlobalViewSpec, Rendered, SceneRenderer, SceneState, SimConfig, View, ViewConfig, ViewMode,
 };
+pub use sensor::{Lens, Sensor};

@@ -11,9 +11,10 @@ use super::camera::{Camera, CameraConfig};
 use super::image::RgbImage;
 use super::mesh::Mesh;
 use super::raster::{Framebuffer, Material};
+use super::sensor::bilinear_rgb;
 use crate::clf::Cube;
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
-use crate::scene::WorldConfig;
+use crate::scene::{Distractor, DistractorShape, WorldConfig};
 use crate::se3::Pose;
 use crate::{Error, Result};
 
@@ -24,6 +25,8 @@ pub mod ids {
     pub const TABLE: u16 = 2;
     /// Cube i has id `CUBE + i`.
     pub const CUBE: u16 = 10;
+    /// Distractor i has id `DISTRACTOR + i`.
+    pub const DISTRACTOR: u16 = 50;
     /// Robot link attachment k has id `ROBOT + k`.
     pub const ROBOT: u16 = 100;
 }
@@ -233,6 +236,18 @@ impl SimConfig {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         crate::io::parse_toml(&text, path)
     }
+
+    /// Whether the TOML file at `path` sets `views.size` or `views.global_size` (rather than
+    /// leaving them to their defaults).
+    pub fn states_view_sizes(path: impl AsRef<Path>) -> Result<bool> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let value: toml::Table = crate::io::parse_toml(&text, path)?;
+        Ok(value
+            .get("views")
+            .and_then(|v| v.as_table())
+            .is_some_and(|v| v.contains_key("size") || v.contains_key("global_size")))
+    }
 }
 
 /// Which image to make.
@@ -254,6 +269,8 @@ pub struct SceneState<'a> {
     /// Per-finger opening (m).
     pub gripper_opening: f64,
     pub appearance: &'a Appearance,
+    /// Objects on the table that are not goals (drawn, never grasped).
+    pub distractors: &'a [Distractor],
 }
 
 /// A rendered view with its buffers.
@@ -399,9 +416,12 @@ impl SceneRenderer {
         id >= ids::ROBOT
     }
 
-    /// The camera as it actually is for this appearance (nominal pose × jitter).
+    /// The camera as it actually is for this appearance: nominal pose × jitter, and the
+    /// true lens's pinhole intrinsics (its distortion is applied when drawing).
     pub fn actual_camera(&self, appearance: &Appearance) -> Camera {
-        self.camera.jittered(&appearance.camera_jitter)
+        appearance
+            .lens
+            .apply(&self.camera.jittered(&appearance.camera_jitter))
     }
 
     /// Pixel coordinates of the tool frame's origin in the raw frame, projected with the
@@ -486,6 +506,14 @@ impl SceneRenderer {
             let m = opaque(a.cube, ids::CUBE + i as u16);
             fb.draw_mesh(camera, &scaled, &pose, &m, &light);
         }
+        for (i, d) in state.distractors.iter().enumerate() {
+            let (mesh, height) = distractor_mesh(d);
+            let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), d.yaw);
+            let [x, y] = d.position_xy;
+            let pose = Pose::from_parts(Translation3::new(x, y, 0.5 * height), yaw);
+            let m = opaque(d.albedo, ids::DISTRACTOR + i as u16);
+            fb.draw_mesh(camera, &mesh, &pose, &m, &light);
+        }
         let id = Pose::identity();
         fb.draw_mesh(
             camera,
@@ -504,26 +532,86 @@ impl SceneRenderer {
         fb
     }
 
-    /// Renders one view, with the appearance's camera jitter and noise.
+    /// Renders one view, with the appearance's camera jitter, lens, sensor and noise; the
+    /// local crop is placed by θ of the state.
     pub fn render(&self, state: &SceneState, view: View) -> Rendered {
+        self.render_placed(state, view, state.theta)
+    }
+
+    /// [`Self::render`] with the local crop placed by `place` (the θ the controller measures,
+    /// projected through the calibrated camera) while the scene shows `state.theta`: what a
+    /// real frame is when it shows the arm at another time or the encoders are off.
+    pub fn render_placed(&self, state: &SceneState, view: View, place: &JointAngles) -> Rendered {
+        let mut r = self.render_clean(state, view, place, &[]);
+        self.finish(&mut r.image, state.appearance);
+        r
+    }
+
+    /// A motion-blurred view: the mean of `samples` drawings with the arm moving linearly
+    /// from `from` to `state.theta` over the exposure (the cubes still), seen through the
+    /// lens once, then the sensor.
+    pub fn render_blurred(
+        &self,
+        state: &SceneState,
+        view: View,
+        place: &JointAngles,
+        from: &JointAngles,
+        samples: usize,
+    ) -> Rendered {
+        let k = samples.max(2);
+        let poses: Vec<JointAngles> = (0..k)
+            .map(|i| from + (state.theta - from) * (i as f64 / (k - 1) as f64))
+            .collect();
+        let mut r = self.render_clean(state, view, place, &poses);
+        self.finish(&mut r.image, state.appearance);
+        r
+    }
+
+    /// The sensor's gains, then the noise, then the JPEG round trip.
+    fn finish(&self, image: &mut RgbImage, a: &Appearance) {
+        a.sensor.apply_gain(image);
+        add_noise(&mut image.data, a.noise_amplitude, a.noise_seed);
+        a.sensor.compress(image);
+    }
+
+    /// One view before the sensor: drawn through the actual camera and lens, the mean over
+    /// the arm at `poses` (empty: at `state.theta`).
+    fn render_clean(
+        &self,
+        state: &SceneState,
+        view: View,
+        place: &JointAngles,
+        poses: &[JointAngles],
+    ) -> Rendered {
         let cam = self.actual_camera(state.appearance);
         let v = &self.config.views;
         let (s, n) = (v.supersample, v.size);
-        let crop_origin = || self.local_crop_origin(state.theta).unwrap_or([0, 0]);
-        // The camera to draw with, and how its image becomes the view.
-        let (camera, post) = match (view, v.mode) {
-            (View::Raw, _) => (cam, Post::None),
-            (View::Global, ViewMode::Direct) => return self.render_global_direct(state, &cam),
+        let crop_origin = || self.local_crop_origin(place).unwrap_or([0, 0]);
+        let whole = [0.0, 0.0, cam.width as f64, cam.height as f64];
+        // The raw-frame rectangle to draw, at what size, and how its image becomes the view.
+        let (rect, size, post) = match (view, v.mode) {
+            (View::Raw, _) => (whole, [cam.width, cam.height], Post::None),
+            (View::Global, ViewMode::Direct) => {
+                return self.render_global_direct(state, &cam, poses)
+            }
             (View::Local, ViewMode::Direct) => {
                 let o = crop_origin().map(|x| x as f64);
-                let size = v.local_crop as f64;
-                let c = cam.crop(o[0], o[1], size, size, s * n, s * n);
-                (c, Post::MaskDownsample(o, size / (s * n) as f64))
+                let side = v.local_crop as f64;
+                let post = Post::MaskDownsample(o, side / (s * n) as f64);
+                ([o[0], o[1], side, side], [s * n, s * n], post)
             }
-            (View::Global, ViewMode::FromRaw) => (cam, Post::ResizeArea(v.global_n())),
-            (View::Local, ViewMode::FromRaw) => (cam, Post::CropUpscale(crop_origin())),
+            (View::Global, ViewMode::FromRaw) => (
+                whole,
+                [cam.width, cam.height],
+                Post::ResizeArea(v.global_n()),
+            ),
+            (View::Local, ViewMode::FromRaw) => (
+                whole,
+                [cam.width, cam.height],
+                Post::CropUpscale(crop_origin()),
+            ),
         };
-        let (mut image, ids) = self.draw(state, &camera).into_parts();
+        let (mut image, ids, camera) = self.draw_rect(state, &cam, rect, size, poses);
         let ids_width = camera.width;
         image = match post {
             Post::None => image,
@@ -534,8 +622,6 @@ impl SceneRenderer {
             Post::ResizeArea(n) => global_view_of_frame(&image, &self.global_bands(), n),
             Post::CropUpscale(o) => image.crop_upscale(o[0], o[1], v.local_crop, n),
         };
-        let a = state.appearance;
-        add_noise(&mut image.data, a.noise_amplitude, a.noise_seed);
         Rendered {
             image,
             ids,
@@ -544,10 +630,124 @@ impl SceneRenderer {
         }
     }
 
-    /// The direct global view: each band drawn through the jittered camera cropped to its
+    /// The raw-frame rectangle `[u0, v0, w, h]` of the actual camera `cam` drawn at
+    /// `size` pixels: through the cropped pinhole, or, with lens distortion, by drawing the
+    /// pinhole region the distorted rectangle sees and resampling it through the lens
+    /// (bilinear; `ids` and `camera` are then the pinhole region's). With `poses`, the
+    /// mean of the arm drawn at each ([`Self::draw_exposed`]).
+    fn draw_rect(
+        &self,
+        state: &SceneState,
+        cam: &Camera,
+        [u0, v0, w, h]: [f64; 4],
+        [ow, oh]: [usize; 2],
+        poses: &[JointAngles],
+    ) -> (RgbImage, Vec<u16>, Camera) {
+        let lens = state.appearance.lens;
+        if lens.k1 == 0.0 {
+            let c = cam.crop(u0, v0, w, h, ow, oh);
+            let (img, ids) = self.draw_exposed(state, &c, poses);
+            return (img, ids, c);
+        }
+        // Where the rectangle's pixels look in the pinhole image: with one radial term the
+        // extremes lie on its border.
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        let k = 32;
+        for i in 0..=k {
+            let f = i as f64 / k as f64;
+            for (u, v) in [
+                (u0 + f * w, v0),
+                (u0 + f * w, v0 + h),
+                (u0, v0 + f * h),
+                (u0 + w, v0 + f * h),
+            ] {
+                let p = lens.undistort_pixel(cam, u, v);
+                for j in 0..2 {
+                    lo[j] = lo[j].min(p[j]);
+                    hi[j] = hi[j].max(p[j]);
+                }
+            }
+        }
+        let (pw, ph) = ((hi[0] - lo[0]).max(1.0), (hi[1] - lo[1]).max(1.0));
+        let (sw, sh) = (
+            ((ow as f64 * pw / w).ceil() as usize).clamp(1, 4 * ow),
+            ((oh as f64 * ph / h).ceil() as usize).clamp(1, 4 * oh),
+        );
+        let c = cam.crop(lo[0], lo[1], pw, ph, sw, sh);
+        let (pinhole, ids) = self.draw_exposed(state, &c, poses);
+        let (ax, ay) = (sw as f64 / pw, sh as f64 / ph);
+        // The map from output pixel to pinhole-image coordinates, exact on a grid every
+        // `WARP_GRID` pixels and bilinear between (the lens is smooth: < 0.01 px error).
+        let (gw, gh) = (ow.div_ceil(WARP_GRID) + 1, oh.div_ceil(WARP_GRID) + 1);
+        let mut grid = Vec::with_capacity(gw * gh);
+        for gy in 0..gh {
+            let v = v0 + (gy * WARP_GRID) as f64 * h / oh as f64 + 0.5 * h / oh as f64;
+            for gx in 0..gw {
+                let u = u0 + (gx * WARP_GRID) as f64 * w / ow as f64 + 0.5 * w / ow as f64;
+                let p = lens.undistort_pixel(cam, u, v);
+                grid.push([(p[0] - lo[0]) * ax, (p[1] - lo[1]) * ay]);
+            }
+        }
+        let mut img = RgbImage::new(ow, oh);
+        let g = WARP_GRID as f64;
+        for y in 0..oh {
+            let (gy, fy) = (y / WARP_GRID, (y % WARP_GRID) as f64 / g);
+            for x in 0..ow {
+                let (gx, fx) = (x / WARP_GRID, (x % WARP_GRID) as f64 / g);
+                let at = |i: usize, j: usize, k: usize| grid[(gy + j) * gw + gx + i][k];
+                let m = |k| {
+                    (1.0 - fy) * ((1.0 - fx) * at(0, 0, k) + fx * at(1, 0, k))
+                        + fy * ((1.0 - fx) * at(0, 1, k) + fx * at(1, 1, k))
+                };
+                let px = bilinear_rgb(&pinhole, m(0), m(1));
+                let o = 3 * (y * ow + x);
+                img.data[o..o + 3].copy_from_slice(&px);
+            }
+        }
+        (img, ids, c)
+    }
+
+    /// The mean of the scene drawn with the arm at each of `poses` (empty: one drawing at
+    /// `state.theta`); `ids` are the last drawing's.
+    fn draw_exposed(
+        &self,
+        state: &SceneState,
+        camera: &Camera,
+        poses: &[JointAngles],
+    ) -> (RgbImage, Vec<u16>) {
+        if poses.is_empty() {
+            return self.draw(state, camera).into_parts();
+        }
+        let mut sum: Vec<u32> = Vec::new();
+        let mut last = None;
+        for theta in poses {
+            let sub = SceneState { theta, ..*state };
+            let (img, ids) = self.draw(&sub, camera).into_parts();
+            if sum.is_empty() {
+                sum = vec![0; img.data.len()];
+            }
+            for (a, &b) in sum.iter_mut().zip(&img.data) {
+                *a += b as u32;
+            }
+            last = Some((img, ids));
+        }
+        let (mut img, ids) = last.expect("at least one pose");
+        let (k, half) = (poses.len() as u32, poses.len() as u32 / 2);
+        for (v, a) in img.data.iter_mut().zip(&sum) {
+            *v = ((a + half) / k) as u8;
+        }
+        (img, ids)
+    }
+
+    /// The direct global view: each band drawn through the actual camera cropped to its
     /// rectangle at s× its rows, box-filtered, stacked. `ids` are the bands' id buffers
     /// stacked the same way; `camera` is the first band's.
-    fn render_global_direct(&self, state: &SceneState, cam: &Camera) -> Rendered {
+    fn render_global_direct(
+        &self,
+        state: &SceneState,
+        cam: &Camera,
+        poses: &[JointAngles],
+    ) -> Rendered {
         let (s, n) = (self.config.views.supersample, self.config.views.global_n());
         let mut ids = Vec::new();
         let mut first = None;
@@ -555,23 +755,34 @@ impl SceneRenderer {
             .global_bands()
             .iter()
             .map(|b| {
-                let [u0, v0, w, h] = b.rect.map(|x| x as f64);
-                let c = cam.crop(u0, v0, w, h, s * n, s * (b.rows[1] - b.rows[0]));
-                let (img, band_ids) = self.draw(state, &c).into_parts();
+                let rect = b.rect.map(|x| x as f64);
+                let size = [s * n, s * (b.rows[1] - b.rows[0])];
+                let (img, band_ids, c) = self.draw_rect(state, cam, rect, size, poses);
                 ids.extend(band_ids);
                 first.get_or_insert(c);
                 img.downsample_box(s)
             })
             .collect();
-        let mut image = RgbImage::stack_rows(parts, n);
-        let a = state.appearance;
-        add_noise(&mut image.data, a.noise_amplitude, a.noise_seed);
         Rendered {
-            image,
+            image: RgbImage::stack_rows(parts, n),
             ids,
             ids_width: s * n,
             camera: first.expect("at least one band"),
         }
+    }
+}
+
+/// Spacing (output pixels) of the exact nodes of a lens warp ([`SceneRenderer::render`]).
+const WARP_GRID: usize = 8;
+
+/// The mesh of a distractor in its own frame (centred, its base at −height/2) and its height.
+fn distractor_mesh(d: &Distractor) -> (Mesh, f64) {
+    match d.shape {
+        DistractorShape::Box([x, y, z]) => (Mesh::cuboid([x as f32, y as f32, z as f32]), z),
+        DistractorShape::Cylinder { radius, height } => (
+            Mesh::cylinder(radius as f32, height as f32, super::ROUND_SEGMENTS),
+            height,
+        ),
     }
 }
 

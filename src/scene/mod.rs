@@ -16,6 +16,7 @@
 //! position = [0.50, 0.20]
 //! ```
 
+mod distractor;
 mod events;
 mod world;
 
@@ -27,6 +28,7 @@ use crate::clf::Cube;
 use crate::robot::JointAngles;
 use crate::{Error, Result};
 
+pub use distractor::{place_distractors, Distractor, DistractorShape, DISTRACTOR_COLOURS};
 pub use events::{event_order, AppliedEvent, DynamicScene, EventAction, SceneEvent};
 pub use world::{cubes_overlap, WorldConfig};
 

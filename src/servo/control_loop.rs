@@ -27,6 +27,7 @@ use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
 use super::record::{
     BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
 };
+use super::world_view::WorldView;
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
 use crate::hw::{FrameSource, Robot};
 use crate::policy::Estimate;
@@ -130,15 +131,19 @@ struct Run<'s, 'a> {
     late_steps: usize,
     filtering: bool,
     at_rest: bool,
+    /// What the simulated camera shows, when it is not θ and the cubes (`--shift`).
+    world: Option<WorldView>,
 }
 
 /// Runs the loop until convergence, divergence, a safety stop, the time limit or the end of
-/// the frames. `frames = None`: the policy renders its views of the simulated state itself.
+/// the frames. `frames = None`: the policy renders its views of the simulated state itself,
+/// of `world` when given (what the camera shows: [`WorldView`]), else of θ and the cubes.
 pub(super) fn run_loop(
     spec: &LoopSpec,
     cubes: &mut Cubes,
     robot: &mut dyn Robot,
     mut frames: Option<&mut dyn FrameSource>,
+    world: Option<WorldView>,
     policy: &mut dyn ServoPolicy,
     observer: &mut dyn Observer,
 ) -> Result<LoopEnd> {
@@ -156,6 +161,7 @@ pub(super) fn run_loop(
         late_steps: 0,
         filtering: false,
         at_rest: false,
+        world,
     };
     let first = robot.read_state()?;
     let t0 = first.t;
@@ -230,6 +236,7 @@ impl Run<'_, '_> {
                 .noise_seed
                 .wrapping_add(self.monitor.rows.len() as u64);
         }
+        let seen = self.world.as_mut().map(|w| w.seen(t, cubes));
         let obs = Observation {
             t,
             theta,
@@ -237,6 +244,7 @@ impl Run<'_, '_> {
             appearance: &appearance,
             gripper_opening: spec.opening,
             frame: frame.as_ref(),
+            seen: seen.as_ref(),
         };
         let (active, global, local) =
             match estimate_step(policy, &mut self.swap, &obs, &mut self.switches, observer) {

@@ -7,12 +7,15 @@ use super::control_loop::{run_loop, Actuation, Cubes, Deadline, LoopSpec, Worksp
 use super::grasp::{check_grasp, GraspCheck, GripperGeometry};
 use super::policy::{warm_up_at, Observation, ServoPolicy};
 use super::record::{Episode, Observer, Outcome, Phase, TraceRow};
+use super::shift::TrialShift;
+use super::world_view::WorldView;
 use crate::clf::grasp_goals;
 use crate::hw::sim::{SimClock, SimRobot};
 use crate::render::{Appearance, Camera};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{DynamicScene, SceneSpec, WorldConfig};
 use crate::{Error, Result};
+use nalgebra::Vector6;
 
 /// What an episode runs on.
 #[derive(Debug, Clone)]
@@ -26,6 +29,9 @@ pub struct EpisodeSetup<'a> {
     /// The look; its noise seed is varied per step, like a real sensor.
     pub appearance: Appearance,
     pub config: &'a ServoConfig,
+    /// The world of this trial when it is not the one the networks were trained in
+    /// (`--shift`): camera, lens, sensor, light, timing, arm, distractors, cube size.
+    pub shift: Option<&'a TrialShift>,
 }
 
 /// Runs one episode to its end. With `control.period_s = "auto"` the policy is warmed up
@@ -40,7 +46,14 @@ pub fn run_episode(
     let model = setup.model;
     let geometry = GripperGeometry::from_model(model)?;
     let opening = setup.scene.gripper_opening.unwrap_or(geometry.max_opening);
-    let mut cubes = Cubes::Scene(DynamicScene::new(setup.scene, setup.world.cube_edge));
+    let shift = setup.shift;
+    let mut scene = setup.scene.clone();
+    if let Some(s) = shift {
+        let edge = scene.cube_edge.unwrap_or(setup.world.cube_edge);
+        scene.cube_edge = Some(edge + s.cube_edge_delta);
+    }
+    let appearance = shift.map_or(setup.appearance, |s| s.appearance(&setup.appearance));
+    let mut cubes = Cubes::Scene(DynamicScene::new(&scene, setup.world.cube_edge));
     let (clock, deadline) = match cfg.control.period_s {
         Period::Fixed(p) => (SimClock::Fixed(p), Deadline::Ignore),
         Period::Auto(_) => {
@@ -49,6 +62,18 @@ pub fn run_episode(
         }
     };
     let mut robot = SimRobot::new(setup.start, clock).with_max_step(cfg.safety.deadline_s);
+    if let Some(s) = shift {
+        robot = robot.with_dynamics(s.arm);
+    }
+    let world = shift.map(|s| {
+        let first = scene.cubes_with_edge(setup.world.cube_edge);
+        WorldView::new(
+            robot.theta_source(),
+            s.latency_s,
+            s.exposure_s,
+            s.distractors(setup.world, &first),
+        )
+    });
     let spec = LoopSpec {
         model,
         workspace: Workspace {
@@ -66,16 +91,18 @@ pub fn run_episode(
             on_converge: Outcome::Grasped,
         },
         opening,
-        appearance: setup.appearance,
+        appearance,
         vary_noise: true,
     };
-    let end = run_loop(&spec, &mut cubes, &mut robot, None, policy, observer)?;
+    let end = run_loop(&spec, &mut cubes, &mut robot, None, world, policy, observer)?;
     let mut episode = end.episode;
     if episode.summary.outcome == Outcome::Grasped {
+        // The grasp happens where the arm truly is, not where its encoders say.
+        let offset = shift.map_or(Vector6::zeros(), |s| s.arm.encoder_offset);
         grasp(
             &mut episode,
             &end.cubes,
-            &end.theta,
+            &(end.theta - offset),
             model,
             &geometry,
             cfg,
@@ -97,6 +124,7 @@ fn warm_up(policy: &mut dyn ServoPolicy, setup: &EpisodeSetup, opening: f64) -> 
         appearance: &setup.appearance,
         gripper_opening: opening,
         frame: None,
+        seen: None,
     };
     warm_up_at(policy, &obs)
 }

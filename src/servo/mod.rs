@@ -17,7 +17,9 @@ mod policy;
 mod record;
 mod robot_loop;
 mod session;
+mod shift;
 mod thresholds;
+mod world_view;
 
 pub use actuation::limit_acceleration;
 pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered};
@@ -42,7 +44,9 @@ pub use session::{
     random_start, random_start_in, run_servo, PolicyChoice, SceneChoice, ServoOptions,
     StartDistribution,
 };
+pub use shift::{ShiftSpec, TrialShift};
 pub use thresholds::{
     file_sha256, resolve_thresholds, thresholds_path, CheckpointRef, Quantiles, RestMotion,
     ThresholdChoice, ThresholdEvidence, Thresholds, THRESHOLDS_FORMAT,
 };
+pub use world_view::Seen;

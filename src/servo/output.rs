@@ -163,6 +163,7 @@ pub fn animation_frames(
             cubes: &cubes,
             gripper_opening: r.gripper_opening,
             appearance,
+            distractors: &[],
         };
         let (mut img, _) = renderer.draw(&state, &camera).into_parts();
         overlay(&mut img, r, &camera, renderer, &cubes, scale);

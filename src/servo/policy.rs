@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector6;
 
 use super::hotswap::Network;
+use super::world_view::Seen;
 use crate::clf::{evaluate, grasp_goals, ClfParams, Cube};
 use crate::dataset::ViewKind;
 use crate::hw::calib::Calibration;
@@ -34,6 +35,9 @@ pub struct Observation<'a> {
     /// A camera frame (hardware, replay): the network's views are cut from it instead of
     /// rendered.
     pub frame: Option<&'a RgbImage>,
+    /// What the simulated camera shows when it differs from θ and the cubes (latency,
+    /// encoder offsets, motion blur, distractors: `--shift`); `None`: θ and the cubes.
+    pub seen: Option<&'a Seen>,
 }
 
 /// Time spent per network in a policy (render and inference), for the rate breakdown.
@@ -148,6 +152,9 @@ fn set_global_view(
         }
     }
 }
+
+/// Renders averaged over an exposure for motion blur (`--shift blur`).
+const BLUR_SAMPLES: usize = 4;
 
 /// The trained global and local networks, each fed its view rendered for the current θ.
 pub struct NetworkPolicy {
@@ -356,15 +363,22 @@ impl ServoPolicy for NetworkPolicy {
             Network::Local => (1, &self.local, View::Local),
         };
         let state = SceneState {
-            theta: obs.theta,
-            cubes: obs.cubes,
+            theta: obs.seen.map_or(obs.theta, |s| &s.theta),
+            cubes: obs.seen.map_or(obs.cubes, |s| &s.cubes),
             gripper_opening: obs.gripper_opening,
             appearance: obs.appearance,
+            distractors: obs.seen.map_or(&[], |s| &s.distractors),
         };
         let t0 = Instant::now();
-        let image = match obs.frame {
-            Some(frame) => self.views_of_frame(network, frame, obs.theta)?,
-            None => renderer.render(&state, view).image,
+        let blur_from = obs.seen.and_then(|s| s.blur_from);
+        let image = match (obs.frame, blur_from) {
+            (Some(frame), _) => self.views_of_frame(network, frame, obs.theta)?,
+            (None, Some(from)) => {
+                renderer
+                    .render_blurred(&state, view, obs.theta, &from, BLUR_SAMPLES)
+                    .image
+            }
+            (None, None) => renderer.render_placed(&state, view, obs.theta).image,
         };
         let t1 = Instant::now();
         let estimate = policy.infer(&image, obs.theta).map_err(|e| match e {

@@ -55,6 +55,7 @@ pub fn warm_up(
         appearance: &appearance,
         gripper_opening: 0.0,
         frame: Some(frame),
+        seen: None,
     };
     warm_up_at(policy, &obs)
 }
@@ -135,7 +136,15 @@ fn robot_episode(
         vary_noise: false,
     };
     let mut cubes = Cubes::Known(run.cubes);
-    let end = run_loop(&spec, &mut cubes, robot, Some(frames), policy, observer)?;
+    let end = run_loop(
+        &spec,
+        &mut cubes,
+        robot,
+        Some(frames),
+        None,
+        policy,
+        observer,
+    )?;
     let s = &end.episode.summary;
     observer.note(s.sim_time_s, &format!("{:?}: {}", s.outcome, s.reason));
     Ok(end.episode)

@@ -14,6 +14,7 @@ use super::episode::{run_episode, EpisodeSetup};
 use super::output::{write_episode, OutputFiles};
 use super::policy::{NetworkPolicy, OraclePolicy, ServoPolicy};
 use super::record::{Episode, Observer, TraceRow};
+use super::shift::{ShiftSpec, TrialShift};
 use crate::render::{Appearance, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
 use crate::scene::Lighting;
@@ -54,6 +55,9 @@ pub struct ServoOptions {
     /// `true` when `sim` came from a file: its `views.size` must then match the checkpoints;
     /// otherwise the views follow the checkpoints' input sizes.
     pub sim_views_binding: bool,
+    /// The world against the one the networks were trained in (`--shift`), drawn from
+    /// `seed` as trial 0.
+    pub shift: ShiftSpec,
     pub out: PathBuf,
     pub animate: bool,
     /// Show the live terminal line.
@@ -110,6 +114,14 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
         }
     };
     let appearance = Appearance::preset_seeded(scene.lighting.unwrap_or_default(), opts.seed);
+    let shift = (!opts.shift.is_none()).then(|| {
+        TrialShift::draw(
+            &opts.shift,
+            opts.seed,
+            0,
+            opts.config.safety.max_acceleration,
+        )
+    });
     let setup = EpisodeSetup {
         model: &model,
         world,
@@ -118,6 +130,7 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
         start,
         appearance,
         config: &opts.config,
+        shift: shift.as_ref(),
     };
     let mut live = LiveLine::new(opts.progress, opts.config.control.timeout_s);
     let episode = run_episode(&setup, policy.as_mut(), &mut live)?;

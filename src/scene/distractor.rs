@@ -1,0 +1,105 @@
+//! Objects on the table that are not goals (`--shift distractors=N`): boxes and cylinders of
+//! other sizes and colours, placed over the workspace like the cubes, never overlapping them.
+//! A policy that converges onto one has failed the trial.
+
+use std::f64::consts::PI;
+
+use rand::Rng;
+
+use super::WorldConfig;
+use crate::clf::Cube;
+
+/// The shape of a distractor.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DistractorShape {
+    /// An axis-aligned box in its own frame: size along x, y, z (m).
+    Box([f64; 3]),
+    /// An upright cylinder: radius and height (m).
+    Cylinder { radius: f64, height: f64 },
+}
+
+/// One distractor resting on the table top (z = 0 in the base frame).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Distractor {
+    /// Centre of its footprint in the base frame (m).
+    pub position_xy: [f64; 2],
+    /// Rotation about the vertical (rad).
+    pub yaw: f64,
+    pub shape: DistractorShape,
+    /// Linear albedo in [0, 1]; never the cubes' red.
+    pub albedo: [f32; 3],
+}
+
+impl Distractor {
+    /// Radius (m) of the circle around its centre that holds its footprint.
+    pub fn footprint_radius(&self) -> f64 {
+        match self.shape {
+            DistractorShape::Box([x, y, _]) => 0.5 * x.hypot(y),
+            DistractorShape::Cylinder { radius, .. } => radius,
+        }
+    }
+}
+
+/// Colours a cube is never drawn in: blue, green, yellow, white, dark grey, purple.
+pub const DISTRACTOR_COLOURS: [[f32; 3]; 6] = [
+    [0.10, 0.25, 0.80],
+    [0.12, 0.60, 0.18],
+    [0.90, 0.80, 0.12],
+    [0.88, 0.88, 0.86],
+    [0.12, 0.12, 0.13],
+    [0.50, 0.18, 0.62],
+];
+
+/// `count` distractors over `world`'s workspace, each at least 2 cm (footprint to footprint,
+/// as circles) from every cube and from each other: boxes 3–8 cm a side and 2–10 cm tall, or
+/// cylinders of radius 1.5–4 cm and 3–12 cm tall, in [`DISTRACTOR_COLOURS`].
+pub fn place_distractors(
+    world: &WorldConfig,
+    cubes: &[Cube],
+    count: usize,
+    rng: &mut impl Rng,
+) -> Vec<Distractor> {
+    let mut out: Vec<Distractor> = Vec::with_capacity(count);
+    let cube_radius = |c: &Cube| std::f64::consts::FRAC_1_SQRT_2 * c.edge;
+    // Bounded: a crowded workspace gives fewer distractors rather than a hang.
+    for _ in 0..1000 * count.max(1) {
+        if out.len() == count {
+            break;
+        }
+        let shape = if rng.random_bool(0.5) {
+            DistractorShape::Box([
+                rng.random_range(0.03..0.08),
+                rng.random_range(0.03..0.08),
+                rng.random_range(0.02..0.10),
+            ])
+        } else {
+            DistractorShape::Cylinder {
+                radius: rng.random_range(0.015..0.04),
+                height: rng.random_range(0.03..0.12),
+            }
+        };
+        let d = Distractor {
+            position_xy: [
+                rng.random_range(world.workspace_x[0]..=world.workspace_x[1]),
+                rng.random_range(world.workspace_y[0]..=world.workspace_y[1]),
+            ],
+            yaw: rng.random_range(-PI..PI),
+            shape,
+            albedo: DISTRACTOR_COLOURS[rng.random_range(0..DISTRACTOR_COLOURS.len())],
+        };
+        let gap = |p: [f64; 2], r: f64| {
+            (p[0] - d.position_xy[0]).hypot(p[1] - d.position_xy[1]) - r - d.footprint_radius()
+        };
+        let clear = cubes
+            .iter()
+            .all(|c| gap(c.position_xy, cube_radius(c)) > 0.02)
+            && out
+                .iter()
+                .all(|o| gap(o.position_xy, o.footprint_radius()) > 0.02);
+        if clear {
+            out.push(d);
+        }
+    }
+    out
+}
