@@ -289,3 +289,104 @@ fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
         .to_string();
     assert!(e.contains("none.json"), "{e}");
 }
+
+#[test]
+fn wilson_intervals_and_the_exact_sign_test_match_hand_computed_values() {
+    use clf::eval::{sign_test, wilson_interval};
+    // 8/10: centre (0.8 + 0.19208) / 1.38416, half 1.96 √(0.016 + 0.009604) / 1.38416.
+    let (lo, hi) = wilson_interval(8, 10);
+    assert!(
+        (lo - 0.4902).abs() < 1e-4 && (hi - 0.9433).abs() < 1e-4,
+        "{lo} {hi}"
+    );
+    let (lo, hi) = wilson_interval(0, 10);
+    assert_eq!(lo, 0.0);
+    assert!((hi - 0.2775).abs() < 1e-4, "{hi}");
+    assert_eq!(wilson_interval(0, 0), (0.0, 1.0));
+    // 2 P(X ≤ k) for X ~ B(m, ½): (0, 5) → 2/32; (1, 9) → 2 · 11/1024; (3, 3) → 1.
+    assert!((sign_test(0, 5) - 0.0625).abs() < 1e-12);
+    assert!((sign_test(9, 1) - 22.0 / 1024.0).abs() < 1e-12);
+    assert_eq!(sign_test(3, 3), 1.0);
+    assert_eq!(sign_test(0, 0), 1.0);
+    assert!(sign_test(0, 2000) < 1e-300 || sign_test(0, 2000) == 0.0);
+}
+
+fn robustness_opts(out: &Path) -> clf::eval::RobustnessOptions {
+    let mut cfg = ServoConfig::default();
+    cfg.control.period_s = Period::Fixed(1.0 / 35.0);
+    clf::eval::RobustnessOptions {
+        base: Table2Options {
+            siamese: None,
+            vanilla: None,
+            trials: 3,
+            lighting: vec![Lighting::Day],
+            seed: 11,
+            starts: clf::servo::StartDistribution::Paper,
+            config: cfg,
+            sim: SimConfig::default(),
+            sim_views_binding: false,
+            out: out.to_path_buf(),
+            threads: 2,
+            progress: false,
+            thresholds: clf::servo::ThresholdChoice::Config,
+            shift: clf::servo::ShiftSpec::none(),
+        },
+        families: vec!["lag_ms".into(), "distractors".into()],
+        shard: None,
+        merge_only: false,
+    }
+}
+
+#[test]
+fn a_sharded_robustness_sweep_merges_to_the_whole_and_is_not_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    let r = clf::eval::robustness(&robustness_opts(&whole))
+        .unwrap()
+        .expect("unsharded sweeps aggregate");
+    // The nominal point and three levels of each family, for the oracle.
+    assert_eq!(r.points.len(), 7);
+    assert_eq!(r.points[0].shift, "none");
+    assert_eq!(r.points[1].shift, "lag_ms=30");
+    for f in ["robustness.json", "robustness.md", "robustness.png"] {
+        assert!(whole.join(f).is_file(), "{f}");
+    }
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(whole.join("points/lag_ms=120/table2.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(json["shift"], "lag_ms=120");
+    assert_eq!(json["shift_spec"]["lag_ms"], 120.0);
+    // A finished point is not run again.
+    let stamp = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
+    let t2 = whole.join("points/none/table2.json");
+    let before = stamp(&t2);
+    clf::eval::robustness(&robustness_opts(&whole)).unwrap();
+    assert_eq!(stamp(&t2), before);
+    // Two shards into one folder, then the merge: the same points as the whole sweep.
+    let split = dir.path().join("split");
+    let mut o = robustness_opts(&split);
+    o.shard = Some((1, 2));
+    assert!(clf::eval::robustness(&o).unwrap().is_none());
+    o.shard = None;
+    o.merge_only = true;
+    let e = clf::eval::robustness(&o).unwrap_err().to_string();
+    assert!(e.contains("3 of 7 points have no table2.json"), "{e}");
+    o.merge_only = false;
+    o.shard = Some((2, 2));
+    clf::eval::robustness(&o).unwrap();
+    o.shard = None;
+    o.merge_only = true;
+    let merged = clf::eval::robustness(&o).unwrap().unwrap();
+    let key = |r: &clf::eval::Robustness| -> Vec<(String, usize)> {
+        r.points
+            .iter()
+            .map(|p| (p.shift.clone(), p.grasped))
+            .collect()
+    };
+    assert_eq!(key(&merged), key(&r));
+    let bad = clf::eval::sweep_points(&["fov".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(bad.contains("--families: fov: not a family"), "{bad}");
+}

@@ -17,6 +17,22 @@ pub struct EvalArgs {
     /// Table II: grasp success and pose error over the trial protocol.
     #[arg(long)]
     pub table2: bool,
+    /// Grasp success against each reality-gap family's magnitude (a Table II per point,
+    /// under --out/points/): robustness.{json,md,png} in --out.
+    #[arg(long, conflicts_with_all = ["table1", "table2", "shift"])]
+    pub robustness: bool,
+    /// --robustness: the quick sweep (6 trials per lighting and point instead of --trials).
+    #[arg(long, requires = "robustness", conflicts_with = "trials")]
+    pub quick: bool,
+    /// --robustness: only these families (comma-separated keys; default all, and `realistic`).
+    #[arg(long, requires = "robustness", value_delimiter = ',')]
+    pub families: Vec<String>,
+    /// --robustness: run only shard K of N (points K, K + N, …), e.g. a job array's index.
+    #[arg(long, requires = "robustness", value_name = "K/N")]
+    pub shard: Option<String>,
+    /// --robustness: run nothing; aggregate the points the shards wrote.
+    #[arg(long, requires = "robustness", conflicts_with = "shard")]
+    pub merge: bool,
     /// Dataset folder (Table I).
     #[arg(long)]
     pub data: Option<PathBuf>,
@@ -43,9 +59,9 @@ pub struct EvalArgs {
     pub vanilla_global: Option<PathBuf>,
     #[arg(long, requires = "vanilla_global")]
     pub vanilla_local: Option<PathBuf>,
-    /// Table II: number of trials per condition (a multiple of 3).
-    #[arg(long, default_value_t = 60)]
-    pub trials: usize,
+    /// Table II: number of trials per condition (a multiple of 3; default 60).
+    #[arg(long)]
+    pub trials: Option<usize>,
     /// Table II: lighting conditions, each a set of the same trials.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "day,night")]
     pub lighting: Vec<LightingArg>,
@@ -139,6 +155,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let EvalArgs {
         table1,
         table2,
+        robustness,
+        quick,
+        families,
+        shard,
+        merge,
         data,
         models,
         near_goal,
@@ -161,10 +182,18 @@ pub fn run(args: EvalArgs) -> Result<()> {
         out,
     } = args;
     anyhow::ensure!(
-        table2 || (shift.is_none() && sim_config.is_none()),
-        "--shift and --sim-config apply to --table2 only"
+        table2 || robustness || (shift.is_none() && sim_config.is_none()),
+        "--shift and --sim-config apply to --table2 (and --sim-config to --robustness) only"
     );
-    anyhow::ensure!(table1 || table2, "choose a table: --table1 and/or --table2");
+    anyhow::ensure!(
+        table1 || table2 || robustness,
+        "choose a table: --table1 and/or --table2, or --robustness"
+    );
+    let trials = if quick {
+        clf::eval::QUICK_TRIALS
+    } else {
+        trials.unwrap_or(60)
+    };
     if table1 {
         let data = data.context("--table1 needs --data DATASET")?;
         anyhow::ensure!(
@@ -195,8 +224,13 @@ pub fn run(args: EvalArgs) -> Result<()> {
         }
         println!("{table}");
     }
-    if table2 {
-        let out = out.context("--table2 needs --out DIR")?;
+    if table2 || robustness {
+        let flag = if robustness {
+            "--robustness"
+        } else {
+            "--table2"
+        };
+        let out = out.with_context(|| format!("{flag} needs --out DIR"))?;
         let mut cfg = match &config {
             Some(p) => clf::servo::ServoConfig::from_file(p)?,
             None => clf::servo::ServoConfig::default(),
@@ -223,6 +257,24 @@ pub fn run(args: EvalArgs) -> Result<()> {
             progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             thresholds: threshold_choice(&thresholds),
         };
+        if robustness {
+            let opts = clf::eval::RobustnessOptions {
+                base: opts,
+                families,
+                shard: shard.as_deref().map(parse_shard).transpose()?,
+                merge_only: merge,
+            };
+            match clf::eval::robustness(&opts)? {
+                Some(r) => {
+                    println!("{}", clf::eval::robustness_markdown(&r));
+                    eprintln!("wrote {0}/robustness.json, robustness.md, robustness.png", out.display());
+                }
+                None => eprintln!(
+                    "shard done; when every shard is, aggregate with the same command, --merge instead of --shard"
+                ),
+            }
+            return Ok(());
+        }
         let t = clf::eval::table2(&opts)?;
         for (method, line) in &t.thresholds {
             eprintln!("{method}: {line}");
@@ -286,4 +338,15 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
     println!("{json}");
     eprintln!("wrote {}", path.display());
     Ok(())
+}
+
+/// `K/N` with 1 ≤ K ≤ N.
+fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(k, n)| Some((k.trim().parse().ok()?, n.trim().parse().ok()?)));
+    match parsed {
+        Some((k, n)) if k >= 1 && k <= n => Ok((k, n)),
+        _ => anyhow::bail!("--shard: '{text}' is not K/N with 1 <= K <= N (e.g. 3/8)"),
+    }
 }

@@ -2,13 +2,18 @@
 //! grasping experiments: Siamese against vanilla regression, with the oracle as upper bound).
 
 mod placement;
+mod robustness;
 mod stats;
 mod table1;
 mod table2;
 mod thresholds;
 
 pub use placement::{by_distance, Placement, Stop};
-pub use stats::{binomial_sd, mean_sd, welch_t_test, TTest};
+pub use robustness::{
+    markdown as robustness_markdown, robustness, sweep_points, Robustness, RobustnessOptions,
+    SweepPoint, QUICK_TRIALS, SWEEP,
+};
+pub use stats::{binomial_sd, mean_sd, sign_test, welch_t_test, wilson_interval, TTest};
 pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
 pub use table2::{
     over_distractor, table2, table2_figure, table2_markdown, trial_setup, trial_setup_with,

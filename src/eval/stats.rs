@@ -69,3 +69,40 @@ pub fn welch_t_test(a: &[f64], b: &[f64]) -> TTest {
         p_value: 2.0 * (1.0 - dist.cdf(t.abs())),
     }
 }
+
+/// The Wilson score interval of a binomial proportion at 95 % (z = 1.96): (lower, upper);
+/// (0, 1) for no trials. Unlike p ± 1.96 sd it stays inside [0, 1] and is not empty at
+/// 0 or n successes, which small sweeps reach.
+pub fn wilson_interval(successes: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, nf) = (1.96f64, n as f64);
+    let p = successes as f64 / nf;
+    let denom = 1.0 + z * z / nf;
+    let centre = (p + z * z / (2.0 * nf)) / denom;
+    let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / denom;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// The exact two-sided sign test of `b` outcomes one way against `c` the other (McNemar's
+/// test on the discordant pairs of a paired comparison): P(|X − m/2| ≥ |b − m/2|) for
+/// X ~ Binomial(m = b + c, ½). 1 when there is no discordant pair.
+pub fn sign_test(b: usize, c: usize) -> f64 {
+    let m = b + c;
+    if m == 0 {
+        return 1.0;
+    }
+    let k = b.min(c);
+    // 2 P(X ≤ k), summed in logs to stay finite for large m.
+    let ln_half_m = m as f64 * 0.5f64.ln();
+    let mut ln_choose = 0.0f64;
+    let mut tail = 0.0f64;
+    for i in 0..=k {
+        if i > 0 {
+            ln_choose += ((m - i + 1) as f64).ln() - (i as f64).ln();
+        }
+        tail += (ln_choose + ln_half_m).exp();
+    }
+    (2.0 * tail).min(1.0)
+}
