@@ -390,7 +390,15 @@ pub fn run_barrier(round: Duration) -> crate::Result<Vec<BenchResult>> {
         }
     }
     let method = |(theta, wanted): &(JointAngles, nalgebra::Vector6<f64>)| {
-        filter.filter(theta, opening, wanted, &limits).method
+        filter
+            .filter(
+                theta,
+                opening,
+                wanted,
+                &crate::servo::Motion::at_rest(),
+                &limits,
+            )
+            .method
     };
     let pass: Vec<_> = steps
         .iter()
@@ -413,7 +421,13 @@ pub fn run_barrier(round: Duration) -> crate::Result<Vec<BenchResult>> {
         }
         let ns = time_ns(round, |i| {
             let (theta, wanted) = &set[i % set.len()];
-            black_box(filter.filter(theta, opening, wanted, &limits));
+            black_box(filter.filter(
+                theta,
+                opening,
+                wanted,
+                &crate::servo::Motion::at_rest(),
+                &limits,
+            ));
         });
         out.push(BenchResult {
             name: name.into(),

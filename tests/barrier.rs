@@ -191,14 +191,20 @@ fn a_policy_that_pushes_straight_down_stops_at_the_margin_and_ends_as_a_timeout(
     );
 }
 
-/// h_k(θ) of every barrier, and ∂h_k/∂θ by central differences (independent of the
-/// filter's analytic Jacobians).
+/// h_k(θ) of every barrier, ∂h_k/∂θ by central differences (independent of the filter's
+/// analytic Jacobians), and α_k: the table barriers' with the room for the arm's delay at
+/// joint speed `speed`, 1 / (e (deadline + lag + speed / (2 a))) when below `alpha_table`.
 fn barrier_rows(
     f: &BarrierFilter,
     theta: &JointAngles,
     opening: f64,
+    speed: f64,
 ) -> Vec<(f64, Vector6<f64>, f64)> {
-    let cfg = ServoConfig::default().barrier;
+    let all = ServoConfig::default();
+    let cfg = all.barrier.clone();
+    let stop =
+        all.safety.deadline_s + cfg.actuation_lag_s + speed / (2.0 * all.safety.max_acceleration);
+    let alpha_table = cfg.alpha_table.min(1.0 / (std::f64::consts::E * stop));
     let values = f.values(theta, opening);
     let eps = 1e-6;
     values
@@ -213,9 +219,7 @@ fn barrier_rows(
                 (f.values(&p, opening)[k].1 - f.values(&m, opening)[k].1) / (2.0 * eps)
             });
             let alpha = match kind {
-                clf::servo::BarrierKind::Fingertip | clf::servo::BarrierKind::Wrist => {
-                    cfg.alpha_table
-                }
+                clf::servo::BarrierKind::Fingertip | clf::servo::BarrierKind::Wrist => alpha_table,
                 clf::servo::BarrierKind::Joint => cfg.alpha_joint,
                 _ => cfg.alpha_workspace,
             };
@@ -244,9 +248,15 @@ fn the_filtered_command_is_the_nearest_one_that_satisfies_every_barrier() {
         } else {
             -jz * rand::Rng::random_range(&mut rng, 0.0..8.0) + noise
         };
-        let out = f.filter(&theta, opening, &wanted, &limits);
+        let out = f.filter(
+            &theta,
+            opening,
+            &wanted,
+            &clf::servo::Motion::at_rest(),
+            &limits,
+        );
         *methods.entry(format!("{:?}", out.method)).or_insert(0) += 1;
-        let rows = barrier_rows(&f, &theta, opening);
+        let rows = barrier_rows(&f, &theta, opening, wanted.amax());
         let ok = |x: &Vector6<f64>, tol: f64| {
             rows.iter()
                 .all(|(h, a, alpha)| a.dot(x) >= -alpha * h - tol)
@@ -281,5 +291,89 @@ fn the_filtered_command_is_the_nearest_one_that_satisfies_every_barrier() {
     assert!(
         methods.contains_key("Qp") && methods.contains_key("ClosedForm"),
         "{methods:?}"
+    );
+}
+
+/// An arm at the edge of what the filter assumes: it follows commands as a first-order lag of
+/// `barrier.actuation_lag_s` within `safety.max_acceleration` (the leading joint, as
+/// speedj), and each step is as long as `period_s`.
+fn lagging_arm(cfg: &ServoConfig, k: usize) -> clf::servo::TrialShift {
+    let spec = clf::servo::ShiftSpec {
+        lag_ms: 1e3 * cfg.barrier.actuation_lag_s,
+        ..clf::servo::ShiftSpec::none()
+    };
+    clf::servo::TrialShift::draw(&spec, 4711, k, cfg.safety.max_acceleration)
+}
+
+#[test]
+fn with_the_arms_lag_acceleration_limit_and_the_longest_steps_no_fingertip_goes_below_the_table() {
+    let rig = Rig::new();
+    // At the paper's 35 Hz, and with every step as long as the deadline allows.
+    for period in [1.0 / 35.0, ServoConfig::default().safety.deadline_s] {
+        let mut cfg = config(true);
+        cfg.control.period_s = Period::Fixed(period);
+        let (mut lowest, mut grasped) = (f64::INFINITY, 0);
+        for k in 0..60 {
+            let (scene, start) = low_trial(&rig, k as u64);
+            let shift = lagging_arm(&cfg, k);
+            let run = |policy: &mut dyn ServoPolicy| {
+                let setup = EpisodeSetup {
+                    model: &rig.model,
+                    world: &rig.world,
+                    camera: &rig.camera,
+                    scene: &scene,
+                    start,
+                    appearance: Appearance::preset(Lighting::Night),
+                    config: &cfg,
+                    shift: Some(&shift),
+                };
+                run_episode(&setup, policy, &mut ()).unwrap()
+            };
+            let e = run(&mut OraclePolicy::ur5());
+            grasped += usize::from(e.summary.outcome == Outcome::Grasped);
+            let p = run(&mut PushDown(rig.model.clone()));
+            for ep in [&e, &p] {
+                assert!(
+                    !ep.summary.reason.contains("hit the table"),
+                    "period {period}, trial {k}: {}",
+                    ep.summary.reason
+                );
+                lowest = lowest.min(rig.lowest_fingertip(ep));
+            }
+        }
+        eprintln!(
+            "period {period} s: lowest fingertip {:.2} mm, oracle grasped {grasped}/60",
+            lowest * 1e3
+        );
+        assert!(
+            lowest >= 0.0,
+            "period {period}: lowest fingertip {lowest} m"
+        );
+        // At 35 Hz the oracle still grasps; at 10 Hz (every step as long as the deadline)
+        // only the safety is asked for.
+        if period < 0.05 {
+            assert!(grasped >= 57, "period {period}: {grasped}/60 grasped");
+        }
+    }
+    // The same arm without the filter: the push-down policy goes through the table.
+    let mut off = config(false);
+    off.control.timeout_s = 3.0;
+    let (scene, start) = low_trial(&rig, 3);
+    let shift = lagging_arm(&off, 3);
+    let setup = EpisodeSetup {
+        model: &rig.model,
+        world: &rig.world,
+        camera: &rig.camera,
+        scene: &scene,
+        start,
+        appearance: Appearance::preset(Lighting::Night),
+        config: &off,
+        shift: Some(&shift),
+    };
+    let u = run_episode(&setup, &mut PushDown(rig.model.clone()), &mut ()).unwrap();
+    assert!(
+        u.summary.reason.contains("hit the table"),
+        "{}",
+        u.summary.reason
     );
 }

@@ -28,7 +28,8 @@ pub enum SimClock {
 pub struct ArmDynamics {
     /// First-order time constant of the joint velocity (s); 0 = the command at once.
     pub lag_s: f64,
-    /// Per-joint acceleration limit while following a command with a lag (rad/s²).
+    /// Acceleration limit of the leading joint while following a command with a lag
+    /// (rad/s²; the others scaled with it, as speedj does).
     pub max_acceleration: f64,
     /// σ of the half-normal lateness of each fixed step (s): a step never runs early.
     pub jitter_s: f64,
@@ -90,7 +91,7 @@ impl SimRobot {
     }
 
     /// Advances the true state by `dt` (s): ideal, or the first-order lag within the
-    /// acceleration limit, integrated in steps of at most 1 ms.
+    /// leading joint's acceleration limit, integrated in steps of at most 1 ms.
     fn advance(&mut self, dt: f64) {
         let d = &self.dynamics;
         if d.lag_s <= 0.0 {
@@ -100,19 +101,16 @@ impl SimRobot {
         }
         let n = (dt / 1e-3).ceil().max(1.0) as usize;
         let h = dt / n as f64;
+        // The velocity change of a sub-step: towards the command at 1/lag (never past it),
+        // scaled down as speedj does so that the leading joint changes at most a h.
+        let k = (h / d.lag_s).min(1.0);
         for _ in 0..n {
-            let a = ((self.commanded - self.theta_dot) / d.lag_s)
-                .map(|x| x.clamp(-d.max_acceleration, d.max_acceleration));
-            // Never past the command within one sub-step (stiff when h > lag).
-            let next = self.theta_dot + a * h;
-            self.theta_dot = Vector6::from_fn(|i, _| {
-                let (v, c) = (next[i], self.commanded[i]);
-                if (v - c) * (self.theta_dot[i] - c) < 0.0 {
-                    c
-                } else {
-                    v
-                }
-            });
+            let mut delta = (self.commanded - self.theta_dot) * k;
+            let lead = delta.amax();
+            if lead > d.max_acceleration * h {
+                delta *= d.max_acceleration * h / lead;
+            }
+            self.theta_dot += delta;
             self.theta += self.theta_dot * h;
         }
     }

@@ -11,8 +11,32 @@
 //! ```
 //!
 //! so that no h_k can reach zero: h_k decays at most exponentially, at rate α_k (Ames et al.,
-//! "Control barrier function based quadratic programs", 2017). The barriers, on what a real
-//! cell knows too (base frame {B}, z up, the table top at z = 0):
+//! "Control barrier function based quadratic programs", 2017).
+//!
+//! A continuous-time barrier assumes the command acts at once. A real arm does not: a
+//! command acts until the next one, up to `safety.deadline_s` later (a later step is
+//! stopped); the arm follows it through its servo delay (`barrier.actuation_lag_s`, a
+//! first-order time constant τ); and it changes speed at most at `safety.max_acceleration`
+//! a, the leading joint first (speedj), so reaching a command that differs by up to the
+//! joint speed s (‖θ̇‖∞) takes up to s / a, on average s / (2a). What the arm does lags what
+//! the barrier asks by up to D = Δ + τ + s / (2a). A barrier ḣ ≥ −α h obeyed with a delay D,
+//! ḣ(t) = −α h(t − D), stays positive (decays without overshoot) exactly when α D ≤ 1/e
+//! (the delay equation's characteristic root is real), so the table barriers (fingertips,
+//! wrist, flange) use
+//!
+//! ```text
+//!   α_table,eff = min(α_table, 1 / (e D)),  D = Δ + τ + s / (2a),
+//!   s = max(‖θ̇ measured‖∞, ‖θ̇ wanted‖∞, ‖previous command‖∞),
+//! ```
+//!
+//! and, with an acceleration limit, each joint's command stays within a Δt of the previous
+//! one, so that the arm can follow it at all ([`Motion::reach`]). (Δ = 0.1 s, τ = 30 ms,
+//! a = 4 rad/s², s = 0.5 rad/s: α ≤ 1.9/s, 1.9 cm/s at 1 cm above the margin.)
+//! `tests/barrier.rs` holds it against an arm with that lag and limit, at 35 Hz and with
+//! every step as long as the deadline.
+//!
+//! The barriers, on what a real cell knows too (base frame {B}, z up, the table top at
+//! z = 0):
 //! - each fingertip corner's height above the table minus `fingertip_margin`, and each wrist
 //!   joint frame's and the flange's minus `arm_margin` (∂h/∂θ: the z row of the point's
 //!   position Jacobian);
@@ -90,6 +114,26 @@ pub struct Filtered {
     pub table_clearance: f64,
 }
 
+/// How the arm moves when a command is filtered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    /// The measured joint velocity (rad/s).
+    pub measured: Vector6<f64>,
+    /// With an acceleration limit: the previous command (rad/s) and the most any joint's
+    /// command may change from it this step (rad/s, `max_acceleration` × the step).
+    pub reach: Option<(Vector6<f64>, f64)>,
+}
+
+impl Motion {
+    /// At rest, without an acceleration limit.
+    pub fn at_rest() -> Self {
+        Motion {
+            measured: Vector6::zeros(),
+            reach: None,
+        }
+    }
+}
+
 /// One linear constraint a · θ̇ ≥ b of barrier value h.
 #[derive(Debug, Clone, Copy)]
 struct Row {
@@ -108,6 +152,9 @@ pub struct BarrierFilter {
     table_y: [f64; 2],
     max_tool_height: f64,
     joint_margin: f64,
+    /// Δ (`safety.deadline_s`) and a (`safety.max_acceleration`) of the braking room.
+    deadline_s: f64,
+    max_acceleration: f64,
     cfg: super::config::BarrierConfig,
 }
 
@@ -123,6 +170,8 @@ impl BarrierFilter {
             table_y: world.table_y,
             max_tool_height: cfg.termination.max_tool_height,
             joint_margin: cfg.safety.joint_margin_rad,
+            deadline_s: cfg.safety.deadline_s,
+            max_acceleration: cfg.safety.max_acceleration,
             cfg: cfg.barrier.clone(),
         })
     }
@@ -132,9 +181,25 @@ impl BarrierFilter {
         self.cfg.enabled
     }
 
+    /// α of the table barriers at joint speed `speed` (rad/s, ‖θ̇‖∞): `alpha_table`, or less
+    /// where the arm needs longer to stop (see the module docs).
+    pub fn table_alpha(&self, speed: f64) -> f64 {
+        let delay = self.deadline_s
+            + self.cfg.actuation_lag_s
+            + speed.max(0.0) / (2.0 * self.max_acceleration);
+        self.cfg
+            .alpha_table
+            .min(1.0 / (std::f64::consts::E * delay))
+    }
+
     /// The barrier values h_k(θ) (m or rad; ≥ 0 where θ is safe), with their kinds.
     pub fn values(&self, theta: &JointAngles, opening: f64) -> Vec<(BarrierKind, f64)> {
-        let (rows, _, _) = self.constraints(theta, opening, &Vector6::repeat(f64::INFINITY));
+        let (rows, _, _) = self.constraints(
+            theta,
+            opening,
+            &Vector6::repeat(f64::INFINITY),
+            self.cfg.alpha_table,
+        );
         let mut v: Vec<(BarrierKind, f64)> = rows.iter().map(|r| (r.kind, r.h)).collect();
         for (k, j) in self.chain.joints.iter().enumerate() {
             let m = self.joint_margin;
@@ -147,12 +212,14 @@ impl BarrierFilter {
     }
 
     /// The halfspace rows and the per-joint interval [lo, hi] (velocity limits ∩ joint
-    /// barriers) at θ with per-finger opening `opening` (m).
+    /// barriers) at θ with per-finger opening `opening` (m); the table barriers at
+    /// `alpha_table` (1/s).
     fn constraints(
         &self,
         theta: &JointAngles,
         opening: f64,
         speed_limits: &Vector6<f64>,
+        alpha_table: f64,
     ) -> (Vec<Row>, Vector6<f64>, Vector6<f64>) {
         let c = &self.cfg;
         let frames = self.chain.forward_kinematics(theta);
@@ -168,7 +235,7 @@ impl BarrierFilter {
             rows.push(Row {
                 kind,
                 a: jz,
-                b: -c.alpha_table * h,
+                b: -alpha_table * h,
                 h,
             });
         };
@@ -226,7 +293,9 @@ impl BarrierFilter {
         (rows, lo, hi)
     }
 
-    /// The nearest θ̇ to `wanted` that satisfies every barrier at θ (see the module docs);
+    /// The nearest θ̇ to `wanted` that satisfies every barrier at θ (see the module docs),
+    /// with the arm as `motion` says (its speed sets the braking room; with an acceleration
+    /// limit, each joint's θ̇ stays within reach of the previous command);
     /// `speed_limits` (rad/s, per joint) bound it too. With `barrier.enabled = false`,
     /// `wanted` is returned unchanged (the values are still measured).
     pub fn filter(
@@ -234,9 +303,23 @@ impl BarrierFilter {
         theta: &JointAngles,
         opening: f64,
         wanted: &Vector6<f64>,
+        motion: &Motion,
         speed_limits: &Vector6<f64>,
     ) -> Filtered {
-        let (rows, lo, hi) = self.constraints(theta, opening, speed_limits);
+        let mut speed = wanted.amax().max(motion.measured.amax());
+        if let Some((previous, _)) = motion.reach {
+            speed = speed.max(previous.amax());
+        }
+        let alpha = self.table_alpha(speed);
+        let (rows, mut lo, mut hi) = self.constraints(theta, opening, speed_limits, alpha);
+        if let Some((previous, step)) = motion.reach {
+            // Within reach of the previous command; where a joint barrier asks for more
+            // than the arm can do in one step, the reach wins (the barrier's room is for it).
+            for k in 0..6 {
+                lo[k] = lo[k].max(previous[k] - step).min(previous[k] + step);
+                hi[k] = hi[k].min(previous[k] + step).max(lo[k]);
+            }
+        }
         let table_clearance = rows
             .iter()
             .filter(|r| matches!(r.kind, BarrierKind::Fingertip | BarrierKind::Wrist))

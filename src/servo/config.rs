@@ -295,6 +295,12 @@ pub struct BarrierConfig {
     /// (it is driving somewhere it should not); the barrier holds the joint where the
     /// look-ahead does not run (simulation) or has not fired.
     pub alpha_joint: f64,
+    /// How long the arm takes to follow a command beyond the step (s): the controller's servo
+    /// delay, as a first-order time constant (≈ 30 ms for a UR). With it, `deadline_s` and
+    /// `safety.max_acceleration`, the table barriers leave room to brake: their α is at most
+    /// 1 / (deadline_s + actuation_lag_s + s / (2 max_acceleration)) at joint speed s
+    /// ([`crate::servo::BarrierFilter`]).
+    pub actuation_lag_s: f64,
 }
 
 impl Default for BarrierConfig {
@@ -307,6 +313,7 @@ impl Default for BarrierConfig {
             alpha_table: 10.0,
             alpha_workspace: 5.0,
             alpha_joint: 10.0,
+            actuation_lag_s: 0.03,
         }
     }
 }
@@ -376,6 +383,7 @@ impl ServoConfig {
             ("barrier.fingertip_margin", self.barrier.fingertip_margin),
             ("barrier.arm_margin", self.barrier.arm_margin),
             ("barrier.workspace_margin", self.barrier.workspace_margin),
+            ("barrier.actuation_lag_s", self.barrier.actuation_lag_s),
         ];
         let bad = |field: &str, message: String| Error::InvalidFile {
             path: path.to_path_buf(),
@@ -420,6 +428,7 @@ impl ServoConfig {
             ("safety.joint_margin_rad", self.safety.joint_margin_rad, 0.5),
             ("safety.lookahead_s", self.safety.lookahead_s, 2.0),
             ("safety.watchdog_hz", self.safety.watchdog_hz, 100.0),
+            ("barrier.actuation_lag_s", self.barrier.actuation_lag_s, 0.5),
         ] {
             if v > max {
                 return Err(bad(field, format!("{v} exceeds the bound {max}")));

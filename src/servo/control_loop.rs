@@ -18,7 +18,7 @@ use std::time::Instant;
 use nalgebra::{Point3, Vector6};
 
 use super::actuation::{joint_limit_ahead, limit_acceleration};
-use super::barrier::{BarrierFilter, FilterMethod};
+use super::barrier::{BarrierFilter, FilterMethod, Motion};
 use super::config::{ServoConfig, TerminationConfig};
 use super::grasp::{fingertip_height, GripperGeometry};
 use super::hotswap::{HotSwap, Network, Switch};
@@ -29,7 +29,7 @@ use super::record::{
 };
 use super::world_view::WorldView;
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
-use crate::hw::{FrameSource, Robot};
+use crate::hw::{FrameSource, JointState, Robot};
 use crate::policy::Estimate;
 use crate::render::{Appearance, Camera};
 use crate::robot::{JointAngles, RobotModel};
@@ -173,7 +173,7 @@ pub(super) fn run_loop(
             let why = "no cube left in the scene".to_string();
             break ((Outcome::Stopped, why, false), now);
         }
-        let step = run.step(t, &state.theta, &now, robot, &mut frames, policy, observer);
+        let step = run.step(t, &state, &now, robot, &mut frames, policy, observer);
         if let Some(ending) = step? {
             break (ending, now);
         }
@@ -193,12 +193,13 @@ pub(super) fn run_loop(
 }
 
 impl Run<'_, '_> {
-    /// One control step at time `t` (s since the start) and θ; `Some` ends the run.
+    /// One control step at time `t` (s since the start) in the measured `state`; `Some`
+    /// ends the run.
     #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
         t: f64,
-        theta: &JointAngles,
+        state: &JointState,
         (cubes, ids): &(Vec<Cube>, Vec<usize>),
         robot: &mut dyn Robot,
         frames: &mut Option<&mut dyn FrameSource>,
@@ -206,6 +207,7 @@ impl Run<'_, '_> {
         observer: &mut dyn Observer,
     ) -> Result<Option<Ending>> {
         let spec = self.spec;
+        let theta = &state.theta;
         let (cfg, act) = (spec.config, &spec.actuation);
         let step_start = Instant::now();
         // A dry run checks only the time: the arm is wherever the operator left it.
@@ -263,14 +265,20 @@ impl Run<'_, '_> {
         let dt = self
             .last_command
             .map_or(period, |(tc, _)| (t - tc).max(period));
+        let motion = Motion {
+            measured: state.theta_dot,
+            reach: act
+                .acceleration_clamp
+                .then_some((self.previous, cfg.safety.max_acceleration * dt)),
+        };
         let commanded = if act.acceleration_clamp {
             limit_acceleration(&wanted, &self.previous, cfg.safety.max_acceleration, dt)
         } else {
             wanted
         };
-        let filtered = self
-            .filter
-            .filter(theta, spec.opening, &commanded, &act.speed_limits);
+        let filtered =
+            self.filter
+                .filter(theta, spec.opening, &commanded, &motion, &act.speed_limits);
         let theta_dot = filtered.theta_dot;
         self.note_filter(t, &filtered, observer);
         if act.acceleration_clamp && !act.dry_run {

@@ -85,7 +85,9 @@ pub fn run_episode(
         config: cfg,
         actuation: Actuation {
             speed_limits: model.chain.velocity_limits() * cfg.control.velocity_scale,
-            acceleration_clamp: false,
+            // An arm that follows commands through its dynamics (`--shift lag_ms`) is the
+            // hardware's: the servo runs the hardware's acceleration clamp for it.
+            acceleration_clamp: shift.is_some_and(|s| s.arm.lag_s > 0.0),
             deadline,
             dry_run: false,
             on_converge: Outcome::Grasped,

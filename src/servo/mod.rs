@@ -22,7 +22,7 @@ mod thresholds;
 mod world_view;
 
 pub use actuation::limit_acceleration;
-pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered};
+pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered, Motion};
 pub use config::{
     AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
     OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig,
