@@ -486,7 +486,9 @@ fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
     let mut cfg = ServoConfig::default();
     cfg.safety.deadline_s = 0.4;
     cfg.safety.watchdog_hz = 2.0;
-    cfg.control.timeout_s = 1.5;
+    // With a 0.4 s deadline the table barriers' α is ≈ 0.7/s (1/(e D)): 4 s brings the
+    // fingertips from ≈ 6 cm to within a few mm of the margin.
+    cfg.control.timeout_s = 4.0;
     let (fake, mut ur, mut cam) = rig.fake_controller(start, &cfg);
     let e = rig
         .run(
