@@ -451,6 +451,42 @@ fn safety_limits_cannot_be_switched_off() {
     );
 }
 
+#[test]
+fn settings_that_would_defeat_the_safety_layer_are_refused_on_hardware_by_name() {
+    let ok = ServoConfig::default();
+    ok.validate_for_hardware(Path::new("s.toml")).unwrap();
+    for (section, key, v) in [
+        ("barrier", "alpha_table", "1e9"),
+        ("barrier", "alpha_workspace", "1e9"),
+        ("barrier", "alpha_joint", "0.0001"),
+        ("barrier", "fingertip_margin", "0.0"),
+        ("barrier", "arm_margin", "0.0"),
+        ("barrier", "workspace_margin", "0.0"),
+        ("barrier", "actuation_lag_s", "0.0"),
+        ("barrier", "enabled", "false"),
+        ("termination", "max_table_penetration", "10.0"),
+    ] {
+        let text = format!("[{section}]\n{key} = {v}\n");
+        // Valid for simulation (a study may want it), refused for the robot.
+        let cfg = ServoConfig::from_toml_str(&text, Path::new("s.toml")).unwrap();
+        let err = cfg
+            .validate_for_hardware(Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(&format!("s.toml: {section}.{key}")),
+            "{key} = {v}: {err}"
+        );
+        if key != "enabled" {
+            assert!(err.contains("the hardware path allows"), "{err}");
+        }
+    }
+    // Every bound is one the defaults satisfy, so the shipped config runs.
+    for (field, lo, hi) in clf::servo::HARDWARE_BOUNDS {
+        assert!(lo < hi, "{field}");
+    }
+}
+
 /// Pushes the tool straight down: V̂ = 1, ∂V̂ = J_z(θ)ᵀ, so eq. (3) commands θ̇ = −J_zᵀ.
 struct PushDown(RobotModel);
 

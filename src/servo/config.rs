@@ -318,7 +318,58 @@ impl Default for BarrierConfig {
     }
 }
 
+/// The bounds the hardware path holds every safety-relevant setting to, on top of
+/// [`ServoConfig::validate`]: (field, lowest, highest). A setting outside them would defeat
+/// the safety layer (a barrier that reacts too late or not at all, a margin of nothing, a
+/// collision check that tolerates centimetres), so `clf servo --robot` refuses it by name.
+pub const HARDWARE_BOUNDS: [(&str, f64, f64); 8] = [
+    ("barrier.alpha_table", 0.1, 20.0),
+    ("barrier.alpha_workspace", 0.1, 20.0),
+    ("barrier.alpha_joint", 0.1, 20.0),
+    ("barrier.fingertip_margin", 0.003, 0.015),
+    ("barrier.arm_margin", 0.03, 0.3),
+    ("barrier.workspace_margin", 0.01, 0.2),
+    ("barrier.actuation_lag_s", 0.008, 0.5),
+    ("termination.max_table_penetration", 0.0, 0.01),
+];
+
 impl ServoConfig {
+    /// The hardware path's checks beyond [`Self::validate`]: the safety filter on, and every
+    /// setting of [`HARDWARE_BOUNDS`] inside its bounds; errors name `path`, the field, the
+    /// value and the bounds.
+    pub fn validate_for_hardware(&self, path: &Path) -> Result<()> {
+        if !self.barrier.enabled {
+            return Err(Error::InvalidFile {
+                path: path.to_path_buf(),
+                field: "barrier.enabled".into(),
+                message: "the safety filter cannot be switched off on hardware".into(),
+            });
+        }
+        let b = &self.barrier;
+        let values = [
+            b.alpha_table,
+            b.alpha_workspace,
+            b.alpha_joint,
+            b.fingertip_margin,
+            b.arm_margin,
+            b.workspace_margin,
+            b.actuation_lag_s,
+            self.termination.max_table_penetration,
+        ];
+        for ((field, lo, hi), v) in HARDWARE_BOUNDS.iter().zip(values) {
+            if !(v >= *lo && v <= *hi) {
+                return Err(Error::InvalidFile {
+                    path: path.to_path_buf(),
+                    field: field.to_string(),
+                    message: format!(
+                        "{v} is outside [{lo}, {hi}], the bounds the hardware path allows (docs/hardware.md)"
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// Reads and validates a TOML file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();

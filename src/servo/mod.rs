@@ -25,7 +25,7 @@ pub use actuation::limit_acceleration;
 pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered, Motion};
 pub use config::{
     AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
-    OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig,
+    OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig, HARDWARE_BOUNDS,
 };
 pub use episode::{run_episode, EpisodeSetup};
 pub use grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};

@@ -21,7 +21,7 @@ use crate::hw::{FrameSource, Robot};
 use crate::render::{Appearance, RgbImage};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::WorldConfig;
-use crate::{Error, Result};
+use crate::Result;
 
 /// What a robot run needs besides the robot, the camera and the policy.
 #[derive(Debug, Clone)]
@@ -88,13 +88,7 @@ fn robot_episode(
     observer: &mut dyn Observer,
 ) -> Result<Episode> {
     let cfg = run.config;
-    if !cfg.barrier.enabled {
-        return Err(Error::InvalidFile {
-            path: "servo config".into(),
-            field: "barrier.enabled".into(),
-            message: "the safety filter cannot be switched off on hardware".into(),
-        });
-    }
+    cfg.validate_for_hardware(std::path::Path::new("servo config"))?;
     let geometry = GripperGeometry::from_model(run.model)?;
     let limits = (run.model.chain.velocity_limits() * cfg.control.velocity_scale)
         .map(|v| v.min(cfg.safety.max_joint_speed));
