@@ -6,6 +6,7 @@ pub mod dataset;
 mod error;
 pub mod eval;
 pub mod hw;
+pub mod interrupt;
 pub mod io;
 pub mod net;
 pub mod policy;

@@ -662,3 +662,39 @@ fn every_subcommand_that_takes_a_checkpoint_names_one_without_its_json() {
     // Table I reads the dataset first: an empty folder is named, then the checkpoint.
     fails_with(&["eval", "--table1", "--data", data, "--model", bad], data);
 }
+
+#[test]
+fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_clf"))
+        .args([
+            "servo", "--robot", "fake", "--camera", "sim", "--policy", "oracle",
+        ])
+        .arg("--scene")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/configs/scenes/low-start.toml"
+        ))
+        .args(["--timeout", "60", "--no-animation", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Until the loop runs (its first trace row is written only at the end, so wait on time).
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["outcome"], "stopped", "{s}");
+    assert!(s["reason"].as_str().unwrap().contains("interrupted"), "{s}");
+    assert!(out.join("trace.jsonl").is_file());
+}

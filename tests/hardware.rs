@@ -1231,3 +1231,51 @@ fn calibration_from_rendered_images_recovers_the_true_camera() {
     assert!(clf::se3::rotation_angle(&d.rotation).to_degrees() < 0.3);
     assert!(fit.rms_px < 1.0, "rms {} px", fit.rms_px);
 }
+
+#[test]
+fn an_interrupt_stops_the_fake_arm_by_clf_before_the_watchdog_and_keeps_the_run() {
+    let _one_at_a_time = real_time();
+    let rig = Rig::new();
+    let start = low_start(&rig.model);
+    let mut cfg = ServoConfig::default();
+    cfg.safety.deadline_s = 0.4;
+    cfg.safety.watchdog_hz = 2.0;
+    cfg.control.timeout_s = 30.0;
+    let (fake, mut ur, mut cam) = rig.fake_controller(start, &cfg);
+    clf::interrupt::clear();
+    // SIGINT's handler does exactly this; the push-down policy keeps the arm busy.
+    let signal = std::thread::spawn(|| {
+        std::thread::sleep(std::time::Duration::from_millis(800));
+        clf::interrupt::request();
+    });
+    let e = rig.run(
+        &cfg,
+        &mut ur,
+        &mut cam,
+        &mut PushDown(rig.model.clone()),
+        false,
+    );
+    signal.join().unwrap();
+    clf::interrupt::clear();
+    let e = e.unwrap();
+    // At rest when the run returns: clf held the arm (speedj to zero) before anything else.
+    assert!(fake.state().qd.iter().all(|v| v.abs() < 1e-3));
+    drop(ur);
+    // The client's exit ends the program within a few controller cycles.
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    assert_eq!(e.summary.outcome, Outcome::Stopped, "{}", e.summary.reason);
+    assert!(
+        e.summary.reason.contains("interrupted"),
+        "{}",
+        e.summary.reason
+    );
+    assert!(e.summary.error, "an interrupted run exits non-zero");
+    assert!(e.trace.len() > 5 && e.summary.sim_time_s < 5.0);
+    // clf stopped the arm and ended its program itself; the watchdog never had to.
+    let log = fake.log();
+    assert!(log.iter().any(|l| l.contains("program exited")), "{log:#?}");
+    assert!(
+        !log.iter().any(|l| l.contains("RTDE input watchdog")),
+        "{log:#?}"
+    );
+}

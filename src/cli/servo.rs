@@ -121,6 +121,9 @@ pub fn run(args: ServoArgs) -> Result<()> {
         Some(spec) => clf::servo::ShiftSpec::parse(spec, "--shift")?,
         None => clf::servo::ShiftSpec::none(),
     };
+    // Ctrl-C / SIGTERM end the run at its next step: the arm stopped, trace and summary
+    // written (outcome "stopped"), exit non-zero.
+    clf::interrupt::install()?;
     let mut cfg = match &config {
         Some(p) => clf::servo::ServoConfig::from_file(p)?,
         None => clf::servo::ServoConfig::default(),
@@ -186,6 +189,7 @@ pub fn run(args: ServoArgs) -> Result<()> {
             "wrote trace.jsonl, summary.json, clf.png, final.png to {}",
             out.display()
         );
+        exit_if_interrupted();
         anyhow::ensure!(!s.error, "{}", s.reason);
         return Ok(());
     }
@@ -202,6 +206,15 @@ pub fn run(args: ServoArgs) -> Result<()> {
             .map(|p| format!(", {}", p.display()))
             .unwrap_or_default()
     );
+    exit_if_interrupted();
     anyhow::ensure!(!s.error, "{}", s.reason);
     Ok(())
+}
+
+/// After an interrupted run has written its outputs: exit 130, as a shell expects of SIGINT.
+fn exit_if_interrupted() {
+    if clf::interrupt::requested() {
+        eprintln!("clf servo: interrupted; the arm was stopped and the run's outputs written");
+        std::process::exit(130);
+    }
 }

@@ -173,6 +173,10 @@ pub(super) fn run_loop(
             let why = "no cube left in the scene".to_string();
             break ((Outcome::Stopped, why, false), now);
         }
+        if crate::interrupt::requested() {
+            let why = "interrupted (SIGINT/SIGTERM): the arm was stopped".to_string();
+            break ((Outcome::Stopped, why, true), now);
+        }
         let step = run.step(t, &state, &now, robot, &mut frames, policy, observer);
         if let Some(ending) = step? {
             break (ending, now);
