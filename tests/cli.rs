@@ -667,7 +667,7 @@ fn every_subcommand_that_takes_a_checkpoint_names_one_without_its_json() {
 fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_clf"))
+    let child = Command::new(env!("CARGO_BIN_EXE_clf"))
         .args([
             "servo", "--robot", "fake", "--camera", "sim", "--policy", "oracle",
         ])
