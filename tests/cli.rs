@@ -698,3 +698,28 @@ fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
     assert!(s["reason"].as_str().unwrap().contains("interrupted"), "{s}");
     assert!(out.join("trace.jsonl").is_file());
 }
+
+#[test]
+fn files_clf_writes_respect_the_umask() {
+    use std::os::unix::fs::PermissionsExt;
+    for (umask, want) in [("022", 0o644), ("077", 0o600), ("002", 0o664)] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run");
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "umask {umask} && exec \"$0\" servo --sim --policy oracle --scene \"$1\" --period 0.05 --no-animation --out \"$2\""
+            ))
+            .arg(env!("CARGO_BIN_EXE_clf"))
+            .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml"))
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        // JSON through the atomic writer, the PNG through the image encoder: both alike.
+        for f in ["summary.json", "trace.jsonl", "scene.toml", "clf.png"] {
+            let mode = std::fs::metadata(out.join(f)).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, want, "umask {umask}: {f} is {mode:o}");
+        }
+    }
+}
