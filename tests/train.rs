@@ -205,6 +205,13 @@ fn bad_inputs_are_refused_with_clear_errors() {
         .collect();
     Tensor::write_safetensors(&poisoned, &w).unwrap();
     let before = std::fs::read(&w).unwrap();
+    // A checkpoint committed with these weights (its JSON names their hash), so the resume
+    // reaches the NaN rather than refusing a torn checkpoint.
+    let json_path = w.with_extension("json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    meta["files"]["weights_sha256"] = clf::dataset::sha256_hex(&before).into();
+    std::fs::write(&json_path, serde_json::to_string(&meta).unwrap()).unwrap();
     let mut o = opts(&data, &run, 2);
     o.resume = true;
     let e = train(&cfg, &o).unwrap_err().to_string();
@@ -617,4 +624,87 @@ fn train_precision_is_fp32_by_default_unwritten_and_bf16_on_request() {
     .unwrap();
     let e = TrainConfig::from_file(&path).unwrap_err().to_string();
     assert!(e.contains("precision") && e.contains("fp16"), "{e}");
+}
+
+/// `clf train` on the tiny config into `out`, with `env` set.
+fn clf_train(
+    data: &Path,
+    out: &Path,
+    epochs: usize,
+    resume: bool,
+    env: Option<&str>,
+) -> std::process::Output {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_clf"));
+    c.args(["train", "--siamese", "--config", TINY_TRAIN, "--data"])
+        .arg(data)
+        .arg("--out")
+        .arg(out)
+        .args(["--epochs", &epochs.to_string()]);
+    if resume {
+        c.arg("--resume");
+    }
+    if let Some(v) = env {
+        c.env("CLF_TEST_CHECKPOINT_CRASH", v);
+    }
+    c.output().unwrap()
+}
+
+#[test]
+fn a_kill_at_any_point_of_a_checkpoint_write_resumes_to_the_same_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 160);
+    let whole = dir.path().join("whole");
+    let o = clf_train(&data, &whole, 3, false, None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = |p: &Path| std::fs::read(p).unwrap();
+    let history = std::fs::read_to_string(whole.join("metrics.jsonl")).unwrap();
+    let best_epoch: Vec<serde_json::Value> = history
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(best_epoch.len(), 3);
+    // Every step of the last epoch's commit (steps 2, 6, 7 exist only when the epoch is the
+    // best), so that the best checkpoint is the one being written.
+    let mut killed = 0;
+    for step in 0..8 {
+        let run = dir.path().join(format!("crash-{step}"));
+        let o = clf_train(&data, &run, 3, false, Some(&format!("3:{step}")));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        if !stderr.contains("aborting") {
+            // This step does not happen in epoch 3 (it was not the best): nothing to kill.
+            assert!(o.status.success(), "step {step}: {stderr}");
+            continue;
+        }
+        assert!(!o.status.success(), "step {step}");
+        killed += 1;
+        let r = clf_train(&data, &run, 3, true, None);
+        assert!(
+            r.status.success(),
+            "step {step}: resume failed: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        for f in [
+            "last.safetensors",
+            "best.safetensors",
+            "last.adam.safetensors",
+        ] {
+            assert!(
+                bytes(&run.join(f)) == bytes(&whole.join(f)),
+                "step {step}: {f} differs from the uninterrupted run"
+            );
+        }
+        assert!(!run.join("next-last.safetensors").exists(), "step {step}");
+    }
+    eprintln!("interrupted the commit at {killed} of its 8 steps");
+    assert!(killed >= 5, "only {killed} commit steps were interrupted");
+    // A checkpoint whose weights match neither its JSON nor a staged file is refused by name.
+    let torn = dir.path().join("crash-0");
+    std::fs::write(torn.join("last.safetensors"), b"not these weights").unwrap();
+    let r = clf_train(&data, &torn, 4, true, None);
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success());
+    assert!(
+        e.contains("last.safetensors") && e.contains("weights_sha256"),
+        "{e}"
+    );
 }

@@ -3,6 +3,7 @@
 
 mod adam;
 mod augment;
+mod commit;
 mod config;
 mod loader;
 mod metrics;
@@ -12,6 +13,7 @@ mod trainer;
 
 pub use adam::Adam;
 pub use augment::{augment, center_view, AugmentConfig};
+pub use commit::CheckpointFiles;
 pub use config::{LossConfig, OptimConfig, Schedule, TrainConfig, ValueTarget};
 pub use loader::{
     aux_position_unit, aux_targets, image_permutation, is_eval_scene, neighbour_distance,

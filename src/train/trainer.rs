@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use tch::{nn, Device, Kind, Tensor};
 
 use super::adam::Adam;
+use super::commit::CheckpointFiles;
 use super::config::{Schedule, TrainConfig, ValueTarget};
 use super::loader::{is_eval_scene, spawn, LoaderSpec, Split};
 use super::metrics::{AuxSums, EpochMetrics, ErrorSums, EvalMetrics};
@@ -106,6 +107,10 @@ pub struct CheckpointMeta {
     /// `views.global`, `global_bands`, with the workspace it frames); the servo cuts the same.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub global_view: Option<GlobalViewSpec>,
+    /// The SHA-256 of the files this JSON was committed with ([`super::commit`]): how a
+    /// resume finishes or refuses an interrupted checkpoint write. Absent in exports.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub files: Option<CheckpointFiles>,
 }
 
 /// The global view a dataset's images show ([`GlobalViewSpec::of`]), from its manifest's
@@ -237,18 +242,6 @@ pub fn load_pretrained_trunk(vs: &mut nn::VarStore, path: &Path) -> Result<usize
     )
 }
 
-fn save_atomic_weights(vs: &nn::VarStore, path: &Path) -> Result<()> {
-    let tmp = path.with_file_name(format!(
-        "tmp-{}",
-        path.file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("w.safetensors")
-    ));
-    vs.save(&tmp)
-        .map_err(|e| Error::Torch(format!("{}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-}
-
 fn git_commit() -> Option<String> {
     let out = std::process::Command::new("git")
         .args(["rev-parse", "HEAD"])
@@ -355,6 +348,14 @@ struct RunFiles {
 }
 
 impl RunFiles {
+    fn epoch_paths(&self) -> super::commit::EpochPaths<'_> {
+        super::commit::EpochPaths {
+            last: &self.last,
+            best: &self.best,
+            adam: &self.adam,
+        }
+    }
+
     fn in_dir(out: &Path) -> Self {
         RunFiles {
             last: out.join("last.safetensors"),
@@ -429,6 +430,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         init_from: opts.init.as_ref().map(|p| p.display().to_string()),
         averaged_from: Vec::new(),
         global_view,
+        files: None,
     };
     let chain = RobotModel::ur5().chain;
     let epoch_run = EpochRun {
@@ -544,6 +546,7 @@ fn start_or_resume(
         }
         return Ok((fresh, Vec::new()));
     }
+    super::commit::recover(&files.epoch_paths())?;
     let meta = CheckpointMeta::for_weights(&files.last)?;
     let differs = if meta.siamese != opts.siamese {
         Some("--siamese")
@@ -782,8 +785,7 @@ fn update_schedule(state: &mut TrainState, em: &EpochMetrics, cfg: &TrainConfig)
     }
 }
 
-/// Writes the epoch's checkpoint: weights and optimizer first, the JSON that points at them
-/// last (and the best checkpoint too when this epoch is the best).
+/// Writes the epoch's checkpoint as one unit ([`super::commit`]).
 fn write_checkpoint(
     vs: &nn::VarStore,
     adam: &Adam,
@@ -791,16 +793,7 @@ fn write_checkpoint(
     meta: &CheckpointMeta,
     is_best: bool,
 ) -> Result<()> {
-    let json = serde_json::to_string_pretty(meta).expect("checkpoint meta serialises");
-    save_atomic_weights(vs, &files.last)?;
-    let tmp = files.adam.with_file_name("tmp-last.adam.safetensors");
-    adam.save(&tmp)?;
-    std::fs::rename(&tmp, &files.adam).map_err(|e| Error::io(&files.adam, e))?;
-    if is_best {
-        save_atomic_weights(vs, &files.best)?;
-        crate::io::write_atomic(&meta_path(&files.best), json.as_bytes())?;
-    }
-    crate::io::write_atomic(&meta_path(&files.last), json.as_bytes())
+    super::commit::commit_epoch(vs, adam, &files.epoch_paths(), meta, is_best)
 }
 
 /// Mean and standard deviation of the 7 labels (value, then the 6 components of ∂V) over
@@ -876,6 +869,11 @@ pub(super) fn write_named_checkpoint(
         })
         .collect();
     named.sort_by(|a, b| a.0.cmp(&b.0));
+    // The training run's file hashes are not this file's.
+    let meta = &CheckpointMeta {
+        files: None,
+        ..meta.clone()
+    };
     if let Some(dir) = dst.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
