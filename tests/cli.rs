@@ -192,6 +192,36 @@ fn bad_input_gives_clear_errors_and_a_failing_exit() {
         ],
         "malformed URDF",
     );
+    // Flags that cannot apply are refused, not ignored.
+    fails_with(
+        &[
+            "servo",
+            "--sim",
+            "--policy",
+            "oracle",
+            "--global",
+            "/nope",
+            "--local",
+            "/etc/passwd",
+            "--seed",
+            "1",
+            "--out",
+            "/tmp/never",
+        ],
+        "--policy oracle uses none",
+    );
+    fails_with(
+        &[
+            "train",
+            "--data",
+            "/tmp",
+            "--out",
+            "/tmp/never",
+            "--epochs",
+            "0",
+        ],
+        "invalid value '0' for '--epochs",
+    );
 }
 
 #[test]

@@ -390,3 +390,45 @@ fn a_sharded_robustness_sweep_merges_to_the_whole_and_is_not_rerun() {
         .to_string();
     assert!(bad.contains("--families: fov: not a family"), "{bad}");
 }
+
+#[test]
+fn table1_shows_a_dash_not_zero_for_a_subset_without_samples() {
+    use clf::train::{EvalMetrics, SubsetMetrics};
+    let empty = SubsetMetrics {
+        below: 0.5,
+        samples: 0,
+        rmse_v: 0.0,
+        rmse_dv: 0.0,
+        mre_v: 0.0,
+        mre_dv: 0.0,
+    };
+    let some = SubsetMetrics {
+        samples: 12,
+        rmse_v: 0.25,
+        rmse_dv: 0.5,
+        ..empty.clone()
+    };
+    let metrics = |near: SubsetMetrics, pair: SubsetMetrics| EvalMetrics {
+        samples: 100,
+        rmse_v: 0.1,
+        rmse_dv: 0.2,
+        near_goal: Some(near),
+        neighbour: Some(pair),
+        ..Default::default()
+    };
+    let row = |near, pair| clf::eval::Table1Row {
+        model: "m".into(),
+        focus: "local".into(),
+        method: "Siam.".into(),
+        metrics: metrics(near, pair),
+        permuted: metrics(empty.clone(), empty.clone()),
+        permuted_ratio_v: 3.0,
+    };
+    let md = clf::eval::table1_markdown(&[row(empty.clone(), some.clone())]);
+    let line = md.lines().nth(2).unwrap();
+    assert!(
+        line.contains("| – | – | 0 | 0.250 | 0.500 | 12 |"),
+        "{line}"
+    );
+    assert!(!line.contains("| 0.000 | 0.000 | 0 |"), "{line}");
+}

@@ -141,6 +141,11 @@ pub fn run(args: ServoArgs) -> Result<()> {
         cfg.control.timeout_s = t;
     }
     cfg.validate(std::path::Path::new("command line (--period, --timeout)"))?;
+    if policy == PolicyArg::Oracle && (global.is_some() || local.is_some()) {
+        anyhow::bail!(
+            "--global and --local are the network policy's checkpoints; --policy oracle uses none (drop them, or use --policy network)"
+        );
+    }
     let policy = match policy {
         PolicyArg::Oracle => clf::servo::PolicyChoice::Oracle,
         PolicyArg::Network => clf::servo::PolicyChoice::Network {

@@ -32,9 +32,9 @@ pub struct TrainArgs {
     /// same architecture and view) with a fresh optimizer and learning-rate schedule.
     #[arg(long, conflicts_with = "pretrained")]
     pub init: Option<PathBuf>,
-    /// Override the config's maximum number of epochs.
-    #[arg(long)]
-    pub epochs: Option<usize>,
+    /// Override the config's maximum number of epochs (at least 1).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub epochs: Option<u64>,
     /// Override a config value: `--set model.coord_channels=true --set train.lr=5e-4`
     /// (dotted key, TOML value; repeatable). Recorded in the checkpoint's config.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -61,7 +61,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         resume,
         pretrained,
         init,
-        epochs,
+        epochs: epochs.map(|e| e as usize),
         progress: true,
     };
     let r = clf::train::train(&cfg, &opts)?;

@@ -121,11 +121,20 @@ pub fn table1_markdown(rows: &[Table1Row]) -> String {
         let (m, p) = (&r.metrics, &r.permuted);
         let near = m.near_goal.clone().unwrap_or_default();
         let pair = m.neighbour.clone().unwrap_or_default();
+        // A subset without samples has no error to show ("–"), not 0.000.
+        let of = |v: f64, n: usize| {
+            if n == 0 {
+                "–".to_string()
+            } else {
+                format!("{v:.3}")
+            }
+        };
         s += &format!(
-            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} (×{:.2}) | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} (×{:.2}) | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.focus, r.method, m.rmse_v, m.rmse_dv, m.mre_v, m.mre_dv, p.rmse_v, r.permuted_ratio_v,
-            p.rmse_dv, near.rmse_v, near.rmse_dv, near.samples, pair.rmse_v, pair.rmse_dv,
-            pair.samples, aux_cell(m), m.samples, r.model
+            p.rmse_dv, of(near.rmse_v, near.samples), of(near.rmse_dv, near.samples), near.samples,
+            of(pair.rmse_v, pair.samples), of(pair.rmse_dv, pair.samples), pair.samples,
+            aux_cell(m), m.samples, r.model
         );
     }
     if let Some(near) = rows.first().and_then(|r| r.metrics.near_goal.as_ref()) {
