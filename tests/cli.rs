@@ -753,3 +753,57 @@ fn files_clf_writes_respect_the_umask() {
         }
     }
 }
+
+#[test]
+fn earlier_results_are_not_overwritten_without_force_and_a_folder_never_mixes_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = out.to_str().unwrap();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    let servo = |extra: &[&str]| {
+        let mut a = vec![
+            "servo", "--sim", "--policy", "oracle", "--scene", scene, "--period", "0.05", "--out",
+            o,
+        ];
+        a.extend_from_slice(extra);
+        clf(&a)
+    };
+    assert!(servo(&[]).status.success());
+    assert!(out.join("servo.gif").exists());
+    let again = servo(&["--no-animation"]);
+    assert!(!again.status.success());
+    let e = String::from_utf8_lossy(&again.stderr);
+    assert!(e.contains("summary.json") && e.contains("--force"), "{e}");
+    // With --force the earlier run's files go first: no stale animation beside the new run.
+    assert!(servo(&["--no-animation", "--force"]).status.success());
+    assert!(out.join("summary.json").exists() && !out.join("servo.gif").exists());
+
+    // Export: never onto its input, and an existing file only with --force.
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models/cpu");
+    let ckpt = dir.path().join("g.safetensors");
+    std::fs::copy(format!("{models}/global-siamese.safetensors"), &ckpt).unwrap();
+    std::fs::copy(
+        format!("{models}/global-siamese.json"),
+        dir.path().join("g.json"),
+    )
+    .unwrap();
+    let before = std::fs::read(&ckpt).unwrap();
+    let c = ckpt.to_str().unwrap();
+    let json = dir.path().join("g.json");
+    for target in [c, json.to_str().unwrap()] {
+        fails_with(
+            &["export", "--checkpoint", c, "--out", target],
+            "is the input checkpoint",
+        );
+    }
+    assert_eq!(std::fs::read(&ckpt).unwrap(), before);
+    let copy = dir.path().join("copy.safetensors");
+    let cp = copy.to_str().unwrap();
+    assert!(clf(&["export", "--checkpoint", c, "--out", cp])
+        .status
+        .success());
+    fails_with(&["export", "--checkpoint", c, "--out", cp], "--force");
+    assert!(clf(&["export", "--checkpoint", c, "--out", cp, "--force"])
+        .status
+        .success());
+}

@@ -708,3 +708,23 @@ fn a_kill_at_any_point_of_a_checkpoint_write_resumes_to_the_same_weights() {
         "{e}"
     );
 }
+
+#[test]
+fn a_folder_holding_only_a_best_checkpoint_is_not_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 96);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let run = dir.path().join("run");
+    train(&cfg, &opts(&data, &run, 1)).unwrap();
+    for f in ["last.safetensors", "last.json", "last.adam.safetensors"] {
+        std::fs::remove_file(run.join(f)).unwrap();
+    }
+    let before = std::fs::read(run.join("best.safetensors")).unwrap();
+    for resume in [false, true] {
+        let mut o = opts(&data, &run, 1);
+        o.resume = resume;
+        let e = train(&cfg, &o).unwrap_err().to_string();
+        assert!(e.contains("best.safetensors") && e.contains("--out"), "{e}");
+    }
+    assert_eq!(std::fs::read(run.join("best.safetensors")).unwrap(), before);
+}

@@ -22,6 +22,22 @@ pub struct ExportArgs {
     /// Store the weights as f16 (half the size; loaded back as f32).
     #[arg(long)]
     pub half: bool,
+    /// Replace an existing --out (never one of the input checkpoints).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The file a path names, resolved through links (its folder's, when it does not exist).
+fn resolved(p: &std::path::Path) -> PathBuf {
+    p.canonicalize().unwrap_or_else(|_| {
+        let dir = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        dir.canonicalize()
+            .map(|d| d.join(p.file_name().unwrap_or_default()))
+            .unwrap_or_else(|_| p.to_path_buf())
+    })
 }
 
 pub fn run(args: ExportArgs) -> Result<()> {
@@ -29,7 +45,27 @@ pub fn run(args: ExportArgs) -> Result<()> {
         checkpoint,
         out,
         half,
+        force,
     } = args;
+    let json = |p: &std::path::Path| p.with_extension("json");
+    for input in &checkpoint {
+        for (o, i) in [(&out, input), (&json(&out), &json(input))] {
+            anyhow::ensure!(
+                resolved(o) != resolved(i),
+                "--out {}: is the input checkpoint {} (or its JSON); export to another file",
+                out.display(),
+                input.display()
+            );
+        }
+    }
+    for o in [out.clone(), json(&out)] {
+        anyhow::ensure!(
+            force || !o.exists(),
+            "--out {}: {} exists; pass --force to replace it, or choose another file",
+            out.display(),
+            o.display()
+        );
+    }
     let bytes = match checkpoint.as_slice() {
         [one] => clf::train::export_checkpoint(one, &out, half)?,
         many => clf::train::average_checkpoints(many, &out, half)?,

@@ -18,7 +18,7 @@ pub mod ur;
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::ValueEnum;
 
 use clf::clf::ClfParams;
@@ -45,6 +45,40 @@ pub fn load_sim(sim: &Option<PathBuf>) -> Result<clf::render::SimConfig> {
         Some(p) => clf::render::SimConfig::from_file(p)?,
         None => clf::render::SimConfig::default(),
     })
+}
+
+/// The files of a servo run in its `--out` folder: a new run into a folder that holds an
+/// earlier one needs `--force`, and then replaces all of them (a folder never mixes runs).
+pub const SERVO_RUN_FILES: [&str; 6] = [
+    "summary.json",
+    "trace.jsonl",
+    "scene.toml",
+    "clf.png",
+    "final.png",
+    "servo.gif",
+];
+
+/// Refuses to write over an earlier run in `out` without `force` (naming the file found);
+/// with it, removes the earlier run's files first.
+pub fn claim_run_folder(out: &std::path::Path, files: &[&str], force: bool) -> Result<()> {
+    let found: Vec<PathBuf> = files
+        .iter()
+        .map(|f| out.join(f))
+        .filter(|p| p.exists())
+        .collect();
+    if found.is_empty() {
+        return Ok(());
+    }
+    anyhow::ensure!(
+        force,
+        "--out {}: holds an earlier run ({} exists); pass --force to replace it, or choose another folder",
+        out.display(),
+        found[0].display()
+    );
+    for p in found {
+        std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+    }
+    Ok(())
 }
 
 /// Whether a `--sim-config` file binds the networks' view sizes: only when it states

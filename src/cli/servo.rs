@@ -81,6 +81,10 @@ pub struct ServoArgs {
     /// Skip servo.gif.
     #[arg(long)]
     pub no_animation: bool,
+    /// Replace an earlier run in --out (its files are removed first; without it such a
+    /// folder is refused).
+    #[arg(long)]
+    pub force: bool,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -115,8 +119,10 @@ pub fn run(args: ServoArgs) -> Result<()> {
         noise_seed,
         shift,
         no_animation,
+        force,
         out,
     } = args;
+    super::claim_run_folder(&out, &super::SERVO_RUN_FILES, force)?;
     let shift = match &shift {
         Some(spec) => clf::servo::ShiftSpec::parse(spec, "--shift")?,
         None => clf::servo::ShiftSpec::none(),

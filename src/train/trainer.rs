@@ -530,12 +530,17 @@ fn start_or_resume(
         stopped_early: false,
     };
     if !(opts.resume && files.last.exists()) {
-        if files.last.exists() {
+        // A folder with any checkpoint of an earlier run is not this run's to overwrite.
+        if let Some(p) = [&files.last, &files.best].into_iter().find(|p| p.exists()) {
+            let message = if files.last.exists() {
+                "holds a checkpoint; pass --resume to continue it or use another folder"
+            } else {
+                "holds a best checkpoint without the last one it would resume from; use another folder"
+            };
             return Err(Error::InvalidFile {
-                path: files.last.clone(),
+                path: p.clone(),
                 field: "--out".into(),
-                message: "holds a checkpoint; pass --resume to continue it or use another folder"
-                    .into(),
+                message: message.into(),
             });
         }
         if let Some(p) = &opts.pretrained {
