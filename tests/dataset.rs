@@ -676,3 +676,18 @@ fn goal_poses_lie_near_a_grasp_frame_and_are_absent_from_the_paper_configs() {
     let e = cpu_config_error_after("[local]", "goal_sigma = 0.0");
     assert!(e.contains("local.goal_sigma"), "{e}");
 }
+
+#[test]
+fn a_bad_config_is_refused_before_anything_is_written_so_the_corrected_rerun_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("data");
+    let mut bad = tiny();
+    bad.views.size = 0;
+    let e = generate(&bad, &opts(ViewKind::Global, &out))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("views.size") && e.contains("0 is not allowed"), "{e}");
+    assert!(!out.join("dataset.json").exists(), "nothing written before validation");
+    generate(&tiny(), &opts(ViewKind::Global, &out)).unwrap();
+    assert!(out.join("dataset.json").exists());
+}

@@ -218,6 +218,10 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
             ));
         }
     }
+    // Everything the config can get wrong (the views, the world) is refused here, before
+    // the folder or its dataset.json is written: the corrected rerun is then not "another
+    // dataset".
+    let ctx = SampleContext::new(cfg.clone(), opts.view)?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let hash = config_hash(cfg);
     let total = cfg.samples(opts.view);
@@ -232,7 +236,6 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
     let n_shards = total.div_ceil(shard_size);
 
     prepare_folder(cfg, opts, &hash)?;
-    let ctx = SampleContext::new(cfg.clone(), opts.view)?;
     let image_size = cfg.views.size_of(opts.view);
     let max_cubes = cfg.world.max_cubes;
     let selected: Vec<usize> = (0..n_shards)

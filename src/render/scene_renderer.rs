@@ -312,17 +312,39 @@ impl SceneRenderer {
             config.world.validate(&ur, "sim config [world]")?;
         }
         let v = &config.views;
-        if v.size == 0
-            || v.global_n() == 0
-            || v.local_crop == 0
-            || v.supersample == 0
-            || v.supersample > 8
-        {
-            return Err(Error::InvalidFile {
-                path: "sim config [views]".into(),
-                field: "size/global_size/local_crop/supersample".into(),
-                message: format!("{v:?}: sizes must be positive, supersample in 1..=8"),
-            });
+        for (field, value, ok, allowed) in [
+            (
+                "views.size",
+                v.size,
+                v.size > 0,
+                "a positive number of pixels",
+            ),
+            (
+                "views.global_size",
+                v.global_n(),
+                v.global_n() > 0,
+                "a positive number of pixels",
+            ),
+            (
+                "views.local_crop",
+                v.local_crop,
+                v.local_crop > 0,
+                "a positive number of raw pixels",
+            ),
+            (
+                "views.supersample",
+                v.supersample,
+                (1..=8).contains(&v.supersample),
+                "1 to 8",
+            ),
+        ] {
+            if !ok {
+                return Err(Error::InvalidFile {
+                    path: "sim config [views]".into(),
+                    field: field.into(),
+                    message: format!("{value} is not allowed: must be {allowed}"),
+                });
+            }
         }
         let margin_ok = v.global_margin.is_finite() && v.global_margin >= 0.0;
         if v.global_bands == 0 || v.global_bands > v.global_n() || !margin_ok {
