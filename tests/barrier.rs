@@ -51,6 +51,18 @@ impl Rig {
         cfg: &ServoConfig,
         policy: &mut dyn ServoPolicy,
     ) -> Episode {
+        self.run_in(scene, start, cfg, policy, None)
+    }
+
+    /// [`Rig::run`] in a shifted world (`--shift`).
+    fn run_in(
+        &self,
+        scene: &SceneSpec,
+        start: JointAngles,
+        cfg: &ServoConfig,
+        policy: &mut dyn ServoPolicy,
+        shift: Option<&clf::servo::TrialShift>,
+    ) -> Episode {
         let setup = EpisodeSetup {
             model: &self.model,
             world: &self.world,
@@ -59,7 +71,7 @@ impl Rig {
             start,
             appearance: Appearance::preset(Lighting::Night),
             config: cfg,
-            shift: None,
+            shift,
         };
         run_episode(&setup, policy, &mut ()).unwrap()
     }
@@ -317,17 +329,7 @@ fn with_the_arms_lag_acceleration_limit_and_the_longest_steps_no_fingertip_goes_
             let (scene, start) = low_trial(&rig, k as u64);
             let shift = lagging_arm(&cfg, k);
             let run = |policy: &mut dyn ServoPolicy| {
-                let setup = EpisodeSetup {
-                    model: &rig.model,
-                    world: &rig.world,
-                    camera: &rig.camera,
-                    scene: &scene,
-                    start,
-                    appearance: Appearance::preset(Lighting::Night),
-                    config: &cfg,
-                    shift: Some(&shift),
-                };
-                run_episode(&setup, policy, &mut ()).unwrap()
+                rig.run_in(&scene, start, &cfg, policy, Some(&shift))
             };
             let e = run(&mut OraclePolicy::ur5());
             grasped += usize::from(e.summary.outcome == Outcome::Grasped);
@@ -360,17 +362,13 @@ fn with_the_arms_lag_acceleration_limit_and_the_longest_steps_no_fingertip_goes_
     off.control.timeout_s = 3.0;
     let (scene, start) = low_trial(&rig, 3);
     let shift = lagging_arm(&off, 3);
-    let setup = EpisodeSetup {
-        model: &rig.model,
-        world: &rig.world,
-        camera: &rig.camera,
-        scene: &scene,
+    let u = rig.run_in(
+        &scene,
         start,
-        appearance: Appearance::preset(Lighting::Night),
-        config: &off,
-        shift: Some(&shift),
-    };
-    let u = run_episode(&setup, &mut PushDown(rig.model.clone()), &mut ()).unwrap();
+        &off,
+        &mut PushDown(rig.model.clone()),
+        Some(&shift),
+    );
     assert!(
         u.summary.reason.contains("hit the table"),
         "{}",

@@ -686,8 +686,14 @@ fn a_bad_config_is_refused_before_anything_is_written_so_the_corrected_rerun_run
     let e = generate(&bad, &opts(ViewKind::Global, &out))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("views.size") && e.contains("0 is not allowed"), "{e}");
-    assert!(!out.join("dataset.json").exists(), "nothing written before validation");
+    assert!(
+        e.contains("views.size") && e.contains("0 is not allowed"),
+        "{e}"
+    );
+    assert!(
+        !out.join("dataset.json").exists(),
+        "nothing written before validation"
+    );
     generate(&tiny(), &opts(ViewKind::Global, &out)).unwrap();
     assert!(out.join("dataset.json").exists());
 }

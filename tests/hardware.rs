@@ -514,14 +514,21 @@ fn low_start(model: &RobotModel) -> JointAngles {
         .unwrap()
 }
 
+/// The defaults but a 0.4 s step deadline under a 2 Hz watchdog: for tests about what the
+/// loop does, on a CI machine whose two cores are shared (the deadline has its own test).
+fn shared_machine_config() -> ServoConfig {
+    let mut cfg = ServoConfig::default();
+    cfg.safety.deadline_s = 0.4;
+    cfg.safety.watchdog_hz = 2.0;
+    cfg
+}
+
 #[test]
 fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
     let _one_at_a_time = real_time();
     let rig = Rig::new();
     let start = low_start(&rig.model);
-    let mut cfg = ServoConfig::default();
-    cfg.safety.deadline_s = 0.4;
-    cfg.safety.watchdog_hz = 2.0;
+    let mut cfg = shared_machine_config();
     // With a 0.4 s deadline the table barriers' α is ≈ 0.7/s (1/(e D)): 4 s brings the
     // fingertips from ≈ 6 cm to within a few mm of the margin.
     cfg.control.timeout_s = 4.0;
@@ -1237,9 +1244,7 @@ fn an_interrupt_stops_the_fake_arm_by_clf_before_the_watchdog_and_keeps_the_run(
     let _one_at_a_time = real_time();
     let rig = Rig::new();
     let start = low_start(&rig.model);
-    let mut cfg = ServoConfig::default();
-    cfg.safety.deadline_s = 0.4;
-    cfg.safety.watchdog_hz = 2.0;
+    let mut cfg = shared_machine_config();
     cfg.control.timeout_s = 30.0;
     let (fake, mut ur, mut cam) = rig.fake_controller(start, &cfg);
     clf::interrupt::clear();
