@@ -108,3 +108,61 @@ fn apply_override(table: &mut toml::Table, text: &str) -> std::result::Result<()
     t.insert(last.to_string(), value);
     Ok(())
 }
+
+/// Deserializes a fixed-size array from a sequence of exactly N values (`#[serde(with =
+/// "crate::io::exact")]`): serde's own array impl reads the first N of a longer TOML array
+/// and drops the rest without a word, so `position = [0.4, 0, 0.3, 9, 9]` would pass.
+pub mod exact {
+    use serde::de::{Deserialize, Deserializer, Error};
+    use serde::{Serialize, Serializer};
+
+    pub fn deserialize<'de, D, T, const N: usize>(d: D) -> Result<[T; N], D::Error>
+    where
+        D: Deserializer<'de>,
+        T: Deserialize<'de>,
+    {
+        let v: Vec<T> = Vec::deserialize(d)?;
+        let len = v.len();
+        v.try_into()
+            .map_err(|_| D::Error::custom(format!("got {len} values, need exactly {N}")))
+    }
+
+    pub fn serialize<S, T, const N: usize>(a: &[T; N], s: S) -> Result<S::Ok, S::Error>
+    where
+        S: Serializer,
+        T: Serialize,
+    {
+        a[..].serialize(s)
+    }
+}
+
+/// [`exact`] for an optional array.
+pub mod exact_opt {
+    use serde::de::{Deserialize, Deserializer, Error};
+    use serde::{Serialize, Serializer};
+
+    pub fn deserialize<'de, D, T, const N: usize>(d: D) -> Result<Option<[T; N]>, D::Error>
+    where
+        D: Deserializer<'de>,
+        T: Deserialize<'de>,
+    {
+        let v: Option<Vec<T>> = Option::deserialize(d)?;
+        v.map(|v| {
+            let len = v.len();
+            v.try_into()
+                .map_err(|_| D::Error::custom(format!("got {len} values, need exactly {N}")))
+        })
+        .transpose()
+    }
+
+    pub fn serialize<S, T, const N: usize>(a: &Option<[T; N]>, s: S) -> Result<S::Ok, S::Error>
+    where
+        S: Serializer,
+        T: Serialize,
+    {
+        match a {
+            Some(v) => s.serialize_some(&v[..]),
+            None => s.serialize_none(),
+        }
+    }
+}

@@ -57,3 +57,54 @@ fn errors_name_the_file_and_field() {
         .to_string();
     assert!(e.contains("/no/such/scene.toml"), "{e}");
 }
+
+#[test]
+fn arrays_longer_than_their_field_are_refused_not_truncated() {
+    use std::path::Path;
+    let scene = |text: &str| {
+        clf::scene::SceneSpec::from_toml_str(text, Path::new("s.toml"))
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
+    };
+    let e = scene("[[cubes]]\nposition = [0.4, 0, 0.3, 9, 9]\n");
+    assert!(
+        e.contains("position") && e.contains("got 5 values, need exactly 2"),
+        "{e}"
+    );
+    let e = scene("start_theta = [0, 0, 0, 0, 0, 0, 0]\n[[cubes]]\nposition = [0.4, 0]\n");
+    assert!(
+        e.contains("start_theta") && e.contains("got 7 values"),
+        "{e}"
+    );
+    let e = scene("cube_color = [1, 0, 0, 1]\n[[cubes]]\nposition = [0.4, 0]\n");
+    assert!(
+        e.contains("cube_color") && e.contains("need exactly 3"),
+        "{e}"
+    );
+    // Exactly as long: read, and written back the same.
+    let ok = clf::scene::SceneSpec::from_toml_str(
+        "start_theta = [0, -1.5, 1.5, -1.5, -1.5, 0]\ncube_color = [1, 0, 0]\n[[cubes]]\nposition = [0.4, 0.1]\n",
+        Path::new("s.toml"),
+    )
+    .unwrap();
+    assert_eq!(ok.cubes[0].position, [0.4, 0.1]);
+    let again =
+        clf::scene::SceneSpec::from_toml_str(&ok.to_toml_string(), Path::new("s.toml")).unwrap();
+    assert_eq!(again, ok);
+    // The sim config and the network's head.
+    let e = clf::io::parse_toml::<clf::render::SimConfig>(
+        "[camera]\nwidth = 1280\nheight = 768\nvfov_deg = 45\nposition = [1.7, 0, 0.85, 1]\nheading_deg = 180\npitch_deg = 21\n",
+        Path::new("sim.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("position") && e.contains("got 4 values"), "{e}");
+    let e = clf::io::parse_toml::<clf::net::ModelConfig>(
+        "hidden = [128, 64, 32]\n",
+        Path::new("m.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("hidden") && e.contains("need exactly 2"), "{e}");
+}

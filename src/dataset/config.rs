@@ -102,6 +102,7 @@ pub struct DatasetSection {
         default = "default_close_pair_radius",
         skip_serializing_if = "is_default_close_pair_radius"
     )]
+    #[serde(with = "crate::io::exact")]
     pub close_pair_radius: [f64; 2],
     /// Fraction of the poses whose target cube has another cube within
     /// `close_pair_radius[1]` that are drawn around a point uniform on the segment between

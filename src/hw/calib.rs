@@ -167,11 +167,14 @@ fn parse_opencv_yaml(text: &str, path: &Path) -> Result<PartialFile> {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationFile {
+    #[serde(with = "crate::io::exact")]
     pub image_size: [usize; 2],
     pub camera_matrix: [[f64; 3]; 3],
     #[serde(default)]
     pub dist_coeffs: Vec<f64>,
+    #[serde(with = "crate::io::exact")]
     pub rvec: [f64; 3],
+    #[serde(with = "crate::io::exact")]
     pub tvec: [f64; 3],
     /// Filled by `clf calibrate`: RMS reprojection error (px) and number of pairs.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -17,6 +17,7 @@ pub struct ModelConfig {
     /// first stage).
     pub width: f64,
     /// Hidden sizes of the regressor (paper: 2048, 1024).
+    #[serde(with = "crate::io::exact")]
     pub hidden: [i64; 2],
     /// FC3 regresses standardised labels: the outputs are s ⊙ z + μ, with μ and s the mean
     /// and standard deviation of each of the 7 labels on the training split, held as fixed

@@ -20,6 +20,7 @@ pub struct CameraConfig {
     /// Vertical field of view (degrees); square pixels, principal point at the centre.
     pub vfov_deg: f64,
     /// Optical centre in the robot base frame (m).
+    #[serde(with = "crate::io::exact")]
     pub position: [f64; 3],
     /// Heading of the optical axis in the horizontal plane (degrees from +x about +z); 180
     /// looks from +x back towards the robot.

@@ -39,7 +39,11 @@ pub struct SceneEvent {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cube: Option<usize>,
     /// New (x, y) of the cube's centre, base frame (m) (move, add).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        with = "crate::io::exact_opt",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub position: Option<[f64; 2]>,
     /// New yaw (degrees) (move, add).
     #[serde(default, skip_serializing_if = "Option::is_none")]

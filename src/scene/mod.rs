@@ -49,6 +49,7 @@ pub enum Lighting {
 #[serde(deny_unknown_fields)]
 pub struct CubeSpec {
     /// (x, y) of the cube's centre in the robot base frame (m).
+    #[serde(with = "crate::io::exact")]
     pub position: [f64; 2],
     /// Yaw about the vertical (degrees).
     #[serde(default)]
@@ -63,12 +64,20 @@ pub struct SceneSpec {
     pub cubes: Vec<CubeSpec>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lighting: Option<Lighting>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        with = "crate::io::exact_opt",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub start_theta: Option<[f64; 6]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cube_edge: Option<f64>,
     /// Cube colour, linear RGB in [0, 1] (default: red).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        with = "crate::io::exact_opt",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub cube_color: Option<[f64; 3]>,
     /// Per-finger opening of the gripper (m, 0 closed .. 0.07 open; default open).
     #[serde(default, skip_serializing_if = "Option::is_none")]

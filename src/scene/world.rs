@@ -21,12 +21,16 @@ pub struct WorldConfig {
     /// Height of the table top above the floor.
     pub table_height: f64,
     /// Table top extent along x and y.
+    #[serde(with = "crate::io::exact")]
     pub table_x: [f64; 2],
+    #[serde(with = "crate::io::exact")]
     pub table_y: [f64; 2],
     /// Thickness of the table top.
     pub table_thickness: f64,
     /// The workspace where random cubes are placed (paper: 1 m across × 0.4 m deep).
+    #[serde(with = "crate::io::exact")]
     pub workspace_x: [f64; 2],
+    #[serde(with = "crate::io::exact")]
     pub workspace_y: [f64; 2],
     /// Cube edge length.
     pub cube_edge: f64,
