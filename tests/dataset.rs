@@ -697,3 +697,52 @@ fn a_bad_config_is_refused_before_anything_is_written_so_the_corrected_rerun_run
     generate(&tiny(), &opts(ViewKind::Global, &out)).unwrap();
     assert!(out.join("dataset.json").exists());
 }
+
+#[test]
+fn distractors_in_a_dataset_change_the_images_never_the_labels_and_are_reproducible() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = tiny();
+    cfg.dataset.global_samples = 64;
+    cfg.dataset.shard_size = 32;
+    let plain = dir.path().join("plain");
+    generate(&cfg, &opts(ViewKind::Global, &plain)).unwrap();
+    cfg.dataset.max_distractors = 3;
+    let with = dir.path().join("with");
+    generate(&cfg, &opts(ViewKind::Global, &with)).unwrap();
+    let again = dir.path().join("again");
+    generate(&cfg, &opts(ViewKind::Global, &again)).unwrap();
+    // The same config gives the same bytes.
+    assert_eq!(files(&with), files(&again));
+    let (a, b) = (
+        Dataset::open(&plain).unwrap(),
+        Dataset::open(&with).unwrap(),
+    );
+    let (mut differ, mut n) = (0, 0);
+    for k in 0..a.manifest.shards.len() {
+        let (sa, sb) = (a.shard(k).unwrap(), b.shard(k).unwrap());
+        assert_eq!(
+            sa.value, sb.value,
+            "a distractor is no goal: the labels stay"
+        );
+        assert_eq!(sa.gradient, sb.gradient);
+        for i in 0..sa.len {
+            n += 1;
+            differ += usize::from(sa.image(i) != sb.image(i));
+        }
+    }
+    // Scenes draw 0..=3 distractors: most images show some.
+    assert!(differ > n / 2, "{differ} of {n} images changed");
+    // Left out of the config (and its hash) when 0; bounded.
+    assert!(!toml::to_string(&tiny())
+        .unwrap()
+        .contains("max_distractors"));
+    let mut bad = tiny();
+    bad.dataset.max_distractors = 9;
+    let e = DatasetConfig::from_toml_str(&toml::to_string(&bad).unwrap(), Path::new("d.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("d.toml: dataset.max_distractors: 9 is more than 8"),
+        "{e}"
+    );
+}

@@ -98,6 +98,12 @@ pub struct DatasetSection {
     /// of the file (and of the config hash) when 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub close_pair_fraction: f64,
+    /// Up to this many distractors per scene (objects that are not goals, placed as
+    /// `clf eval --shift distractors=N` places them: [`crate::scene::place_distractors`]),
+    /// a count uniform in 0..=max per scene; the labels do not change (a distractor is no
+    /// goal). 0 (the paper; left out of the file and of the config hash): none. At most 8.
+    #[serde(default, skip_serializing_if = "is_zero_count")]
+    pub max_distractors: usize,
     #[serde(
         default = "default_close_pair_radius",
         skip_serializing_if = "is_default_close_pair_radius"
@@ -116,6 +122,10 @@ pub struct DatasetSection {
 
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
+}
+
+fn is_zero_count(x: &usize) -> bool {
+    *x == 0
 }
 
 /// A second cube 6–16 cm from the first: never overlapping, always inside the 130 px crop.
@@ -208,6 +218,12 @@ impl DatasetConfig {
             return Err(bad(
                 "dataset.gripper_opening",
                 format!("{} m is not in [0, 0.07]", d.gripper_opening),
+            ));
+        }
+        if d.max_distractors > 8 {
+            return Err(bad(
+                "dataset.max_distractors",
+                format!("{} is more than 8", d.max_distractors),
             ));
         }
         if !(0.0..=1.0).contains(&d.close_pair_fraction) {

@@ -7,7 +7,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::config::{DatasetConfig, ViewKind};
-use super::sampling::{appearance_rng, draw_pose, scenario};
+use super::sampling::{appearance_rng, draw_pose, scenario, scene_distractors};
 use super::shard::{
     decode_shard, encode_shard, manifest_path, sha256_hex, shard_file_name, Manifest, Sample,
     ShardEntry, FORMAT,
@@ -97,12 +97,13 @@ impl SampleContext {
         } else {
             Appearance::preset_seeded(scene.lighting, i)
         };
+        let distractors = scene_distractors(cfg, self.view, s, &scene.cubes);
         let state = SceneState {
             theta: &pose.theta,
             cubes: &scene.cubes,
             gripper_opening: cfg.dataset.gripper_opening,
             appearance: &appearance,
-            distractors: &[],
+            distractors: &distractors,
         };
         let view = match self.view {
             ViewKind::Global => View::Global,

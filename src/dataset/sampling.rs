@@ -49,6 +49,25 @@ pub fn stream_rng(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
 const SCENE_STREAM: u64 = 1;
 const POSE_STREAM: u64 = 2;
 const LOOK_STREAM: u64 = 3;
+const DISTRACTOR_STREAM: u64 = 4;
+
+/// The distractors of scene `s` ([`super::config::DatasetSection::max_distractors`]): a
+/// count uniform in 0..=max and their placement, from the seed, the view and `s` alone, so
+/// every pose of the scene sees the same ones.
+pub fn scene_distractors(
+    cfg: &DatasetConfig,
+    view: ViewKind,
+    s: u64,
+    cubes: &[Cube],
+) -> Vec<crate::scene::Distractor> {
+    let max = cfg.dataset.max_distractors;
+    if max == 0 {
+        return Vec::new();
+    }
+    let mut rng = stream_rng(cfg.dataset.seed, DISTRACTOR_STREAM | view_tag(view), s);
+    let n = rng.random_range(0..=max);
+    crate::scene::place_distractors(&cfg.world, cubes, n, &mut rng)
+}
 
 fn view_tag(view: ViewKind) -> u64 {
     match view {
