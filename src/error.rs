@@ -74,7 +74,10 @@ pub enum Error {
     Parse { what: String, text: String },
 
     /// A joint angle is outside its limits.
-    #[error("joint '{joint}' at {position} rad is outside its limits [{min}, {max}]")]
+    #[error(
+        "joint '{joint}' at {} rad is outside its limits [{min:.4}, {max:.4}]",
+        short_number(*position)
+    )]
     OutOfLimit {
         joint: String,
         position: f64,
@@ -150,5 +153,14 @@ impl Error {
             path: path.into(),
             error,
         }
+    }
+}
+
+/// A number for a message: 4 decimals, or scientific notation when it is huge or tiny.
+fn short_number(v: f64) -> String {
+    if v != 0.0 && (v.abs() >= 1e4 || v.abs() < 1e-3) {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.4}")
     }
 }

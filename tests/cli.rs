@@ -192,6 +192,24 @@ fn bad_input_gives_clear_errors_and_a_failing_exit() {
         ],
         "malformed URDF",
     );
+    // Joint angles beyond the URDF's limits, as `clf servo` refuses a start beyond them.
+    for args in [
+        vec!["kin", "fk", "--theta", "0,0,0,0,0,1e6"],
+        vec!["kin", "jacobian", "--theta", "0,0,0,0,0,7"],
+        vec![
+            "label",
+            "--scene",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml"),
+            "--theta",
+            "0,0,0,0,0,1e300",
+        ],
+    ] {
+        fails_with(&args, "--theta: joint 'wrist_3_joint' at");
+    }
+    fails_with(
+        &["kin", "fk", "--theta", "0,0,0,0,0,1e300"],
+        "at 1.000e300 rad is outside its limits [-6.2832, 6.2832]",
+    );
     // Flags that cannot apply are refused, not ignored.
     fails_with(
         &[

@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use serde_json::json;
 
-use clf::robot::{check_joint_angles, RobotModel, UrGeometry};
+use clf::robot::{RobotModel, UrGeometry};
 use clf::se3::{pose_from_row_major, to_rows};
 
 use super::print_json;
@@ -59,7 +59,7 @@ pub fn run(model: &RobotModel, args: KinArgs) -> Result<()> {
     let chain = &model.chain;
     match args.command {
         KinCommand::Fk { theta } => {
-            let theta = check_joint_angles(&theta, "--theta")?;
+            let theta = super::joint_angles(chain, &theta, "--theta")?;
             let f = chain.forward_kinematics(&theta);
             let joints: Vec<_> = f.joints_in_base.iter().map(to_rows).collect();
             print_json(&json!({
@@ -69,7 +69,7 @@ pub fn run(model: &RobotModel, args: KinArgs) -> Result<()> {
             }));
         }
         KinCommand::Jacobian { theta, frame } => {
-            let theta = check_joint_angles(&theta, "--theta")?;
+            let theta = super::joint_angles(chain, &theta, "--theta")?;
             let j = match frame {
                 JacobianFrame::Body => chain.jacobian_body(&theta),
                 JacobianFrame::Base => chain.jacobian_base(&theta),

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use clf::clf::{ClfParams, LabelJson, Labeller};
-use clf::robot::{check_joint_angles, RobotModel};
+use clf::robot::RobotModel;
 use clf::scene::WorldConfig;
 
 use super::{clf_params, print_json};
@@ -35,7 +35,7 @@ pub fn run(model: &RobotModel, args: LabelArgs) -> Result<()> {
         eta,
         no_symmetry,
     } = args;
-    let theta = check_joint_angles(&theta, "--theta")?;
+    let theta = super::joint_angles(chain, &theta, "--theta")?;
     let params = clf_params(eta)?;
     let spec = WorldConfig::default().load_scene(&scene)?;
     let labeller = Labeller::new(chain.clone(), params, !no_symmetry);

@@ -91,6 +91,20 @@ pub fn views_binding(sim: &Option<PathBuf>) -> Result<bool> {
     }
 }
 
+/// Joint angles from a flag: six finite values inside the URDF's joint limits (as
+/// `clf servo` holds a start to them), the flag named in the error.
+pub fn joint_angles(
+    chain: &clf::robot::Chain,
+    values: &[f64],
+    flag: &str,
+) -> Result<clf::robot::JointAngles> {
+    let theta = clf::robot::check_joint_angles(values, flag)?;
+    chain
+        .check_limits(&theta)
+        .map_err(|e| anyhow::anyhow!("{flag}: {e}"))?;
+    Ok(theta)
+}
+
 pub fn clf_params(eta: f64) -> Result<ClfParams> {
     anyhow::ensure!(
         eta.is_finite() && eta > 0.0,

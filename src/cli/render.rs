@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use clf::robot::{check_joint_angles, RobotModel};
+use clf::robot::RobotModel;
 
 use super::{load_sim, print_json, LightingArg};
 
@@ -63,7 +63,7 @@ fn render(
     let cfg = load_sim(&sim)?;
     let spec = cfg.world.load_scene(scene)?;
     let theta = match theta {
-        Some(t) => check_joint_angles(&t, "--theta")?,
+        Some(t) => super::joint_angles(&model.chain, &t, "--theta")?,
         None => spec
             .start_theta()
             .unwrap_or_else(|| clf::robot::JointAngles::from(clf::HOME_THETA)),
