@@ -210,6 +210,26 @@ fn bad_input_gives_clear_errors_and_a_failing_exit() {
         &["kin", "fk", "--theta", "0,0,0,0,0,1e300"],
         "at 1.000e300 rad is outside its limits [-6.2832, 6.2832]",
     );
+    // A checkpoint of the other view names both views and the flag.
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models/cpu");
+    let local = format!("{models}/local-siamese.safetensors");
+    fails_with(
+        &[
+            "servo",
+            "--sim",
+            "--global",
+            &local,
+            "--local",
+            &local,
+            "--thresholds",
+            "config",
+            "--seed",
+            "1",
+            "--out",
+            "/tmp/never",
+        ],
+        "trained on local views; --global takes a network trained on global views",
+    );
     // Flags that cannot apply are refused, not ignored.
     fails_with(
         &[

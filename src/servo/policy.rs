@@ -191,8 +191,9 @@ impl NetworkPolicy {
                     path: path.to_path_buf(),
                     field: "view".into(),
                     message: format!(
-                        "checkpoint was trained on {:?} views; expected {want:?}",
-                        policy.view
+                        "checkpoint was trained on {} views; --{want} takes a network trained on {want} views",
+                        policy.view.map_or("unknown".to_string(), |v| format!("{v:?}").to_lowercase()),
+                        want = format!("{want:?}").to_lowercase()
                     ),
                 });
             }
