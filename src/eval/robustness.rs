@@ -378,9 +378,15 @@ pub fn markdown(r: &Robustness) -> String {
         r.lighting.join(", ")
     );
     for p in &r.points {
+        // The preset by its name (its spec is in docs/reality-gap.md and the point's table2.json).
+        let name = if p.family == "realistic" {
+            "realistic"
+        } else {
+            p.shift.as_str()
+        };
         s += &format!(
             "| {} | {} | {}/{} | {:.1} % | {:.0}–{:.0} % | {} | {} | {} / {} | {:.3} |\n",
-            p.shift,
+            name,
             p.method,
             p.grasped,
             p.trials,
@@ -479,7 +485,7 @@ pub fn figure(r: &Robustness) -> RgbImage {
         let mut levels = vec!["0".to_string()];
         for p in r.points.iter().filter(|p| p.family == *fam) {
             let l = if p.family == "realistic" {
-                "preset".to_string()
+                "on".to_string()
             } else {
                 format!("{}", p.level)
             };
