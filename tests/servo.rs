@@ -725,7 +725,10 @@ fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
         "{e}"
     );
     let e = fail(opts(&local, &global, SimConfig::default(), false));
-    assert!(e.contains("view") && e.contains("trained on local views"), "{e}");
+    assert!(
+        e.contains("view") && e.contains("trained on local views"),
+        "{e}"
+    );
     // A sim config that asks for 224 px views refuses the 32 px checkpoints.
     let e = fail(opts(&global, &local, SimConfig::default(), true));
     assert!(e.contains("input_size") && e.contains("32 x 32"), "{e}");
