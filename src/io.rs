@@ -22,6 +22,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// SHA-256 of a file (a checkpoint's weights, a staged checkpoint file).
+pub fn file_sha256(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(crate::dataset::sha256_hex(&bytes))
+}
+
 /// A temporary file in `dir` created with mode 0666, which `open(2)` narrows by the umask
 /// exactly as it does for any new file (on Unix; elsewhere the platform's default).
 pub fn temp_file_in(dir: &Path) -> Result<tempfile::NamedTempFile> {

@@ -403,11 +403,4 @@ impl TrialShift {
         let mut rng = ChaCha8Rng::seed_from_u64(self.distractor_seed);
         place_distractors(world, cubes, self.spec.distractors, &mut rng)
     }
-
-    /// `true` when the arm's dynamics or timing differ from the ideal simulated arm.
-    pub fn moves_arm(&self) -> bool {
-        self.arm.lag_s > 0.0
-            || self.arm.jitter_s > 0.0
-            || self.arm.encoder_offset != Vector6::zeros()
-    }
 }

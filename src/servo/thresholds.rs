@@ -155,11 +155,7 @@ pub fn thresholds_path(local: &Path) -> PathBuf {
     local.with_file_name(format!("{stem}.thresholds.json"))
 }
 
-/// SHA-256 of a file (a checkpoint's weights).
-pub fn file_sha256(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Ok(crate::dataset::sha256_hex(&bytes))
-}
+pub use crate::io::file_sha256;
 
 impl Thresholds {
     /// Reads a thresholds file and checks that it belongs to these two checkpoints (by the

@@ -16,7 +16,7 @@ use tch::nn;
 
 use super::adam::Adam;
 use super::trainer::{meta_path, CheckpointMeta};
-use crate::dataset::sha256_hex;
+use crate::io::file_sha256 as sha_of;
 use crate::{Error, Result};
 
 /// The SHA-256 of the files a checkpoint's JSON belongs to.
@@ -39,11 +39,6 @@ pub(super) struct EpochPaths<'a> {
 fn next(path: &Path) -> PathBuf {
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
     path.with_file_name(format!("next-{name}"))
-}
-
-fn sha_of(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Ok(sha256_hex(&bytes))
 }
 
 fn rename(from: &Path, to: &Path) -> Result<()> {
