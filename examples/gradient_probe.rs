@@ -5,10 +5,11 @@
 //!
 //! `cargo run --release --example gradient_probe -- CHECKPOINT DATASET [DELTA]`
 
+use clf::checkpoint::{load_weights, meta_path, CheckpointMeta};
 use clf::dataset::Dataset;
 use clf::net::{siamese_descriptors, ClfNet};
 use clf::robot::RobotModel;
-use clf::train::{load_weights, meta_path, spawn_loader, CheckpointMeta, LoaderSpec, Split};
+use clf::train::{spawn_loader, LoaderSpec, Split};
 use tch::{nn, Device, Kind};
 
 #[derive(Default)]
@@ -45,7 +46,7 @@ fn main() -> anyhow::Result<()> {
         augment: None,
         center_crop: cfg.augment.enabled.then_some(cfg.augment.crop_fraction),
         delta_theta: delta,
-        value_target: clf::train::ValueTarget::VEta,
+        value_target: clf::checkpoint::ValueTarget::VEta,
         verify_checksums: false,
         permute_images: None,
     };

@@ -6,9 +6,10 @@
 
 use std::time::Instant;
 
+use clf::checkpoint::TrainConfig;
 use clf::dataset::Dataset;
 use clf::net::{clf_loss, ClfNet, LossWeights};
-use clf::train::{spawn_loader, Adam, LoaderSpec, Split, TrainConfig};
+use clf::train::{spawn_loader, Adam, LoaderSpec, Split};
 use tch::{nn, Device};
 
 fn main() {
@@ -40,7 +41,7 @@ fn main() {
         augment: Some(cfg.augment.clone()),
         center_crop: None,
         delta_theta: 0.05,
-        value_target: clf::train::ValueTarget::VEta,
+        value_target: clf::checkpoint::ValueTarget::VEta,
         verify_checksums: epoch == 0,
         permute_images: None,
     };

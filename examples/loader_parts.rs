@@ -10,7 +10,7 @@ fn main() {
         t.elapsed().as_secs_f64() * 1e3,
         d.len
     );
-    let cfg = clf::train::AugmentConfig::default();
+    let cfg = clf::checkpoint::AugmentConfig::default();
     let mut rng = clf::dataset::stream_rng(1, 2, 3);
     let n = d.image_size;
     let mut out = vec![0u8; n * n * 3];

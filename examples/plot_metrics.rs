@@ -9,7 +9,7 @@ fn main() {
             .expect("usage: plot_metrics RUN_DIR"),
     );
     let text = std::fs::read_to_string(dir.join("metrics.jsonl")).expect("metrics.jsonl");
-    let history: Vec<clf::train::EpochMetrics> = text
+    let history: Vec<clf::checkpoint::EpochMetrics> = text
         .lines()
         .map(|l| serde_json::from_str(l).expect("metrics line"))
         .collect();

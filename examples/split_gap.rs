@@ -4,10 +4,11 @@
 //!
 //! `cargo run --release --example split_gap -- runs/cpu/global-siamese/best.safetensors data/cpu/global`
 
+use clf::checkpoint::{load_weights, meta_path, CheckpointMeta};
 use clf::dataset::Dataset;
 use clf::net::ClfNet;
 use clf::robot::RobotModel;
-use clf::train::{evaluate, load_weights, meta_path, CheckpointMeta, EvalPass, Split};
+use clf::train::{evaluate, EvalPass, Split};
 use tch::{nn, Device};
 
 fn main() -> anyhow::Result<()> {

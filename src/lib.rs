@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod bench;
+pub mod checkpoint;
 pub mod clf;
 pub mod dataset;
 mod error;

@@ -5,11 +5,11 @@ use std::path::Path;
 
 use tch::{nn, Device, Kind, Tensor};
 
+use crate::checkpoint::{load_weights, CheckpointMeta, ValueTarget};
 use crate::dataset::ViewKind;
 use crate::net::{joint_descriptors, ClfNet, ModelConfig};
 use crate::render::RgbImage;
 use crate::robot::{Chain, JointAngles, RobotModel};
-use crate::train::{load_weights, CheckpointMeta, ValueTarget};
 use crate::{Error, Result};
 
 /// A network's estimate at one (image, θ).
@@ -97,7 +97,7 @@ impl Policy {
         let data = match self.center_crop {
             Some(f) => {
                 let mut out = vec![0u8; image.data.len()];
-                crate::train::center_view(&image.data, self.input_size, f, &mut out);
+                crate::net::center_view(&image.data, self.input_size, f, &mut out);
                 cropped = out;
                 &cropped
             }

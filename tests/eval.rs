@@ -260,7 +260,7 @@ fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
     let dir = tempfile::tempdir().unwrap();
     let (g, _) = common::tiny_checkpoints(dir.path(), true);
     let half = dir.path().join("ship").join("global.safetensors");
-    let bytes = clf::train::export_checkpoint(&g, &half, true).unwrap();
+    let bytes = clf::checkpoint::export_checkpoint(&g, &half, true).unwrap();
     let full = std::fs::metadata(&g).unwrap().len();
     assert!((bytes as f64) < 0.55 * full as f64, "{bytes} vs {full}");
     assert!(half.with_extension("json").exists());
@@ -284,7 +284,7 @@ fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
         let (x, y) = (ea.gradient[k], eb.gradient[k]);
         assert!((x - y).abs() < 1e-2 * (1.0 + x.abs()), "{k}: {x} {y}");
     }
-    let e = clf::train::export_checkpoint(&dir.path().join("none.safetensors"), &half, true)
+    let e = clf::checkpoint::export_checkpoint(&dir.path().join("none.safetensors"), &half, true)
         .unwrap_err()
         .to_string();
     assert!(e.contains("none.json"), "{e}");
@@ -393,7 +393,7 @@ fn a_sharded_robustness_sweep_merges_to_the_whole_and_is_not_rerun() {
 
 #[test]
 fn table1_shows_a_dash_not_zero_for_a_subset_without_samples() {
-    use clf::train::{EvalMetrics, SubsetMetrics};
+    use clf::checkpoint::{EvalMetrics, SubsetMetrics};
     let empty = SubsetMetrics {
         below: 0.5,
         samples: 0,

@@ -182,7 +182,7 @@ fn torchvision_resnet18_weights_load_and_compute_the_same_features() {
     );
     let mut vs = nn::VarStore::new(Device::Cpu);
     let net = ClfNet::new(&vs.root(), &ModelConfig::default());
-    let loaded = clf::train::load_pretrained_trunk(&mut vs, &weights).unwrap();
+    let loaded = clf::checkpoint::load_pretrained_trunk(&mut vs, &weights).unwrap();
     assert_eq!(
         loaded, 100,
         "every trunk tensor (weights, biases, running statistics)"
@@ -197,7 +197,7 @@ fn torchvision_resnet18_weights_load_and_compute_the_same_features() {
     // A width-1/4 trunk cannot take ImageNet weights: a clear error.
     let mut vs = nn::VarStore::new(Device::Cpu);
     let _ = ClfNet::new(&vs.root(), &small());
-    let e = clf::train::load_pretrained_trunk(&mut vs, &weights)
+    let e = clf::checkpoint::load_pretrained_trunk(&mut vs, &weights)
         .unwrap_err()
         .to_string();
     assert!(e.contains("width must be 1"), "{e}");

@@ -4,12 +4,10 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use clf::checkpoint::{load_weights, AugmentConfig, EpochMetrics, TrainConfig, ValueTarget};
 use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
 use clf::net::{joint_descriptors, ClfNet};
-use clf::train::{
-    augment, load_weights, train, AugmentConfig, EpochMetrics, TrainConfig, TrainOptions,
-    ValueTarget,
-};
+use clf::train::{augment, train, TrainOptions};
 use tch::{nn, Device, Tensor};
 
 const TINY_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
@@ -265,7 +263,7 @@ fn the_local_network_takes_model_local_over_model_and_the_global_one_does_not() 
         let data = dataset_of(dir.path(), 64, view);
         let run = dir.path().join(format!("run-{view:?}"));
         let best = train(&cfg, &opts(&data, &run, 1)).unwrap().best;
-        let meta = clf::train::CheckpointMeta::for_weights(&best).unwrap();
+        let meta = clf::checkpoint::CheckpointMeta::for_weights(&best).unwrap();
         assert_eq!(meta.model.pool_grid, grid, "{view:?}");
         assert!(meta.train_config.model_local.is_none());
     }
@@ -381,7 +379,7 @@ fn hue_and_saturation_jitter_keep_grey_pixels_grey() {
 
 #[test]
 fn the_centre_view_is_the_expected_crop_at_the_scale_training_sees() {
-    use clf::train::center_view;
+    use clf::net::center_view;
     let n = 32;
     // A horizontal ramp: value = 8·x.
     let src: Vec<u8> = (0..n * n)
@@ -441,7 +439,7 @@ fn init_starts_a_fine_tune_from_a_checkpoints_weights_and_refuses_another_archit
     };
     assert!(head_distance(&a.best, &fine.best) < 1e-6);
     assert!(head_distance(&a.best, &scratch.best) > 1e-4);
-    let meta = clf::train::CheckpointMeta::for_weights(&fine.best).unwrap();
+    let meta = clf::checkpoint::CheckpointMeta::for_weights(&fine.best).unwrap();
     assert_eq!(meta.init_from.as_deref(), a.best.to_str());
     // Another architecture: refused by name.
     let mut wide = cfg.clone();
@@ -494,7 +492,7 @@ fn weight_averaging_takes_the_mean_of_fine_tunes_of_one_checkpoint_and_refuses_o
         }
     }
     assert!(moved > 1e-4, "the two fine-tunes are the same network");
-    let meta = clf::train::CheckpointMeta::for_weights(&soup).unwrap();
+    let meta = clf::checkpoint::CheckpointMeta::for_weights(&soup).unwrap();
     assert_eq!(
         meta.averaged_from,
         [b.display().to_string(), c.display().to_string()]

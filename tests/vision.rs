@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use clf::checkpoint::{Schedule, TrainConfig};
 use clf::dataset::{write_dataset, Dataset, Sample, ViewKind};
 use clf::eval::{table1, Table1Options};
 use clf::net::{joint_descriptors, ClfNet, ModelConfig};
@@ -10,7 +11,7 @@ use clf::robot::RobotModel;
 use clf::se3::Pose;
 use clf::train::{
     aux_position_unit, aux_targets, image_permutation, is_eval_scene, label_stats,
-    neighbour_distance, train, Schedule, TrainConfig, TrainOptions, NO_NEIGHBOUR,
+    neighbour_distance, train, TrainOptions, NO_NEIGHBOUR,
 };
 use rand::{Rng, SeedableRng};
 use tch::{nn, Device, Tensor};
@@ -282,7 +283,7 @@ fn standardised_outputs_are_scaled_and_shifted_labels_and_survive_a_checkpoint()
     vs.save(&path).unwrap();
     let mut vs2 = nn::VarStore::new(Device::Cpu);
     let net2 = ClfNet::new(&vs2.root(), &cfg);
-    clf::train::load_weights(&mut vs2, &path).unwrap();
+    clf::checkpoint::load_weights(&mut vs2, &path).unwrap();
     assert!(net2
         .forward(&images, &g, false)
         .allclose(&y, 1e-6, 1e-6, false));

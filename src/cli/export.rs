@@ -67,7 +67,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
         );
     }
     let bytes = match checkpoint.as_slice() {
-        [one] => clf::train::export_checkpoint(one, &out, half)?,
+        [one] => clf::checkpoint::export_checkpoint(one, &out, half)?,
         many => clf::train::average_checkpoints(many, &out, half)?,
     };
     print_json(&json!({"out": out, "bytes": bytes, "half": half, "members": checkpoint}));

@@ -53,7 +53,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         epochs,
         overrides,
     } = args;
-    let cfg = clf::train::TrainConfig::from_file_with(&config, &overrides)?;
+    let cfg = clf::checkpoint::TrainConfig::from_file_with(&config, &overrides)?;
     let opts = clf::train::TrainOptions {
         data,
         out: out.clone(),

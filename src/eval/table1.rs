@@ -10,10 +10,11 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use tch::{nn, Device};
 
+use crate::checkpoint::{load_weights, CheckpointMeta, EvalMetrics};
 use crate::dataset::Dataset;
 use crate::net::ClfNet;
 use crate::robot::RobotModel;
-use crate::train::{evaluate, load_weights, CheckpointMeta, EvalMetrics, EvalPass, Split};
+use crate::train::{evaluate, EvalPass, Split};
 use crate::{Error, Result};
 
 /// One row of Table I.
@@ -154,7 +155,7 @@ pub fn table1_markdown(rows: &[Table1Row]) -> String {
     s
 }
 
-/// "offset, yaw" of [`crate::train::AuxMetrics::ratio`], each pair averaged; – without an
+/// "offset, yaw" of [`crate::checkpoint::AuxMetrics::ratio`], each pair averaged; – without an
 /// auxiliary head.
 fn aux_cell(m: &EvalMetrics) -> String {
     m.aux.as_ref().map_or("–".into(), |a| {

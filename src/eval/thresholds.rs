@@ -31,6 +31,7 @@
 
 use std::path::PathBuf;
 
+use crate::checkpoint::CheckpointMeta;
 use crate::clf::{descend, grasp_goals, ClfParams, Cube, DescentOptions};
 use crate::render::{Appearance, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel};
@@ -41,7 +42,6 @@ use crate::servo::{
     Network, NetworkPolicy, Observation, Period, Quantiles, RestMotion, ServoConfig, ServoPolicy,
     ThresholdEvidence, Thresholds, TraceRow, THRESHOLDS_FORMAT,
 };
-use crate::train::CheckpointMeta;
 use crate::{Error, Result};
 
 use super::table2::{progress_bar, trial_setup, TrialSpec};

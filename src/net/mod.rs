@@ -3,10 +3,12 @@
 
 mod loss;
 mod model;
+pub mod preprocess;
 mod resnet;
 
 pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights};
 pub use model::{joint_descriptors, siamese_descriptors, ClfNet, ModelConfig, TrunkPrecision};
+pub use preprocess::center_view;
 pub use resnet::{resnet18_trunk, stage_channels};
 
 /// Runs `f` with libtorch's global random generator seeded with `seed`, holding a process-wide

@@ -8,6 +8,7 @@ use nalgebra::Vector6;
 
 use super::hotswap::Network;
 use super::world_view::Seen;
+use crate::checkpoint::ValueTarget;
 use crate::clf::{evaluate, grasp_goals, ClfParams, Cube};
 use crate::dataset::ViewKind;
 use crate::hw::calib::Calibration;
@@ -17,7 +18,6 @@ use crate::render::{
     SceneState, SimConfig, View, ViewConfig,
 };
 use crate::robot::{Chain, JointAngles, RobotModel};
-use crate::train::ValueTarget;
 use crate::{Error, Result};
 
 /// What the policy may look at in one control step. The oracle reads the true cubes; a

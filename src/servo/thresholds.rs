@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::config::ServoConfig;
-use crate::train::CheckpointMeta;
+use crate::checkpoint::CheckpointMeta;
 use crate::{Error, Result};
 
 /// Format tag of a thresholds file.

@@ -11,22 +11,12 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
 use tch::nn;
 
 use super::adam::Adam;
-use super::trainer::{meta_path, CheckpointMeta};
+use crate::checkpoint::{meta_path, CheckpointFiles, CheckpointMeta};
 use crate::io::file_sha256 as sha_of;
 use crate::{Error, Result};
-
-/// The SHA-256 of the files a checkpoint's JSON belongs to.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct CheckpointFiles {
-    pub weights_sha256: String,
-    /// The optimizer state's (`last` only).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub adam_sha256: Option<String>,
-}
 
 /// Where an epoch's files go.
 pub(super) struct EpochPaths<'a> {

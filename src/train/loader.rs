@@ -8,9 +8,11 @@ use std::thread::JoinHandle;
 use rand::seq::SliceRandom;
 use tch::Tensor;
 
-use super::augment::{augment, center_view, AugmentConfig};
-use super::config::ValueTarget;
+use super::augment::augment;
+use crate::checkpoint::AugmentConfig;
+use crate::checkpoint::ValueTarget;
 use crate::dataset::{stream_rng, Dataset, ViewKind};
+use crate::net::center_view;
 use crate::net::siamese_descriptors;
 use crate::robot::Chain;
 use crate::Result;

@@ -3,7 +3,7 @@
 
 use crate::render::{Chart, RgbImage, Series};
 
-use super::metrics::EpochMetrics;
+use crate::checkpoint::EpochMetrics;
 
 /// Draws the curves of a training history.
 pub fn loss_plot(history: &[EpochMetrics]) -> RgbImage {

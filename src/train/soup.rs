@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use tch::{Kind, Tensor};
 
-use super::trainer::{read_named, write_named_checkpoint, CheckpointMeta};
+use crate::checkpoint::{read_named, write_named_checkpoint, CheckpointMeta};
 use crate::{Error, Result};
 
 /// Averages the weights of `members` (at least two checkpoints of one architecture, view,

@@ -5,23 +5,19 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
 use tch::{nn, Device, Kind, Tensor};
 
 use super::adam::Adam;
-use super::commit::CheckpointFiles;
-use super::config::{Schedule, TrainConfig, ValueTarget};
 use super::loader::{is_eval_scene, spawn, LoaderSpec, Split};
-use super::metrics::{AuxSums, EpochMetrics, ErrorSums, EvalMetrics};
+use super::sums::{AuxSums, ErrorSums};
+use crate::checkpoint::{
+    git_commit, global_view_of, load_pretrained_trunk, load_weights, meta_path, CheckpointMeta,
+    EpochMetrics, EvalMetrics, Schedule, TrainConfig, TrainState, CHECKPOINT_FORMAT,
+};
 use crate::dataset::{Dataset, ViewKind};
-use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
-use crate::render::{GlobalViewSpec, ViewConfig};
+use crate::net::{clf_loss, ClfNet, LossWeights};
 use crate::robot::RobotModel;
-use crate::scene::WorldConfig;
 use crate::{Error, Result};
-
-/// Format tag of checkpoint metadata.
-pub const CHECKPOINT_FORMAT: &str = "clf-checkpoint-1";
 
 /// What to train.
 #[derive(Debug, Clone)]
@@ -62,195 +58,6 @@ impl EvalPass {
             neighbour_within: None,
         }
     }
-}
-
-/// Trainer state saved with each checkpoint.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct TrainState {
-    /// Epochs completed.
-    pub epoch: usize,
-    pub lr: f64,
-    pub best_eval_loss: f64,
-    pub best_epoch: usize,
-    pub epochs_since_lr_change: usize,
-    pub epochs_since_best: usize,
-    pub adam_step: i64,
-    pub stopped_early: bool,
-}
-
-/// Checkpoint metadata (`<name>.json` beside `<name>.safetensors`).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct CheckpointMeta {
-    pub format: String,
-    pub model: ModelConfig,
-    pub input_size: usize,
-    pub view: ViewKind,
-    pub siamese: bool,
-    pub weights: LossWeights,
-    pub value_target: ValueTarget,
-    pub train_config: TrainConfig,
-    pub dataset: String,
-    pub dataset_config_hash: String,
-    pub state: TrainState,
-    pub metrics: Option<EpochMetrics>,
-    pub git_commit: Option<String>,
-    pub crate_version: String,
-    /// The checkpoint a fine-tune started from (`clf train --init`); `None` for a run from
-    /// scratch.
-    #[serde(default)]
-    pub init_from: Option<String>,
-    /// The checkpoints whose weights were averaged into this one (`clf export --average`);
-    /// empty for a trained checkpoint.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub averaged_from: Vec<String>,
-    /// A global network's view when it is not the paper's whole frame (its dataset's
-    /// `views.global`, `global_bands`, with the workspace it frames); the servo cuts the same.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub global_view: Option<GlobalViewSpec>,
-    /// The SHA-256 of the files this JSON was committed with ([`super::commit`]): how a
-    /// resume finishes or refuses an interrupted checkpoint write. Absent in exports.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub files: Option<CheckpointFiles>,
-}
-
-/// The global view a dataset's images show ([`GlobalViewSpec::of`]), from its manifest's
-/// config (`views`, `world`; absent keys take their defaults).
-fn global_view_of(config: &serde_json::Value, data: &Path) -> Result<Option<GlobalViewSpec>> {
-    fn section<T: serde::de::DeserializeOwned + Default>(
-        config: &serde_json::Value,
-        key: &str,
-        data: &Path,
-    ) -> Result<T> {
-        match config.get(key) {
-            None => Ok(T::default()),
-            Some(v) => serde_json::from_value(v.clone()).map_err(|e| Error::InvalidFile {
-                path: data.join("manifest.json"),
-                field: format!("config.{key}"),
-                message: e.to_string(),
-            }),
-        }
-    }
-    let views: ViewConfig = section(config, "views", data)?;
-    let world: WorldConfig = section(config, "world", data)?;
-    Ok(GlobalViewSpec::of(&views, &world))
-}
-
-impl CheckpointMeta {
-    /// The metadata of the checkpoint whose weights are at `weights` (the JSON beside them,
-    /// [`meta_path`]): the one way every command reads a checkpoint's metadata. A missing
-    /// JSON is an error naming the checkpoint.
-    pub fn for_weights(weights: &Path) -> Result<Self> {
-        let path = meta_path(weights);
-        if !path.exists() {
-            return Err(Error::InvalidFile {
-                path: weights.to_path_buf(),
-                field: "metadata".into(),
-                message: format!(
-                    "the checkpoint has no metadata: {} is missing (clf train and clf export write it beside the weights)",
-                    path.display()
-                ),
-            });
-        }
-        Self::from_file(&path)
-    }
-
-    /// Reads a checkpoint's JSON.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        crate::io::read_tagged_json(
-            path,
-            "checkpoint",
-            CHECKPOINT_FORMAT,
-            |m: &CheckpointMeta| &m.format,
-        )
-    }
-}
-
-/// The JSON beside a checkpoint's weights.
-pub fn meta_path(weights: &Path) -> PathBuf {
-    weights.with_extension("json")
-}
-
-/// Reads named tensors from a safetensors (or libtorch `.ot`) file.
-pub(super) fn read_named(path: &Path) -> Result<std::collections::HashMap<String, Tensor>> {
-    let tensors = if path.extension().is_some_and(|e| e == "ot") {
-        Tensor::load_multi(path)
-    } else {
-        Tensor::read_safetensors(path)
-    }
-    .map_err(|e| Error::Torch(format!("{}: {e}", path.display())))?;
-    Ok(tensors.into_iter().collect())
-}
-
-/// Copies the file's tensors into the var store's variables whose names pass `wanted`;
-/// a missing name or another shape is an error naming the parameter. Returns the count.
-fn copy_named(
-    vs: &mut nn::VarStore,
-    path: &Path,
-    wanted: impl Fn(&str) -> bool,
-    missing: &str,
-    shape_hint: &str,
-) -> Result<usize> {
-    let file = read_named(path)?;
-    let mut copied = 0;
-    for (name, mut var) in vs.variables() {
-        if !wanted(&name) {
-            continue;
-        }
-        let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
-            path: path.into(),
-            field: name.clone(),
-            message: missing.to_string(),
-        })?;
-        if src.size() != var.size() {
-            return Err(Error::InvalidFile {
-                path: path.into(),
-                field: name.clone(),
-                message: format!(
-                    "shape {:?}, the model has {:?} ({shape_hint})",
-                    src.size(),
-                    var.size()
-                ),
-            });
-        }
-        tch::no_grad(|| var.copy_(&src.to_device(var.device()).to_kind(var.kind())));
-        copied += 1;
-    }
-    Ok(copied)
-}
-
-/// Loads weights into a var store, naming any parameter that is missing or has another shape.
-pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
-    copy_named(
-        vs,
-        path,
-        |_| true,
-        "missing: the checkpoint is of another architecture",
-        "another architecture",
-    )
-    .map(|_| ())
-}
-
-/// Loads torchvision-named trunk weights (e.g. ImageNet ResNet18 converted to safetensors or
-/// .ot); the regressor keeps its initialisation. Returns how many tensors were loaded.
-pub fn load_pretrained_trunk(vs: &mut nn::VarStore, path: &Path) -> Result<usize> {
-    copy_named(
-        vs,
-        path,
-        |n| !n.starts_with("head."),
-        "missing from the pretrained weights",
-        "width must be 1 for ImageNet weights",
-    )
-}
-
-fn git_commit() -> Option<String> {
-    let out = std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .ok()?;
-    out.status
-        .success()
-        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
 /// Evaluates `net` on a split of `ds` (eval-mode batch norm, no augmentation but the centre
@@ -845,52 +652,4 @@ fn rewrite_metrics(path: &Path, history: &[EpochMetrics]) -> Result<()> {
         writeln!(text, "{}", serde_json::to_string(e).expect("json")).expect("vec write");
     }
     crate::io::write_atomic(path, &text)
-}
-
-/// Copies a checkpoint (weights + JSON) to `dst` for shipping, with the weights stored as
-/// f16 when `half` (half the size; loading converts back to f32). Returns the bytes written.
-pub fn export_checkpoint(src: &Path, dst: &Path, half: bool) -> Result<u64> {
-    let meta = CheckpointMeta::for_weights(src)?;
-    write_named_checkpoint(read_named(src)?, &meta, dst, half)
-}
-
-/// Writes named tensors (sorted by name, floats as f16 when `half`) and their JSON to `dst`,
-/// each atomically. Returns the bytes of the weights file.
-pub(super) fn write_named_checkpoint(
-    tensors: std::collections::HashMap<String, Tensor>,
-    meta: &CheckpointMeta,
-    dst: &Path,
-    half: bool,
-) -> Result<u64> {
-    let mut named: Vec<(String, Tensor)> = tensors
-        .into_iter()
-        .map(|(n, t)| {
-            let t = if half && t.is_floating_point() {
-                t.to_kind(tch::Kind::Half)
-            } else {
-                t
-            };
-            (n, t)
-        })
-        .collect();
-    named.sort_by(|a, b| a.0.cmp(&b.0));
-    // The training run's file hashes are not this file's.
-    let meta = &CheckpointMeta {
-        files: None,
-        ..meta.clone()
-    };
-    if let Some(dir) = dst.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    }
-    let tmp = dst.with_file_name(format!(
-        "tmp-{}",
-        dst.file_name().and_then(|n| n.to_str()).unwrap_or("export")
-    ));
-    Tensor::write_safetensors(&named, &tmp).map_err(|e| Error::Torch(e.to_string()))?;
-    std::fs::rename(&tmp, dst).map_err(|e| Error::io(dst, e))?;
-    let json = serde_json::to_string_pretty(meta).expect("checkpoint meta serialises");
-    crate::io::write_atomic(&meta_path(dst), json.as_bytes())?;
-    std::fs::metadata(dst)
-        .map(|m| m.len())
-        .map_err(|e| Error::io(dst, e))
 }

@@ -109,7 +109,7 @@ pub fn tiny_checkpoints(
             .unwrap();
         }
         let run = dir.join(format!("run-{name}-{tag}"));
-        let tcfg = clf::train::TrainConfig::from_file(train_cfg).unwrap();
+        let tcfg = clf::checkpoint::TrainConfig::from_file(train_cfg).unwrap();
         train(
             &tcfg,
             &TrainOptions {

@@ -4,7 +4,6 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::augment::AugmentConfig;
 use crate::dataset::ViewKind;
 use crate::net::{ModelConfig, TrunkPrecision};
 use crate::{Error, Result};
@@ -321,5 +320,35 @@ impl TrainConfig {
             ));
         }
         Ok(())
+    }
+}
+
+/// On-the-fly augmentation (section IV-B; `train::augment` applies it): a random crop of
+/// `crop_fraction` of the side (paper: 180/224), a rotation within ±`rotation_deg` (paper:
+/// 3°), then brightness, contrast, saturation and hue jitter (paper: up to 10 %).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AugmentConfig {
+    pub enabled: bool,
+    pub crop_fraction: f64,
+    pub rotation_deg: f64,
+    pub brightness: f64,
+    pub contrast: f64,
+    pub saturation: f64,
+    /// Hue shift as a fraction of the colour circle (torchvision's convention).
+    pub hue: f64,
+}
+
+impl Default for AugmentConfig {
+    fn default() -> Self {
+        AugmentConfig {
+            enabled: true,
+            crop_fraction: 180.0 / 224.0,
+            rotation_deg: 3.0,
+            brightness: 0.1,
+            contrast: 0.1,
+            saturation: 0.1,
+            hue: 0.1,
+        }
     }
 }

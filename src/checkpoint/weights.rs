@@ -1,0 +1,141 @@
+//! Reading, loading and writing a checkpoint's weights.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use tch::{nn, Tensor};
+
+use super::{meta_path, CheckpointMeta};
+use crate::{Error, Result};
+
+/// Reads named tensors from a safetensors (or libtorch `.ot`) file.
+pub fn read_named(path: &Path) -> Result<HashMap<String, Tensor>> {
+    let tensors = if path.extension().is_some_and(|e| e == "ot") {
+        Tensor::load_multi(path)
+    } else {
+        Tensor::read_safetensors(path)
+    }
+    .map_err(|e| Error::Torch(format!("{}: {e}", path.display())))?;
+    Ok(tensors.into_iter().collect())
+}
+
+/// Copies the file's tensors into the var store's variables whose names pass `wanted`;
+/// a missing name or another shape is an error naming the parameter. Returns the count.
+fn copy_named(
+    vs: &mut nn::VarStore,
+    path: &Path,
+    wanted: impl Fn(&str) -> bool,
+    missing: &str,
+    shape_hint: &str,
+) -> Result<usize> {
+    let file = read_named(path)?;
+    let mut copied = 0;
+    for (name, mut var) in vs.variables() {
+        if !wanted(&name) {
+            continue;
+        }
+        let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
+            path: path.into(),
+            field: name.clone(),
+            message: missing.to_string(),
+        })?;
+        if src.size() != var.size() {
+            return Err(Error::InvalidFile {
+                path: path.into(),
+                field: name.clone(),
+                message: format!(
+                    "shape {:?}, the model has {:?} ({shape_hint})",
+                    src.size(),
+                    var.size()
+                ),
+            });
+        }
+        tch::no_grad(|| var.copy_(&src.to_device(var.device()).to_kind(var.kind())));
+        copied += 1;
+    }
+    Ok(copied)
+}
+
+/// Loads weights into a var store, naming any parameter that is missing or has another shape.
+pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
+    copy_named(
+        vs,
+        path,
+        |_| true,
+        "missing: the checkpoint is of another architecture",
+        "another architecture",
+    )
+    .map(|_| ())
+}
+
+/// Loads torchvision-named trunk weights (e.g. ImageNet ResNet18 converted to safetensors or
+/// .ot); the regressor keeps its initialisation. Returns how many tensors were loaded.
+pub fn load_pretrained_trunk(vs: &mut nn::VarStore, path: &Path) -> Result<usize> {
+    copy_named(
+        vs,
+        path,
+        |n| !n.starts_with("head."),
+        "missing from the pretrained weights",
+        "width must be 1 for ImageNet weights",
+    )
+}
+
+/// The commit of the source tree this binary was built from, when git can tell.
+pub fn git_commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// Copies a checkpoint (weights + JSON) to `dst` for shipping, with the weights stored as
+/// f16 when `half` (half the size; loading converts back to f32). Returns the bytes written.
+pub fn export_checkpoint(src: &Path, dst: &Path, half: bool) -> Result<u64> {
+    let meta = CheckpointMeta::for_weights(src)?;
+    write_named_checkpoint(read_named(src)?, &meta, dst, half)
+}
+
+/// Writes named tensors (sorted by name, floats as f16 when `half`) and their JSON to `dst`,
+/// each atomically. Returns the bytes of the weights file.
+pub fn write_named_checkpoint(
+    tensors: HashMap<String, Tensor>,
+    meta: &CheckpointMeta,
+    dst: &Path,
+    half: bool,
+) -> Result<u64> {
+    let mut named: Vec<(String, Tensor)> = tensors
+        .into_iter()
+        .map(|(n, t)| {
+            let t = if half && t.is_floating_point() {
+                t.to_kind(tch::Kind::Half)
+            } else {
+                t
+            };
+            (n, t)
+        })
+        .collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    // The training run's file hashes are not this file's.
+    let meta = &CheckpointMeta {
+        files: None,
+        ..meta.clone()
+    };
+    if let Some(dir) = dst.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let tmp = dst.with_file_name(format!(
+        "tmp-{}",
+        dst.file_name().and_then(|n| n.to_str()).unwrap_or("export")
+    ));
+    Tensor::write_safetensors(&named, &tmp).map_err(|e| Error::Torch(e.to_string()))?;
+    std::fs::rename(&tmp, dst).map_err(|e| Error::io(dst, e))?;
+    let json = serde_json::to_string_pretty(meta).expect("checkpoint meta serialises");
+    crate::io::write_atomic(&meta_path(dst), json.as_bytes())?;
+    std::fs::metadata(dst)
+        .map(|m| m.len())
+        .map_err(|e| Error::io(dst, e))
+}
