@@ -1,12 +1,12 @@
-//! Criterion benches of the network: `Policy::infer` (batch 1, the servo's call) for the CPU
+//! Criterion benches of the network: `ClfEstimator::infer` (batch 1, the servo's call) for the CPU
 //! config (quarter width, 128 px) and the paper config (full width, 224 px), 2 threads.
 //!
 //! `cargo bench --bench network`
 
 use std::hint::black_box;
 
+use clf::estimator::ClfEstimator;
 use clf::net::ModelConfig;
-use clf::policy::Policy;
 use clf::render::RgbImage;
 use clf::robot::JointAngles;
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -19,7 +19,7 @@ fn benches(c: &mut Criterion) {
         ("policy_infer_cpu_w0.25_128", 0.25, 128),
         ("policy_infer_paper_w1_224", 1.0, 224),
     ] {
-        let policy = Policy::untrained(
+        let policy = ClfEstimator::untrained(
             &ModelConfig {
                 width,
                 hidden: [2048, 1024],

@@ -192,16 +192,16 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
 /// fp32 (`train_step`) and in mixed bf16 (`train_step_bf16`, `train.precision = "bf16"`);
 /// and one batch-1 forward pass of the same network (`infer_global`).
 pub fn run_network(round: Duration) -> Vec<BenchResult> {
+    use crate::estimator::ClfEstimator;
     use crate::net::TrunkPrecision;
     use crate::net::{clf_loss, siamese_descriptors, ClfNet, LossWeights, ModelConfig};
-    use crate::policy::Policy;
-    use tch::{nn, Device, Kind, Tensor};
+    use tch::{nn, Kind, Tensor};
     let model = ModelConfig {
         width: 0.25,
         hidden: [2048, 1024],
         ..Default::default()
     };
-    let device = Device::Cpu;
+    let device = crate::device::device();
     tch::manual_seed(0);
     let vs = nn::VarStore::new(device);
     let mut net = ClfNet::new(&vs.root(), &model);
@@ -232,7 +232,7 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
     let train_ns = time_step(&net);
     net.set_trunk_precision(TrunkPrecision::Bf16);
     let train_bf16_ns = time_step(&net);
-    let policy = Policy::untrained(&model, 128, device);
+    let policy = ClfEstimator::untrained(&model, 128, device);
     let image = crate::render::RgbImage::new(128, 128);
     let theta = JointAngles::from(crate::HOME_THETA);
     for _ in 0..3 {
@@ -295,7 +295,7 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
             hidden: [2048, 1024],
             ..Default::default()
         };
-        let device = tch::Device::cuda_if_available();
+        let device = crate::device::device();
         let mut policy = NetworkPolicy::untrained_in(&model, &cfg, &sim, device)?;
         let obs = Observation {
             t: 0.0,

@@ -21,6 +21,10 @@ struct Cli {
     /// Robot URDF (default: the shipped models/ur5.urdf, embedded in the binary).
     #[arg(long, global = true)]
     urdf: Option<PathBuf>,
+    /// Where networks run (training, evaluation, the servo, benchmarks): auto (CUDA when
+    /// libtorch sees it, else the CPU), cpu, cuda or cuda:N.
+    #[arg(long, global = true, default_value = "auto")]
+    device: clf::device::DeviceChoice,
     #[command(subcommand)]
     command: Command,
 }
@@ -78,6 +82,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    clf::device::set(cli.device)?;
     let model = match &cli.urdf {
         Some(p) => RobotModel::from_urdf_file(p)?,
         None => RobotModel::ur5(),

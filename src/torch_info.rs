@@ -12,6 +12,8 @@ pub struct TorchInfo {
     pub cudnn_available: bool,
     /// Intra-op threads libtorch uses on the CPU.
     pub cpu_threads: i32,
+    /// The device networks run on (`--device`, [`crate::device`]).
+    pub device: String,
     /// Sum of a small tensor computed by libtorch (proves the library loads and runs).
     pub smoke_sum: f64,
 }
@@ -25,6 +27,7 @@ pub fn torch_info() -> TorchInfo {
         cuda_devices: tch::Cuda::device_count(),
         cudnn_available: tch::Cuda::cudnn_is_available(),
         cpu_threads: tch::get_num_threads(),
+        device: format!("{:?}", crate::device::device()),
         smoke_sum: t.sum(tch::Kind::Double).double_value(&[]),
     }
 }

@@ -4,8 +4,8 @@
 //! (checked against an independent solver: a dense grid of the KKT conditions); the robot
 //! path refuses a config that turns it off.
 
+use clf::estimator::Estimate;
 use clf::eval::trial_setup_with;
-use clf::policy::Estimate;
 use clf::render::{Appearance, Camera, CameraConfig};
 use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{Lighting, SceneSpec, WorldConfig};

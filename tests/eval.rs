@@ -256,7 +256,7 @@ fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
 
 #[test]
 fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
-    use clf::policy::Policy;
+    use clf::estimator::ClfEstimator;
     let dir = tempfile::tempdir().unwrap();
     let (g, _) = common::tiny_checkpoints(dir.path(), true);
     let half = dir.path().join("ship").join("global.safetensors");
@@ -264,7 +264,10 @@ fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
     let full = std::fs::metadata(&g).unwrap().len();
     assert!((bytes as f64) < 0.55 * full as f64, "{bytes} vs {full}");
     assert!(half.with_extension("json").exists());
-    let (a, b) = (Policy::load(&g).unwrap(), Policy::load(&half).unwrap());
+    let (a, b) = (
+        ClfEstimator::load(&g).unwrap(),
+        ClfEstimator::load(&half).unwrap(),
+    );
     // Trained on 180/224 crops, so inference takes the matching centre crop.
     assert_eq!(a.center_crop, Some(180.0 / 224.0));
     let mut img = clf::render::RgbImage::new(a.input_size, a.input_size);

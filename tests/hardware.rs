@@ -9,13 +9,13 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
+use clf::estimator::Estimate;
 use clf::hw::calib::{fit_extrinsics, Calibration, Correspondence};
 use clf::hw::camera::FfmpegSource;
 use clf::hw::fake::{FakeController, Series};
 use clf::hw::sim::{SimCamera, SimClock, SimRobot};
 use clf::hw::ur::{UrOptions, UrRobot};
 use clf::hw::{Frame, FrameSource, JointState, Robot};
-use clf::policy::Estimate;
 use clf::render::{Appearance, Camera, CameraConfig, SceneRenderer, SimConfig};
 use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{Lighting, SceneSpec, WorldConfig};

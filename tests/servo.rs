@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 
 use clf::clf::Cube;
-use clf::policy::Estimate;
+use clf::estimator::Estimate;
 use clf::render::{Appearance, Camera, CameraConfig, SceneRenderer, SimConfig};
 use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{Lighting, SceneSpec, WorldConfig};

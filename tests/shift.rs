@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use clf::clf::Cube;
-use clf::policy::Estimate;
+use clf::estimator::Estimate;
 use clf::render::{ids, Appearance, Camera, Lens, SceneRenderer, SceneState, View};
 use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{place_distractors, Lighting, SceneSpec, WorldConfig, DISTRACTOR_COLOURS};

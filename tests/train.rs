@@ -568,7 +568,7 @@ fn the_sqrt_target_labels_the_gradient_of_sqrt_v_eta_and_maps_back() {
                 ds[i]
             );
         }
-        // Back to V_η's scale: one estimate in f64 (as `Policy::infer` maps it) and a batch row.
+        // Back to V_η's scale: one estimate in f64 (as `ClfEstimator::infer` maps it) and a batch row.
         let one: Vec<f64> = std::iter::once(s).chain(ds).map(f64::from).collect();
         let one = target.to_value_scale(&Tensor::from_slice(&one).view([1, 7]));
         let one: Vec<f64> = Vec::try_from(one.view([7])).unwrap();

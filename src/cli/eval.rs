@@ -236,7 +236,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
             None => clf::servo::ServoConfig::default(),
         };
         cfg.control.period_s = clf::servo::Period::Fixed(period);
-        cfg.validate(std::path::Path::new("--period"))?;
+        cfg.check()
+            .map_err(|(field, message)| match (field, &config) {
+                ("control.period_s", _) => clf::Error::InvalidArgument {
+                    flag: "--period".into(),
+                    field: format!("{period}"),
+                    message,
+                },
+                (_, Some(p)) => clf::Error::InvalidFile {
+                    path: p.clone(),
+                    field: field.into(),
+                    message,
+                },
+                (_, None) => unreachable!("the built-in servo config is valid"),
+            })?;
         let opts = clf::eval::Table2Options {
             siamese: siamese_global.zip(siamese_local),
             vanilla: vanilla_global.zip(vanilla_local),

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use tch::{nn, Device};
+use tch::nn;
 
 use crate::checkpoint::{load_weights, CheckpointMeta, EvalMetrics};
 use crate::dataset::Dataset;
@@ -63,7 +63,7 @@ impl Default for Table1Options {
 pub fn table1(data: &Path, models: &[PathBuf], opts: &Table1Options) -> Result<Vec<Table1Row>> {
     let ds = Dataset::open(data)?;
     let chain = RobotModel::ur5().chain;
-    let device = Device::cuda_if_available();
+    let device = crate::device::device();
     let mut rows = Vec::new();
     for path in models {
         let meta = CheckpointMeta::for_weights(path)?;

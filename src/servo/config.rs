@@ -384,14 +384,29 @@ impl ServoConfig {
         Ok(cfg)
     }
 
-    /// Every number finite and in range; errors name the field.
+    /// Every number finite and in range; errors name `path` and the field.
     pub fn validate(&self, path: &Path) -> Result<()> {
+        self.check().map_err(|(field, message)| Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        })
+    }
+
+    /// [`ServoConfig::validate`] without a source: the first field out of range and why.
+    pub fn check(&self) -> std::result::Result<(), (&'static str, String)> {
+        self.check_signs()?;
+        self.check_bounds()
+    }
+
+    /// Every number finite, and > 0 or ≥ 0 as its meaning requires.
+    fn check_signs(&self) -> std::result::Result<(), (&'static str, String)> {
         let c = &self.control;
         let h = &self.hotswap;
         let t = &self.termination;
         let m = &self.monitor;
         let g = &self.grasp;
-        let positive: Vec<(&str, f64)> = vec![
+        let positive: Vec<(&'static str, f64)> = vec![
             ("control.min_period_s", c.min_period_s),
             ("control.timeout_s", c.timeout_s),
             ("control.velocity_scale", c.velocity_scale),
@@ -418,7 +433,7 @@ impl ServoConfig {
             ("barrier.alpha_workspace", self.barrier.alpha_workspace),
             ("barrier.alpha_joint", self.barrier.alpha_joint),
         ];
-        let non_negative: Vec<(&str, f64)> = vec![
+        let non_negative: Vec<(&'static str, f64)> = vec![
             ("hotswap.rho", h.rho),
             ("hotswap.blend_s", h.blend_s),
             ("termination.rest_converge_s", t.rest_converge_s),
@@ -436,31 +451,32 @@ impl ServoConfig {
             ("barrier.workspace_margin", self.barrier.workspace_margin),
             ("barrier.actuation_lag_s", self.barrier.actuation_lag_s),
         ];
-        let bad = |field: &str, message: String| Error::InvalidFile {
-            path: path.to_path_buf(),
-            field: field.into(),
-            message,
-        };
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(bad(field, format!("{v} must be a finite number > 0")));
+                return Err((field, format!("{v} must be a finite number > 0")));
             }
         }
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(field, format!("{v} must be a finite number >= 0")));
+                return Err((field, format!("{v} must be a finite number >= 0")));
             }
         }
+        Ok(())
+    }
+
+    /// The bounds and the relations between fields.
+    fn check_bounds(&self) -> std::result::Result<(), (&'static str, String)> {
+        let c = &self.control;
         if let Period::Fixed(p) = c.period_s {
             if !(p.is_finite() && p > 0.0 && p <= 0.5) {
-                return Err(bad(
+                return Err((
                     "control.period_s",
                     format!("{p} s must be \"auto\" or in (0, 0.5]"),
                 ));
             }
         }
         if c.velocity_scale > 1.0 {
-            return Err(bad(
+            return Err((
                 "control.velocity_scale",
                 format!(
                     "{} exceeds the joint velocity limits (max 1)",
@@ -482,17 +498,17 @@ impl ServoConfig {
             ("barrier.actuation_lag_s", self.barrier.actuation_lag_s, 0.5),
         ] {
             if v > max {
-                return Err(bad(field, format!("{v} exceeds the bound {max}")));
+                return Err((field, format!("{v} exceeds the bound {max}")));
             }
         }
         if self.safety.watchdog_hz < 2.0 {
-            return Err(bad(
+            return Err((
                 "safety.watchdog_hz",
                 format!("{} Hz is below the minimum 2 Hz", self.safety.watchdog_hz),
             ));
         }
         if self.safety.deadline_s >= 1.0 / self.safety.watchdog_hz {
-            return Err(bad(
+            return Err((
                 "safety.deadline_s",
                 format!(
                     "{} s must be shorter than the watchdog's period 1/{} Hz, so clf stops a late step before the controller does",
@@ -501,7 +517,7 @@ impl ServoConfig {
             ));
         }
         if self.barrier.fingertip_margin >= 0.015 {
-            return Err(bad(
+            return Err((
                 "barrier.fingertip_margin",
                 format!(
                     "{} m would make the grasp infeasible: at the grasp the fingertips are 0.015 m above the table",
@@ -510,7 +526,7 @@ impl ServoConfig {
             ));
         }
         if self.output.animation_width < 32 {
-            return Err(bad(
+            return Err((
                 "output.animation_width",
                 format!("{} px is too small (min 32)", self.output.animation_width),
             ));

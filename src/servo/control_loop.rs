@@ -29,8 +29,8 @@ use super::record::{
 };
 use super::world_view::WorldView;
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
+use crate::estimator::Estimate;
 use crate::hw::{FrameSource, JointState, Robot};
-use crate::policy::Estimate;
 use crate::render::{Appearance, Camera};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{AppliedEvent, DynamicScene, WorldConfig};

@@ -11,8 +11,8 @@ use super::world_view::Seen;
 use crate::checkpoint::ValueTarget;
 use crate::clf::{evaluate, grasp_goals, ClfParams, Cube};
 use crate::dataset::ViewKind;
+use crate::estimator::{ClfEstimator, Estimate};
 use crate::hw::calib::Calibration;
-use crate::policy::{Estimate, Policy};
 use crate::render::{
     global_bands, global_view_of_frame, Appearance, GlobalViewSpec, RgbImage, SceneRenderer,
     SceneState, SimConfig, View, ViewConfig,
@@ -158,8 +158,8 @@ const BLUR_SAMPLES: usize = 4;
 
 /// The trained global and local networks, each fed its view rendered for the current θ.
 pub struct NetworkPolicy {
-    global: (Policy, SceneRenderer),
-    local: (Policy, SceneRenderer),
+    global: (ClfEstimator, SceneRenderer),
+    local: (ClfEstimator, SceneRenderer),
     timing: [PolicyTiming; 2],
     /// The calibrated camera of frames given in the observation.
     frame_camera: Option<Calibration>,
@@ -178,14 +178,14 @@ impl NetworkPolicy {
         sim: &SimConfig,
         bound: bool,
     ) -> Result<Self> {
-        let open = |path: &Path, want: ViewKind| -> Result<(Policy, SceneRenderer)> {
+        let open = |path: &Path, want: ViewKind| -> Result<(ClfEstimator, SceneRenderer)> {
             if !path.exists() {
                 return Err(Error::io(
                     path,
                     std::io::Error::new(std::io::ErrorKind::NotFound, "checkpoint not found"),
                 ));
             }
-            let policy = Policy::load(path)?;
+            let policy = ClfEstimator::load(path)?;
             if policy.view != Some(want) {
                 return Err(Error::InvalidFile {
                     path: path.to_path_buf(),
@@ -231,7 +231,10 @@ impl NetworkPolicy {
     }
 
     /// Two already-loaded networks (benchmarks, tests).
-    pub fn from_parts(global: (Policy, SceneRenderer), local: (Policy, SceneRenderer)) -> Self {
+    pub fn from_parts(
+        global: (ClfEstimator, SceneRenderer),
+        local: (ClfEstimator, SceneRenderer),
+    ) -> Self {
         NetworkPolicy {
             global,
             local,
@@ -261,9 +264,9 @@ impl NetworkPolicy {
         sim: &SimConfig,
         device: tch::Device,
     ) -> Result<Self> {
-        let part = |view: ViewKind| -> Result<(Policy, SceneRenderer)> {
+        let part = |view: ViewKind| -> Result<(ClfEstimator, SceneRenderer)> {
             let n = sim.views.size_of(view);
-            let mut policy = Policy::untrained(net, n, device);
+            let mut policy = ClfEstimator::untrained(net, n, device);
             policy.center_crop = Some(180.0 / 224.0);
             let mut cfg = sim.clone();
             (cfg.views.size, cfg.views.global_size) = (n, None);

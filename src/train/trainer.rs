@@ -199,7 +199,7 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     if cfg.train.threads > 0 {
         tch::set_num_threads(cfg.train.threads as i32);
     }
-    let device = Device::cuda_if_available();
+    let device = crate::device::device();
     let weights = loss_weights(cfg, m.view, opts.siamese);
     let epochs = opts.epochs.unwrap_or(cfg.train.epochs);
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;

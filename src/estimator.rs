@@ -22,7 +22,7 @@ pub struct Estimate {
 }
 
 /// A loaded cLf regressor in evaluation mode.
-pub struct Policy {
+pub struct ClfEstimator {
     net: ClfNet,
     _vs: nn::VarStore,
     chain: Chain,
@@ -32,7 +32,7 @@ pub struct Policy {
     /// The centre crop fraction matching the checkpoint's training crops (none: the image
     /// is used as it is).
     pub center_crop: Option<f64>,
-    /// What the network's outputs are; [`Policy::infer`] maps them to V̂ and ∂V̂ on V_η's
+    /// What the network's outputs are; [`ClfEstimator::infer`] maps them to V̂ and ∂V̂ on V_η's
     /// scale ([`ValueTarget::to_value_scale`]).
     pub value_target: ValueTarget,
     /// A global network's view when not the paper's whole frame (its checkpoint's
@@ -40,15 +40,15 @@ pub struct Policy {
     pub global_view: Option<crate::render::GlobalViewSpec>,
 }
 
-impl Policy {
+impl ClfEstimator {
     /// Loads `best.safetensors` (or any checkpoint) with its JSON.
     pub fn load(weights: &Path) -> Result<Self> {
         let meta = CheckpointMeta::for_weights(weights)?;
-        let device = Device::cuda_if_available();
+        let device = crate::device::device();
         let mut vs = nn::VarStore::new(device);
         let net = ClfNet::new(&vs.root(), &meta.model);
         load_weights(&mut vs, weights)?;
-        Ok(Policy {
+        Ok(ClfEstimator {
             net,
             _vs: vs,
             chain: RobotModel::ur5().chain,
@@ -70,7 +70,7 @@ impl Policy {
     pub fn untrained(model: &ModelConfig, input_size: usize, device: Device) -> Self {
         let vs = nn::VarStore::new(device);
         let net = ClfNet::new(&vs.root(), model);
-        Policy {
+        ClfEstimator {
             net,
             _vs: vs,
             chain: RobotModel::ur5().chain,

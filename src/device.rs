@@ -1,0 +1,87 @@
+//! The one place the compute device is chosen: `clf --device auto|cpu|cuda|cuda:N` (a global
+//! flag of every command) sets it once, and training, Table I, the servo's networks and the
+//! benchmarks all take it from [`device`].
+
+use std::str::FromStr;
+use std::sync::RwLock;
+
+use crate::{Error, Result};
+
+/// Where networks run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DeviceChoice {
+    /// The first CUDA device when libtorch sees one, else the CPU (the default).
+    #[default]
+    Auto,
+    Cpu,
+    /// CUDA device N.
+    Cuda(usize),
+}
+
+impl FromStr for DeviceChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "auto" => Ok(DeviceChoice::Auto),
+            "cpu" => Ok(DeviceChoice::Cpu),
+            "cuda" => Ok(DeviceChoice::Cuda(0)),
+            _ => s
+                .strip_prefix("cuda:")
+                .and_then(|n| n.parse().ok())
+                .map(DeviceChoice::Cuda)
+                .ok_or_else(|| format!("'{s}' is not a device: auto, cpu, cuda or cuda:N")),
+        }
+    }
+}
+
+impl std::fmt::Display for DeviceChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DeviceChoice::Auto => write!(f, "auto"),
+            DeviceChoice::Cpu => write!(f, "cpu"),
+            DeviceChoice::Cuda(n) => write!(f, "cuda:{n}"),
+        }
+    }
+}
+
+static CHOICE: RwLock<DeviceChoice> = RwLock::new(DeviceChoice::Auto);
+
+/// Sets the process's device. A CUDA device libtorch does not see is refused, naming the
+/// flag and how many devices there are.
+pub fn set(choice: DeviceChoice) -> Result<()> {
+    if let DeviceChoice::Cuda(n) = choice {
+        let count = tch::Cuda::device_count().max(0) as usize;
+        if n >= count {
+            return Err(Error::InvalidArgument {
+                flag: "--device".into(),
+                field: choice.to_string(),
+                message: if count == 0 {
+                    "libtorch sees no CUDA device (`clf info` says what it sees); use cpu or auto"
+                        .into()
+                } else {
+                    format!(
+                        "libtorch sees {count} CUDA device(s): cuda:0 to cuda:{}",
+                        count - 1
+                    )
+                },
+            });
+        }
+    }
+    *CHOICE.write().unwrap_or_else(|e| e.into_inner()) = choice;
+    Ok(())
+}
+
+/// The chosen choice ([`set`]; `Auto` until then).
+pub fn choice() -> DeviceChoice {
+    *CHOICE.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The libtorch device networks run on.
+pub fn device() -> tch::Device {
+    match choice() {
+        DeviceChoice::Auto => tch::Device::cuda_if_available(),
+        DeviceChoice::Cpu => tch::Device::Cpu,
+        DeviceChoice::Cuda(n) => tch::Device::Cuda(n),
+    }
+}
