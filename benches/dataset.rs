@@ -5,7 +5,8 @@
 
 use std::hint::black_box;
 
-use clf::dataset::{DatasetConfig, SampleContext, ViewKind};
+use clf::dataset::{DatasetConfig, SampleContext};
+use clf::render::ViewKind;
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn benches(c: &mut Criterion) {

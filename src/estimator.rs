@@ -6,9 +6,9 @@ use std::path::Path;
 use tch::{nn, Device, Kind, Tensor};
 
 use crate::checkpoint::{load_weights, CheckpointMeta, ValueTarget};
-use crate::dataset::ViewKind;
 use crate::net::{joint_descriptors, ClfNet, ModelConfig};
 use crate::render::RgbImage;
+use crate::render::ViewKind;
 use crate::robot::{Chain, JointAngles, RobotModel};
 use crate::{Error, Result};
 

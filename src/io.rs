@@ -25,7 +25,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// SHA-256 of a file (a checkpoint's weights, a staged checkpoint file).
 pub fn file_sha256(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Ok(crate::dataset::sha256_hex(&bytes))
+    Ok(sha256_hex(&bytes))
+}
+
+/// Hex SHA-256 of bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    let d = Sha256::digest(bytes);
+    d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A temporary file in `dir` created with mode 0666, which `open(2)` narrows by the umask

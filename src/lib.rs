@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod bench;
+pub mod chart;
 pub mod checkpoint;
 pub mod clf;
 pub mod dataset;

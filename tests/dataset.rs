@@ -8,8 +8,9 @@ use std::path::{Path, PathBuf};
 use clf::clf::{grasp_goals, ClfParams, Cube, Labeller};
 use clf::dataset::{
     between_centre, decode_shard, draw_pose, draw_tool_pose, generate, merge_slices, scenario,
-    stream_rng, Dataset, DatasetConfig, GenerateOptions, Manifest, ViewKind,
+    stream_rng, Dataset, DatasetConfig, GenerateOptions, Manifest,
 };
+use clf::render::ViewKind;
 use clf::robot::{JointAngles, UrGeometry};
 use rand::Rng;
 
@@ -39,7 +40,7 @@ fn files(dir: &Path) -> Vec<(String, String)> {
         .map(|p| {
             (
                 p.file_name().unwrap().to_string_lossy().into_owned(),
-                clf::dataset::sha256_hex(&std::fs::read(&p).unwrap()),
+                clf::io::sha256_hex(&std::fs::read(&p).unwrap()),
             )
         })
         .collect();

@@ -795,7 +795,8 @@ fn with_period_auto_the_policy_is_warmed_up_and_a_late_step_is_reported_not_inte
 #[test]
 fn a_global_network_trained_on_workspace_bands_is_served_that_view_and_mismatches_are_refused() {
     use clf::checkpoint::{CheckpointMeta, TrainConfig};
-    use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+    use clf::dataset::{generate, DatasetConfig, GenerateOptions};
+    use clf::render::ViewKind;
     use clf::render::{global_bands, global_view_of_frame, GlobalFrame, SceneState, View};
     use clf::servo::NetworkPolicy;
     use clf::train::{train, TrainOptions};

@@ -5,8 +5,9 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use clf::checkpoint::{load_weights, AugmentConfig, EpochMetrics, TrainConfig, ValueTarget};
-use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+use clf::dataset::{generate, DatasetConfig, GenerateOptions};
 use clf::net::{joint_descriptors, ClfNet};
+use clf::render::ViewKind;
 use clf::train::{augment, train, TrainOptions};
 use tch::{nn, Device, Tensor};
 
@@ -208,7 +209,7 @@ fn bad_inputs_are_refused_with_clear_errors() {
     let json_path = w.with_extension("json");
     let mut meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
-    meta["files"]["weights_sha256"] = clf::dataset::sha256_hex(&before).into();
+    meta["files"]["weights_sha256"] = clf::io::sha256_hex(&before).into();
     std::fs::write(&json_path, serde_json::to_string(&meta).unwrap()).unwrap();
     let mut o = opts(&data, &run, 2);
     o.resume = true;

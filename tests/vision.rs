@@ -4,9 +4,10 @@
 use std::path::{Path, PathBuf};
 
 use clf::checkpoint::{Schedule, TrainConfig};
-use clf::dataset::{write_dataset, Dataset, Sample, ViewKind};
+use clf::dataset::{write_dataset, Dataset, Sample};
 use clf::eval::{table1, Table1Options};
 use clf::net::{joint_descriptors, ClfNet, ModelConfig};
+use clf::render::ViewKind;
 use clf::robot::RobotModel;
 use clf::se3::Pose;
 use clf::train::{

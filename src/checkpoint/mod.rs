@@ -23,8 +23,8 @@ pub use weights::{
     write_named_checkpoint,
 };
 
-use crate::dataset::ViewKind;
 use crate::net::{LossWeights, ModelConfig};
+use crate::render::ViewKind;
 use crate::render::{GlobalViewSpec, ViewConfig};
 use crate::scene::WorldConfig;
 use crate::{Error, Result};

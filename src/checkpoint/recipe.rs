@@ -4,8 +4,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::ViewKind;
 use crate::net::{ModelConfig, TrunkPrecision};
+use crate::render::ViewKind;
 use crate::{Error, Result};
 
 /// Loss settings (eqs. 8–10).

@@ -82,7 +82,8 @@ pub fn gen_dataset(args: GenDatasetArgs) -> Result<()> {
         overrides,
         max_new_shards,
     } = args;
-    use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+    use clf::dataset::{generate, DatasetConfig, GenerateOptions};
+    use clf::render::ViewKind;
     let mut cfg = DatasetConfig::from_file_with(&config, &overrides)?;
     let view = match view {
         ViewArg::Global => ViewKind::Global,

@@ -5,17 +5,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::clf::ClfParams;
+use crate::render::ViewKind;
 use crate::render::{CameraConfig, ViewConfig};
 use crate::scene::{Lighting, WorldConfig};
 use crate::{Error, Result};
-
-/// Which view a dataset holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ViewKind {
-    Global,
-    Local,
-}
 
 /// End-effector pose sampling around a target cube (section IV-A).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -6,13 +6,15 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::config::{DatasetConfig, ViewKind};
+use super::config::DatasetConfig;
 use super::sampling::{appearance_rng, draw_pose, scenario, scene_distractors};
 use super::shard::{
-    decode_shard, encode_shard, manifest_path, sha256_hex, shard_file_name, Manifest, Sample,
-    ShardEntry, FORMAT,
+    decode_shard, encode_shard, manifest_path, shard_file_name, Manifest, Sample, ShardEntry,
+    FORMAT,
 };
 use crate::clf::{grasp_goals, ClfParams, Labeller};
+use crate::io::sha256_hex;
+use crate::render::ViewKind;
 use crate::render::{Appearance, SceneRenderer, SceneState, SimConfig, View};
 use crate::robot::{RobotModel, UrGeometry};
 use crate::scene::Lighting;

@@ -8,7 +8,7 @@ mod reader;
 mod sampling;
 mod shard;
 
-pub use config::{ClfSection, DatasetConfig, DatasetSection, PoseSampling, ViewKind};
+pub use config::{ClfSection, DatasetConfig, DatasetSection, PoseSampling};
 pub use generate::{
     config_hash, generate, merge_slices, GenerateOptions, GenerateReport, SampleContext,
 };
@@ -19,6 +19,6 @@ pub use sampling::{
     Scenario,
 };
 pub use shard::{
-    decode_shard, encode_shard, read_shard, sha256_hex, shard_file_name, write_dataset, Manifest,
-    Sample, ShardData, ShardEntry, FORMAT,
+    decode_shard, encode_shard, read_shard, shard_file_name, write_dataset, Manifest, Sample,
+    ShardData, ShardEntry, FORMAT,
 };

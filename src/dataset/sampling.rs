@@ -13,8 +13,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use super::config::{DatasetConfig, PoseSampling, ViewKind};
+use super::config::{DatasetConfig, PoseSampling};
 use crate::clf::Cube;
+use crate::render::ViewKind;
 use crate::robot::{Chain, JointAngles, UrGeometry};
 use crate::scene::Lighting;
 use crate::se3::Pose;

@@ -15,9 +15,9 @@ use std::path::{Path, PathBuf};
 use safetensors::tensor::{Dtype, TensorView};
 use safetensors::SafeTensors;
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
-use super::config::ViewKind;
+use crate::io::sha256_hex;
+use crate::render::ViewKind;
 use crate::{Error, Result};
 
 /// Format tag in shard metadata and manifests.
@@ -161,12 +161,6 @@ pub fn encode_shard(
     let meta: HashMap<String, String> = [("clf".to_string(), info.to_string())].into();
     safetensors::serialize(tensors, Some(meta))
         .map_err(|e| Error::Torch(format!("safetensors: {e}")))
-}
-
-/// Hex SHA-256 of bytes.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    let d = Sha256::digest(bytes);
-    d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn corrupt(path: &Path, message: String) -> Error {

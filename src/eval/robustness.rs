@@ -17,7 +17,8 @@ use serde_json::Value;
 
 use super::stats::{sign_test, wilson_interval};
 use super::table2::{table2, Table2Options};
-use crate::render::{draw_text, line, put, text_width, RgbImage};
+use crate::chart::{draw_text, line, put, text_width};
+use crate::render::RgbImage;
 use crate::servo::ShiftSpec;
 use crate::{Error, Result};
 

@@ -7,9 +7,12 @@ pub mod camera;
 pub mod fake;
 pub mod probe;
 pub mod rtde;
+mod safety;
 pub mod sim;
 pub mod ur;
 pub mod urscript;
+
+pub use safety::SafetyConfig;
 
 use nalgebra::Vector6;
 

@@ -118,8 +118,8 @@ impl UrOptions {
             host: host.to_string(),
             dry_run: false,
             timeout: Duration::from_secs(2),
-            acceleration: crate::servo::SafetyConfig::default().max_acceleration,
-            watchdog_hz: crate::servo::SafetyConfig::default().watchdog_hz,
+            acceleration: super::SafetyConfig::default().max_acceleration,
+            watchdog_hz: super::SafetyConfig::default().watchdog_hz,
         }
     }
 }

@@ -3,23 +3,21 @@
 
 mod appearance;
 mod camera;
-mod font;
 mod image;
 mod mesh;
-mod plot;
 mod raster;
 mod scene_renderer;
 mod sensor;
+mod views;
 
 pub use appearance::{add_noise, Appearance, CUBE_COLOUR};
 pub use camera::{Camera, CameraConfig};
-pub use font::{draw_text, text_width};
 pub use image::RgbImage;
 pub use mesh::{Mesh, ROUND_SEGMENTS};
-pub use plot::{line, put, Chart, Series};
 pub use raster::{Framebuffer, Light, Material, NEAR};
-pub use scene_renderer::{
-    global_bands, global_view_of_frame, ids, workspace_rect, GlobalBand, GlobalFrame,
-    GlobalViewSpec, Rendered, SceneRenderer, SceneState, SimConfig, View, ViewConfig, ViewMode,
-};
+pub use scene_renderer::{ids, Rendered, SceneRenderer, SceneState};
 pub use sensor::{Lens, Sensor};
+pub use views::{
+    global_bands, global_view_of_frame, workspace_rect, GlobalBand, GlobalFrame, GlobalViewSpec,
+    SimConfig, View, ViewConfig, ViewKind, ViewMode,
+};

@@ -10,11 +10,10 @@ use nalgebra::{Point3, Vector3};
 use super::config::ServoConfig;
 use super::hotswap::Network;
 use super::record::{Episode, Phase, TraceRow};
+use crate::chart::{draw_text, line, Chart, Series};
 use crate::clf::grasp_goals;
 use crate::io::write_atomic;
-use crate::render::{
-    draw_text, line, Appearance, Camera, Chart, RgbImage, SceneRenderer, SceneState, Series,
-};
+use crate::render::{Appearance, Camera, RgbImage, SceneRenderer, SceneState};
 use crate::robot::JointAngles;
 use crate::scene::{DynamicScene, SceneSpec};
 use crate::{Error, Result};

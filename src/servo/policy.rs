@@ -10,9 +10,9 @@ use super::hotswap::Network;
 use super::world_view::Seen;
 use crate::checkpoint::ValueTarget;
 use crate::clf::{evaluate, grasp_goals, ClfParams, Cube};
-use crate::dataset::ViewKind;
 use crate::estimator::{ClfEstimator, Estimate};
 use crate::hw::calib::Calibration;
+use crate::render::ViewKind;
 use crate::render::{
     global_bands, global_view_of_frame, Appearance, GlobalViewSpec, RgbImage, SceneRenderer,
     SceneState, SimConfig, View, ViewConfig,

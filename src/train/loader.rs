@@ -11,9 +11,10 @@ use tch::Tensor;
 use super::augment::augment;
 use crate::checkpoint::AugmentConfig;
 use crate::checkpoint::ValueTarget;
-use crate::dataset::{stream_rng, Dataset, ViewKind};
+use crate::dataset::{stream_rng, Dataset};
 use crate::net::center_view;
 use crate::net::siamese_descriptors;
+use crate::render::ViewKind;
 use crate::robot::Chain;
 use crate::Result;
 

@@ -1,7 +1,8 @@
 //! The loss-curve PNG: log-scale losses per epoch (train blue, evaluation orange, the
-//! evaluation ℓ_C grey), drawn with [`crate::render::Chart`].
+//! evaluation ℓ_C grey), drawn with [`crate::chart::Chart`].
 
-use crate::render::{Chart, RgbImage, Series};
+use crate::chart::{Chart, Series};
+use crate::render::RgbImage;
 
 use crate::checkpoint::EpochMetrics;
 

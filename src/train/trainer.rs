@@ -14,8 +14,9 @@ use crate::checkpoint::{
     git_commit, global_view_of, load_pretrained_trunk, load_weights, meta_path, CheckpointMeta,
     EpochMetrics, EvalMetrics, Schedule, TrainConfig, TrainState, CHECKPOINT_FORMAT,
 };
-use crate::dataset::{Dataset, ViewKind};
+use crate::dataset::Dataset;
 use crate::net::{clf_loss, ClfNet, LossWeights};
+use crate::render::ViewKind;
 use crate::robot::RobotModel;
 use crate::{Error, Result};
 

@@ -85,7 +85,8 @@ pub fn tiny_checkpoints(
     dir: &std::path::Path,
     siamese: bool,
 ) -> (std::path::PathBuf, std::path::PathBuf) {
-    use clf::dataset::{generate, DatasetConfig, GenerateOptions, ViewKind};
+    use clf::dataset::{generate, DatasetConfig, GenerateOptions};
+    use clf::render::ViewKind;
     use clf::train::{train, TrainOptions};
     let data_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
     let train_cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");

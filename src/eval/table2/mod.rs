@@ -16,10 +16,9 @@ use serde::Serialize;
 
 use super::placement::{Placement, Stop, BETWEEN_ALONG, BETWEEN_OFF_AXIS, NEAR_CM};
 use super::stats::{binomial_sd, mean_sd, welch_t_test, TTest};
+use crate::chart::{draw_text, line, put, text_width};
 use crate::clf::PoseError;
-use crate::render::{
-    draw_text, line, put, text_width, Appearance, RgbImage, SceneRenderer, SimConfig,
-};
+use crate::render::{Appearance, RgbImage, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{CubeSpec, Lighting, SceneSpec};
 use crate::servo::{

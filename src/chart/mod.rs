@@ -2,8 +2,11 @@
 //! image type and bitmap font: light decade grid, labelled axes, a legend, optional vertical
 //! markers and shaded x ranges.
 
-use super::font::{draw_text, text_width};
-use super::image::RgbImage;
+mod font;
+
+pub use font::{draw_text, text_width};
+
+use crate::render::RgbImage;
 
 const PAD: usize = 48;
 const GREY: [u8; 3] = [60, 60, 60];
@@ -54,129 +57,161 @@ impl Chart {
 
     /// Draws the chart. The y range spans whole decades around the positive data.
     pub fn draw(&self) -> RgbImage {
-        let (w, h) = (self.width, self.height);
-        let mut img = RgbImage::new(w, h);
+        let mut img = RgbImage::new(self.width, self.height);
         img.data.fill(255);
-        let ys: Vec<f64> = self
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.1))
+        let Some(f) = self.frame() else {
+            return img;
+        };
+        self.draw_spans(&mut img, &f);
+        self.draw_labels(&mut img, &f);
+        self.draw_legend(&mut img);
+        self.draw_marks(&mut img, &f);
+        self.draw_series(&mut img, &f);
+        img
+    }
+
+    /// The data's ranges: whole decades of the positive y values, x from least to most.
+    fn frame(&self) -> Option<Frame> {
+        let points = || self.series.iter().flat_map(|s| s.points.iter());
+        let ys: Vec<f64> = points()
+            .map(|p| p.1)
             .filter(|v| v.is_finite() && *v > 0.0)
             .collect();
-        let xs: Vec<f64> = self
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.0))
-            .filter(|v| v.is_finite())
-            .collect();
+        let xs: Vec<f64> = points().map(|p| p.0).filter(|v| v.is_finite()).collect();
         if ys.is_empty() || xs.is_empty() {
-            return img;
+            return None;
         }
         let (lo, hi) = ys
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                 (a.min(v.log10()), b.max(v.log10()))
             });
-        let (lo, hi) = (lo.floor(), hi.ceil().max(lo.floor() + 1.0));
         let (x0, x1) = xs
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
                 (a.min(v), b.max(v))
             });
-        let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
-        let x_of = |x: f64| PAD as f64 + (w - 2 * PAD) as f64 * (x - x0) / (x1 - x0);
-        let y_of = |v: f64| (h - PAD) as f64 - (h - 2 * PAD) as f64 * (v.log10() - lo) / (hi - lo);
+        Some(Frame {
+            w: self.width,
+            h: self.height,
+            lo: lo.floor(),
+            hi: hi.ceil().max(lo.floor() + 1.0),
+            x0,
+            x1: if x1 > x0 { x1 } else { x0 + 1.0 },
+        })
+    }
+
+    /// The shaded x ranges.
+    fn draw_spans(&self, img: &mut RgbImage, f: &Frame) {
         for &(a, b, rgb) in &self.spans {
-            let (xa, xb) = (
-                x_of(a.max(x0)).round() as i64,
-                x_of(b.min(x1)).round() as i64,
-            );
+            let xa = f.x_of(a.max(f.x0)).round() as i64;
+            let xb = f.x_of(b.min(f.x1)).round() as i64;
             for x in xa..=xb {
-                for y in PAD as i64..(h - PAD) as i64 {
-                    put(&mut img, x, y, rgb);
+                for y in PAD as i64..(f.h - PAD) as i64 {
+                    put(img, x, y, rgb);
                 }
             }
         }
-        for d in (lo as i64)..=(hi as i64) {
-            let y = y_of(10f64.powi(d as i32));
-            line(
-                &mut img,
-                (PAD as f64, y),
-                ((w - PAD) as f64, y),
-                [225, 225, 225],
-            );
+    }
+
+    /// The decade grid with its labels, the x ticks' labels and the axis labels.
+    fn draw_labels(&self, img: &mut RgbImage, f: &Frame) {
+        let (w, h) = (f.w, f.h);
+        for d in (f.lo as i64)..=(f.hi as i64) {
+            let y = f.y_of(10f64.powi(d as i32));
+            line(img, (PAD as f64, y), ((w - PAD) as f64, y), [225, 225, 225]);
             let label = format!("1e{d}");
             let lw = text_width(&label, 1);
-            draw_text(&mut img, PAD as i64 - 6 - lw, y as i64 - 3, &label, 1, GREY);
+            draw_text(img, PAD as i64 - 6 - lw, y as i64 - 3, &label, 1, GREY);
         }
         let ticks = self
             .x_ticks
             .clone()
-            .unwrap_or_else(|| vec![x0, 0.5 * (x0 + x1), x1]);
+            .unwrap_or_else(|| vec![f.x0, 0.5 * (f.x0 + f.x1), f.x1]);
         for x in ticks {
             let label = if x.fract() == 0.0 {
                 format!("{x:.0}")
             } else {
                 format!("{x:.1}")
             };
-            let px = x_of(x) as i64 - text_width(&label, 1) / 2;
-            draw_text(&mut img, px, (h - PAD) as i64 + 6, &label, 1, GREY);
+            let px = f.x_of(x) as i64 - text_width(&label, 1) / 2;
+            draw_text(img, px, (h - PAD) as i64 + 6, &label, 1, GREY);
         }
         let xl = text_width(&self.x_label, 1);
-        draw_text(
-            &mut img,
-            (w as i64 - xl) / 2,
-            (h - PAD) as i64 + 20,
-            &self.x_label,
-            1,
-            GREY,
-        );
-        draw_text(&mut img, 8, 8, &self.y_label, 1, GREY);
+        let y = (h - PAD) as i64 + 20;
+        draw_text(img, (w as i64 - xl) / 2, y, &self.x_label, 1, GREY);
+        draw_text(img, 8, 8, &self.y_label, 1, GREY);
+    }
+
+    /// Each series' name and colour, right-aligned above the plot.
+    fn draw_legend(&self, img: &mut RgbImage) {
         let legend_width: i64 = self
             .series
             .iter()
             .map(|s| 24 + text_width(&s.name, 1))
             .sum();
-        let mut lx = (w - PAD) as i64 - legend_width;
+        let mut lx = (self.width - PAD) as i64 - legend_width;
         for s in &self.series {
-            line(&mut img, (lx as f64, 12.0), (lx as f64 + 14.0, 12.0), s.rgb);
-            draw_text(&mut img, lx + 18, 9, &s.name, 1, GREY);
+            line(img, (lx as f64, 12.0), (lx as f64 + 14.0, 12.0), s.rgb);
+            draw_text(img, lx + 18, 9, &s.name, 1, GREY);
             lx += 24 + text_width(&s.name, 1);
         }
+    }
+
+    /// The vertical markers (full height) and ticks (at the bottom).
+    fn draw_marks(&self, img: &mut RgbImage, f: &Frame) {
+        let bottom = (f.h - PAD) as f64;
         for &(x, rgb) in &self.markers {
-            let px = x_of(x);
-            line(&mut img, (px, PAD as f64), (px, (h - PAD) as f64), rgb);
+            let px = f.x_of(x);
+            line(img, (px, PAD as f64), (px, bottom), rgb);
         }
-        let bottom = (h - PAD) as f64;
         for &(x, rgb) in &self.ticks {
-            let px = x_of(x);
-            line(&mut img, (px, bottom - 8.0), (px, bottom - 1.0), rgb);
+            let px = f.x_of(x);
+            line(img, (px, bottom - 8.0), (px, bottom - 1.0), rgb);
         }
+    }
+
+    /// The axes, then the curves (non-positive or non-finite points break a line).
+    fn draw_series(&self, img: &mut RgbImage, f: &Frame) {
+        let (w, h) = (f.w, f.h);
         for (a, b) in [
             ((PAD, PAD), (PAD, h - PAD)),
             ((PAD, h - PAD), (w - PAD, h - PAD)),
         ] {
-            line(
-                &mut img,
-                (a.0 as f64, a.1 as f64),
-                (b.0 as f64, b.1 as f64),
-                [0, 0, 0],
-            );
+            let (a, b) = ((a.0 as f64, a.1 as f64), (b.0 as f64, b.1 as f64));
+            line(img, a, b, [0, 0, 0]);
         }
+        let ok = |q: (f64, f64)| q.0.is_finite() && q.1.is_finite() && q.1 > 0.0;
         for s in &self.series {
             for p in s.points.windows(2) {
-                let ok = |q: (f64, f64)| q.0.is_finite() && q.1.is_finite() && q.1 > 0.0;
                 if ok(p[0]) && ok(p[1]) {
-                    line(
-                        &mut img,
-                        (x_of(p[0].0), y_of(p[0].1)),
-                        (x_of(p[1].0), y_of(p[1].1)),
-                        s.rgb,
-                    );
+                    let a = (f.x_of(p[0].0), f.y_of(p[0].1));
+                    let b = (f.x_of(p[1].0), f.y_of(p[1].1));
+                    line(img, a, b, s.rgb);
                 }
             }
         }
-        img
+    }
+}
+
+/// A chart's pixel size and data ranges (y in decades).
+struct Frame {
+    w: usize,
+    h: usize,
+    lo: f64,
+    hi: f64,
+    x0: f64,
+    x1: f64,
+}
+
+impl Frame {
+    fn x_of(&self, x: f64) -> f64 {
+        PAD as f64 + (self.w - 2 * PAD) as f64 * (x - self.x0) / (self.x1 - self.x0)
+    }
+
+    fn y_of(&self, v: f64) -> f64 {
+        (self.h - PAD) as f64
+            - (self.h - 2 * PAD) as f64 * (v.log10() - self.lo) / (self.hi - self.lo)
     }
 }
 

@@ -1,7 +1,7 @@
 //! A 5 × 7 pixel bitmap font for labels on plots and previews: digits, the ASCII letters and
 //! a few signs.
 
-use super::image::RgbImage;
+use crate::render::RgbImage;
 
 /// Rows (top to bottom) of a glyph, 5 bits each, most significant bit on the left.
 fn glyph(c: char) -> Option<[u8; 7]> {
