@@ -13,6 +13,7 @@
 //! convergence ([`super::run_episode`]); the hardware's dry run, acceleration clamp, deadline
 //! stop and `stopj` ([`super::run_robot`]).
 
+use std::ops::ControlFlow::{self, Break, Continue};
 use std::time::Instant;
 
 use nalgebra::{Point3, Vector6};
@@ -113,8 +114,54 @@ pub(super) struct LoopEnd {
     pub cubes: Vec<Cube>,
 }
 
-/// How a run ended: outcome, reason, and whether an error caused it.
-type Ending = (Outcome, String, bool);
+/// How a run ended.
+struct Ending {
+    outcome: Outcome,
+    reason: String,
+    /// Whether a fault caused it (a robot error, a non-finite estimate, an interrupt, a
+    /// missed deadline on hardware).
+    error: bool,
+}
+
+impl Ending {
+    fn new(outcome: Outcome, reason: impl Into<String>) -> Self {
+        Ending {
+            outcome,
+            reason: reason.into(),
+            error: false,
+        }
+    }
+
+    fn fault(outcome: Outcome, reason: impl Into<String>) -> Self {
+        Ending {
+            error: true,
+            ..Ending::new(outcome, reason)
+        }
+    }
+}
+
+/// What a step talks to.
+struct Io<'x> {
+    robot: &'x mut dyn Robot,
+    frames: Option<&'x mut dyn FrameSource>,
+    policy: &'x mut dyn ServoPolicy,
+    observer: &'x mut dyn Observer,
+}
+
+/// A step's estimates: the active network's, the global's, the local's if it ran, and the
+/// hand-over's blend (previous network, weight of the new one).
+struct Estimates {
+    active: Estimate,
+    global: Estimate,
+    local: Option<Estimate>,
+    blend: Option<(Network, f64)>,
+}
+
+/// What a step commanded: the filtered θ̇ with what the filter did, over `dt` (s).
+struct Sent {
+    filtered: super::barrier::Filtered,
+    dt: f64,
+}
 
 /// The state carried between steps.
 struct Run<'s, 'a> {
@@ -142,7 +189,7 @@ pub(super) fn run_loop(
     spec: &LoopSpec,
     cubes: &mut Cubes,
     robot: &mut dyn Robot,
-    mut frames: Option<&mut dyn FrameSource>,
+    frames: Option<&mut dyn FrameSource>,
     world: Option<WorldView>,
     policy: &mut dyn ServoPolicy,
     observer: &mut dyn Observer,
@@ -163,32 +210,42 @@ pub(super) fn run_loop(
         at_rest: false,
         world,
     };
-    let first = robot.read_state()?;
+    let mut io = Io {
+        robot,
+        // Each trait object's lifetime shortened to the loop's (a coercion Option does not do).
+        frames: frames.map(|f| -> &mut dyn FrameSource { f }),
+        policy,
+        observer,
+    };
+    let first = io.robot.read_state()?;
     let t0 = first.t;
     let mut state = first;
     let (ending, now) = loop {
         let t = state.t - t0;
-        let now = cubes.at(t, &mut run.events, observer);
+        let now = cubes.at(t, &mut run.events, io.observer);
         if matches!(cubes, Cubes::Scene(_)) && now.0.is_empty() {
-            let why = "no cube left in the scene".to_string();
-            break ((Outcome::Stopped, why, false), now);
+            break (
+                Ending::new(Outcome::Stopped, "no cube left in the scene"),
+                now,
+            );
         }
         if crate::interrupt::requested() {
-            let why = "interrupted (SIGINT/SIGTERM): the arm was stopped".to_string();
-            break ((Outcome::Stopped, why, true), now);
+            let why = "interrupted (SIGINT/SIGTERM): the arm was stopped";
+            break (Ending::fault(Outcome::Stopped, why), now);
         }
-        let step = run.step(t, &state, &now, robot, &mut frames, policy, observer);
-        if let Some(ending) = step? {
+        if let Some(ending) = run.step(t, &state, &now, &mut io)? {
             break (ending, now);
         }
-        state = match robot.read_state() {
+        state = match io.robot.read_state() {
             Ok(s) => s,
-            Err(e @ Error::Robot(_)) => break ((Outcome::Stopped, e.to_string(), true), now),
+            Err(e @ Error::Robot(_)) => {
+                break (Ending::fault(Outcome::Stopped, e.to_string()), now)
+            }
             Err(e) => return Err(e),
         };
     };
     let t = state.t - t0;
-    let episode = run.finish(ending, &state.theta, t, &now, policy);
+    let episode = run.finish(ending, &state.theta, t, &now, io.policy);
     Ok(LoopEnd {
         episode,
         theta: state.theta,
@@ -197,40 +254,63 @@ pub(super) fn run_loop(
 }
 
 impl Run<'_, '_> {
-    /// One control step at time `t` (s since the start) in the measured `state`; `Some`
-    /// ends the run.
-    #[allow(clippy::too_many_arguments)]
+    /// One control step at time `t` (s since the start) in the measured `state`: the checks,
+    /// the estimates, the command, the trace row and the monitors. `Some` ends the run.
     fn step(
         &mut self,
         t: f64,
         state: &JointState,
-        (cubes, ids): &(Vec<Cube>, Vec<usize>),
-        robot: &mut dyn Robot,
-        frames: &mut Option<&mut dyn FrameSource>,
-        policy: &mut dyn ServoPolicy,
-        observer: &mut dyn Observer,
+        now: &(Vec<Cube>, Vec<usize>),
+        io: &mut Io,
     ) -> Result<Option<Ending>> {
-        let spec = self.spec;
-        let theta = &state.theta;
-        let (cfg, act) = (spec.config, &spec.actuation);
         let step_start = Instant::now();
-        // A dry run checks only the time: the arm is wherever the operator left it.
-        let check = if act.dry_run {
+        if let Some(ending) = self.checks(t, &state.theta) {
+            return Ok(Some(ending));
+        }
+        let est = match self.estimate(t, &state.theta, &now.0, io)? {
+            Continue(est) => est,
+            Break(ending) => return Ok(Some(ending)),
+        };
+        let sent = match self.command(t, state, &est, step_start, io)? {
+            Continue(sent) => sent,
+            Break(ending) => return Ok(Some(ending)),
+        };
+        self.record(t, &state.theta, now, &est, &sent, io.observer);
+        if self.spec.actuation.dry_run {
+            return Ok(None);
+        }
+        Ok(self.monitors(t, est.active.value, io.observer))
+    }
+
+    /// The checks before a step: θ unsafe or the time limit passed. A dry run checks only
+    /// the time: the arm is wherever the operator left it.
+    fn checks(&self, t: f64, theta: &JointAngles) -> Option<Ending> {
+        let (spec, cfg) = (self.spec, self.spec.config);
+        let check = if spec.actuation.dry_run {
             late(t, cfg)
         } else {
             unsafe_or_late(&spec.workspace, &self.geometry, theta, spec.opening, t, cfg)
         };
-        if let Some((o, why)) = check {
-            return Ok(Some((o, why, false)));
-        }
-        let frame = match frames {
+        check.map(|(outcome, why)| Ending::new(outcome, why))
+    }
+
+    /// The newest frame (hardware) or the simulated world, and the networks' estimates; a
+    /// non-finite estimate is a safe stop.
+    fn estimate(
+        &mut self,
+        t: f64,
+        theta: &JointAngles,
+        cubes: &[Cube],
+        io: &mut Io,
+    ) -> Result<ControlFlow<Ending, Estimates>> {
+        let spec = self.spec;
+        let frame = match io.frames.as_mut() {
             Some(f) => match f.next_frame()? {
                 Some(frame) => Some(frame.image),
                 None => {
-                    return Ok(Some((
+                    return Ok(Break(Ending::new(
                         Outcome::Stopped,
-                        "the camera stream ended".into(),
-                        false,
+                        "the camera stream ended",
                     )))
                 }
             },
@@ -252,31 +332,55 @@ impl Run<'_, '_> {
             frame: frame.as_ref(),
             seen: seen.as_ref(),
         };
-        let (active, global, local) =
-            match estimate_step(policy, &mut self.swap, &obs, &mut self.switches, observer) {
-                Ok(e) => e,
-                Err(e @ Error::NonFinite { .. }) => {
-                    return Ok(Some((Outcome::Stopped, format!("safe stop: {e}"), true)))
-                }
-                Err(e) => return Err(e),
-            };
-        let blend = self.swap.blend(t);
-        let wanted = limit_velocity(
-            &blended_command(blend, &active, &global, local),
-            &act.speed_limits,
-        );
-        let period = robot.period_s();
+        match estimate_step(
+            io.policy,
+            &mut self.swap,
+            &obs,
+            &mut self.switches,
+            io.observer,
+        ) {
+            Ok((active, global, local)) => Ok(Continue(Estimates {
+                active,
+                global,
+                local,
+                blend: self.swap.blend(t),
+            })),
+            Err(e @ Error::NonFinite { .. }) => Ok(Break(Ending::fault(
+                Outcome::Stopped,
+                format!("safe stop: {e}"),
+            ))),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// θ̇ = −μ∂V̂ (eq. 3), blended during a hand-over → the speed clamp → on hardware the
+    /// acceleration clamp → the safety filter → on hardware the joint-limit look-ahead → the
+    /// deadline; then sent to the arm, unless a dry run.
+    fn command(
+        &mut self,
+        t: f64,
+        state: &JointState,
+        est: &Estimates,
+        step_start: Instant,
+        io: &mut Io,
+    ) -> Result<ControlFlow<Ending, Sent>> {
+        let spec = self.spec;
+        let (cfg, act, theta) = (spec.config, &spec.actuation, &state.theta);
+        let blended = blended_command(est.blend, &est.active, &est.global, est.local);
+        let wanted = limit_velocity(&blended, &act.speed_limits);
+        let period = io.robot.period_s();
         let dt = self
             .last_command
             .map_or(period, |(tc, _)| (t - tc).max(period));
+        let max_acceleration = cfg.safety.max_acceleration;
         let motion = Motion {
             measured: state.theta_dot,
             reach: act
                 .acceleration_clamp
-                .then_some((self.previous, cfg.safety.max_acceleration * dt)),
+                .then_some((self.previous, max_acceleration * dt)),
         };
         let commanded = if act.acceleration_clamp {
-            limit_acceleration(&wanted, &self.previous, cfg.safety.max_acceleration, dt)
+            limit_acceleration(&wanted, &self.previous, max_acceleration, dt)
         } else {
             wanted
         };
@@ -284,28 +388,44 @@ impl Run<'_, '_> {
             self.filter
                 .filter(theta, spec.opening, &commanded, &motion, &act.speed_limits);
         let theta_dot = filtered.theta_dot;
-        self.note_filter(t, &filtered, observer);
+        self.note_filter(t, &filtered, io.observer);
         if act.acceleration_clamp && !act.dry_run {
             if let Some(why) = joint_limit_ahead(spec.model, theta, &theta_dot, cfg) {
-                return Ok(Some((Outcome::Diverged, why, false)));
+                return Ok(Break(Ending::new(Outcome::Diverged, why)));
             }
         }
-        if let Some(ending) = self.deadline(step_start, t, observer) {
-            return Ok(Some(ending));
+        if let Some(ending) = self.deadline(step_start, t, io.observer) {
+            return Ok(Break(ending));
         }
         if !act.dry_run {
-            robot.command_velocity(&theta_dot)?;
+            io.robot.command_velocity(&theta_dot)?;
             self.previous = theta_dot;
         }
         self.last_command = Some((t, Instant::now()));
+        Ok(Continue(Sent { filtered, dt }))
+    }
+
+    /// The step's trace row, and the progress monitor: V̂'s fall over the window against
+    /// eq. (3)'s prediction. The true cLf of the known cubes is computed for the record
+    /// only; nothing in the control path reads it.
+    fn record(
+        &mut self,
+        t: f64,
+        theta: &JointAngles,
+        (cubes, ids): &(Vec<Cube>, Vec<usize>),
+        est: &Estimates,
+        sent: &Sent,
+        observer: &mut dyn Observer,
+    ) {
+        let (spec, active, filtered) = (self.spec, &est.active, &sent.filtered);
+        let theta_dot = filtered.theta_dot;
         let chain = &spec.model.chain;
         let goals = grasp_goals(cubes, true);
         let truth = evaluate(chain, theta, &goals, &ClfParams::default());
-        let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * dt;
-        // The cLf as a progress measure: V̂'s fall over the window against eq. (3)'s prediction.
+        let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * sent.dt;
         let stalled = self
             .monitor
-            .stalled(active.value, t, dt, self.swap.active(), observer);
+            .stalled(active.value, t, sent.dt, self.swap.active(), observer);
         let tool = chain.tool_in_base(theta);
         let row = TraceRow {
             t,
@@ -314,13 +434,13 @@ impl Run<'_, '_> {
             theta: (*theta).into(),
             theta_dot: theta_dot.into(),
             value_hat: active.value,
-            value_global: global.value,
-            value_local: local.map(|e| e.value),
+            value_global: est.global.value,
+            value_local: est.local.map(|e| e.value),
             value_true: truth.as_ref().map_or(f64::NAN, |e| e.value),
             value_true_eta: truth.as_ref().map_or(f64::NAN, |e| e.value_weighted),
             mu: mu(active.value),
             network: self.swap.active(),
-            blend: blend.map(|b| b.1),
+            blend: est.blend.map(|b| b.1),
             goal: truth.as_ref().map_or(0, |e| e.goal),
             cube: truth.as_ref().map_or(0, |e| ids[goals[e.goal].cube]),
             predicted_dv,
@@ -335,37 +455,35 @@ impl Run<'_, '_> {
             table_clearance_m: filtered.table_clearance,
         };
         self.monitor.push(row, tool, observer);
-        if act.dry_run {
-            return Ok(None);
+    }
+
+    /// The divergence and convergence monitors on the active network's V̂.
+    fn monitors(&mut self, t: f64, value: f64, observer: &mut dyn Observer) -> Option<Ending> {
+        if let Some(why) = self.monitor.diverged(value, t) {
+            return Some(Ending::new(Outcome::Diverged, why));
         }
-        if let Some(why) = self.monitor.diverged(active.value, t) {
-            return Ok(Some((Outcome::Diverged, why, false)));
-        }
-        if let Some(how) = self.monitor.converged(active.value, t) {
-            if let Convergence::AtRest { no_progress_s } = how {
-                self.at_rest = true;
-                observer.note(
-                    t,
-                    &format!(
-                        "at rest under the local network: no progress for {no_progress_s:.1} s since the hand-over, V̂ = {:.4}",
-                        active.value
-                    ),
-                );
-            }
-            let why = match act.on_converge {
-                Outcome::Converged => format!(
-                    "converged at V̂ = {:.4} ({}); arm stopped (no gripper is driven)",
-                    active.value,
-                    match how {
-                        Convergence::Settled => "settled below the convergence value",
-                        Convergence::AtRest { .. } => "at rest under the local network",
-                    }
+        let how = self.monitor.converged(value, t)?;
+        if let Convergence::AtRest { no_progress_s } = how {
+            self.at_rest = true;
+            observer.note(
+                t,
+                &format!(
+                    "at rest under the local network: no progress for {no_progress_s:.1} s since the hand-over, V̂ = {value:.4}"
                 ),
-                _ => String::new(),
-            };
-            return Ok(Some((act.on_converge, why, false)));
+            );
         }
-        Ok(None)
+        let on_converge = self.spec.actuation.on_converge;
+        let why = match on_converge {
+            Outcome::Converged => format!(
+                "converged at V̂ = {value:.4} ({}); arm stopped (no gripper is driven)",
+                match how {
+                    Convergence::Settled => "settled below the convergence value",
+                    Convergence::AtRest { .. } => "at rest under the local network",
+                }
+            ),
+            _ => String::new(),
+        };
+        Some(Ending::new(on_converge, why))
     }
 
     /// Notes when the safety filter starts acting, and what it holds.
@@ -402,14 +520,13 @@ impl Run<'_, '_> {
             return None;
         }
         match self.spec.actuation.deadline {
-            Deadline::Stop => Some((
+            Deadline::Stop => Some(Ending::fault(
                 Outcome::Stopped,
                 format!(
                     "missed the control deadline: {:.1} ms since the last command (limit {} ms)",
                     late * 1e3,
                     cfg.safety.deadline_s * 1e3
                 ),
-                true,
             )),
             Deadline::Report => {
                 self.late_steps += 1;
@@ -430,7 +547,11 @@ impl Run<'_, '_> {
     /// The summary of the run that ended with `ending` at θ, `t`.
     fn finish(
         self,
-        (outcome, reason, error): Ending,
+        Ending {
+            outcome,
+            reason,
+            error,
+        }: Ending,
         theta: &JointAngles,
         t: f64,
         (cubes, ids): &(Vec<Cube>, Vec<usize>),
