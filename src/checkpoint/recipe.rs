@@ -229,58 +229,67 @@ impl TrainConfig {
                 e => e,
             })?;
         }
+        self.check_model_and_train()
+            .and_then(|()| self.check_loss_and_augment())
+            .map_err(|(field, message)| bad(field, message))
+    }
+
+    /// The model's sizes and the optimiser's settings in range.
+    fn check_model_and_train(&self) -> std::result::Result<(), (&'static str, String)> {
         if !(self.model.width > 0.0 && self.model.width <= 4.0) {
-            return Err(bad(
+            return Err((
                 "model.width",
                 format!("{} is not in (0, 4]", self.model.width),
             ));
         }
         if !(1..=8).contains(&self.model.pool_grid) {
-            return Err(bad(
+            return Err((
                 "model.pool_grid",
                 format!("{} is not in 1..=8", self.model.pool_grid),
             ));
         }
         if self.model.hidden.iter().any(|&h| h <= 0) {
-            return Err(bad("model.hidden", "sizes must be positive".into()));
+            return Err(("model.hidden", "sizes must be positive".into()));
         }
         if let Some(n) = self.global_input_size.filter(|&n| n < 16) {
-            return Err(bad(
-                "global_input_size",
-                format!("{n} px is too small (>= 16)"),
-            ));
+            return Err(("global_input_size", format!("{n} px is too small (>= 16)")));
         }
         if self.input_size < 16 {
-            return Err(bad(
+            return Err((
                 "input_size",
                 format!("{} px is too small (>= 16)", self.input_size),
             ));
         }
         let t = &self.train;
         if t.epochs == 0 || t.batch_size < 2 {
-            return Err(bad(
+            return Err((
                 "train.batch_size",
                 "epochs >= 1 and batch_size >= 2 are needed".into(),
             ));
         }
         if !(t.lr > 0.0 && t.lr.is_finite() && t.lr_factor > 0.0 && t.lr_factor < 1.0) {
-            return Err(bad(
+            return Err((
                 "train.lr",
                 "lr must be positive and lr_factor in (0, 1)".into(),
             ));
         }
         if !(t.warmup_epochs >= 0.0 && t.warmup_epochs <= t.epochs as f64) {
-            return Err(bad(
+            return Err((
                 "train.warmup_epochs",
                 format!("{} is not in [0, epochs]", t.warmup_epochs),
             ));
         }
         if !(t.eval_fraction > 0.0 && t.eval_fraction < 1.0) {
-            return Err(bad(
+            return Err((
                 "train.eval_fraction",
                 format!("{} is not in (0, 1)", t.eval_fraction),
             ));
         }
+        Ok(())
+    }
+
+    /// The loss weights and the augmentation in range.
+    fn check_loss_and_augment(&self) -> std::result::Result<(), (&'static str, String)> {
         let l = &self.loss;
         for (f, v) in [
             ("loss.alpha", l.alpha),
@@ -291,30 +300,30 @@ impl TrainConfig {
             ("loss.near_goal_weight", l.near_goal_weight),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(bad(f, format!("{v} must be a non-negative number")));
+                return Err((f, format!("{v} must be a non-negative number")));
             }
         }
         if !(l.delta_theta > 0.0 && l.delta_theta < 1.0) {
-            return Err(bad(
+            return Err((
                 "loss.delta_theta",
                 format!("{} rad is not in (0, 1)", l.delta_theta),
             ));
         }
         if !(l.near_goal_scale > 0.0 && l.near_goal_scale.is_finite()) {
-            return Err(bad(
+            return Err((
                 "loss.near_goal_scale",
                 format!("{} must be a positive V_η", l.near_goal_scale),
             ));
         }
         if (l.aux_weight > 0.0) != self.model.aux_head {
-            return Err(bad(
+            return Err((
                 "loss.aux_weight",
                 "a positive aux_weight and model.aux_head = true go together".into(),
             ));
         }
         let a = &self.augment;
         if !(a.crop_fraction > 0.0 && a.crop_fraction <= 1.0) {
-            return Err(bad(
+            return Err((
                 "augment.crop_fraction",
                 format!("{} is not in (0, 1]", a.crop_fraction),
             ));

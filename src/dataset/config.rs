@@ -186,121 +186,20 @@ impl DatasetConfig {
     }
 
     fn validate(&self, path: &Path) -> Result<()> {
-        let bad = |field: &str, message: String| Error::InvalidFile {
-            path: path.to_path_buf(),
-            field: field.to_string(),
-            message,
-        };
-        let d = &self.dataset;
-        if d.global_samples == 0 && d.local_samples == 0 {
-            return Err(bad(
-                "dataset.global_samples",
-                "both sample counts are zero".into(),
-            ));
-        }
-        if d.shard_size == 0 {
-            return Err(bad("dataset.shard_size", "must be at least 1".into()));
-        }
-        if d.poses_per_scene == 0 {
-            return Err(bad("dataset.poses_per_scene", "must be at least 1".into()));
-        }
-        if d.lighting.is_empty() {
-            return Err(bad("dataset.lighting", "name at least one preset".into()));
-        }
-        if !(0.0..=0.07).contains(&d.gripper_opening) {
-            return Err(bad(
-                "dataset.gripper_opening",
-                format!("{} m is not in [0, 0.07]", d.gripper_opening),
-            ));
-        }
-        if d.max_distractors > 8 {
-            return Err(bad(
-                "dataset.max_distractors",
-                format!("{} is more than 8", d.max_distractors),
-            ));
-        }
-        if !(0.0..=1.0).contains(&d.close_pair_fraction) {
-            return Err(bad(
-                "dataset.close_pair_fraction",
-                format!("{} is not in [0, 1]", d.close_pair_fraction),
-            ));
-        }
-        if !(0.0..=1.0).contains(&d.between_fraction) {
-            return Err(bad(
-                "dataset.between_fraction",
-                format!("{} is not in [0, 1]", d.between_fraction),
-            ));
-        }
-        let [r0, r1] = d.close_pair_radius;
-        if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {
-            return Err(bad(
-                "dataset.close_pair_radius",
-                format!("[{r0}, {r1}] is not an interval of positive distances (m)"),
-            ));
-        }
-        if !d.min_joint_height.is_finite() {
-            return Err(bad("dataset.min_joint_height", "must be finite".into()));
-        }
-        for (name, s) in [("global", &self.global), ("local", &self.local)] {
-            let pos = |v: f64| v.is_finite() && v > 0.0;
-            if !pos(s.sigma) {
-                return Err(bad(
-                    &format!("{name}.sigma"),
-                    format!("{} m must be positive", s.sigma),
-                ));
-            }
-            if !pos(s.r_max) {
-                return Err(bad(
-                    &format!("{name}.r_max"),
-                    format!("{} m must be positive", s.r_max),
-                ));
-            }
-            if !(0.0..=1.0).contains(&s.normal_fraction) {
-                return Err(bad(
-                    &format!("{name}.normal_fraction"),
-                    format!("{} is not in [0, 1]", s.normal_fraction),
-                ));
-            }
-            for (f, v) in [
-                ("roll_max_deg", s.roll_max_deg),
-                ("pitch_max_deg", s.pitch_max_deg),
-            ] {
-                if !(0.0..90.0).contains(&v) {
-                    return Err(bad(
-                        &format!("{name}.{f}"),
-                        format!("{v}° is not in [0, 90): the gripper must point downward"),
-                    ));
-                }
-            }
-            if !(0.0..=1.0).contains(&s.goal_fraction) {
-                return Err(bad(
-                    &format!("{name}.goal_fraction"),
-                    format!("{} is not in [0, 1]", s.goal_fraction),
-                ));
-            }
-            if !pos(s.goal_sigma) {
-                return Err(bad(
-                    &format!("{name}.goal_sigma"),
-                    format!("{} m must be positive", s.goal_sigma),
-                ));
-            }
-            if !(s.goal_angle_deg.is_finite() && s.goal_angle_deg >= 0.0) {
-                return Err(bad(
-                    &format!("{name}.goal_angle_deg"),
-                    format!("{}° must be a finite angle, 0 or more", s.goal_angle_deg),
-                ));
-            }
-            if !(0.0..=180.0).contains(&s.yaw_max_deg) {
-                return Err(bad(
-                    &format!("{name}.yaw_max_deg"),
-                    format!("{}° is not in [0, 180]", s.yaw_max_deg),
-                ));
-            }
-        }
-        if !(self.clf.eta.is_finite() && self.clf.eta > 0.0) {
-            return Err(bad("clf.eta", format!("{} must be positive", self.clf.eta)));
-        }
-        Ok(())
+        let eta = self.clf.eta;
+        self.dataset
+            .check()
+            .and_then(|()| self.global.check("global"))
+            .and_then(|()| self.local.check("local"))
+            .and_then(|()| match eta.is_finite() && eta > 0.0 {
+                true => Ok(()),
+                false => Err(("clf.eta".into(), format!("{eta} must be positive"))),
+            })
+            .map_err(|(field, message)| Error::InvalidFile {
+                path: path.to_path_buf(),
+                field,
+                message,
+            })
     }
 
     /// Sample count of a view.
@@ -322,5 +221,130 @@ impl DatasetConfig {
     /// The config as canonical JSON (what the manifest stores and the hash covers).
     pub fn canonical_json(&self) -> serde_json::Value {
         serde_json::to_value(self).expect("configs serialise")
+    }
+}
+
+/// A field out of range and why.
+type Invalid = (String, String);
+
+impl DatasetSection {
+    /// Counts, fractions and distances in range.
+    fn check(&self) -> std::result::Result<(), Invalid> {
+        let d = self;
+        if d.global_samples == 0 && d.local_samples == 0 {
+            return Err((
+                "dataset.global_samples".into(),
+                "both sample counts are zero".into(),
+            ));
+        }
+        if d.shard_size == 0 {
+            return Err(("dataset.shard_size".into(), "must be at least 1".into()));
+        }
+        if d.poses_per_scene == 0 {
+            return Err((
+                "dataset.poses_per_scene".into(),
+                "must be at least 1".into(),
+            ));
+        }
+        if d.lighting.is_empty() {
+            return Err(("dataset.lighting".into(), "name at least one preset".into()));
+        }
+        if !(0.0..=0.07).contains(&d.gripper_opening) {
+            return Err((
+                "dataset.gripper_opening".into(),
+                format!("{} m is not in [0, 0.07]", d.gripper_opening),
+            ));
+        }
+        if d.max_distractors > 8 {
+            return Err((
+                "dataset.max_distractors".into(),
+                format!("{} is more than 8", d.max_distractors),
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.close_pair_fraction) {
+            return Err((
+                "dataset.close_pair_fraction".into(),
+                format!("{} is not in [0, 1]", d.close_pair_fraction),
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.between_fraction) {
+            return Err((
+                "dataset.between_fraction".into(),
+                format!("{} is not in [0, 1]", d.between_fraction),
+            ));
+        }
+        let [r0, r1] = d.close_pair_radius;
+        if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {
+            return Err((
+                "dataset.close_pair_radius".into(),
+                format!("[{r0}, {r1}] is not an interval of positive distances (m)"),
+            ));
+        }
+        if !d.min_joint_height.is_finite() {
+            return Err(("dataset.min_joint_height".into(), "must be finite".into()));
+        }
+        Ok(())
+    }
+}
+
+impl PoseSampling {
+    /// Spreads, fractions and angles in range; `name` is the section (`global`, `local`).
+    fn check(&self, name: &str) -> std::result::Result<(), Invalid> {
+        let s = self;
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !pos(s.sigma) {
+            return Err((
+                format!("{name}.sigma"),
+                format!("{} m must be positive", s.sigma),
+            ));
+        }
+        if !pos(s.r_max) {
+            return Err((
+                format!("{name}.r_max"),
+                format!("{} m must be positive", s.r_max),
+            ));
+        }
+        if !(0.0..=1.0).contains(&s.normal_fraction) {
+            return Err((
+                format!("{name}.normal_fraction"),
+                format!("{} is not in [0, 1]", s.normal_fraction),
+            ));
+        }
+        for (f, v) in [
+            ("roll_max_deg", s.roll_max_deg),
+            ("pitch_max_deg", s.pitch_max_deg),
+        ] {
+            if !(0.0..90.0).contains(&v) {
+                return Err((
+                    format!("{name}.{f}"),
+                    format!("{v}° is not in [0, 90): the gripper must point downward"),
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&s.goal_fraction) {
+            return Err((
+                format!("{name}.goal_fraction"),
+                format!("{} is not in [0, 1]", s.goal_fraction),
+            ));
+        }
+        if !pos(s.goal_sigma) {
+            return Err((
+                format!("{name}.goal_sigma"),
+                format!("{} m must be positive", s.goal_sigma),
+            ));
+        }
+        if !(s.goal_angle_deg.is_finite() && s.goal_angle_deg >= 0.0) {
+            return Err((
+                format!("{name}.goal_angle_deg"),
+                format!("{}° must be a finite angle, 0 or more", s.goal_angle_deg),
+            ));
+        }
+        if !(0.0..=180.0).contains(&s.yaw_max_deg) {
+            return Err((
+                format!("{name}.yaw_max_deg"),
+                format!("{}° is not in [0, 180]", s.yaw_max_deg),
+            ));
+        }
+        Ok(())
     }
 }

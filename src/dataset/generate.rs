@@ -235,75 +235,132 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
             format!("the config asks for no {:?} samples", opts.view),
         ));
     }
-    let shard_size = cfg.dataset.shard_size;
-    let n_shards = total.div_ceil(shard_size);
-
     prepare_folder(cfg, opts, &hash)?;
-    let image_size = cfg.views.size_of(opts.view);
-    let max_cubes = cfg.world.max_cubes;
-    let selected: Vec<usize> = (0..n_shards)
+    let plan = Plan {
+        cfg,
+        opts,
+        ctx: &ctx,
+        hash,
+        total,
+        shard_size: cfg.dataset.shard_size,
+    };
+    let selected: Vec<usize> = (0..total.div_ceil(plan.shard_size))
         .filter(|k| opts.slice.is_none_or(|(a, n)| k % n == a))
         .collect();
-    let selected_samples: usize = selected
-        .iter()
-        .map(|&k| shard_size.min(total - k * shard_size))
-        .sum();
+    let selected_samples: usize = selected.iter().map(|&k| plan.shard_len(k)).sum();
     let bar = progress_bar(opts.progress, selected_samples as u64, opts.view);
-
-    let mut entries = Vec::new();
-    let (mut new_shards, mut reused, mut new_samples, mut rejections) = (0, 0, 0, 0u64);
     // A resumed run's kept shards: their rejection counts from the manifest being replaced.
     let previous = if opts.resume {
-        previous_manifest(&manifest_path(dir, opts.slice), &hash)
+        previous_manifest(&manifest_path(dir, opts.slice), &plan.hash)
     } else {
         None
     };
-    let mut kept_uncounted = false;
+    let mut tally = Tally::default();
+    let mut entries = Vec::new();
     for &k in &selected {
-        let first = k * shard_size;
-        let len = shard_size.min(total - first);
-        let path = dir.join(shard_file_name(k));
+        match plan.shard(k, previous.as_ref(), &bar, &mut tally)? {
+            Some(entry) => entries.push(entry),
+            None => {
+                bar.finish_and_clear();
+                return Ok(tally.report(None, t0));
+            }
+        }
+    }
+    bar.finish_and_clear();
+    // Shards kept from a manifest without per-shard counts: when every shard was kept, its
+    // total still holds.
+    if tally.kept_uncounted && tally.new_shards == 0 {
+        if let Some(m) = &previous {
+            tally.rejections = m.ik_rejections;
+        }
+    }
+    let manifest = plan.write_manifest(entries, tally.rejections)?;
+    Ok(tally.report(Some(manifest), t0))
+}
+
+/// What a run generates.
+struct Plan<'a> {
+    cfg: &'a DatasetConfig,
+    opts: &'a GenerateOptions,
+    ctx: &'a SampleContext,
+    hash: String,
+    total: usize,
+    shard_size: usize,
+}
+
+/// What a run did so far.
+#[derive(Default)]
+struct Tally {
+    new_shards: usize,
+    reused: usize,
+    new_samples: usize,
+    rejections: u64,
+    /// A kept shard whose rejection count the previous manifest did not have.
+    kept_uncounted: bool,
+}
+
+impl Tally {
+    fn report(&self, manifest: Option<Manifest>, t0: Instant) -> GenerateReport {
+        GenerateReport {
+            manifest,
+            new_shards: self.new_shards,
+            reused_shards: self.reused,
+            new_samples: self.new_samples,
+            seconds: t0.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+impl Plan<'_> {
+    fn shard_len(&self, k: usize) -> usize {
+        self.shard_size.min(self.total - k * self.shard_size)
+    }
+
+    /// Shard `k`: kept when a resume finds it intact, else drawn and written. `None` when
+    /// `max_new_shards` is reached before it.
+    fn shard(
+        &self,
+        k: usize,
+        previous: Option<&Manifest>,
+        bar: &indicatif::ProgressBar,
+        tally: &mut Tally,
+    ) -> Result<Option<ShardEntry>> {
+        let (opts, first, len) = (self.opts, k * self.shard_size, self.shard_len(k));
+        let path = opts.out.join(shard_file_name(k));
         let reuse = if opts.resume && path.exists() {
-            reusable_shard(&path, first, len, &hash)?
+            reusable_shard(&path, first, len, &self.hash)?
         } else {
             None
         };
         let (bytes, sha, shard_rejections) = match reuse {
             Some((bytes, sha)) => {
-                reused += 1;
+                tally.reused += 1;
                 bar.inc(len as u64);
-                let counted = previous.as_ref().and_then(|m| {
+                let counted = previous.and_then(|m| {
                     m.shards
                         .iter()
                         .find(|e| e.index == k && e.sha256 == sha)
                         .and_then(|e| e.ik_rejections)
                 });
-                kept_uncounted |= counted.is_none();
-                rejections += counted.unwrap_or(0);
+                tally.kept_uncounted |= counted.is_none();
+                tally.rejections += counted.unwrap_or(0);
                 (bytes, sha, counted)
             }
             None => {
-                if opts.max_new_shards.is_some_and(|m| new_shards >= m) {
-                    bar.finish_and_clear();
-                    return Ok(GenerateReport {
-                        manifest: None,
-                        new_shards,
-                        reused_shards: reused,
-                        new_samples,
-                        seconds: t0.elapsed().as_secs_f64(),
-                    });
+                if opts.max_new_shards.is_some_and(|m| tally.new_shards >= m) {
+                    return Ok(None);
                 }
-                let (samples, rej) = draw_samples(&ctx, first, len, &bar)?;
-                rejections += rej;
-                let shard_rejections = Some(rej);
-                let data = encode_shard(&samples, image_size, max_cubes, opts.view, &hash)?;
+                let (samples, rej) = draw_samples(self.ctx, first, len, bar)?;
+                tally.rejections += rej;
+                let (image_size, max_cubes) = (self.image_size(), self.cfg.world.max_cubes);
+                let data = encode_shard(&samples, image_size, max_cubes, opts.view, &self.hash)?;
                 crate::io::write_atomic(&path, &data)?;
-                new_shards += 1;
-                new_samples += len;
-                (data.len() as u64, sha256_hex(&data), shard_rejections)
+                tally.new_shards += 1;
+                tally.new_samples += len;
+                (data.len() as u64, sha256_hex(&data), Some(rej))
             }
         };
-        entries.push(ShardEntry {
+        Ok(Some(ShardEntry {
             index: k,
             file: shard_file_name(k),
             samples: len,
@@ -311,45 +368,35 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
             bytes,
             sha256: sha,
             ik_rejections: shard_rejections,
-        });
+        }))
     }
-    bar.finish_and_clear();
-    // Shards kept from a manifest without per-shard counts: when every shard was kept, its
-    // total still holds.
-    if kept_uncounted && new_shards == 0 {
-        if let Some(m) = &previous {
-            rejections = m.ik_rejections;
-        }
+
+    fn image_size(&self) -> usize {
+        self.cfg.views.size_of(self.opts.view)
     }
-    let manifest = Manifest {
-        format: FORMAT.to_string(),
-        crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        view: opts.view,
-        seed: cfg.dataset.seed,
-        samples: total,
-        shard_size,
-        image_size,
-        max_cubes,
-        config_hash: hash,
-        config: cfg.canonical_json(),
-        shards: entries,
-        ik_rejections: rejections,
-        slice: opts.slice,
-    };
-    let mpath = manifest_path(dir, opts.slice);
-    crate::io::write_atomic(
-        &mpath,
-        serde_json::to_string_pretty(&manifest)
-            .expect("json")
-            .as_bytes(),
-    )?;
-    Ok(GenerateReport {
-        manifest: Some(manifest),
-        new_shards,
-        reused_shards: reused,
-        new_samples,
-        seconds: t0.elapsed().as_secs_f64(),
-    })
+
+    /// Writes the manifest (of the slice, for a `--shard` run) naming `entries`.
+    fn write_manifest(&self, entries: Vec<ShardEntry>, rejections: u64) -> Result<Manifest> {
+        let (cfg, opts) = (self.cfg, self.opts);
+        let manifest = Manifest {
+            format: FORMAT.to_string(),
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            view: opts.view,
+            seed: cfg.dataset.seed,
+            samples: self.total,
+            shard_size: self.shard_size,
+            image_size: self.image_size(),
+            max_cubes: cfg.world.max_cubes,
+            config_hash: self.hash.clone(),
+            config: cfg.canonical_json(),
+            shards: entries,
+            ik_rejections: rejections,
+            slice: opts.slice,
+        };
+        let json = serde_json::to_string_pretty(&manifest).expect("json");
+        crate::io::write_atomic(&manifest_path(&opts.out, opts.slice), json.as_bytes())?;
+        Ok(manifest)
+    }
 }
 
 /// The manifest at `path` when it is one of this config's (`hash`); `None` otherwise.
