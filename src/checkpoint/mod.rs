@@ -43,7 +43,7 @@ pub struct CheckpointFiles {
 }
 
 /// Trainer state saved with each checkpoint.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct TrainState {
     /// Epochs completed.
     pub epoch: usize,

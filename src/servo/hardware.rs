@@ -178,30 +178,8 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
     };
     // What a simulated camera follows: the arm, once it exists (start pose until then).
     let sim_theta_cell = Arc::new(std::sync::Mutex::new(None::<ThetaSource>));
-    let sim_theta: Option<ThetaSource> = match hw.robot {
-        RobotChoice::Ur(_) => None,
-        _ => {
-            let cell = sim_theta_cell.clone();
-            Some(Arc::new(move || {
-                let source = cell.lock().unwrap_or_else(|p| p.into_inner()).clone();
-                source.map_or(start, |f| f())
-            }))
-        }
-    };
-    let mut policy: Box<dyn ServoPolicy> = match &opts.policy {
-        PolicyChoice::Oracle => {
-            if cubes.is_empty() {
-                return Err(Error::Robot(
-                    "--policy oracle needs the cube poses: give --scene FILE".into(),
-                ));
-            }
-            Box::new(OraclePolicy::ur5())
-        }
-        PolicyChoice::Network { global, local } => Box::new(
-            NetworkPolicy::load(global, local, &model, &opts.sim, false)?
-                .with_frame_camera(calibration.clone()),
-        ),
-    };
+    let sim_theta = simulated_camera_theta(&hw.robot, &sim_theta_cell, start);
+    let mut policy = hardware_policy(opts, &model, &cubes, &calibration)?;
     // The camera first (its first frame can take a while), then the networks' warm-up on
     // that frame, and only then the arm: the controller's watchdog runs from the connection.
     let mut frames = open_camera(
@@ -230,18 +208,7 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
     let mut live = LiveLine::new(opts.progress, opts.config.control.timeout_s);
     let last = Rc::new(RefCell::new(Some(first)));
     let video = match &hw.record {
-        Some(p) => {
-            let mut r = FfmpegRecorder::start(
-                p,
-                calibration.camera.width,
-                calibration.camera.height,
-                30.0,
-            )?;
-            if let Some(f) = last.borrow().as_ref() {
-                r.push(&f.image)?;
-            }
-            Some(r)
-        }
+        Some(p) => Some(start_recording(p, &calibration, &last)?),
         None => None,
     };
     let mut tap = Tap {
@@ -280,6 +247,63 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
     }
     write_hardware_outputs(opts, &episode, &frames, &last, scene.as_ref())?;
     Ok(episode)
+}
+
+/// What the simulated camera of a fake or simulated arm follows: the arm's θ once it
+/// exists (`cell`), `start` until then; `None` for a real UR (a real camera).
+fn simulated_camera_theta(
+    robot: &RobotChoice,
+    cell: &Arc<std::sync::Mutex<Option<ThetaSource>>>,
+    start: JointAngles,
+) -> Option<ThetaSource> {
+    match robot {
+        RobotChoice::Ur(_) => None,
+        _ => {
+            let cell = cell.clone();
+            Some(Arc::new(move || {
+                let source = cell.lock().unwrap_or_else(|p| p.into_inner()).clone();
+                source.map_or(start, |f| f())
+            }))
+        }
+    }
+}
+
+/// The policy on hardware: the oracle (which needs the cube poses of a scene file) or the
+/// networks, fed the calibrated camera's frames.
+fn hardware_policy(
+    opts: &ServoOptions,
+    model: &RobotModel,
+    cubes: &[Cube],
+    calibration: &Calibration,
+) -> Result<Box<dyn ServoPolicy>> {
+    Ok(match &opts.policy {
+        PolicyChoice::Oracle => {
+            if cubes.is_empty() {
+                return Err(Error::Robot(
+                    "--policy oracle needs the cube poses: give --scene FILE".into(),
+                ));
+            }
+            Box::new(OraclePolicy::ur5())
+        }
+        PolicyChoice::Network { global, local } => Box::new(
+            NetworkPolicy::load(global, local, model, &opts.sim, false)?
+                .with_frame_camera(calibration.clone()),
+        ),
+    })
+}
+
+/// `--record FILE`: the camera's frames through ffmpeg at 30 fps, from the first (`last`).
+fn start_recording(
+    path: &std::path::Path,
+    calibration: &Calibration,
+    last: &Rc<RefCell<Option<Frame>>>,
+) -> Result<FfmpegRecorder> {
+    let (w, h) = (calibration.camera.width, calibration.camera.height);
+    let mut r = FfmpegRecorder::start(path, w, h, 30.0)?;
+    if let Some(f) = last.borrow().as_ref() {
+        r.push(&f.image)?;
+    }
+    Ok(r)
 }
 
 /// The scene on hardware: a file (the cubes as laid out, refused off the table), or none

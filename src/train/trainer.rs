@@ -178,25 +178,7 @@ impl RunFiles {
 pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     let ds = Dataset::open(&opts.data)?;
     let m = &ds.manifest;
-    // The view's architecture (`[model_local]` for a local dataset).
-    let cfg = &cfg.for_view(m.view).map_err(|message| Error::InvalidFile {
-        path: opts.data.join("manifest.json"),
-        field: "model_local".into(),
-        message: format!(
-            "the training config's [model_local] for this {:?} view: {message}",
-            m.view
-        ),
-    })?;
-    if m.image_size != cfg.input_size {
-        return Err(Error::InvalidFile {
-            path: opts.data.join("manifest.json"),
-            field: "image_size".into(),
-            message: format!(
-                "the dataset's images are {0}×{0} px, the training config expects input_size = {1}",
-                m.image_size, cfg.input_size
-            ),
-        });
-    }
+    let cfg = &view_config(cfg, &ds, opts)?;
     if cfg.train.threads > 0 {
         tch::set_num_threads(cfg.train.threads as i32);
     }
@@ -216,29 +198,12 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
     let mut adam = Adam::new(&vs, cfg.train.lr);
     let (mut state, mut history) = start_or_resume(cfg, opts, &ds, &files, &mut vs, &mut adam)?;
     rewrite_metrics(&files.metrics, &history)?;
-    let global_view = match m.view {
-        ViewKind::Global => global_view_of(&m.config, &opts.data)?,
-        ViewKind::Local => None,
-    };
-    let meta_for = |state: &TrainState, metrics: Option<&EpochMetrics>| CheckpointMeta {
-        format: CHECKPOINT_FORMAT.into(),
-        model: cfg.model.clone(),
-        input_size: cfg.input_size,
-        view: m.view,
-        siamese: opts.siamese,
-        weights,
-        value_target: cfg.loss.value_target,
-        train_config: cfg.clone(),
-        dataset: opts.data.display().to_string(),
-        dataset_config_hash: m.config_hash.clone(),
+    let template = meta_template(cfg, opts, &ds, weights)?;
+    let meta_for = |state: &TrainState, metrics: &EpochMetrics| CheckpointMeta {
         state: state.clone(),
-        metrics: metrics.cloned(),
+        metrics: Some(metrics.clone()),
         git_commit: git_commit(),
-        crate_version: env!("CARGO_PKG_VERSION").into(),
-        init_from: opts.init.as_ref().map(|p| p.display().to_string()),
-        averaged_from: Vec::new(),
-        global_view,
-        files: None,
+        ..template.clone()
     };
     let chain = RobotModel::ur5().chain;
     let epoch_run = EpochRun {
@@ -280,17 +245,14 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
             &vs,
             &adam,
             &files,
-            &meta_for(&state, Some(&em)),
+            &meta_for(&state, &em),
             state.best_epoch == epoch,
         )?;
         history.push(em.clone());
         rewrite_metrics(&files.metrics, &history)?;
         super::plot::loss_plot(&history).save_png(opts.out.join("loss.png"))?;
         if opts.progress {
-            eprintln!(
-                "epoch {epoch}: train {:.4} (ℓ_D {:.4}, ℓ_C {:.4}) eval {:.4} RMSE V {:.3} dV {:.3}  lr {:.1e}  {:.0} samples/s",
-                em.train_loss, em.train_data_loss, em.train_consistency_loss, em.eval.loss, em.eval.rmse_v, em.eval.rmse_dv, em.lr, em.train_samples_per_s
-            );
+            eprintln!("{}", epoch_line(&em));
         }
     }
     Ok(TrainReport {
@@ -299,6 +261,73 @@ pub fn train(cfg: &TrainConfig, opts: &TrainOptions) -> Result<TrainReport> {
         best: files.best,
         last: files.last,
     })
+}
+
+/// The training config for the dataset's view (`[model_local]` for a local dataset),
+/// refused when its input size is not the dataset's image size.
+fn view_config(cfg: &TrainConfig, ds: &Dataset, opts: &TrainOptions) -> Result<TrainConfig> {
+    let m = &ds.manifest;
+    let cfg = cfg.for_view(m.view).map_err(|message| Error::InvalidFile {
+        path: opts.data.join("manifest.json"),
+        field: "model_local".into(),
+        message: format!(
+            "the training config's [model_local] for this {:?} view: {message}",
+            m.view
+        ),
+    })?;
+    if m.image_size != cfg.input_size {
+        return Err(Error::InvalidFile {
+            path: opts.data.join("manifest.json"),
+            field: "image_size".into(),
+            message: format!(
+                "the dataset's images are {0}×{0} px, the training config expects input_size = {1}",
+                m.image_size, cfg.input_size
+            ),
+        });
+    }
+    Ok(cfg)
+}
+
+/// The run's checkpoint metadata before any epoch (state and metrics are each epoch's).
+fn meta_template(
+    cfg: &TrainConfig,
+    opts: &TrainOptions,
+    ds: &Dataset,
+    weights: LossWeights,
+) -> Result<CheckpointMeta> {
+    let m = &ds.manifest;
+    let global_view = match m.view {
+        ViewKind::Global => global_view_of(&m.config, &opts.data)?,
+        ViewKind::Local => None,
+    };
+    Ok(CheckpointMeta {
+        format: CHECKPOINT_FORMAT.into(),
+        model: cfg.model.clone(),
+        input_size: cfg.input_size,
+        view: m.view,
+        siamese: opts.siamese,
+        weights,
+        value_target: cfg.loss.value_target,
+        train_config: cfg.clone(),
+        dataset: opts.data.display().to_string(),
+        dataset_config_hash: m.config_hash.clone(),
+        state: TrainState::default(),
+        metrics: None,
+        git_commit: None,
+        crate_version: env!("CARGO_PKG_VERSION").into(),
+        init_from: opts.init.as_ref().map(|p| p.display().to_string()),
+        averaged_from: Vec::new(),
+        global_view,
+        files: None,
+    })
+}
+
+/// One epoch's progress line.
+fn epoch_line(em: &EpochMetrics) -> String {
+    format!(
+        "epoch {}: train {:.4} (ℓ_D {:.4}, ℓ_C {:.4}) eval {:.4} RMSE V {:.3} dV {:.3}  lr {:.1e}  {:.0} samples/s",
+        em.epoch, em.train_loss, em.train_data_loss, em.train_consistency_loss, em.eval.loss, em.eval.rmse_v, em.eval.rmse_dv, em.lr, em.train_samples_per_s
+    )
 }
 
 /// The weights of eq. (10): α, β from the config, γ of the view for a Siamese run (0 for
