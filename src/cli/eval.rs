@@ -152,142 +152,21 @@ impl From<StartsArg> for clf::servo::StartDistribution {
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
-    let EvalArgs {
-        table1,
-        table2,
-        robustness,
-        quick,
-        families,
-        shard,
-        merge,
-        data,
-        models,
-        near_goal,
-        neighbour,
-        permute_seed,
-        siamese_global,
-        siamese_local,
-        vanilla_global,
-        vanilla_local,
-        trials,
-        lighting,
-        seed,
-        starts,
-        period,
-        config,
-        threads,
-        thresholds,
-        shift,
-        sim_config,
-        out,
-    } = args;
     anyhow::ensure!(
-        table2 || robustness || (shift.is_none() && sim_config.is_none()),
+        args.table2 || args.robustness || (args.shift.is_none() && args.sim_config.is_none()),
         "--shift and --sim-config apply to --table2 (and --sim-config to --robustness) only"
     );
     anyhow::ensure!(
-        table1 || table2 || robustness,
+        args.table1 || args.table2 || args.robustness,
         "choose a table: --table1 and/or --table2, or --robustness"
     );
-    let trials = if quick {
-        clf::eval::QUICK_TRIALS
-    } else {
-        trials.unwrap_or(60)
-    };
-    if table1 {
-        let data = data.context("--table1 needs --data DATASET")?;
-        anyhow::ensure!(
-            !models.is_empty(),
-            "--table1 needs --model CHECKPOINT (repeatable)"
-        );
-        anyhow::ensure!(
-            near_goal > 0.0 && near_goal.is_finite(),
-            "--near-goal {near_goal}: must be a positive V_η"
-        );
-        anyhow::ensure!(
-            neighbour > 0.0 && neighbour.is_finite(),
-            "--neighbour {neighbour}: must be a positive distance in metres"
-        );
-        let opts = clf::eval::Table1Options {
-            near_goal,
-            neighbour,
-            permute_seed,
-        };
-        let rows = clf::eval::table1(&data, &models, &opts)?;
-        let table = clf::eval::table1_markdown(&rows);
-        // Files first: printing to a closed pipe (`| head`) must not lose them.
-        if let Some(dir) = &out {
-            std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
-            let json = serde_json::to_string_pretty(&rows)?;
-            clf::io::write_atomic(&dir.join("table1.json"), json.as_bytes())?;
-            clf::io::write_atomic(&dir.join("table1.md"), table.as_bytes())?;
-        }
-        println!("{table}");
+    if args.table1 {
+        run_table1(&args)?;
     }
-    if table2 || robustness {
-        let flag = if robustness {
-            "--robustness"
-        } else {
-            "--table2"
-        };
-        let out = out.with_context(|| format!("{flag} needs --out DIR"))?;
-        let mut cfg = match &config {
-            Some(p) => clf::servo::ServoConfig::from_file(p)?,
-            None => clf::servo::ServoConfig::default(),
-        };
-        cfg.control.period_s = clf::servo::Period::Fixed(period);
-        cfg.check()
-            .map_err(|(field, message)| match (field, &config) {
-                ("control.period_s", _) => clf::Error::InvalidArgument {
-                    flag: "--period".into(),
-                    field: format!("{period}"),
-                    message,
-                },
-                (_, Some(p)) => clf::Error::InvalidFile {
-                    path: p.clone(),
-                    field: field.into(),
-                    message,
-                },
-                (_, None) => unreachable!("the built-in servo config is valid"),
-            })?;
-        let opts = clf::eval::Table2Options {
-            siamese: siamese_global.zip(siamese_local),
-            vanilla: vanilla_global.zip(vanilla_local),
-            trials,
-            lighting: lighting.into_iter().map(Into::into).collect(),
-            seed,
-            starts: starts.into(),
-            config: cfg,
-            sim: super::load_sim(&sim_config)?,
-            sim_views_binding: super::views_binding(&sim_config)?,
-            shift: match &shift {
-                Some(spec) => clf::servo::ShiftSpec::parse(spec, "--shift")?,
-                None => clf::servo::ShiftSpec::none(),
-            },
-            out: out.clone(),
-            threads: threads
-                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-            progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
-            thresholds: threshold_choice(&thresholds),
-        };
-        if robustness {
-            let opts = clf::eval::RobustnessOptions {
-                base: opts,
-                families,
-                shard: shard.as_deref().map(parse_shard).transpose()?,
-                merge_only: merge,
-            };
-            match clf::eval::robustness(&opts)? {
-                Some(r) => {
-                    println!("{}", clf::eval::robustness_markdown(&r));
-                    eprintln!("wrote {0}/robustness.json, robustness.md, robustness.png", out.display());
-                }
-                None => eprintln!(
-                    "shard done; when every shard is, aggregate with the same command, --merge instead of --shard"
-                ),
-            }
-            return Ok(());
-        }
+    if args.robustness {
+        run_robustness(&args)?;
+    } else if args.table2 {
+        let opts = table2_options(&args, "--table2")?;
         let t = clf::eval::table2(&opts)?;
         for (method, line) in &t.thresholds {
             eprintln!("{method}: {line}");
@@ -295,9 +174,131 @@ pub fn run(args: EvalArgs) -> Result<()> {
         println!("{}", clf::eval::table2_markdown(&t));
         eprintln!(
             "wrote {}/table2.json, table2.md, table2.png ({:.0} s)",
-            out.display(),
+            opts.out.display(),
             t.wall_time_s
         );
+    }
+    Ok(())
+}
+
+/// `--table1`: each checkpoint on the dataset's held-out split, as it is and permuted.
+fn run_table1(args: &EvalArgs) -> Result<()> {
+    let (near_goal, neighbour) = (args.near_goal, args.neighbour);
+    let data = args
+        .data
+        .as_ref()
+        .context("--table1 needs --data DATASET")?;
+    anyhow::ensure!(
+        !args.models.is_empty(),
+        "--table1 needs --model CHECKPOINT (repeatable)"
+    );
+    anyhow::ensure!(
+        near_goal > 0.0 && near_goal.is_finite(),
+        "--near-goal {near_goal}: must be a positive V_η"
+    );
+    anyhow::ensure!(
+        neighbour > 0.0 && neighbour.is_finite(),
+        "--neighbour {neighbour}: must be a positive distance in metres"
+    );
+    let opts = clf::eval::Table1Options {
+        near_goal,
+        neighbour,
+        permute_seed: args.permute_seed,
+    };
+    let rows = clf::eval::table1(data, &args.models, &opts)?;
+    let table = clf::eval::table1_markdown(&rows);
+    // Files first: printing to a closed pipe (`| head`) must not lose them.
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+        let json = serde_json::to_string_pretty(&rows)?;
+        clf::io::write_atomic(&dir.join("table1.json"), json.as_bytes())?;
+        clf::io::write_atomic(&dir.join("table1.md"), table.as_bytes())?;
+    }
+    println!("{table}");
+    Ok(())
+}
+
+/// The servo config of the trials: the file's (or the built-in) at the fixed `--period`.
+fn trial_config(args: &EvalArgs) -> Result<clf::servo::ServoConfig> {
+    let (period, config) = (args.period, &args.config);
+    let mut cfg = match config {
+        Some(p) => clf::servo::ServoConfig::from_file(p)?,
+        None => clf::servo::ServoConfig::default(),
+    };
+    cfg.control.period_s = clf::servo::Period::Fixed(period);
+    cfg.check()
+        .map_err(|(field, message)| match (field, config) {
+            ("control.period_s", _) => clf::Error::InvalidArgument {
+                flag: "--period".into(),
+                field: format!("{period}"),
+                message,
+            },
+            (_, Some(p)) => clf::Error::InvalidFile {
+                path: p.clone(),
+                field: field.into(),
+                message,
+            },
+            (_, None) => unreachable!("the built-in servo config is valid"),
+        })?;
+    Ok(cfg)
+}
+
+/// The Table II protocol the flags describe (`flag` names the table in errors).
+fn table2_options(args: &EvalArgs, flag: &str) -> Result<clf::eval::Table2Options> {
+    let out = args
+        .out
+        .clone()
+        .with_context(|| format!("{flag} needs --out DIR"))?;
+    let trials = if args.quick {
+        clf::eval::QUICK_TRIALS
+    } else {
+        args.trials.unwrap_or(60)
+    };
+    let pair = |g: &Option<PathBuf>, l: &Option<PathBuf>| g.clone().zip(l.clone());
+    Ok(clf::eval::Table2Options {
+        siamese: pair(&args.siamese_global, &args.siamese_local),
+        vanilla: pair(&args.vanilla_global, &args.vanilla_local),
+        trials,
+        lighting: args.lighting.iter().copied().map(Into::into).collect(),
+        seed: args.seed,
+        starts: args.starts.into(),
+        config: trial_config(args)?,
+        sim: super::load_sim(&args.sim_config)?,
+        sim_views_binding: super::views_binding(&args.sim_config)?,
+        shift: match &args.shift {
+            Some(spec) => clf::servo::ShiftSpec::parse(spec, "--shift")?,
+            None => clf::servo::ShiftSpec::none(),
+        },
+        out,
+        threads: args
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        thresholds: threshold_choice(&args.thresholds),
+    })
+}
+
+/// `--robustness`: a Table II per point of the sweep (or one shard of it, or the merge).
+fn run_robustness(args: &EvalArgs) -> Result<()> {
+    let base = table2_options(args, "--robustness")?;
+    let out = base.out.clone();
+    let opts = clf::eval::RobustnessOptions {
+        base,
+        families: args.families.clone(),
+        shard: args.shard.as_deref().map(parse_shard).transpose()?,
+        merge_only: args.merge,
+    };
+    match clf::eval::robustness(&opts)? {
+        Some(r) => {
+            println!("{}", clf::eval::robustness_markdown(&r));
+            eprintln!(
+                "wrote {0}/robustness.json, robustness.md, robustness.png",
+                out.display()
+            );
+        }
+        None => eprintln!(
+            "shard done; when every shard is, aggregate with the same command, --merge instead of --shard"
+        ),
     }
     Ok(())
 }

@@ -97,44 +97,86 @@ pub enum PolicyArg {
 }
 
 pub fn run(args: ServoArgs) -> Result<()> {
-    let ServoArgs {
-        sim: _,
-        robot,
-        camera,
-        calib,
-        dry_run,
-        record,
-        policy,
-        global,
-        local,
-        scene,
-        scene_seed,
-        random_start,
-        thresholds,
-        config,
-        sim_config,
-        period,
-        timeout,
-        lighting,
-        noise_seed,
-        shift,
-        no_animation,
-        force,
-        out,
-    } = args;
-    super::claim_run_folder(&out, &super::SERVO_RUN_FILES, force)?;
-    let shift = match &shift {
+    super::claim_run_folder(&args.out, &super::SERVO_RUN_FILES, args.force)?;
+    let shift = match &args.shift {
         Some(spec) => clf::servo::ShiftSpec::parse(spec, "--shift")?,
         None => clf::servo::ShiftSpec::none(),
     };
     // Ctrl-C / SIGTERM end the run at its next step: the arm stopped, trace and summary
     // written (outcome "stopped"), exit non-zero.
     clf::interrupt::install()?;
-    let mut cfg = match &config {
+    let mut cfg = servo_config(&args)?;
+    let policy = policy_choice(&args)?;
+    if let clf::servo::PolicyChoice::Network { global, local } = &policy {
+        let choice = threshold_choice(&args.thresholds);
+        let (c, line) = clf::servo::resolve_thresholds(&choice, &cfg, global, local)?;
+        eprintln!("clf servo: {line}");
+        cfg = c;
+    }
+    let scene = match (&args.scene, args.scene_seed) {
+        (Some(p), _) => clf::servo::SceneChoice::File(p.clone()),
+        (None, Some(s)) => clf::servo::SceneChoice::Seed(s),
+        (None, None) if args.robot.is_some() => clf::servo::SceneChoice::Unknown,
+        (None, None) => anyhow::bail!("give a scene: --scene FILE or --seed N"),
+    };
+    let opts = clf::servo::ServoOptions {
+        policy,
+        scene,
+        random_start: args.random_start,
+        lighting: args.lighting.map(Into::into),
+        seed: args.noise_seed,
+        config: cfg,
+        sim: load_sim(&args.sim_config)?,
+        sim_views_binding: views_binding(&args.sim_config)?,
+        shift,
+        out: args.out.clone(),
+        animate: !args.no_animation,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
+    let summary = match args.robot {
+        Some(robot) => {
+            let hw = clf::servo::HardwareOptions {
+                robot,
+                camera: clf::servo::CameraChoice::parse(&args.camera),
+                calib: args.calib,
+                dry_run: args.dry_run,
+                record: args.record,
+            };
+            let episode = clf::servo::run_hardware(&opts, &hw)?;
+            println!("{}", serde_json::to_string_pretty(&episode.summary)?);
+            eprintln!(
+                "wrote trace.jsonl, summary.json, clf.png, final.png to {}",
+                args.out.display()
+            );
+            episode.summary
+        }
+        None => {
+            let (episode, files) = clf::servo::run_servo(&opts)?;
+            println!("{}", serde_json::to_string_pretty(&episode.summary)?);
+            let animation = files.animation.map(|p| format!(", {}", p.display()));
+            eprintln!(
+                "wrote {}, {}, {}{}",
+                files.trace.display(),
+                files.summary.display(),
+                files.plot.display(),
+                animation.unwrap_or_default()
+            );
+            episode.summary
+        }
+    };
+    exit_if_interrupted();
+    anyhow::ensure!(!summary.error, "{}", summary.reason);
+    Ok(())
+}
+
+/// The servo config: `--config` (or the built-in one) with `--period` and `--timeout`;
+/// an out-of-range value is refused naming the flag or the file's field.
+fn servo_config(args: &ServoArgs) -> Result<clf::servo::ServoConfig> {
+    let mut cfg = match &args.config {
         Some(p) => clf::servo::ServoConfig::from_file(p)?,
         None => clf::servo::ServoConfig::default(),
     };
-    if let Some(p) = period {
+    if let Some(p) = &args.period {
         cfg.control.period_s = match p.as_str() {
             "auto" => clf::servo::Period::Auto(clf::servo::AutoPeriod::Auto),
             s => clf::servo::Period::Fixed(
@@ -143,83 +185,52 @@ pub fn run(args: ServoArgs) -> Result<()> {
             ),
         };
     }
-    if let Some(t) = timeout {
+    if let Some(t) = args.timeout {
         cfg.control.timeout_s = t;
     }
-    cfg.validate(std::path::Path::new("command line (--period, --timeout)"))?;
-    if policy == PolicyArg::Oracle && (global.is_some() || local.is_some()) {
-        anyhow::bail!(
-            "--global and --local are the network policy's checkpoints; --policy oracle uses none (drop them, or use --policy network)"
-        );
-    }
-    let policy = match policy {
-        PolicyArg::Oracle => clf::servo::PolicyChoice::Oracle,
-        PolicyArg::Network => clf::servo::PolicyChoice::Network {
-            global: global.context("--policy network needs --global CHECKPOINT")?,
-            local: local.context("--policy network needs --local CHECKPOINT")?,
-        },
-    };
-    if let clf::servo::PolicyChoice::Network { global, local } = &policy {
-        let (c, line) =
-            clf::servo::resolve_thresholds(&threshold_choice(&thresholds), &cfg, global, local)?;
-        eprintln!("clf servo: {line}");
-        cfg = c;
-    }
-    let scene = match (scene, scene_seed) {
-        (Some(p), _) => clf::servo::SceneChoice::File(p),
-        (None, Some(s)) => clf::servo::SceneChoice::Seed(s),
-        (None, None) if robot.is_some() => clf::servo::SceneChoice::Unknown,
-        (None, None) => anyhow::bail!("give a scene: --scene FILE or --seed N"),
-    };
-    let opts = clf::servo::ServoOptions {
-        policy,
-        scene,
-        random_start,
-        lighting: lighting.map(Into::into),
-        seed: noise_seed,
-        config: cfg,
-        sim: load_sim(&sim_config)?,
-        sim_views_binding: views_binding(&sim_config)?,
-        shift,
-        out: out.clone(),
-        animate: !no_animation,
-        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
-    };
-    if let Some(robot) = robot {
-        let hw = clf::servo::HardwareOptions {
-            robot,
-            camera: clf::servo::CameraChoice::parse(&camera),
-            calib,
-            dry_run,
-            record,
+    cfg.check().map_err(|(field, message)| {
+        let flag = match field {
+            "control.period_s" if args.period.is_some() => Some("--period"),
+            "control.timeout_s" if args.timeout.is_some() => Some("--timeout"),
+            _ => None,
         };
-        let episode = clf::servo::run_hardware(&opts, &hw)?;
-        let s = &episode.summary;
-        println!("{}", serde_json::to_string_pretty(s)?);
-        eprintln!(
-            "wrote trace.jsonl, summary.json, clf.png, final.png to {}",
-            out.display()
-        );
-        exit_if_interrupted();
-        anyhow::ensure!(!s.error, "{}", s.reason);
-        return Ok(());
-    }
-    let (episode, files) = clf::servo::run_servo(&opts)?;
-    let s = &episode.summary;
-    println!("{}", serde_json::to_string_pretty(s)?);
-    eprintln!(
-        "wrote {}, {}, {}{}",
-        files.trace.display(),
-        files.summary.display(),
-        files.plot.display(),
-        files
-            .animation
-            .map(|p| format!(", {}", p.display()))
-            .unwrap_or_default()
-    );
-    exit_if_interrupted();
-    anyhow::ensure!(!s.error, "{}", s.reason);
-    Ok(())
+        match (flag, &args.config) {
+            (Some(flag), _) => clf::Error::InvalidArgument {
+                flag: flag.into(),
+                field: field.into(),
+                message,
+            },
+            (None, Some(p)) => clf::Error::InvalidFile {
+                path: p.clone(),
+                field: field.into(),
+                message,
+            },
+            (None, None) => unreachable!("the built-in servo config is valid"),
+        }
+    })?;
+    Ok(cfg)
+}
+
+/// `--policy` with the checkpoints it needs (and none it does not use).
+fn policy_choice(args: &ServoArgs) -> Result<clf::servo::PolicyChoice> {
+    let (global, local) = (&args.global, &args.local);
+    Ok(match args.policy {
+        PolicyArg::Oracle => {
+            anyhow::ensure!(
+                global.is_none() && local.is_none(),
+                "--global and --local are the network policy's checkpoints; --policy oracle uses none (drop them, or use --policy network)"
+            );
+            clf::servo::PolicyChoice::Oracle
+        }
+        PolicyArg::Network => clf::servo::PolicyChoice::Network {
+            global: global
+                .clone()
+                .context("--policy network needs --global CHECKPOINT")?,
+            local: local
+                .clone()
+                .context("--policy network needs --local CHECKPOINT")?,
+        },
+    })
 }
 
 /// After an interrupted run has written its outputs: exit 130, as a shell expects of SIGINT.

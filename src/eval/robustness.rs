@@ -424,103 +424,93 @@ pub fn markdown(r: &Robustness) -> String {
 /// robustness.png: one panel per family, success (%) against the level (0 and the sweep's
 /// three), a line per method with its Wilson interval.
 pub fn figure(r: &Robustness) -> RgbImage {
-    const COLS: usize = 6;
-    const PW: usize = 230;
-    const PH: usize = 170;
-    let families: Vec<&str> = {
-        let mut f: Vec<&str> = Vec::new();
-        for p in r.points.iter().filter(|p| p.family != "none") {
-            if !f.contains(&p.family.as_str()) {
-                f.push(&p.family);
-            }
+    let mut families: Vec<&str> = Vec::new();
+    for p in r.points.iter().filter(|p| p.family != "none") {
+        if !families.contains(&p.family.as_str()) {
+            families.push(&p.family);
         }
-        f
-    };
+    }
     let rows = families.len().div_ceil(COLS).max(1);
     let mut img = RgbImage::new(COLS * PW, rows * PH + 30);
     img.data.fill(255);
-    let grey = [60, 60, 60];
-    let methods = [
-        ("Siam.", [31, 119, 180]),
-        ("Vanilla", [255, 127, 14]),
-        ("Oracle", [44, 160, 44]),
-    ];
     let mut x = 10;
-    for (m, c) in methods {
+    for (m, c) in METHODS {
         line(&mut img, (x as f64, 15.0), ((x + 20) as f64, 15.0), c);
-        draw_text(&mut img, x + 26, 11, m, 1, grey);
+        draw_text(&mut img, x + 26, 11, m, 1, GREY);
         x += 40 + text_width(m, 1);
     }
-    draw_text(
-        &mut img,
-        x + 20,
-        11,
-        "grasp success (%) vs level, Wilson 95 % CI",
-        1,
-        grey,
-    );
+    let title = "grasp success (%) vs level, Wilson 95 % CI";
+    draw_text(&mut img, x + 20, 11, title, 1, GREY);
     for (i, fam) in families.iter().enumerate() {
-        let (ox, oy) = ((i % COLS) * PW, 30 + (i / COLS) * PH);
-        let (x0, x1, y0, y1) = (
-            (ox + 34) as f64,
-            (ox + PW - 12) as f64,
-            (oy + 22) as f64,
-            (oy + PH - 30) as f64,
-        );
-        draw_text(&mut img, ox as i64 + 34, oy as i64 + 6, fam, 1, grey);
-        for k in 0..=2 {
-            let y = y1 - (y1 - y0) * k as f64 / 2.0;
-            line(&mut img, (x0, y), (x1, y), [228, 228, 228]);
-            let label = format!("{}", 50 * k);
-            draw_text(
-                &mut img,
-                x0 as i64 - 6 - text_width(&label, 1),
-                y as i64 - 3,
-                &label,
-                1,
-                grey,
-            );
+        family_panel(&mut img, r, fam, ((i % COLS) * PW, 30 + (i / COLS) * PH));
+    }
+    img
+}
+
+const COLS: usize = 6;
+const PW: usize = 230;
+const PH: usize = 170;
+const GREY: [u8; 3] = [60, 60, 60];
+const METHODS: [(&str, [u8; 3]); 3] = [
+    ("Siam.", [31, 119, 180]),
+    ("Vanilla", [255, 127, 14]),
+    ("Oracle", [44, 160, 44]),
+];
+
+/// One family's panel with its top-left corner at `(ox, oy)`.
+fn family_panel(img: &mut RgbImage, r: &Robustness, fam: &str, (ox, oy): (usize, usize)) {
+    let (x0, x1, y0, y1) = (
+        (ox + 34) as f64,
+        (ox + PW - 12) as f64,
+        (oy + 22) as f64,
+        (oy + PH - 30) as f64,
+    );
+    draw_text(img, ox as i64 + 34, oy as i64 + 6, fam, 1, GREY);
+    for k in 0..=2 {
+        let y = y1 - (y1 - y0) * k as f64 / 2.0;
+        line(img, (x0, y), (x1, y), [228, 228, 228]);
+        let label = format!("{}", 50 * k);
+        let lx = x0 as i64 - 6 - text_width(&label, 1);
+        draw_text(img, lx, y as i64 - 3, &label, 1, GREY);
+    }
+    line(img, (x0, y0), (x0, y1), [0, 0, 0]);
+    line(img, (x0, y1), (x1, y1), [0, 0, 0]);
+    let mut levels = vec!["0".to_string()];
+    for p in r.points.iter().filter(|p| p.family == fam) {
+        let l = if p.family == "realistic" {
+            "on".to_string()
+        } else {
+            format!("{}", p.level)
+        };
+        if !levels.contains(&l) {
+            levels.push(l);
         }
-        line(&mut img, (x0, y0), (x0, y1), [0, 0, 0]);
-        line(&mut img, (x0, y1), (x1, y1), [0, 0, 0]);
-        let mut levels = vec!["0".to_string()];
-        for p in r.points.iter().filter(|p| p.family == *fam) {
-            let l = if p.family == "realistic" {
-                "on".to_string()
-            } else {
-                format!("{}", p.level)
-            };
-            if !levels.contains(&l) {
-                levels.push(l);
+    }
+    for (j, l) in levels.iter().enumerate() {
+        let cx = x0 + (x1 - x0) * j as f64 / (levels.len().max(2) - 1) as f64;
+        let w = text_width(l, 1);
+        draw_text(img, cx as i64 - w / 2, y1 as i64 + 6, l, 1, GREY);
+    }
+    for (m, c) in METHODS {
+        let mut pts: Vec<&PointResult> = r
+            .points
+            .iter()
+            .filter(|p| p.method == m && (p.family == fam || p.family == "none"))
+            .collect();
+        pts.sort_by_key(|p| p.family != "none");
+        let n = pts.len().max(2) - 1;
+        let xy = |j: usize, v: f64| (x0 + (x1 - x0) * j as f64 / n as f64, y1 - (y1 - y0) * v);
+        for (j, p) in pts.iter().enumerate() {
+            let (a, b) = (xy(j, p.ci95[0]), xy(j, p.ci95[1]));
+            line(img, a, b, c.map(|v| v / 2 + 127));
+            let (cx, cy) = xy(j, p.success_rate);
+            for d in -2..=2 {
+                put(img, cx as i64 + d, cy as i64, c);
+                put(img, cx as i64, cy as i64 + d, c);
             }
-        }
-        for (j, l) in levels.iter().enumerate() {
-            let cx = x0 + (x1 - x0) * j as f64 / (levels.len().max(2) - 1) as f64;
-            let w = text_width(l, 1);
-            draw_text(&mut img, cx as i64 - w / 2, y1 as i64 + 6, l, 1, grey);
-        }
-        for (m, c) in methods {
-            let mut pts: Vec<&PointResult> = r
-                .points
-                .iter()
-                .filter(|p| p.method == m && (p.family == *fam || p.family == "none"))
-                .collect();
-            pts.sort_by_key(|p| p.family != "none");
-            let n = pts.len().max(2) - 1;
-            let xy = |j: usize, v: f64| (x0 + (x1 - x0) * j as f64 / n as f64, y1 - (y1 - y0) * v);
-            for (j, p) in pts.iter().enumerate() {
-                let (a, b) = (xy(j, p.ci95[0]), xy(j, p.ci95[1]));
-                line(&mut img, a, b, c.map(|v| v / 2 + 127));
-                let (cx, cy) = xy(j, p.success_rate);
-                for d in -2..=2 {
-                    put(&mut img, cx as i64 + d, cy as i64, c);
-                    put(&mut img, cx as i64, cy as i64 + d, c);
-                }
-                if j > 0 {
-                    line(&mut img, xy(j - 1, pts[j - 1].success_rate), (cx, cy), c);
-                }
+            if j > 0 {
+                line(img, xy(j - 1, pts[j - 1].success_rate), (cx, cy), c);
             }
         }
     }
-    img
 }
