@@ -1,4 +1,4 @@
-//! `clf bench`: a quick in-process benchmark of the hot paths.
+//! `clf bench`: the benchmark suites of [`clf::bench`], from the binary.
 
 use std::time::Duration;
 
@@ -6,6 +6,7 @@ use anyhow::Result;
 use clap::{Args, ValueEnum};
 use serde_json::json;
 
+use clf::bench::Suite;
 use clf::robot::RobotModel;
 
 use super::print_json;
@@ -38,42 +39,37 @@ pub enum BenchSuite {
     Network,
     Servo,
     Barrier,
+    Hardware,
+    Dataset,
+}
+
+impl From<BenchSuite> for Suite {
+    fn from(s: BenchSuite) -> Suite {
+        match s {
+            BenchSuite::Kinematics => Suite::Kinematics,
+            BenchSuite::Render => Suite::Render,
+            BenchSuite::Network => Suite::Network,
+            BenchSuite::Servo => Suite::Servo,
+            BenchSuite::Barrier => Suite::Barrier,
+            BenchSuite::Hardware => Suite::Hardware,
+            BenchSuite::Dataset => Suite::Dataset,
+        }
+    }
 }
 
 pub fn run(model: &RobotModel, args: BenchArgs) -> Result<()> {
-    let BenchArgs {
-        json,
-        round_ms,
-        threads: threads_arg,
-        suite,
-    } = args;
-    let round = Duration::from_millis(round_ms);
+    let round = Duration::from_millis(args.round_ms);
+    if args.threads > 0 {
+        tch::set_num_threads(args.threads as i32);
+    }
     let mut results = Vec::new();
-    if suite.contains(&BenchSuite::Kinematics) {
-        results.extend(clf::bench::run_kinematics(model, round));
-    }
-    if suite.contains(&BenchSuite::Render) {
-        let sim = clf::render::SimConfig::default();
-        let renderer = clf::render::SceneRenderer::new(model.clone(), sim)?;
-        results.extend(clf::bench::run_render(&renderer, round));
-    }
-    if suite.contains(&BenchSuite::Network) {
-        if threads_arg > 0 {
-            tch::set_num_threads(threads_arg as i32);
+    for s in Suite::ALL {
+        if args.suite.iter().any(|&a| Suite::from(a) == s) {
+            results.extend(s.run(model, round)?);
         }
-        results.extend(clf::bench::run_network(round));
-    }
-    if suite.contains(&BenchSuite::Servo) {
-        if threads_arg > 0 {
-            tch::set_num_threads(threads_arg as i32);
-        }
-        results.extend(clf::bench::run_servo(round)?);
-    }
-    if suite.contains(&BenchSuite::Barrier) {
-        results.extend(clf::bench::run_barrier(round)?);
     }
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if json {
+    if args.json {
         let mut m = serde_json::Map::new();
         for r in &results {
             m.insert(r.name.clone(), json!(r.ns_per_call));
@@ -82,12 +78,12 @@ pub fn run(model: &RobotModel, args: BenchArgs) -> Result<()> {
         print_json(&serde_json::Value::Object(m));
     } else {
         println!(
-            "{:<24} {:>14} {:>14}",
+            "{:<40} {:>14} {:>14}",
             "benchmark", "ns per call", "calls per s"
         );
         for r in &results {
             println!(
-                "{:<24} {:>14.1} {:>14.1}",
+                "{:<40} {:>14.1} {:>14.1}",
                 r.name,
                 r.ns_per_call,
                 1e9 / r.ns_per_call

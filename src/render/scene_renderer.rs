@@ -12,9 +12,9 @@ use super::sensor::bilinear_rgb;
 use super::views::{global_bands, global_view_of_frame, GlobalBand, SimConfig, View, ViewMode};
 use crate::clf::Cube;
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
-use crate::scene::{Distractor, DistractorShape};
+use crate::scene::{Distractor, DistractorShape, WorldConfig};
 use crate::se3::Pose;
-use crate::{Error, Result};
+use crate::Result;
 
 /// Object ids in the id buffer.
 pub mod ids {
@@ -79,95 +79,9 @@ impl SceneRenderer {
         if let Ok(ur) = UrGeometry::from_chain(&model.chain) {
             config.world.validate(&ur, "sim config [world]")?;
         }
-        let v = &config.views;
-        for (field, value, ok, allowed) in [
-            (
-                "views.size",
-                v.size,
-                v.size > 0,
-                "a positive number of pixels",
-            ),
-            (
-                "views.global_size",
-                v.global_n(),
-                v.global_n() > 0,
-                "a positive number of pixels",
-            ),
-            (
-                "views.local_crop",
-                v.local_crop,
-                v.local_crop > 0,
-                "a positive number of raw pixels",
-            ),
-            (
-                "views.supersample",
-                v.supersample,
-                (1..=8).contains(&v.supersample),
-                "1 to 8",
-            ),
-        ] {
-            if !ok {
-                return Err(Error::InvalidFile {
-                    path: "sim config [views]".into(),
-                    field: field.into(),
-                    message: format!("{value} is not allowed: must be {allowed}"),
-                });
-            }
-        }
-        let margin_ok = v.global_margin.is_finite() && v.global_margin >= 0.0;
-        if v.global_bands == 0 || v.global_bands > v.global_n() || !margin_ok {
-            return Err(Error::InvalidFile {
-                path: "sim config [views]".into(),
-                field: "global_bands/global_margin".into(),
-                message: format!(
-                    "{} bands, margin {} m: bands must be in 1..=the global view's size ({}), the margin ≥ 0",
-                    v.global_bands, v.global_margin, v.global_n()
-                ),
-            });
-        }
-        let mut parts = Vec::new();
-        for vis in &model.visuals {
-            let Some(attachment) = model.attachments.iter().position(|a| a.link == vis.link) else {
-                continue;
-            };
-            let Some(mesh) = Mesh::from_geometry(&vis.geometry) else {
-                continue;
-            };
-            parts.push(RobotPart {
-                attachment,
-                mesh: mesh.transformed(&vis.origin),
-                albedo: [vis.rgba[0] as f32, vis.rgba[1] as f32, vis.rgba[2] as f32],
-            });
-        }
-        let w = &config.world;
-        let floor_z = -w.table_height;
-        let floor = Mesh::cuboid([12.0, 12.0, 0.02]).transformed(&Pose::translation(
-            0.5,
-            0.0,
-            floor_z - 0.01,
-        ));
-        let mut table = Mesh::cuboid([
-            (w.table_x[1] - w.table_x[0]) as f32,
-            (w.table_y[1] - w.table_y[0]) as f32,
-            w.table_thickness as f32,
-        ])
-        .transformed(&Pose::translation(
-            0.5 * (w.table_x[0] + w.table_x[1]),
-            0.5 * (w.table_y[0] + w.table_y[1]),
-            -0.5 * w.table_thickness,
-        ));
-        let leg_h = w.table_height - w.table_thickness;
-        for x in [w.table_x[0] + 0.05, w.table_x[1] - 0.05] {
-            for y in [w.table_y[0] + 0.05, w.table_y[1] - 0.05] {
-                table.append(
-                    &Mesh::cuboid([0.05, 0.05, leg_h as f32]).transformed(&Pose::translation(
-                        x,
-                        y,
-                        -w.table_thickness - 0.5 * leg_h,
-                    )),
-                );
-            }
-        }
+        config.views.validate()?;
+        let parts = robot_parts(&model);
+        let (floor, table) = world_meshes(&config.world);
         let gripper_attachments = model
             .attachments
             .iter()
@@ -563,6 +477,55 @@ impl SceneRenderer {
 }
 
 /// Spacing (output pixels) of the exact nodes of a lens warp ([`SceneRenderer::render`]).
+/// The robot's visuals, each attached to its link's frame.
+fn robot_parts(model: &RobotModel) -> Vec<RobotPart> {
+    let mut parts = Vec::new();
+    for vis in &model.visuals {
+        let Some(attachment) = model.attachments.iter().position(|a| a.link == vis.link) else {
+            continue;
+        };
+        let Some(mesh) = Mesh::from_geometry(&vis.geometry) else {
+            continue;
+        };
+        parts.push(RobotPart {
+            attachment,
+            mesh: mesh.transformed(&vis.origin),
+            albedo: [vis.rgba[0] as f32, vis.rgba[1] as f32, vis.rgba[2] as f32],
+        });
+    }
+    parts
+}
+
+/// The floor and the table with its four legs (base frame; the table top at z = 0).
+fn world_meshes(w: &WorldConfig) -> (Mesh, Mesh) {
+    let floor_z = -w.table_height;
+    let floor =
+        Mesh::cuboid([12.0, 12.0, 0.02]).transformed(&Pose::translation(0.5, 0.0, floor_z - 0.01));
+    let mut table = Mesh::cuboid([
+        (w.table_x[1] - w.table_x[0]) as f32,
+        (w.table_y[1] - w.table_y[0]) as f32,
+        w.table_thickness as f32,
+    ])
+    .transformed(&Pose::translation(
+        0.5 * (w.table_x[0] + w.table_x[1]),
+        0.5 * (w.table_y[0] + w.table_y[1]),
+        -0.5 * w.table_thickness,
+    ));
+    let leg_h = w.table_height - w.table_thickness;
+    for x in [w.table_x[0] + 0.05, w.table_x[1] - 0.05] {
+        for y in [w.table_y[0] + 0.05, w.table_y[1] - 0.05] {
+            table.append(
+                &Mesh::cuboid([0.05, 0.05, leg_h as f32]).transformed(&Pose::translation(
+                    x,
+                    y,
+                    -w.table_thickness - 0.5 * leg_h,
+                )),
+            );
+        }
+    }
+    (floor, table)
+}
+
 const WARP_GRID: usize = 8;
 
 /// The mesh of a distractor in its own frame (centred, its base at −height/2) and its height.

@@ -73,6 +73,57 @@ pub struct ViewConfig {
 }
 
 impl ViewConfig {
+    /// Sizes and bands in range; errors name the field of the sim config's `[views]`.
+    pub fn validate(&self) -> Result<()> {
+        let v = self;
+        for (field, value, ok, allowed) in [
+            (
+                "views.size",
+                v.size,
+                v.size > 0,
+                "a positive number of pixels",
+            ),
+            (
+                "views.global_size",
+                v.global_n(),
+                v.global_n() > 0,
+                "a positive number of pixels",
+            ),
+            (
+                "views.local_crop",
+                v.local_crop,
+                v.local_crop > 0,
+                "a positive number of raw pixels",
+            ),
+            (
+                "views.supersample",
+                v.supersample,
+                (1..=8).contains(&v.supersample),
+                "1 to 8",
+            ),
+        ] {
+            if !ok {
+                return Err(Error::InvalidFile {
+                    path: "sim config [views]".into(),
+                    field: field.into(),
+                    message: format!("{value} is not allowed: must be {allowed}"),
+                });
+            }
+        }
+        let margin_ok = v.global_margin.is_finite() && v.global_margin >= 0.0;
+        if v.global_bands == 0 || v.global_bands > v.global_n() || !margin_ok {
+            return Err(Error::InvalidFile {
+            path: "sim config [views]".into(),
+            field: "global_bands/global_margin".into(),
+            message: format!(
+                "{} bands, margin {} m: bands must be in 1..=the global view's size ({}), the margin ≥ 0",
+                v.global_bands, v.global_margin, v.global_n()
+            ),
+        });
+        }
+        Ok(())
+    }
+
     /// N of the N × N global view: `global_size`, else `size`.
     pub fn global_n(&self) -> usize {
         self.global_size.unwrap_or(self.size)

@@ -223,94 +223,39 @@ pub fn decode_payload(
     direction: Direction,
 ) -> Result<Message, DecodeError> {
     use Direction::*;
-    let bad = |message: &str| DecodeError::BadPayload {
-        kind: char::from(kind_byte),
-        message: message.into(),
-    };
-    let exact = |n: usize| {
-        if p.len() == n {
-            Ok(())
-        } else {
-            Err(bad(&format!("{} bytes, expected {n}", p.len())))
-        }
-    };
-    let flag = || -> Result<bool, DecodeError> {
-        exact(1)?;
-        Ok(p[0] != 0)
-    };
-    let text = |b: &[u8]| -> Result<String, DecodeError> {
-        String::from_utf8(b.to_vec()).map_err(|_| bad("text is not UTF-8"))
-    };
-    let names = |b: &[u8]| -> Result<Vec<String>, DecodeError> {
-        Ok(text(b)?
-            .split(',')
-            .map(str::trim)
-            .filter(|s| !s.is_empty())
-            .map(String::from)
-            .collect())
-    };
+    let pl = Payload { kind: kind_byte, p };
     Ok(match (kind_byte, direction) {
         (kind::REQUEST_PROTOCOL_VERSION, ToController) => {
-            exact(2)?;
+            pl.exact(2)?;
             Message::RequestProtocolVersion {
                 version: u16::from_be_bytes([p[0], p[1]]),
             }
         }
-        (kind::REQUEST_PROTOCOL_VERSION, FromController) => {
-            Message::ProtocolVersionReply { accepted: flag()? }
-        }
+        (kind::REQUEST_PROTOCOL_VERSION, FromController) => Message::ProtocolVersionReply {
+            accepted: pl.flag()?,
+        },
         (kind::GET_URCONTROL_VERSION, ToController) => {
-            exact(0)?;
+            pl.exact(0)?;
             Message::GetUrControlVersion
         }
-        (kind::GET_URCONTROL_VERSION, FromController) => {
-            exact(16)?;
-            let u = |k: usize| u32::from_be_bytes(p[4 * k..4 * k + 4].try_into().unwrap());
-            Message::UrControlVersion {
-                major: u(0),
-                minor: u(1),
-                bugfix: u(2),
-                build: u(3),
-            }
-        }
-        (kind::TEXT_MESSAGE, _) => {
-            let mut at = 0;
-            let mut short = || -> Result<String, DecodeError> {
-                let n = *p.get(at).ok_or_else(|| bad("missing text length"))? as usize;
-                let s = p
-                    .get(at + 1..at + 1 + n)
-                    .ok_or_else(|| bad("text shorter than its length"))?;
-                at += 1 + n;
-                text(s)
-            };
-            let message = short()?;
-            let source = short()?;
-            let level = *p.get(at).ok_or_else(|| bad("missing warning level"))?;
-            if at + 1 != p.len() {
-                return Err(bad("trailing bytes after the warning level"));
-            }
-            Message::Text {
-                message,
-                source,
-                level,
-            }
-        }
+        (kind::GET_URCONTROL_VERSION, FromController) => pl.version()?,
+        (kind::TEXT_MESSAGE, _) => pl.text_message()?,
         (kind::SETUP_OUTPUTS, ToController) => {
             if p.len() < 8 {
-                return Err(bad("missing the output frequency"));
+                return Err(pl.bad("missing the output frequency"));
             }
             let frequency_hz = f64::from_be_bytes(p[..8].try_into().unwrap());
             Message::SetupOutputs {
                 frequency_hz,
-                variables: names(&p[8..])?,
+                variables: pl.names(&p[8..])?,
             }
         }
         (kind::SETUP_INPUTS, ToController) => Message::SetupInputs {
-            variables: names(p)?,
+            variables: pl.names(p)?,
         },
         (kind::SETUP_OUTPUTS | kind::SETUP_INPUTS, FromController) => {
-            let (&recipe_id, rest) = p.split_first().ok_or_else(|| bad("missing recipe id"))?;
-            let types = names(rest)?;
+            let (&recipe_id, rest) = p.split_first().ok_or_else(|| pl.bad("missing recipe id"))?;
+            let types = pl.names(rest)?;
             if kind_byte == kind::SETUP_OUTPUTS {
                 Message::SetupOutputsReply { recipe_id, types }
             } else {
@@ -318,17 +263,21 @@ pub fn decode_payload(
             }
         }
         (kind::START, ToController) => {
-            exact(0)?;
+            pl.exact(0)?;
             Message::Start
         }
-        (kind::START, FromController) => Message::StartReply { accepted: flag()? },
+        (kind::START, FromController) => Message::StartReply {
+            accepted: pl.flag()?,
+        },
         (kind::PAUSE, ToController) => {
-            exact(0)?;
+            pl.exact(0)?;
             Message::Pause
         }
-        (kind::PAUSE, FromController) => Message::PauseReply { accepted: flag()? },
+        (kind::PAUSE, FromController) => Message::PauseReply {
+            accepted: pl.flag()?,
+        },
         (kind::DATA_PACKAGE, _) => {
-            let (&recipe_id, rest) = p.split_first().ok_or_else(|| bad("missing recipe id"))?;
+            let (&recipe_id, rest) = p.split_first().ok_or_else(|| pl.bad("missing recipe id"))?;
             Message::Data {
                 recipe_id,
                 payload: rest.to_vec(),
@@ -336,6 +285,88 @@ pub fn decode_payload(
         }
         (other, _) => return Err(DecodeError::UnknownType(other)),
     })
+}
+
+/// A payload being decoded, with the package type its errors name.
+struct Payload<'a> {
+    kind: u8,
+    p: &'a [u8],
+}
+
+impl Payload<'_> {
+    fn bad(&self, message: &str) -> DecodeError {
+        DecodeError::BadPayload {
+            kind: char::from(self.kind),
+            message: message.into(),
+        }
+    }
+
+    fn exact(&self, n: usize) -> Result<(), DecodeError> {
+        if self.p.len() == n {
+            Ok(())
+        } else {
+            Err(self.bad(&format!("{} bytes, expected {n}", self.p.len())))
+        }
+    }
+
+    /// A one-byte accepted / refused flag.
+    fn flag(&self) -> Result<bool, DecodeError> {
+        self.exact(1)?;
+        Ok(self.p[0] != 0)
+    }
+
+    fn text(&self, b: &[u8]) -> Result<String, DecodeError> {
+        String::from_utf8(b.to_vec()).map_err(|_| self.bad("text is not UTF-8"))
+    }
+
+    /// Comma-separated names (variables, types).
+    fn names(&self, b: &[u8]) -> Result<Vec<String>, DecodeError> {
+        Ok(self
+            .text(b)?
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect())
+    }
+
+    /// The controller's version: four big-endian u32.
+    fn version(&self) -> Result<Message, DecodeError> {
+        self.exact(16)?;
+        let p = self.p;
+        let u = |k: usize| u32::from_be_bytes(p[4 * k..4 * k + 4].try_into().unwrap());
+        Ok(Message::UrControlVersion {
+            major: u(0),
+            minor: u(1),
+            bugfix: u(2),
+            build: u(3),
+        })
+    }
+
+    /// A text message: message and source, each with a length byte, then the level.
+    fn text_message(&self) -> Result<Message, DecodeError> {
+        let p = self.p;
+        let mut at = 0;
+        let mut short = || -> Result<String, DecodeError> {
+            let n = *p.get(at).ok_or_else(|| self.bad("missing text length"))? as usize;
+            let s = p
+                .get(at + 1..at + 1 + n)
+                .ok_or_else(|| self.bad("text shorter than its length"))?;
+            at += 1 + n;
+            self.text(s)
+        };
+        let message = short()?;
+        let source = short()?;
+        let level = *p.get(at).ok_or_else(|| self.bad("missing warning level"))?;
+        if at + 1 != p.len() {
+            return Err(self.bad("trailing bytes after the warning level"));
+        }
+        Ok(Message::Text {
+            message,
+            source,
+            level,
+        })
+    }
 }
 
 /// One typed value of a data package.

@@ -1,0 +1,67 @@
+//! The renderer: the raw frame and the views of a three-cube scene.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use super::{benchmark_cubes, time_ns, BenchResult};
+use crate::clf::Cube;
+use crate::render::{Appearance, SceneRenderer, SceneState, View};
+use crate::robot::JointAngles;
+use crate::scene::Lighting;
+
+/// The inputs every render benchmark draws: the benchmark cubes, the arm at home, day
+/// preset with noise seed 1, gripper open.
+pub struct RenderBenchInputs {
+    pub theta: JointAngles,
+    pub cubes: [Cube; 3],
+    pub appearance: Appearance,
+}
+
+impl Default for RenderBenchInputs {
+    fn default() -> Self {
+        RenderBenchInputs {
+            theta: JointAngles::from(crate::HOME_THETA),
+            cubes: benchmark_cubes(),
+            appearance: Appearance::preset_seeded(Lighting::Day, 1),
+        }
+    }
+}
+
+impl RenderBenchInputs {
+    /// The scene state to render.
+    pub fn state(&self) -> SceneState<'_> {
+        SceneState {
+            theta: &self.theta,
+            cubes: &self.cubes,
+            gripper_opening: 0.07,
+            appearance: &self.appearance,
+            distractors: &[],
+        }
+    }
+}
+
+/// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene,
+/// and the global view as two bands of the workspace (`render_global_bands`,
+/// `views.global = "workspace"`, `global_bands = 2`; two crops drawn instead of one).
+pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
+    let inputs = RenderBenchInputs::default();
+    let state = inputs.state();
+    let mut config = renderer.config.clone();
+    config.views.global = crate::render::GlobalFrame::Workspace;
+    config.views.global_bands = 2;
+    let bands = SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
+    [
+        ("render_raw", renderer, View::Raw),
+        ("render_global", renderer, View::Global),
+        ("render_global_bands", &bands, View::Global),
+        ("render_local", renderer, View::Local),
+    ]
+    .into_iter()
+    .map(|(name, r, view)| BenchResult {
+        name: name.to_string(),
+        ns_per_call: time_ns(round, |_| {
+            black_box(r.render(black_box(&state), view));
+        }),
+    })
+    .collect()
+}
