@@ -8,7 +8,7 @@ Adam 1e-3, batch 64, standardised labels) on the held-out split by scene hash, f
   rel       tool + the cube relative to the tool (dx, dy, cos 4Δψ, sin 4Δψ)
 
 If `pose` stays on the θ-only plateau while `rel` and `poseharm` do not, the difficulty is
-combining the cube's yaw with the tool's, not seeing the cube (README "What makes the networks
+combining the cube's yaw with the tool's, not seeing the cube (docs/ablations.md "What makes the networks
 see"). The forward kinematics is written here from the UR5 DH parameters of models/ur5.urdf,
 independently of clf.
 

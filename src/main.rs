@@ -35,7 +35,7 @@ enum Command {
     Kin(cli::kin::KinArgs),
     /// cLf label (V, dV, nearest goal) of a scene at a joint configuration, as JSON.
     Label(cli::label::LabelArgs),
-    /// Main job until the servo exists: closed-loop descent on the exact cLf from a scene.
+    /// Closed-loop descent on the exact cLf from a scene (kinematics only: no rendering, no networks).
     Demo(cli::demo::DemoArgs),
     /// Render a scene from the paper's camera: raw.png, global.png, local.png.
     Render(cli::render::RenderArgs),

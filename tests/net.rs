@@ -344,7 +344,7 @@ fn bf16_trunk_runs_in_bf16_in_training_and_trains_the_fp32_weights() {
 /// `prepare_images` hands the trunk an NCHW tensor laid out channels-last (the stored HWC
 /// bytes permuted as a view, then converted with their strides kept), the layout in which
 /// libtorch's oneDNN convolutions run 1.15–1.4× faster on this CPU than NCHW-contiguous
-/// (`scripts/probe_channels_last.py`; README "Speed"). A `.contiguous()` in it would pass every
+/// (`scripts/probe_channels_last.py`; docs/speed.md "Speed"). A `.contiguous()` in it would pass every
 /// numerical test and silently slow training: this test is what notices. The values are checked
 /// against a direct computation of ((u8 / 255) − μ_c) / σ_c.
 #[test]

@@ -111,7 +111,7 @@ pub struct OptimConfig {
     pub warmup_epochs: f64,
     /// The trunk's precision in training steps ([`crate::net::TrunkPrecision`]): `"fp32"`
     /// (default) or `"bf16"` (mixed precision, ≈ 1.35× the samples per second on a CPU with
-    /// AVX-512 BF16; README "Speed"). Evaluation and inference run fp32 either way.
+    /// AVX-512 BF16; docs/speed.md "Speed"). Evaluation and inference run fp32 either way.
     #[serde(default, skip_serializing_if = "TrunkPrecision::is_fp32")]
     pub precision: TrunkPrecision,
 }

@@ -45,7 +45,7 @@ impl ClfParams {
     /// The default metric weight. η = 1 weights 1 cm of position error like 0.08° of
     /// rotation, which leaves translation to converge far more slowly than rotation;
     /// η = 20 makes 1 cm weigh like 0.4°, so both converge on similar time scales under
-    /// eq. (3). Chosen by the oracle convergence study in README ("Choosing η").
+    /// eq. (3). Chosen by the oracle convergence study in docs/clf.md ("Choosing η").
     pub const DEFAULT_ETA: f64 = 20.0;
 }
 

@@ -172,7 +172,7 @@ pub fn draw_tool_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose
 }
 
 /// A tool pose near one of `cube`'s four grasp frames G_k = Rz(yaw + kπ/2) Rx(π) (k uniform;
-/// README "Frames and conventions"): the tool at the cube's centre offset by N(0, σ) along x
+/// docs/architecture.md "Frames and conventions"): the tool at the cube's centre offset by N(0, σ) along x
 /// and y and |N(0, σ)| up (σ = `goal_sigma`), turned off G_k by roll, pitch and yaw each
 /// N(0, `goal_angle_deg`), roll and pitch clamped to their bounds so the gripper points down.
 pub fn draw_goal_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose {

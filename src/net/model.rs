@@ -51,7 +51,7 @@ pub struct ModelConfig {
     /// which the image shows, and the tool's, which g(θ) holds only as the first harmonic
     /// (the entries of R_6). Given the harmonic, the product is bilinear in the two inputs.
     /// With [`ModelConfig::aux_head`] it takes the networks off the θ-only plateau in the
-    /// first epoch; either alone does not (README, "What makes the networks see"). In the
+    /// first epoch; either alone does not (docs/ablations.md, "What makes the networks see"). In the
     /// spirit of section III-A ("save the regressor from approximating the forward
     /// kinematics"). Off in the paper.
     #[serde(default)]
@@ -226,7 +226,7 @@ impl ClfNet {
     /// u8 images [B, N, N, 3] (HWC, as stored) → normalised float [B, 3, N, N] on `device`,
     /// laid out channels-last (the permute is a view, and the conversions keep its strides):
     /// the layout in which libtorch's convolutions run 1.15–1.4× faster on the CPU than
-    /// NCHW-contiguous (README "Speed"), so no `.contiguous()` belongs here.
+    /// NCHW-contiguous (docs/speed.md "Speed"), so no `.contiguous()` belongs here.
     pub fn prepare_images(images_u8: &Tensor, device: tch::Device) -> Tensor {
         let x = images_u8
             .to_device(device)

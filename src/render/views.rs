@@ -66,7 +66,7 @@ pub struct ViewConfig {
     #[serde(skip_serializing_if = "is_one")]
     pub global_bands: usize,
     /// N of the global view when it differs from the local view's `size` (a view in
-    /// workspace bands shows the cubes' yaw at 192 px but not at 128: README "Framing the
+    /// workspace bands shows the cubes' yaw at 192 px but not at 128: docs/ablations.md "Framing the
     /// workspace at 192 px"). Absent: `size` for both (the paper).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub global_size: Option<usize>,

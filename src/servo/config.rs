@@ -74,7 +74,7 @@ impl Default for HotSwapConfig {
     /// tool is within 5.9 cm of the goal; the 130-pixel local crop, centred on the tool,
     /// spans ±9.4 cm at the workspace's nearest point to the camera (±12 cm at the farthest),
     /// so the whole cube top stays in the local view from every workspace corner, and 85 % of
-    /// the local dataset's radii lie within 5.9 cm (README "Servo" derives these; a test
+    /// the local dataset's radii lie within 5.9 cm (docs/servo.md "Servo" derives these; a test
     /// checks the crop containment).
     fn default() -> Self {
         HotSwapConfig {
