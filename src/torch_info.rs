@@ -5,8 +5,11 @@ use serde::Serialize;
 /// Facts about the linked libtorch, for `clf info`.
 #[derive(Debug, Serialize)]
 pub struct TorchInfo {
-    /// The PyTorch version tch was built for.
-    pub torch_version: &'static str,
+    /// The version of the libtorch this process loaded (its wheel's `version.py`, beside the
+    /// `lib/` folder the library was mapped from), or "unknown".
+    pub torch_version: String,
+    /// The folder of the loaded `libtorch_cpu.so`.
+    pub libtorch_lib: Option<String>,
     pub cuda_available: bool,
     pub cuda_devices: i64,
     pub cudnn_available: bool,
@@ -22,7 +25,10 @@ pub struct TorchInfo {
 pub fn torch_info() -> TorchInfo {
     let t = tch::Tensor::from_slice(&[1.0f32, 2.0, 3.5]);
     TorchInfo {
-        torch_version: "2.13.0",
+        torch_version: libtorch_lib()
+            .and_then(|lib| wheel_version(&lib))
+            .unwrap_or_else(|| "unknown".into()),
+        libtorch_lib: libtorch_lib().map(|p| p.display().to_string()),
         cuda_available: tch::Cuda::is_available(),
         cuda_devices: tch::Cuda::device_count(),
         cudnn_available: tch::Cuda::cudnn_is_available(),
@@ -30,4 +36,22 @@ pub fn torch_info() -> TorchInfo {
         device: format!("{:?}", crate::device::device()),
         smoke_sum: t.sum(tch::Kind::Double).double_value(&[]),
     }
+}
+
+/// The folder of the `libtorch_cpu.so` mapped into this process (Linux: /proc/self/maps).
+fn libtorch_lib() -> Option<std::path::PathBuf> {
+    let maps = std::fs::read_to_string("/proc/self/maps").ok()?;
+    let path = maps
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(5))
+        .find(|p| p.ends_with("/libtorch_cpu.so"))?;
+    std::path::Path::new(path).parent().map(|p| p.to_path_buf())
+}
+
+/// `__version__` of the torch wheel whose `lib/` folder is `lib`.
+fn wheel_version(lib: &std::path::Path) -> Option<String> {
+    let text = std::fs::read_to_string(lib.parent()?.join("version.py")).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix("__version__ = "))
+        .map(|v| v.trim().trim_matches('\'').to_string())
 }

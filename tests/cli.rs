@@ -303,7 +303,19 @@ fn demo_converges_and_runs_without_ld_library_path() {
 #[test]
 fn info_reports_a_working_libtorch() {
     let v = ok_json(&["info"]);
-    assert_eq!(v["torch_version"], "2.13.0");
+    // The version clf reports is read from the library it loaded; the one scripts/setup
+    // installed is read here from the project's own link to the wheel: they must agree.
+    let installed = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/.deps/libtorch/version.py"
+    ))
+    .expect("scripts/setup links the torch wheel at .deps/libtorch");
+    let want = installed
+        .lines()
+        .find_map(|l| l.strip_prefix("__version__ = "))
+        .map(|v| v.trim().trim_matches('\'').to_string())
+        .unwrap();
+    assert_eq!(v["torch_version"], want.as_str(), "{v}");
     assert_eq!(v["smoke_sum"].as_f64().unwrap(), 6.5);
 }
 
@@ -844,4 +856,34 @@ fn earlier_results_are_not_overwritten_without_force_and_a_folder_never_mixes_ru
     assert!(clf(&["export", "--checkpoint", c, "--out", cp, "--force"])
         .status
         .success());
+}
+
+#[test]
+fn one_device_flag_for_every_command() {
+    // Parsed in one place (clf::device), refused by name when libtorch cannot give it.
+    fails_with(
+        &["--device", "gpu", "info"],
+        "'gpu' is not a device: auto, cpu, cuda or cuda:N",
+    );
+    fails_with(&["--device", "cuda:99", "info"], "--device: cuda:99");
+    let v = ok_json(&["--device", "cpu", "info"]);
+    assert_eq!(v["device"], "Cpu", "{v}");
+    // A global flag: after the command too.
+    let v = ok_json(&["info", "--device", "cpu"]);
+    assert_eq!(v["device"], "Cpu", "{v}");
+}
+
+#[test]
+fn servo_flags_out_of_range_are_named_as_flags() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let out = out.to_str().unwrap();
+    let args = [
+        "servo", "--sim", "--policy", "oracle", "--scene", scene, "--out", out,
+    ];
+    let timeout = [&args[..], &["--timeout=-1"]].concat();
+    fails_with(&timeout, "--timeout: control.timeout_s: -1 must be");
+    let period = [&args[..], &["--period", "0.9"]].concat();
+    fails_with(&period, "--period: control.period_s: 0.9 s must be");
 }

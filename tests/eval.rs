@@ -435,3 +435,23 @@ fn table1_shows_a_dash_not_zero_for_a_subset_without_samples() {
     );
     assert!(!line.contains("| 0.000 | 0.000 | 0 |"), "{line}");
 }
+
+#[test]
+fn table2_period_out_of_range_names_the_flag() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_clf"))
+        .args([
+            "eval",
+            "--table2",
+            "--period",
+            "0",
+            "--trials",
+            "3",
+            "--out",
+            "/tmp/never",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--period: 0: 0 s must be"), "{err}");
+}

@@ -3,7 +3,7 @@
 mod common;
 
 use approx::assert_relative_eq;
-use clf::robot::{Geometry, JointAngles, RobotModel, UrGeometry};
+use clf::robot::{Geometry, RobotModel, UrGeometry};
 use clf::Error;
 use common::*;
 
@@ -64,14 +64,22 @@ fn shipped_model_structure() {
 }
 
 #[test]
-fn the_file_on_disk_is_the_embedded_model() {
+fn the_shipped_file_loaded_from_disk_is_ur5_by_its_published_dh_parameters() {
+    // The path a user takes (`--urdf models/ur5.urdf`: read, parse, build the chain),
+    // checked against UR's DH table (tests/common: an independent product of DH matrices),
+    // not against the embedded copy of the same file.
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/ur5.urdf");
     let from_file = RobotModel::from_urdf_file(path).unwrap();
-    let theta = JointAngles::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6);
-    assert_eq!(
-        from_file.chain.tool_in_base(&theta),
-        ur5().chain.tool_in_base(&theta)
-    );
+    let mut rng = rng(11);
+    for _ in 0..500 {
+        let theta = random_theta(&mut rng);
+        let got = from_file.chain.forward_kinematics(&theta).flange_in_base;
+        assert_relative_eq!(
+            got.to_homogeneous(),
+            dh_flange_in_base_link(&theta),
+            epsilon = 1e-12
+        );
+    }
 }
 
 #[test]

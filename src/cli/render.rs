@@ -35,6 +35,7 @@ pub struct RenderArgs {
     pub seed: u64,
 }
 
+/// Renders the scene's three views into `--out` and prints where the tool and cubes project.
 pub fn run(model: RobotModel, args: RenderArgs) -> Result<()> {
     let RenderArgs {
         scene,
@@ -45,23 +46,10 @@ pub fn run(model: RobotModel, args: RenderArgs) -> Result<()> {
         randomize,
         seed,
     } = args;
-    render(model, &scene, theta, &out, sim, lighting, randomize, seed)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn render(
-    model: RobotModel,
-    scene: &std::path::Path,
-    theta: Option<Vec<f64>>,
-    out: &std::path::Path,
-    sim: Option<PathBuf>,
-    lighting: Option<LightingArg>,
-    randomize: bool,
-    seed: u64,
-) -> Result<()> {
+    let out = out.as_path();
     use clf::render::{Appearance, SceneRenderer, SceneState, View};
     let cfg = load_sim(&sim)?;
-    let spec = cfg.world.load_scene(scene)?;
+    let spec = cfg.world.load_scene(&scene)?;
     let theta = match theta {
         Some(t) => super::joint_angles(&model.chain, &t, "--theta")?,
         None => spec

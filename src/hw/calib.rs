@@ -345,21 +345,16 @@ impl Calibration {
         [c.fx * x + c.cx, c.fy * y + c.cy]
     }
 
-    /// The region [u0, u0 + w) × [v0, v0 + h) of the *undistorted* (pinhole) image, sampled
-    /// from a distorted camera frame at `out_w × out_h` pixels: each output pixel averages
+    /// The region `[u0, v0, w, h]`, i.e. [u0, u0 + w) × [v0, v0 + h), of the *undistorted*
+    /// (pinhole) image, sampled from a distorted camera frame at `(out_w, out_h)` pixels: each output pixel averages
     /// `ss × ss` bilinear samples taken through the lens model (ss = 4 approximates the area
     /// filter of a downscale, ss = 1 is plain bilinear for an upscale). Outside the frame is
     /// black.
-    #[allow(clippy::too_many_arguments)]
     pub fn undistorted_view(
         &self,
         frame: &crate::render::RgbImage,
-        u0: f64,
-        v0: f64,
-        w: f64,
-        h: f64,
-        out_w: usize,
-        out_h: usize,
+        [u0, v0, w, h]: [f64; 4],
+        (out_w, out_h): (usize, usize),
         ss: usize,
     ) -> crate::render::RgbImage {
         let mut out = crate::render::RgbImage::new(out_w, out_h);

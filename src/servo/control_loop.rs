@@ -16,12 +16,14 @@
 use std::ops::ControlFlow::{self, Break, Continue};
 use std::time::Instant;
 
-use nalgebra::{Point3, Vector6};
+use nalgebra::Vector6;
 
 use super::actuation::{joint_limit_ahead, limit_acceleration};
 use super::barrier::{BarrierFilter, FilterMethod, Motion};
-use super::config::{ServoConfig, TerminationConfig};
-use super::grasp::{fingertip_height, GripperGeometry};
+pub(super) use super::checks::Workspace;
+use super::checks::{late, unsafe_or_late};
+use super::config::ServoConfig;
+use super::grasp::GripperGeometry;
 use super::hotswap::{HotSwap, Network, Switch};
 use super::monitor::{Convergence, Monitor};
 use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
@@ -32,9 +34,9 @@ use super::world_view::WorldView;
 use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
 use crate::estimator::Estimate;
 use crate::hw::{FrameSource, JointState, Robot};
-use crate::render::{Appearance, Camera};
+use crate::render::Appearance;
 use crate::robot::{JointAngles, RobotModel};
-use crate::scene::{AppliedEvent, DynamicScene, WorldConfig};
+use crate::scene::{AppliedEvent, DynamicScene};
 use crate::{Error, Result};
 
 /// What the loop knows of the cubes.
@@ -665,82 +667,6 @@ fn blended_command(
     match old {
         Some((old, w)) => (1.0 - w) * command(&old) + w * theta_dot,
         None => theta_dot,
-    }
-}
-
-/// The checks before a step: θ unsafe (→ diverged, see [`safety_violation`]) or the time
-/// limit passed (→ timeout).
-fn unsafe_or_late(
-    workspace: &Workspace,
-    geometry: &GripperGeometry,
-    theta: &JointAngles,
-    opening: f64,
-    t: f64,
-    cfg: &ServoConfig,
-) -> Option<(Outcome, String)> {
-    if let Some(why) = safety_violation(workspace, geometry, theta, opening) {
-        return Some((Outcome::Diverged, why));
-    }
-    late(t, cfg)
-}
-
-/// The time limit passed (→ timeout).
-fn late(t: f64, cfg: &ServoConfig) -> Option<(Outcome, String)> {
-    (t > cfg.control.timeout_s).then(|| {
-        (
-            Outcome::Timeout,
-            format!("no convergence within {} s", cfg.control.timeout_s),
-        )
-    })
-}
-
-/// Where the arm may be: the robot, the table's extent, the camera view and the limits.
-pub(super) struct Workspace<'a> {
-    pub model: &'a RobotModel,
-    pub world: &'a WorldConfig,
-    pub camera: &'a Camera,
-    pub termination: &'a TerminationConfig,
-}
-
-/// Why θ is unsafe, if it is: joint limits, the workspace box, the table, the camera view.
-/// The last line of defence behind the safety filter, which keeps θ away from all but the
-/// camera view: reaching one of these ends the run as diverged.
-fn safety_violation(
-    setup: &Workspace,
-    geometry: &GripperGeometry,
-    theta: &JointAngles,
-    opening: f64,
-) -> Option<String> {
-    let chain = &setup.model.chain;
-    if let Err(e) = chain.check_limits(theta) {
-        return Some(format!("joint limit: {e}"));
-    }
-    let tool = chain.tool_in_base(theta);
-    let p = tool.translation.vector;
-    let w = setup.world;
-    if p.x < w.table_x[0] || p.x > w.table_x[1] || p.y < w.table_y[0] || p.y > w.table_y[1] {
-        return Some(format!(
-            "tool at ({:.3}, {:.3}) m left the table's extent",
-            p.x, p.y
-        ));
-    }
-    let term = setup.termination;
-    if p.z > term.max_tool_height {
-        return Some(format!(
-            "tool {:.3} m above the table (max {})",
-            p.z, term.max_tool_height
-        ));
-    }
-    let tip = fingertip_height(geometry, &tool, opening + geometry.inner_offset);
-    if tip < -term.max_table_penetration {
-        return Some(format!(
-            "gripper hit the table (fingertips {:.1} cm below its top)",
-            -100.0 * tip
-        ));
-    }
-    match setup.camera.project(&Point3::from(p)) {
-        Some(uv) if setup.camera.contains(uv) => None,
-        _ => Some("tool left the camera view".into()),
     }
 }
 

@@ -5,6 +5,7 @@
 
 mod actuation;
 mod barrier;
+mod checks;
 mod config;
 mod control_loop;
 mod episode;

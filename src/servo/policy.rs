@@ -330,14 +330,14 @@ impl NetworkPolicy {
                 Network::Global => RgbImage::stack_rows(
                     bands().iter().map(|b| {
                         let [u0, v0, w, h] = b.rect.map(|x| x as f64);
-                        cal.undistorted_view(frame, u0, v0, w, h, n, b.rows[1] - b.rows[0], 4)
+                        cal.undistorted_view(frame, [u0, v0, w, h], (n, b.rows[1] - b.rows[0]), 4)
                     }),
                     n,
                 ),
                 Network::Local => {
                     let uv = cal.camera.project(&tool).unwrap_or([0.0, 0.0]);
                     let (u0, v0) = ((uv[0] - half).round(), (uv[1] - half).round());
-                    cal.undistorted_view(frame, u0, v0, side as f64, side as f64, n, n, 1)
+                    cal.undistorted_view(frame, [u0, v0, side as f64, side as f64], (n, n), 1)
                 }
             });
         }
