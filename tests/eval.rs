@@ -453,5 +453,8 @@ fn table2_period_out_of_range_names_the_flag() {
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--period: 0: 0 s must be"), "{err}");
+    assert!(
+        err.contains("--period: control.period_s: 0 s must be"),
+        "{err}"
+    );
 }

@@ -83,8 +83,8 @@ pub fn time_ns<F: FnMut(usize)>(round: Duration, mut f: F) -> f64 {
     rounds[3]
 }
 
-/// A group of figures.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A group of figures (`clf bench --suite`, `cargo bench -- <suite>`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Suite {
     /// FK, Jacobians, IK, g(θ), the cLf and its labels.
     Kinematics,

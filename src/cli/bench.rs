@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use serde_json::json;
 
 use clf::bench::Suite;
@@ -29,32 +29,7 @@ pub struct BenchArgs {
         value_delimiter = ',',
         default_value = "kinematics,render,network,servo,barrier"
     )]
-    pub suite: Vec<BenchSuite>,
-}
-
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum BenchSuite {
-    Kinematics,
-    Render,
-    Network,
-    Servo,
-    Barrier,
-    Hardware,
-    Dataset,
-}
-
-impl From<BenchSuite> for Suite {
-    fn from(s: BenchSuite) -> Suite {
-        match s {
-            BenchSuite::Kinematics => Suite::Kinematics,
-            BenchSuite::Render => Suite::Render,
-            BenchSuite::Network => Suite::Network,
-            BenchSuite::Servo => Suite::Servo,
-            BenchSuite::Barrier => Suite::Barrier,
-            BenchSuite::Hardware => Suite::Hardware,
-            BenchSuite::Dataset => Suite::Dataset,
-        }
-    }
+    pub suite: Vec<Suite>,
 }
 
 pub fn run(model: &RobotModel, args: BenchArgs) -> Result<()> {
@@ -64,7 +39,7 @@ pub fn run(model: &RobotModel, args: BenchArgs) -> Result<()> {
     }
     let mut results = Vec::new();
     for s in Suite::ALL {
-        if args.suite.iter().any(|&a| Suite::from(a) == s) {
+        if args.suite.contains(&s) {
             results.extend(s.run(model, round)?);
         }
     }

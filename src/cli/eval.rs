@@ -226,20 +226,10 @@ fn trial_config(args: &EvalArgs) -> Result<clf::servo::ServoConfig> {
         None => clf::servo::ServoConfig::default(),
     };
     cfg.control.period_s = clf::servo::Period::Fixed(period);
-    cfg.check()
-        .map_err(|(field, message)| match (field, config) {
-            ("control.period_s", _) => clf::Error::InvalidArgument {
-                flag: "--period".into(),
-                field: format!("{period}"),
-                message,
-            },
-            (_, Some(p)) => clf::Error::InvalidFile {
-                path: p.clone(),
-                field: field.into(),
-                message,
-            },
-            (_, None) => unreachable!("the built-in servo config is valid"),
-        })?;
+    cfg.check().map_err(|(field, message)| {
+        let flag = (field == "control.period_s").then_some("--period");
+        super::servo_config_error(flag, config, field, message)
+    })?;
     Ok(cfg)
 }
 

@@ -127,3 +127,27 @@ impl From<LightingArg> for clf::scene::Lighting {
         }
     }
 }
+
+/// A servo config value out of range (`ServoConfig::check`'s field and message): named as
+/// the flag that set it when one did, else as the field of the `--config` file (the built-in
+/// config is valid).
+pub fn servo_config_error(
+    flag: Option<&str>,
+    config: &Option<PathBuf>,
+    field: &str,
+    message: String,
+) -> clf::Error {
+    match (flag, config) {
+        (Some(flag), _) => clf::Error::InvalidArgument {
+            flag: flag.into(),
+            field: field.into(),
+            message,
+        },
+        (None, Some(p)) => clf::Error::InvalidFile {
+            path: p.clone(),
+            field: field.into(),
+            message,
+        },
+        (None, None) => unreachable!("the built-in servo config is valid"),
+    }
+}

@@ -194,19 +194,7 @@ fn servo_config(args: &ServoArgs) -> Result<clf::servo::ServoConfig> {
             "control.timeout_s" if args.timeout.is_some() => Some("--timeout"),
             _ => None,
         };
-        match (flag, &args.config) {
-            (Some(flag), _) => clf::Error::InvalidArgument {
-                flag: flag.into(),
-                field: field.into(),
-                message,
-            },
-            (None, Some(p)) => clf::Error::InvalidFile {
-                path: p.clone(),
-                field: field.into(),
-                message,
-            },
-            (None, None) => unreachable!("the built-in servo config is valid"),
-        }
+        super::servo_config_error(flag, &args.config, field, message)
     })?;
     Ok(cfg)
 }
