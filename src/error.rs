@@ -101,6 +101,16 @@ pub enum Error {
         message: String,
     },
 
+    /// A setting that did not come from a file the user can be pointed at (a library
+    /// caller's options, a config after the flags were applied, a derived quantity) is out of
+    /// range or cannot be met; `what` names the setting.
+    #[error("{what}: {field}: {message}")]
+    InvalidSetting {
+        what: String,
+        field: String,
+        message: String,
+    },
+
     /// A command-line argument has an invalid value (`flag` names the option).
     #[error("{flag}: {field}: {message}")]
     InvalidArgument {

@@ -86,8 +86,8 @@ impl SampleContext {
         let (s, j) = (i / pps, (i % pps) as usize);
         let scene = scenario(cfg, self.view, s);
         let pose = draw_pose(cfg, self.view, &self.labeller.chain, &self.ur, &scene, i, j)
-            .ok_or_else(|| Error::InvalidFile {
-                path: "dataset config".into(),
+            .ok_or_else(|| Error::InvalidSetting {
+                what: "dataset config".into(),
                 field: format!("{:?} sampling", self.view).to_lowercase(),
                 message: format!("no reachable pose in 10000 draws around a cube of scene {s}"),
             })?;

@@ -86,9 +86,9 @@ struct State {
 /// Runs the validation episodes and derives the thresholds.
 pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
     if opts.seed == TABLE2_SEED {
-        return Err(Error::InvalidFile {
-            path: "thresholds".into(),
-            field: "--seed".into(),
+        return Err(Error::InvalidArgument {
+            flag: "--seed".into(),
+            field: opts.seed.to_string(),
             message: format!("{TABLE2_SEED} is Table II's seed; calibrate on another"),
         });
     }

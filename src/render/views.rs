@@ -103,8 +103,8 @@ impl ViewConfig {
             ),
         ] {
             if !ok {
-                return Err(Error::InvalidFile {
-                    path: "sim config [views]".into(),
+                return Err(Error::InvalidSetting {
+                    what: "sim config [views]".into(),
                     field: field.into(),
                     message: format!("{value} is not allowed: must be {allowed}"),
                 });
@@ -112,8 +112,8 @@ impl ViewConfig {
         }
         let margin_ok = v.global_margin.is_finite() && v.global_margin >= 0.0;
         if v.global_bands == 0 || v.global_bands > v.global_n() || !margin_ok {
-            return Err(Error::InvalidFile {
-            path: "sim config [views]".into(),
+            return Err(Error::InvalidSetting {
+            what: "sim config [views]".into(),
             field: "global_bands/global_margin".into(),
             message: format!(
                 "{} bands, margin {} m: bands must be in 1..=the global view's size ({}), the margin ≥ 0",

@@ -315,9 +315,9 @@ fn hardware_scene(opts: &ServoOptions) -> Result<Option<SceneSpec>> {
             Some(world.load_scene(p)?)
         }
         super::SceneChoice::Seed(_) => {
-            return Err(Error::InvalidFile {
-                path: "command line".into(),
-                field: "--seed".into(),
+            return Err(Error::InvalidArgument {
+                flag: "--seed".into(),
+                field: "scene".into(),
                 message: "random scenes are for simulation; on hardware give --scene FILE (the cubes as laid out) or none".into(),
             })
         }

@@ -88,7 +88,15 @@ fn robot_episode(
     observer: &mut dyn Observer,
 ) -> Result<Episode> {
     let cfg = run.config;
-    cfg.validate_for_hardware(std::path::Path::new("servo config"))?;
+    cfg.validate_for_hardware(std::path::Path::new(""))
+        .map_err(|e| match e {
+            crate::Error::InvalidFile { field, message, .. } => crate::Error::InvalidSetting {
+                what: "the servo config on hardware (docs/hardware.md gives the bounds)".into(),
+                field,
+                message,
+            },
+            e => e,
+        })?;
     let geometry = GripperGeometry::from_model(run.model)?;
     let limits = (run.model.chain.velocity_limits() * cfg.control.velocity_scale)
         .map(|v| v.min(cfg.safety.max_joint_speed));

@@ -2,7 +2,7 @@
 //! policy, the scene (file or seed) and the start pose, the live terminal line, and the
 //! outputs.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use nalgebra::{Rotation3, Translation3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -81,9 +81,9 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
             world.sample_scene(&mut rng, lighting)
         }
         SceneChoice::Unknown => {
-            return Err(Error::InvalidFile {
-                path: "command line".into(),
-                field: "--scene".into(),
+            return Err(Error::InvalidArgument {
+                flag: "--scene".into(),
+                field: "scene".into(),
                 message: "a simulated episode needs a scene: --scene FILE or --seed N".into(),
             })
         }
@@ -210,8 +210,8 @@ pub fn random_start_in(
             return Ok(theta);
         }
     }
-    Err(Error::InvalidFile {
-        path: Path::new("random start").into(),
+    Err(Error::InvalidSetting {
+        what: "random start".into(),
         field: "pose".into(),
         message: "no reachable start pose in 10 000 draws".into(),
     })

@@ -17,17 +17,17 @@ pub(super) fn check_protocol(opts: &Table2Options) -> Result<f64> {
     let period = match opts.config.control.period_s {
         crate::servo::Period::Fixed(p) => p,
         crate::servo::Period::Auto(_) => {
-            return Err(Error::InvalidFile {
-                path: "table2".into(),
+            return Err(Error::InvalidSetting {
+                what: "Table II options".into(),
                 field: "control.period_s".into(),
                 message: "Table II needs a fixed period (deterministic trials)".into(),
             })
         }
     };
     if opts.trials == 0 || opts.trials % 3 != 0 {
-        return Err(Error::InvalidFile {
-            path: "table2".into(),
-            field: "--trials".into(),
+        return Err(Error::InvalidArgument {
+            flag: "--trials".into(),
+            field: opts.trials.to_string(),
             message: format!(
                 "{} is not a positive multiple of 3 (1, 2 and 3 cubes)",
                 opts.trials
