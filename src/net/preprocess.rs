@@ -3,7 +3,7 @@
 //! ([`center_view`]); training's augmentation (`train::augment`, section IV-B) draws random
 //! crops, rotations and colour jitter through the same [`warp`].
 
-/// The evaluation-time counterpart of [`augment`]'s random crop: the *centre* crop of
+/// The evaluation-time counterpart of [`crate::train::augment`]'s random crop: the *centre* crop of
 /// `crop_fraction` of the side, resized back to N, no rotation or colour change (as
 /// torchvision's random-crop training is paired with a centre crop at test time). Without
 /// it a network trained on crops sees every test image zoomed out by 1 / crop_fraction.

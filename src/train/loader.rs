@@ -120,7 +120,7 @@ pub struct LoaderSpec {
     pub epoch: u64,
     pub augment: Option<AugmentConfig>,
     /// Without `augment`: the centre crop fraction of the training augmentation, so
-    /// evaluation sees images at the scale training did ([`super::augment::center_view`]).
+    /// evaluation sees images at the scale training did ([`crate::net::center_view`]).
     pub center_crop: Option<f64>,
     pub delta_theta: f64,
     /// Which (value, gradient) labels the batches carry ([`ValueTarget::labels`]).
