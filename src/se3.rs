@@ -79,17 +79,24 @@ pub fn pose_from_row_major(values: &[f64]) -> crate::Result<Pose> {
     let m = Matrix4::from_row_slice(values);
     let bottom = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]];
     if (bottom[0].abs() + bottom[1].abs() + bottom[2].abs() + (bottom[3] - 1.0).abs()) > 1e-6 {
-        return Err(crate::Error::Parse {
-            what: "pose: last row must be 0 0 0 1".into(),
-            text: format!("{bottom:?}"),
+        return Err(crate::Error::InvalidSetting {
+            what: "pose".into(),
+            field: "last row".into(),
+            message: format!(
+                "{bottom:?} must be [0, 0, 0, 1] (a homogeneous 4 x 4 matrix, row-major)"
+            ),
         });
     }
     let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
     let orth = (r.transpose() * r - Matrix3::identity()).norm();
     if orth > 1e-3 || r.determinant() < 0.0 {
-        return Err(crate::Error::Parse {
-            what: "pose: rotation block is not a rotation matrix".into(),
-            text: format!("|R^T R - 1| = {orth:.3e}, det = {:.3}", r.determinant()),
+        return Err(crate::Error::InvalidSetting {
+            what: "pose".into(),
+            field: "rotation block".into(),
+            message: format!(
+                "not a rotation: |R^T R - 1| = {orth:.3e} (at most 1e-3 allowed) and det = {:.3} (must be +1)",
+                r.determinant()
+            ),
         });
     }
     let rot = if orth < 1e-12 {

@@ -887,3 +887,53 @@ fn servo_flags_out_of_range_are_named_as_flags() {
     let period = [&args[..], &["--period", "0.9"]].concat();
     fails_with(&period, "--period: control.period_s: 0.9 s must be");
 }
+
+#[test]
+fn missing_inputs_are_named_as_missing() {
+    // A checkpoint that does not exist is not "a checkpoint without metadata"; a dataset
+    // folder that does not exist is not "an incomplete dataset"; a matrix that is not a pose
+    // is not "a number that cannot be parsed".
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    let local = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/cpu/local-siamese.safetensors"
+    );
+    fails_with(
+        &[
+            "servo",
+            "--sim",
+            "--global",
+            "/nope.safetensors",
+            "--local",
+            local,
+            "--scene",
+            scene,
+            "--out",
+            "/tmp/never",
+        ],
+        "/nope.safetensors: checkpoint: no such file",
+    );
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/train_tiny.toml");
+    fails_with(
+        &[
+            "train",
+            "--config",
+            cfg,
+            "--data",
+            "/nonexistent",
+            "--out",
+            "/tmp/never",
+        ],
+        "/nonexistent: dataset: no such folder",
+    );
+    let skewed = "2,0,0,0.5,0,1,0,0.1,0,0,1,0.2,0,0,0,1";
+    fails_with(
+        &["kin", "ik", "--pose", skewed],
+        "rotation block: not a rotation",
+    );
+    let projective = "1,0,0,0.5,0,1,0,0.1,0,0,1,0.2,0,0,0,2";
+    fails_with(
+        &["kin", "ik", "--pose", projective],
+        "last row: [0.0, 0.0, 0.0, 2.0] must be [0, 0, 0, 1]",
+    );
+}

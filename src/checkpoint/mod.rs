@@ -118,6 +118,13 @@ impl CheckpointMeta {
     /// [`meta_path`]): the one way every command reads a checkpoint's metadata. A missing
     /// JSON is an error naming the checkpoint.
     pub fn for_weights(weights: &Path) -> Result<Self> {
+        if !weights.is_file() {
+            return Err(Error::InvalidFile {
+                path: weights.to_path_buf(),
+                field: "checkpoint".into(),
+                message: "no such file (a checkpoint is the .safetensors weights that clf train or clf export wrote, with its .json beside it)".into(),
+            });
+        }
         let path = meta_path(weights);
         if !path.exists() {
             return Err(Error::InvalidFile {

@@ -19,6 +19,13 @@ impl Dataset {
     pub fn open(dir: impl AsRef<Path>) -> Result<Self> {
         let dir = dir.as_ref().to_path_buf();
         let mpath = manifest_path(&dir, None);
+        if !dir.is_dir() {
+            return Err(Error::InvalidFile {
+                path: dir,
+                field: "dataset".into(),
+                message: "no such folder (clf gen-dataset --out DIR makes one)".into(),
+            });
+        }
         if !mpath.exists() {
             return Err(Error::InvalidFile {
                 path: mpath,
