@@ -290,7 +290,10 @@ fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
     let e = clf::checkpoint::export_checkpoint(&dir.path().join("none.safetensors"), &half, true)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("none.safetensors: checkpoint: no such file"), "{e}");
+    assert!(
+        e.contains("none.safetensors: checkpoint: no such file"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The layout rules of the developers' guide, checked on the source tree itself: no file in
 //! `src/` over 700 lines, no function over 100 lines, no `too_many_arguments` allowance, and
-//! the inference side (`policy`, `servo`) does not import the training code.
+//! the inference side (`estimator`, `checkpoint`, `servo`) does not import the training code.
 //!
 //! The function lengths come from a small Rust lexer (comments, strings, raw strings, char
 //! literals and lifetimes are skipped before braces are counted), itself tested below on
@@ -265,11 +265,14 @@ fn no_too_many_arguments_allowance() {
 #[test]
 fn inference_does_not_import_training() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = vec![root.join("policy.rs")];
+    // The inference side: the loaded network (`estimator`, once `policy`), the checkpoint
+    // format it reads, and the servo.
+    let mut files = vec![root.join("estimator.rs")];
     rust_files(&root.join("servo"), &mut files);
+    rust_files(&root.join("checkpoint"), &mut files);
+    assert!(files.iter().all(|p| p.exists()), "{files:?}");
     let hits: Vec<String> = files
         .iter()
-        .filter(|p| p.exists())
         .filter(|p| {
             let code = code_only(&std::fs::read_to_string(p).unwrap());
             code.contains("crate::train") || code.contains("clf::train")
