@@ -219,6 +219,20 @@ fn bad_inputs_are_refused_with_clear_errors() {
         "{e}"
     );
     assert_eq!(std::fs::read(&w).unwrap(), before);
+    // A loss that goes non-finite before any epoch finished names no checkpoint that does not
+    // exist (a learning rate of 1e30 overflows the weights at the first step).
+    let mut wild = cfg.clone();
+    wild.train.lr = 1e30;
+    wild.train.warmup_epochs = 0.0;
+    let fresh = dir.path().join("nan-fresh");
+    let e = train(&wild, &opts(&data, &fresh, 1))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("no epoch finished, so there is no checkpoint to resume from"),
+        "{e}"
+    );
+    assert!(!fresh.join("last.safetensors").exists());
     // Bad config values.
     let text = std::fs::read_to_string(TINY_TRAIN).unwrap();
     let path = dir.path().join("bad.toml");

@@ -580,10 +580,18 @@ impl EpochRun<'_> {
             };
             let loss = total.double_value(&[]);
             if !loss.is_finite() {
-                return Err(Error::InvalidFile {
-                    path: self.opts.out.clone(),
+                let last_good = if self.last.is_file() {
+                    format!("the last good checkpoint is {}", self.last.display())
+                } else {
+                    "no epoch finished, so there is no checkpoint to resume from".into()
+                };
+                return Err(Error::InvalidSetting {
+                    what: format!("training into {}", self.opts.out.display()),
                     field: "loss".into(),
-                    message: format!("the loss became {loss} in epoch {epoch}; training stopped, the last good checkpoint is {}", self.last.display()),
+                    message: format!(
+                        "the loss became {loss} at step {} of epoch {epoch}; training stopped and {last_good} (try a lower train.lr)",
+                        sums.samples / bs.max(1) + 1
+                    ),
                 });
             }
             adam.zero_grad();
