@@ -23,12 +23,14 @@ pub struct TorchInfo {
 
 /// Queries libtorch.
 pub fn torch_info() -> TorchInfo {
+    let lib = libtorch_lib();
     let t = tch::Tensor::from_slice(&[1.0f32, 2.0, 3.5]);
     TorchInfo {
-        torch_version: libtorch_lib()
-            .and_then(|lib| wheel_version(&lib))
+        torch_version: lib
+            .as_deref()
+            .and_then(wheel_version)
             .unwrap_or_else(|| "unknown".into()),
-        libtorch_lib: libtorch_lib().map(|p| p.display().to_string()),
+        libtorch_lib: lib.map(|p| p.display().to_string()),
         cuda_available: tch::Cuda::is_available(),
         cuda_devices: tch::Cuda::device_count(),
         cudnn_available: tch::Cuda::cudnn_is_available(),

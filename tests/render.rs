@@ -188,7 +188,9 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-fn golden_state_hashes() -> [u64; 3] {
+/// FNV-1a hashes of the raw, global and local views of the demo scene at a fixed θ, with the
+/// night appearance randomised from `seed`.
+fn state_hashes(seed: u64) -> [u64; 3] {
     let r = renderer();
     let spec = SceneSpec::from_file(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -197,7 +199,7 @@ fn golden_state_hashes() -> [u64; 3] {
     .unwrap();
     let cubes = spec.cubes();
     let theta = JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3);
-    let mut rng = common::rng(7);
+    let mut rng = common::rng(seed);
     let app = Appearance::randomized(Lighting::Night, &mut rng);
     let state = SceneState {
         theta: &theta,
@@ -214,8 +216,8 @@ fn same_scene_theta_and_seed_give_byte_identical_images() {
     // Two renderers built independently, one of them on another thread, draw the same bytes;
     // the hashes differ between the three views, so a renderer that ignored its input would
     // fail here.
-    let a = golden_state_hashes();
-    let b = std::thread::spawn(golden_state_hashes).join().unwrap();
+    let a = state_hashes(7);
+    let b = std::thread::spawn(|| state_hashes(7)).join().unwrap();
     assert_eq!(a, b);
     assert!(a[0] != a[1] && a[1] != a[2] && a[0] != a[2], "{a:#x?}");
 }
@@ -224,27 +226,9 @@ fn same_scene_theta_and_seed_give_byte_identical_images() {
 fn another_appearance_seed_draws_another_image() {
     // Appearance::randomized draws from the rng: another seed, another image; the same seed
     // twice, the same image (the determinism datasets rely on).
-    let r = renderer();
-    let theta = JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3);
-    let cubes = SceneSpec::from_file(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/configs/scenes/demo.toml"
-    ))
-    .unwrap()
-    .cubes();
-    let draw = |seed: u64| {
-        let app = Appearance::randomized(Lighting::Night, &mut common::rng(seed));
-        let state = SceneState {
-            theta: &theta,
-            cubes: &cubes,
-            gripper_opening: 0.05,
-            appearance: &app,
-            distractors: &[],
-        };
-        fnv1a(&r.render(&state, View::Global).image.data)
-    };
-    assert_eq!(draw(7), draw(7));
-    assert_ne!(draw(7), draw(8));
+    let global = |seed: u64| state_hashes(seed)[1];
+    assert_eq!(global(7), global(7));
+    assert_ne!(global(7), global(8));
 }
 
 #[test]
