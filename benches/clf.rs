@@ -4,6 +4,7 @@
 
 use std::time::Duration;
 
+use clap::ValueEnum;
 use clf::bench::Suite;
 use clf::robot::RobotModel;
 
@@ -20,8 +21,8 @@ fn main() {
     tch::set_num_threads(2);
     let model = RobotModel::ur5();
     println!("{:<40} {:>14}", "benchmark", "ns per call");
-    for suite in Suite::ALL {
-        if !wanted.is_empty() && !wanted.iter().any(|w| w == suite.name()) {
+    for &suite in Suite::value_variants() {
+        if !wanted.is_empty() && !wanted.contains(&suite.name()) {
             continue;
         }
         let results = suite

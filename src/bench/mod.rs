@@ -83,7 +83,8 @@ pub fn time_ns<F: FnMut(usize)>(round: Duration, mut f: F) -> f64 {
     rounds[3]
 }
 
-/// A group of figures (`clf bench --suite`, `cargo bench -- <suite>`).
+/// A group of figures (`clf bench --suite`, `cargo bench -- <suite>`), run in the order of
+/// the variants (`clap::ValueEnum::value_variants`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Suite {
     /// FK, Jacobians, IK, g(θ), the cLf and its labels.
@@ -103,28 +104,12 @@ pub enum Suite {
 }
 
 impl Suite {
-    /// Every suite, in the order `clf bench` runs them.
-    pub const ALL: [Suite; 7] = [
-        Suite::Kinematics,
-        Suite::Render,
-        Suite::Network,
-        Suite::Servo,
-        Suite::Barrier,
-        Suite::Hardware,
-        Suite::Dataset,
-    ];
-
-    /// The suite's name on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Suite::Kinematics => "kinematics",
-            Suite::Render => "render",
-            Suite::Network => "network",
-            Suite::Servo => "servo",
-            Suite::Barrier => "barrier",
-            Suite::Hardware => "hardware",
-            Suite::Dataset => "dataset",
-        }
+    /// The suite's name on the command line (clap's, from the variant).
+    pub fn name(self) -> String {
+        clap::ValueEnum::to_possible_value(&self)
+            .expect("no suite is skipped")
+            .get_name()
+            .to_string()
     }
 
     /// Runs the suite's figures with `round` per timing round.

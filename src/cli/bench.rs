@@ -38,7 +38,7 @@ pub fn run(model: &RobotModel, args: BenchArgs) -> Result<()> {
         tch::set_num_threads(args.threads as i32);
     }
     let mut results = Vec::new();
-    for s in Suite::ALL {
+    for &s in <Suite as clap::ValueEnum>::value_variants() {
         if args.suite.contains(&s) {
             results.extend(s.run(model, round)?);
         }
