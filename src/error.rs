@@ -142,6 +142,13 @@ pub enum Error {
         message: String,
     },
 
+    /// SIGINT / SIGTERM ended a long job; what it finished is kept at `path`.
+    #[error("interrupted: {done} of {total} trials are kept in {}; rerun with --resume to finish", path.display())]
+    Interrupted {
+        done: usize,
+        total: usize,
+        path: PathBuf,
+    },
     /// An image or animation could not be encoded.
     #[error("image encoding: {0}")]
     Encode(String),

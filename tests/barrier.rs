@@ -375,3 +375,41 @@ fn with_the_arms_lag_acceleration_limit_and_the_longest_steps_no_fingertip_goes_
         u.summary.reason
     );
 }
+
+#[test]
+fn on_the_hardware_path_the_table_barriers_leave_room_for_a_command_held_until_the_watchdog() {
+    let model = RobotModel::ur5();
+    let world = WorldConfig::default();
+    let cfg = ServoConfig::default();
+    let (lag, a) = (cfg.barrier.actuation_lag_s, cfg.safety.max_acceleration);
+    let sim = BarrierFilter::new(&model, &world, &cfg).unwrap();
+    let watchdog = 1.0 / cfg.safety.watchdog_hz;
+    let hw = sim.clone().with_command_hold(watchdog);
+    assert_eq!(sim.command_hold_s(), cfg.safety.deadline_s);
+    assert_eq!(hw.command_hold_s(), watchdog);
+    for speed in [0.0, 0.25, 0.5] {
+        // 1 / (e D), D = Δ + τ + s / (2a), written out by hand.
+        let by_hand = |hold: f64| 1.0 / (std::f64::consts::E * (hold + lag + speed / (2.0 * a)));
+        let want_sim = cfg.barrier.alpha_table.min(by_hand(cfg.safety.deadline_s));
+        let want_hw = cfg.barrier.alpha_table.min(by_hand(watchdog));
+        assert!((sim.table_alpha(speed) - want_sim).abs() < 1e-12, "{speed}");
+        assert!((hw.table_alpha(speed) - want_hw).abs() < 1e-12, "{speed}");
+        assert!(hw.table_alpha(speed) < sim.table_alpha(speed), "{speed}");
+    }
+    // The defaults at 0.5 rad/s: 1.9/s in simulation, 1.3/s on hardware (docs/hardware.md).
+    assert!(
+        (sim.table_alpha(0.5) - 1.91).abs() < 0.01,
+        "{}",
+        sim.table_alpha(0.5)
+    );
+    assert!(
+        (hw.table_alpha(0.5) - 1.26).abs() < 0.01,
+        "{}",
+        hw.table_alpha(0.5)
+    );
+    // A hold shorter than the deadline does not shorten Δ.
+    assert_eq!(
+        sim.clone().with_command_hold(0.01).command_hold_s(),
+        cfg.safety.deadline_s
+    );
+}

@@ -389,6 +389,51 @@ fn scene_sample_is_deterministic_and_valid() {
 }
 
 #[test]
+fn scene_trial_writes_the_table2_trial_it_names() {
+    let text = String::from_utf8(
+        clf(&[
+            "scene",
+            "trial",
+            "--seed",
+            "4711",
+            "--index",
+            "7",
+            "--trials",
+            "50",
+            "--starts",
+            "low",
+            "--lighting",
+            "night",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    let spec = clf::scene::SceneSpec::from_toml_str(&text, std::path::Path::new("t.toml")).unwrap();
+    // The same trial through the library, as `clf eval --table2` draws it.
+    let want = clf::eval::trial_setup_with(
+        &clf::robot::RobotModel::ur5(),
+        &clf::render::SimConfig::default(),
+        4711,
+        7,
+        50,
+        clf::servo::StartDistribution::Low,
+    )
+    .unwrap();
+    assert_eq!(spec.start_theta, want.scene.start_theta);
+    assert_eq!(spec.cubes.len(), want.scene.cubes.len());
+    for (a, b) in spec.cubes.iter().zip(&want.scene.cubes) {
+        assert_eq!((a.position, a.yaw_deg), (b.position, b.yaw_deg));
+    }
+    assert_eq!(spec.lighting, Some(clf::scene::Lighting::Night));
+    fails_with(
+        &[
+            "scene", "trial", "--seed", "1", "--index", "60", "--trials", "60",
+        ],
+        "--index: 60 must be below --trials 60",
+    );
+}
+
+#[test]
 fn gen_dataset_resume_slices_inspect_and_verify() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml");
@@ -777,6 +822,59 @@ fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
     assert_eq!(s["outcome"], "stopped", "{s}");
     assert!(s["reason"].as_str().unwrap().contains("interrupted"), "{s}");
     assert!(out.join("trace.jsonl").is_file());
+    // The fake's own account: clf ended its program (no watchdog trip), and the fingertips
+    // stayed above the table at every controller cycle.
+    let f: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("fake.json")).unwrap()).unwrap();
+    let log: Vec<&str> = f["log"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    assert!(log.iter().any(|l| l.contains("program exited")), "{log:?}");
+    assert!(!log.iter().any(|l| l.contains("watchdog:")), "{log:?}");
+    assert!(f["lowest_fingertip_m"].as_f64().unwrap() > 0.0, "{f}");
+}
+
+#[test]
+fn sigint_in_simulation_writes_the_run_as_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // On the wall clock (`--period auto`), so that the run is still going when the signal
+    // comes; the low start keeps the oracle busy for seconds.
+    let child = Command::new(env!("CARGO_BIN_EXE_clf"))
+        .args(["servo", "--sim", "--policy", "oracle", "--period", "auto"])
+        .arg("--scene")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/configs/scenes/low-start.toml"
+        ))
+        .args(["--timeout", "60", "--no-animation", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    // A run that finished before the signal is not what this tests.
+    if s["outcome"] == "grasped" {
+        eprintln!("the run finished before the signal; nothing to check");
+        return;
+    }
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    assert_eq!(s["outcome"], "stopped", "{s}");
+    assert!(s["reason"].as_str().unwrap().contains("interrupted"), "{s}");
+    assert!(out.join("trace.jsonl").is_file());
 }
 
 #[test]
@@ -856,6 +954,19 @@ fn earlier_results_are_not_overwritten_without_force_and_a_folder_never_mixes_ru
     assert!(clf(&["export", "--checkpoint", c, "--out", cp, "--force"])
         .status
         .success());
+    // A finished Table II is not replaced without --force (refused before any trial runs).
+    let t2 = dir.path().join("t2");
+    std::fs::create_dir(&t2).unwrap();
+    std::fs::write(t2.join("table2.json"), "{}").unwrap();
+    let t2s = t2.to_str().unwrap();
+    fails_with(
+        &["eval", "--table2", "--trials", "3", "--out", t2s],
+        "a finished Table II is there; give --force",
+    );
+    assert_eq!(
+        std::fs::read_to_string(t2.join("table2.json")).unwrap(),
+        "{}"
+    );
 }
 
 #[test]

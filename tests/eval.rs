@@ -97,6 +97,8 @@ fn the_oracle_grasps_every_trial_of_a_shortened_protocol() {
         progress: false,
         thresholds: clf::servo::ThresholdChoice::Config,
         shift: clf::servo::ShiftSpec::none(),
+        resume: false,
+        force: false,
     };
     let t = table2(&opts).unwrap();
     let names: Vec<(&str, &str)> = t
@@ -162,6 +164,8 @@ fn table2_refuses_a_bad_protocol_and_missing_checkpoints() {
         progress: false,
         thresholds: clf::servo::ThresholdChoice::Config,
         shift: clf::servo::ShiftSpec::none(),
+        resume: false,
+        force: false,
     };
     let e = table2(&base).unwrap_err().to_string();
     assert!(e.contains("period"), "{e}");
@@ -202,6 +206,8 @@ fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
         progress: false,
         thresholds: clf::servo::ThresholdChoice::Config,
         shift: clf::servo::ShiftSpec::none(),
+        resume: false,
+        force: false,
     })
     .unwrap();
     let names: Vec<&str> = t.methods.iter().map(|m| m.method.as_str()).collect();
@@ -336,6 +342,8 @@ fn robustness_opts(out: &Path) -> clf::eval::RobustnessOptions {
             progress: false,
             thresholds: clf::servo::ThresholdChoice::Config,
             shift: clf::servo::ShiftSpec::none(),
+            resume: false,
+            force: false,
         },
         families: vec!["lag_ms".into(), "distractors".into()],
         shard: None,

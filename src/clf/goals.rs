@@ -64,7 +64,7 @@ pub fn grasp_goals(cubes: &[Cube], symmetric: bool) -> Vec<Goal> {
 
 /// The pose error ᴳX_H of Table II: translation in cm and roll, pitch, yaw in degrees
 /// (fixed axes, `R = Rz(yaw) Ry(pitch) Rx(roll)`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct PoseError {
     pub x_cm: f64,
     pub y_cm: f64,

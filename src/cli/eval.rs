@@ -99,6 +99,13 @@ pub struct EvalArgs {
     /// Where to write table1.{json,md} / table2.{json,md,png} and failures/.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Table II: finish the table interrupted in --out (Ctrl-C, SIGTERM, a kill): the trials
+    /// in its trials.jsonl are kept, only the rest run (the same protocol only).
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
+    /// Table II: replace a finished table (table2.json) or an interrupted one in --out.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Args)]
@@ -164,10 +171,18 @@ pub fn run(args: EvalArgs) -> Result<()> {
         run_table1(&args)?;
     }
     if args.robustness {
-        run_robustness(&args)?;
+        clf::interrupt::install()?;
+        exit_if_interrupted(run_robustness(&args))?;
     } else if args.table2 {
         let opts = table2_options(&args, "--table2")?;
-        let t = clf::eval::table2(&opts)?;
+        let done = opts.out.join("table2.json");
+        anyhow::ensure!(
+            !done.is_file() || args.force,
+            "{}: a finished Table II is there; give --force to replace it, or another --out",
+            done.display()
+        );
+        clf::interrupt::install()?;
+        let t = exit_if_interrupted(clf::eval::table2(&opts).map_err(anyhow::Error::from))?;
         for (method, line) in &t.thresholds {
             eprintln!("{method}: {line}");
         }
@@ -179,6 +194,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Ctrl-C / SIGTERM ended a table (`Error::Interrupted`): say what is kept and exit 130, as
+/// a shell expects of SIGINT; the finished trials stay in trials.jsonl for `--resume`.
+fn exit_if_interrupted<T>(r: Result<T>) -> Result<T> {
+    if let Some(e @ clf::Error::Interrupted { .. }) = r
+        .as_ref()
+        .err()
+        .and_then(|e| e.downcast_ref::<clf::Error>())
+    {
+        eprintln!("clf eval: {e}");
+        std::process::exit(130);
+    }
+    r
 }
 
 /// `--table1`: each checkpoint on the dataset's held-out split, as it is and permuted.
@@ -265,6 +294,8 @@ fn table2_options(args: &EvalArgs, flag: &str) -> Result<clf::eval::Table2Option
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
         thresholds: threshold_choice(&args.thresholds),
+        resume: args.resume,
+        force: args.force,
     })
 }
 

@@ -49,8 +49,9 @@ pub fn load_sim(sim: &Option<PathBuf>) -> Result<clf::render::SimConfig> {
 
 /// The files of a servo run in its `--out` folder: a new run into a folder that holds an
 /// earlier one needs `--force`, and then replaces all of them (a folder never mixes runs).
-pub const SERVO_RUN_FILES: [&str; 6] = [
+pub const SERVO_RUN_FILES: [&str; 7] = [
     "summary.json",
+    "fake.json",
     "trace.jsonl",
     "scene.toml",
     "clf.png",

@@ -27,6 +27,12 @@ pub struct ServoArgs {
     /// Connect, stream state and frames and run the networks without moving the arm.
     #[arg(long, requires = "robot")]
     pub dry_run: bool,
+    /// With --robot fake: stall the fake controller's state stream for MS milliseconds every
+    /// EVERY_MS (`MS/EVERY_MS`, e.g. `150/500`), while its arm follows the last command: late
+    /// steps on demand, for testing the safety layer. The fake also watches the fingertips
+    /// at every controller cycle and writes what it saw to fake.json.
+    #[arg(long, value_name = "MS/EVERY_MS", requires = "robot")]
+    pub fake_stall: Option<clf::hw::fake::Stall>,
     /// Record the camera frames the loop used to this video (.avi: MJPEG, .mp4: H.264),
     /// for replay with --camera FILE.
     #[arg(long, requires = "robot")]
@@ -78,6 +84,12 @@ pub struct ServoArgs {
     /// from --noise-seed.
     #[arg(long, conflicts_with = "robot")]
     pub shift: Option<String>,
+    /// libtorch's intra-op threads for the networks (default: 1 with --robot, libtorch's own,
+    /// one per core, in simulation). With more than one, a step waits for every worker, and
+    /// on a machine shared with other work one the scheduler has parked makes the step miss
+    /// its deadline (docs/hardware.md "Under load").
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=256))]
+    pub threads: Option<i32>,
     /// Skip servo.gif.
     #[arg(long)]
     pub no_animation: bool,
@@ -105,6 +117,9 @@ pub fn run(args: ServoArgs) -> Result<()> {
     // Ctrl-C / SIGTERM end the run at its next step: the arm stopped, trace and summary
     // written (outcome "stopped"), exit non-zero.
     clf::interrupt::install()?;
+    if let Some(n) = args.threads.or(args.robot.is_some().then_some(1)) {
+        tch::set_num_threads(n);
+    }
     let mut cfg = servo_config(&args)?;
     let policy = policy_choice(&args)?;
     if let clf::servo::PolicyChoice::Network { global, local } = &policy {
@@ -141,6 +156,7 @@ pub fn run(args: ServoArgs) -> Result<()> {
                 calib: args.calib,
                 dry_run: args.dry_run,
                 record: args.record,
+                fake_stall: args.fake_stall,
             };
             let episode = clf::servo::run_hardware(&opts, &hw)?;
             println!("{}", serde_json::to_string_pretty(&episode.summary)?);

@@ -12,7 +12,7 @@ use serde::Serialize;
 /// The tool's final position in the table plane (base frame x, y; m) against the cube
 /// centres: the nearest cube `a`, the second nearest `b`, and where the tool lies along the
 /// segment from `a` to `b`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Placement {
     /// Distance to the nearest cube's centre (cm).
     pub nearest_cm: f64,

@@ -190,6 +190,8 @@ pub fn robustness(opts: &RobustnessOptions) -> Result<Option<Robustness>> {
             let mut o = opts.base.clone();
             o.shift = p.spec;
             o.out = dir;
+            // A point cut short earlier resumes from its trials.jsonl (same protocol only).
+            o.resume = true;
             table2(&o)?;
         }
         if opts.shard.is_some() {

@@ -184,6 +184,9 @@ impl UrRobot {
         let rate = rtde.version.control_rate_hz();
         let mut program = SpeedjProgram::new(1.0 / rate);
         program.acceleration = opts.acceleration;
+        // The watchdog's and clf's stops brake no slower than the commands accelerate: the
+        // safety filter's braking room assumes it (servo::barrier).
+        program.stop_deceleration = program.stop_deceleration.max(opts.acceleration);
         program.watchdog_hz = opts.watchdog_hz;
         rtde.setup_outputs(&OUTPUTS, rate)?;
         if !opts.dry_run {

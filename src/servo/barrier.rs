@@ -14,8 +14,7 @@
 //! "Control barrier function based quadratic programs", 2017).
 //!
 //! A continuous-time barrier assumes the command acts at once. A real arm does not: a
-//! command acts until the next one, up to `safety.deadline_s` later (a later step is
-//! stopped); the arm follows it through its servo delay (`barrier.actuation_lag_s`, a
+//! command acts until the next one, up to Δ later; the arm follows it through its servo delay (`barrier.actuation_lag_s`, a
 //! first-order time constant τ); and it changes speed at most at `safety.max_acceleration`
 //! a, the leading joint first (speedj), so reaching a command that differs by up to the
 //! joint speed s (‖θ̇‖∞) takes up to s / a, on average s / (2a). What the arm does lags what
@@ -30,10 +29,19 @@
 //! ```
 //!
 //! and, with an acceleration limit, each joint's command stays within a Δt of the previous
-//! one, so that the arm can follow it at all ([`Motion::reach`]). (Δ = 0.1 s, τ = 30 ms,
-//! a = 4 rad/s², s = 0.5 rad/s: α ≤ 1.9/s, 1.9 cm/s at 1 cm above the margin.)
+//! one, so that the arm can follow it at all ([`Motion::reach`]).
+//!
+//! Δ is the longest a command can act before something stops it. In simulation that is
+//! `safety.deadline_s` (0.1 s): the simulated arm integrates no longer step. On the hardware
+//! path clf's own deadline check runs only when clf runs: a process descheduled, or a state
+//! stream that stalls, leaves the last command acting until the controller's RTDE watchdog
+//! stops the program, 1 / `safety.watchdog_hz` (0.2 s) after the last write, and the stop
+//! brakes at no less than a. So the hardware path uses Δ = 1 / `watchdog_hz`
+//! ([`BarrierFilter::with_command_hold`]). (Δ = 0.1 s, τ = 30 ms, a = 4 rad/s², s = 0.5
+//! rad/s: α ≤ 1.9/s, 1.9 cm/s at 1 cm above the margin; on hardware, Δ = 0.2 s: α ≤ 1.3/s.)
 //! `tests/barrier.rs` holds it against an arm with that lag and limit, at 35 Hz and with
-//! every step as long as the deadline.
+//! every step as long as Δ; `tests/hardware.rs` on the fake controller with its state
+//! stream stalled past the deadline and past the watchdog.
 //!
 //! The barriers, on what a real cell knows too (base frame {B}, z up, the table top at
 //! z = 0):
@@ -152,8 +160,9 @@ pub struct BarrierFilter {
     table_y: [f64; 2],
     max_tool_height: f64,
     joint_margin: f64,
-    /// Δ (`safety.deadline_s`) and a (`safety.max_acceleration`) of the braking room.
-    deadline_s: f64,
+    /// Δ, the longest a command acts (s; `safety.deadline_s`, or the watchdog period on
+    /// hardware), and a (`safety.max_acceleration`) of the braking room.
+    command_hold_s: f64,
     max_acceleration: f64,
     cfg: super::config::BarrierConfig,
 }
@@ -170,10 +179,24 @@ impl BarrierFilter {
             table_y: world.table_y,
             max_tool_height: cfg.termination.max_tool_height,
             joint_margin: cfg.safety.joint_margin_rad,
-            deadline_s: cfg.safety.deadline_s,
+            command_hold_s: cfg.safety.deadline_s,
             max_acceleration: cfg.safety.max_acceleration,
             cfg: cfg.barrier.clone(),
         })
+    }
+
+    /// The filter for commands that may act for up to `hold_s` (s) before the arm is
+    /// stopped, instead of `safety.deadline_s`: the hardware path gives the controller
+    /// watchdog's period (see the module docs). A hold shorter than the deadline is refused
+    /// (the deadline is always allowed).
+    pub fn with_command_hold(mut self, hold_s: f64) -> Self {
+        self.command_hold_s = self.command_hold_s.max(hold_s);
+        self
+    }
+
+    /// Δ: how long a command may act before the arm is stopped (s).
+    pub fn command_hold_s(&self) -> f64 {
+        self.command_hold_s
     }
 
     /// Whether the filter acts (`barrier.enabled`).
@@ -184,7 +207,7 @@ impl BarrierFilter {
     /// α of the table barriers at joint speed `speed` (rad/s, ‖θ̇‖∞): `alpha_table`, or less
     /// where the arm needs longer to stop (see the module docs).
     pub fn table_alpha(&self, speed: f64) -> f64 {
-        let delay = self.deadline_s
+        let delay = self.command_hold_s
             + self.cfg.actuation_lag_s
             + speed.max(0.0) / (2.0 * self.max_acceleration);
         self.cfg

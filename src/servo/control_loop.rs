@@ -196,9 +196,15 @@ pub(super) fn run_loop(
     policy: &mut dyn ServoPolicy,
     observer: &mut dyn Observer,
 ) -> Result<LoopEnd> {
+    let mut filter = BarrierFilter::new(spec.model, spec.workspace.world, spec.config)?;
+    if spec.actuation.deadline == Deadline::Stop {
+        // Hardware: a late step runs until clf returns or the controller's watchdog stops
+        // the program (module docs of `barrier`).
+        filter = filter.with_command_hold(1.0 / spec.config.safety.watchdog_hz);
+    }
     let mut run = Run {
         spec,
-        filter: BarrierFilter::new(spec.model, spec.workspace.world, spec.config)?,
+        filter,
         geometry: GripperGeometry::from_model(spec.model)?,
         swap: HotSwap::new(&spec.config.hotswap),
         monitor: Monitor::new(spec.config),

@@ -19,7 +19,7 @@ use crate::chart::{draw_text, line};
 use crate::clf::Cube;
 use crate::hw::calib::Calibration;
 use crate::hw::camera::{FfmpegRecorder, FfmpegSource};
-use crate::hw::fake::{FakeController, Series};
+use crate::hw::fake::{FakeController, Series, Stall};
 use crate::hw::sim::{SimCamera, SimClock, SimRobot, ThetaSource};
 use crate::hw::ur::{UrOptions, UrRobot};
 use crate::hw::{Frame, FrameSource, Robot};
@@ -84,6 +84,8 @@ pub struct HardwareOptions {
     pub dry_run: bool,
     /// Record every new camera frame to this video (for `--camera FILE` replay later).
     pub record: Option<PathBuf>,
+    /// `--robot fake` only: stall the fake's state stream (late steps on demand).
+    pub fake_stall: Option<Stall>,
 }
 
 /// The robot and what it needs alive while it runs.
@@ -95,24 +97,26 @@ struct Arm {
 
 /// Opens the arm and points the simulated camera (if any) at it.
 fn open_robot(
-    choice: &RobotChoice,
+    hw: &HardwareOptions,
     start: JointAngles,
     opts: &ServoOptions,
-    dry_run: bool,
     follow: Arc<std::sync::Mutex<Option<ThetaSource>>>,
 ) -> Result<Arm> {
-    let arm = open_arm(choice, start, opts, dry_run)?;
+    let arm = open_arm(hw, start, opts)?;
     *follow.lock().unwrap_or_else(|p| p.into_inner()) = arm.theta.clone();
     Ok(arm)
 }
 
-fn open_arm(
-    choice: &RobotChoice,
-    start: JointAngles,
-    opts: &ServoOptions,
-    dry_run: bool,
-) -> Result<Arm> {
-    Ok(match choice {
+fn open_arm(hw: &HardwareOptions, start: JointAngles, opts: &ServoOptions) -> Result<Arm> {
+    let dry_run = hw.dry_run;
+    if hw.fake_stall.is_some() && !matches!(hw.robot, RobotChoice::Fake(_)) {
+        return Err(Error::InvalidArgument {
+            flag: "--fake-stall".into(),
+            field: "robot".into(),
+            message: "stalls are injected by the fake controller: use it with --robot fake".into(),
+        });
+    }
+    Ok(match &hw.robot {
         RobotChoice::Sim => {
             let clock = match opts.config.control.period_s {
                 Period::Fixed(p) => SimClock::Fixed(p),
@@ -127,10 +131,8 @@ fn open_arm(
             }
         }
         RobotChoice::Fake(series) => {
-            let fake = Arc::new(FakeController::start_on_free_loopback(
-                *series,
-                start.into(),
-            )?);
+            let model = RobotModel::ur5();
+            let fake = super::fake_arm::start_fake(*series, start, hw.fake_stall, &model)?;
             let mut o = UrOptions::new(&fake.host().to_string());
             o.dry_run = dry_run;
             o.acceleration = opts.config.safety.max_acceleration;
@@ -196,7 +198,7 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
         message: "no frame".into(),
     })?;
     warm_up(policy.as_mut(), &first.image, &start, &cubes)?;
-    let mut arm = open_robot(&hw.robot, start, opts, hw.dry_run, sim_theta_cell)?;
+    let mut arm = open_robot(hw, start, opts, sim_theta_cell)?;
     let run = RobotRun {
         model: &model,
         world,
@@ -246,6 +248,12 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
         );
     }
     write_hardware_outputs(opts, &episode, &frames, &last, scene.as_ref())?;
+    // The client goes first (it ends its program on the controller), so that the fake's
+    // report covers the whole run, the stop included.
+    drop(arm.robot);
+    if let Some(fake) = &arm._fake {
+        super::fake_arm::report_fake(fake, hw.fake_stall, &opts.out)?;
+    }
     Ok(episode)
 }
 

@@ -9,6 +9,7 @@ mod checks;
 mod config;
 mod control_loop;
 mod episode;
+mod fake_arm;
 mod grasp;
 mod hardware;
 mod hotswap;
@@ -29,6 +30,7 @@ pub use config::{
     OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig, HARDWARE_BOUNDS,
 };
 pub use episode::{run_episode, EpisodeSetup};
+pub use fake_arm::FakeReport;
 pub use grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
 pub use hardware::{run_hardware, CameraChoice, HardwareOptions, RobotChoice};
 pub use hotswap::{HotSwap, Network, Switch};

@@ -10,7 +10,7 @@ use crate::clf::PoseError;
 use crate::scene::AppliedEvent;
 
 /// How an episode ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
     /// Converged, closed the gripper, and the cube is held.

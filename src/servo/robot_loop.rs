@@ -104,7 +104,7 @@ fn robot_episode(
     observer.note(
         0.0,
         &format!(
-            "robot {}; camera {}; safety: |θ̇| ≤ {:.2} × URDF limits and ≤ {} rad/s, |Δθ̇|/dt ≤ {} rad/s², deadline {} s, joint margin {} rad; barrier: fingertips ≥ {} m, wrist ≥ {} m above the table{}",
+            "robot {}; camera {}; safety: |θ̇| ≤ {:.2} × URDF limits and ≤ {} rad/s, |Δθ̇|/dt ≤ {} rad/s², deadline {} s, joint margin {} rad; barrier: fingertips ≥ {} m, wrist ≥ {} m above the table, for commands that act up to {} s (the watchdog's period){}",
             robot.describe(),
             frames.describe(),
             cfg.control.velocity_scale,
@@ -114,6 +114,7 @@ fn robot_episode(
             cfg.safety.joint_margin_rad,
             b.fingertip_margin,
             b.arm_margin,
+            1.0 / cfg.safety.watchdog_hz,
             if run.dry_run { "; DRY RUN: no motion" } else { "" }
         ),
     );

@@ -29,8 +29,11 @@ use crate::servo::{
 use crate::{Error, Result};
 
 mod figure;
+mod journal;
 mod markdown;
 mod runner;
+
+pub use journal::JOURNAL;
 
 pub use figure::table2_figure;
 pub use markdown::table2_markdown;
@@ -68,6 +71,10 @@ pub struct Table2Options {
     /// each trial's draw depends on `seed` and its index only, so it is the same for every
     /// method and lighting.
     pub shift: ShiftSpec,
+    /// Finish an interrupted table in `out` (its `trials.jsonl`, same protocol only).
+    pub resume: bool,
+    /// Start over an interrupted table in `out` (its `trials.jsonl` is removed).
+    pub force: bool,
 }
 
 /// One trial's scene and start.
@@ -137,7 +144,7 @@ pub fn trial_setup_with(
 }
 
 /// One trial's result.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TrialResult {
     pub trial: usize,
     pub cubes: usize,
@@ -327,13 +334,17 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         })
         .collect();
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
-    // The failures of an earlier run into the same folder are not this run's.
+    let key = journal::protocol_key(opts, &set)?;
+    let (journal, done) =
+        journal::Journal::open(&opts.out, &key, jobs.len(), opts.resume, opts.force)?;
+    // The failures of an earlier run into the same folder are not this run's (those of
+    // the run being resumed are).
     let failures = opts.out.join("failures");
-    if failures.is_dir() {
+    if failures.is_dir() && done.iter().all(Option::is_none) {
         std::fs::remove_dir_all(&failures).map_err(|e| Error::io(&failures, e))?;
     }
     let wall0 = std::time::Instant::now();
-    let results = run_jobs(&jobs, &set, &specs, &model, opts)?;
+    let results = run_jobs(&jobs, &set, &specs, &model, opts, done, &journal)?;
     let (rows, t_tests) = summarise(&jobs, &results, &set.methods, opts);
     let table = Table2 {
         seed: opts.seed,
@@ -357,6 +368,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         table2_markdown(&table).as_bytes(),
     )?;
     table2_figure(&table).save_png(opts.out.join("table2.png"))?;
+    journal.finish()?;
     Ok(table)
 }
 

@@ -66,27 +66,33 @@ pub(super) fn method_set(opts: &Table2Options, model: &RobotModel) -> Result<Met
     Ok(set)
 }
 
-/// Runs every job on `opts.threads` workers (each with its own renderer and policies) and
-/// returns the results in job order; the first error stops them all.
+/// Runs every job not `done` on `opts.threads` workers (each with its own renderer and
+/// policies), recording each in the journal as it finishes, and returns the results in job
+/// order; the first error stops them all, and so does SIGINT / SIGTERM (the trial it cut
+/// short is not recorded).
 pub(super) fn run_jobs(
     jobs: &[Job],
     set: &MethodSet,
     specs: &[TrialSpec],
     model: &RobotModel,
     opts: &Table2Options,
+    done: Vec<Option<TrialResult>>,
+    journal: &super::journal::Journal,
 ) -> Result<Vec<TrialResult>> {
-    let (methods, configs) = (&set.methods, &set.configs);
+    let methods = &set.methods;
     let bar = progress_bar(
         opts.progress,
         jobs.len() as u64,
         "table2 [{elapsed_precise}] {wide_bar} {pos}/{len} trials  ETA {eta}  {msg}",
     );
     let threads = opts.threads.max(1);
-    if threads > 1 {
-        tch::set_num_threads(1);
-    }
+    // One libtorch thread per worker, whatever the worker count: the networks' arithmetic,
+    // and so every trial, is then the same for any --threads (a resumed table may run with
+    // another count than the run it finishes).
+    tch::set_num_threads(1);
+    bar.inc(done.iter().filter(|d| d.is_some()).count() as u64);
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new(vec![None; jobs.len()]);
+    let results: Mutex<Vec<Option<TrialResult>>> = Mutex::new(done);
     let first_error: Mutex<Option<Error>> = Mutex::new(None);
     std::thread::scope(|scope| {
         for _ in 0..threads {
@@ -102,40 +108,28 @@ pub(super) fn run_jobs(
                     (0..methods.len()).map(|_| None).collect();
                 loop {
                     let j = next.fetch_add(1, Ordering::Relaxed);
-                    if j >= jobs.len() || first_error.lock().expect("lock").is_some() {
+                    if j >= jobs.len()
+                        || first_error.lock().expect("lock").is_some()
+                        || crate::interrupt::requested()
+                    {
                         break;
                     }
-                    let (m, lighting, k) = jobs[j];
-                    let mut run = || -> Result<TrialResult> {
-                        if policies[m].is_none() {
-                            policies[m] = Some(match &methods[m].1 {
-                                MethodKind::Oracle => Box::new(OraclePolicy::ur5()),
-                                MethodKind::Network(g, l) => Box::new(NetworkPolicy::load(
-                                    g,
-                                    l,
-                                    model,
-                                    &opts.sim,
-                                    opts.sim_views_binding,
-                                )?),
-                            });
-                        }
-                        let policy = policies[m].as_mut().expect("just made");
-                        run_trial(
-                            &specs[k],
-                            lighting,
-                            (&methods[m].0, &configs[m]),
-                            policy.as_mut(),
-                            model,
-                            &renderer,
-                            opts,
-                        )
-                    };
-                    match run() {
+                    if results.lock().expect("lock")[j].is_some() {
+                        continue;
+                    }
+                    let (m, lighting, _) = jobs[j];
+                    let run = run_job(jobs[j], set, specs, model, &renderer, opts, &mut policies);
+                    match run {
+                        // A trial cut short by an interrupt is not a result.
+                        Ok(_) if crate::interrupt::requested() => break,
                         Ok(r) => {
                             bar.set_message(format!(
                                 "{} {:?}: {:?}",
                                 methods[m].0, lighting, r.outcome
                             ));
+                            if let Err(e) = journal.record(j, &r) {
+                                first_error.lock().expect("lock").get_or_insert(e);
+                            }
                             results.lock().expect("lock")[j] = Some(r);
                         }
                         Err(e) => {
@@ -151,12 +145,54 @@ pub(super) fn run_jobs(
     if let Some(e) = first_error.into_inner().expect("lock") {
         return Err(e);
     }
+    let results = results.into_inner().expect("lock");
+    let finished = results.iter().filter(|r| r.is_some()).count();
+    if finished < jobs.len() {
+        return Err(Error::Interrupted {
+            done: finished,
+            total: jobs.len(),
+            path: opts.out.join(super::JOURNAL),
+        });
+    }
     Ok(results
-        .into_inner()
-        .expect("lock")
         .into_iter()
         .map(|r| r.expect("every job ran"))
         .collect())
+}
+
+/// Job `(method, lighting, trial)` on a worker's renderer, with the worker's policy of that
+/// method (loaded on first use).
+fn run_job(
+    (m, lighting, k): Job,
+    set: &MethodSet,
+    specs: &[TrialSpec],
+    model: &RobotModel,
+    renderer: &SceneRenderer,
+    opts: &Table2Options,
+    policies: &mut [Option<Box<dyn ServoPolicy>>],
+) -> Result<TrialResult> {
+    if policies[m].is_none() {
+        policies[m] = Some(match &set.methods[m].1 {
+            MethodKind::Oracle => Box::new(OraclePolicy::ur5()),
+            MethodKind::Network(g, l) => Box::new(NetworkPolicy::load(
+                g,
+                l,
+                model,
+                &opts.sim,
+                opts.sim_views_binding,
+            )?),
+        });
+    }
+    let policy = policies[m].as_mut().expect("just made");
+    run_trial(
+        &specs[k],
+        lighting,
+        (&set.methods[m].0, &set.configs[m]),
+        policy.as_mut(),
+        model,
+        renderer,
+        opts,
+    )
 }
 
 /// Per method a row for each lighting and one over all, and the Welch tests of Siamese

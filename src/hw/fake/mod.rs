@@ -13,6 +13,8 @@
 //!   `rtde_set_watchdog(..., "stop")`. Any other program is captured, logged and not run:
 //!   this is not a URScript interpreter. A bare `stopj(a)` line is honoured.
 //! - A joint past ±2π raises a protective stop, as the real controller's joint limits do.
+//! - Faults on demand ([`FakeController::set_stall`]): the state stream stalls while the arm
+//!   moves on; and a probe of the arm at every cycle ([`FakeController::watch`]).
 
 use std::collections::HashMap;
 use std::net::{IpAddr, SocketAddr, TcpListener, TcpStream};
@@ -27,7 +29,10 @@ use super::urscript::{mode, SpeedjProgram};
 use crate::{Error, Result};
 
 mod dashboard;
+mod faults;
 mod rtde;
+
+pub use faults::{Lowest, Probe, Stall};
 
 use dashboard::{serve_dashboard, serve_script};
 use rtde::serve_rtde;
@@ -135,6 +140,11 @@ struct Controller {
     stop_deceleration: f64,
     scripts: Vec<CapturedScript>,
     log: Vec<String>,
+    /// Injected stalls of the state stream, and how many have begun.
+    stall: Option<Stall>,
+    stalls: u64,
+    in_stall: bool,
+    watch: Option<faults::Watch>,
 }
 
 struct Shared {
@@ -189,6 +199,10 @@ impl FakeController {
                 stop_deceleration: 4.0,
                 scripts: Vec::new(),
                 log: Vec::new(),
+                stall: None,
+                stalls: 0,
+                in_stall: false,
+                watch: None,
             }),
             tick: (Mutex::new(0), Condvar::new()),
             running: AtomicBool::new(true),
@@ -270,6 +284,30 @@ impl FakeController {
     /// The controller's log (program starts and stops, watchdog trips, protective stops).
     pub fn log(&self) -> Vec<String> {
         self.shared.lock().log.clone()
+    }
+
+    /// From now on, stall the RTDE state stream as `stall` says (`None`: never).
+    pub fn set_stall(&self, stall: Option<Stall>) {
+        self.shared.lock().stall = stall;
+    }
+
+    /// How many stalls of the state stream have begun.
+    pub fn stalls(&self) -> u64 {
+        self.shared.lock().stalls
+    }
+
+    /// Evaluate `probe` at the joint angles after every controller cycle from now on, and
+    /// keep its minimum ([`FakeController::lowest`]).
+    pub fn watch(&self, probe: Probe) {
+        self.shared.lock().watch = Some(faults::Watch {
+            probe,
+            lowest: None,
+        });
+    }
+
+    /// The watched probe's minimum so far (`None` before a cycle was probed).
+    pub fn lowest(&self) -> Option<Lowest> {
+        self.shared.lock().watch.as_ref().and_then(|w| w.lowest)
     }
 
     /// Whether clf's program is running.
@@ -378,6 +416,11 @@ fn step(c: &mut Controller, dt: f64) {
     st.target_qd = target;
     st.time_s += dt;
     st.ticks += 1;
+    if let Some(w) = &mut c.watch {
+        w.observe(&c.state.q, c.state.time_s);
+    }
+    injected_stall(c);
+    let st = &mut c.state;
     if let Some(k) =
         st.q.iter()
             .position(|q| q.abs() > 2.0 * std::f64::consts::PI)
@@ -396,6 +439,21 @@ fn step(c: &mut Controller, dt: f64) {
             c.log.push(line);
         }
     }
+}
+
+/// Whether the state stream is in an injected stall this cycle, logging each as it begins.
+fn injected_stall(c: &mut Controller) {
+    let t = c.state.time_s;
+    let inside = c.stall.is_some_and(|s| s.covers(t));
+    if inside && !c.in_stall {
+        c.stalls += 1;
+        let ms = c.stall.map_or(0.0, |s| s.duration_s * 1e3);
+        c.log.push(format!(
+            "t = {t:.3} s: state stream stalled for {ms:.0} ms (injected fault {})",
+            c.stalls
+        ));
+    }
+    c.in_stall = inside;
 }
 
 fn accept_loop(

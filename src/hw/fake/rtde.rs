@@ -344,6 +344,10 @@ fn stream_outputs(
         let now = *tick;
         drop(tick);
         let c = s.lock();
+        if c.in_stall {
+            seen = now;
+            continue;
+        }
         let packages: Vec<Vec<u8>> = recipes
             .iter()
             .filter(|r| (seen + 1..=now).any(|t| t % r.divisor == 0))
