@@ -841,22 +841,23 @@ fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
 fn sigint_in_simulation_writes_the_run_as_stopped() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    // On the wall clock (`--period auto`), so that the run is still going when the signal
-    // comes; the low start keeps the oracle busy for seconds.
+    // The shipped networks from a high start: a few seconds of network steps on a CPU (the
+    // oracle alone is done in well under a second), so the run is going when the signal
+    // comes.
+    let m = concat!(env!("CARGO_MANIFEST_DIR"), "/models/cpu/");
     let child = Command::new(env!("CARGO_BIN_EXE_clf"))
-        .args(["servo", "--sim", "--policy", "oracle", "--period", "auto"])
-        .arg("--scene")
-        .arg(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/configs/scenes/low-start.toml"
-        ))
+        .args(["servo", "--sim", "--seed", "3", "--random-start"])
+        .arg("--global")
+        .arg(format!("{m}global-siamese.safetensors"))
+        .arg("--local")
+        .arg(format!("{m}local-siamese.safetensors"))
         .args(["--timeout", "60", "--no-animation", "--out"])
         .arg(&out)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    std::thread::sleep(std::time::Duration::from_millis(2500));
     let sent = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -866,11 +867,6 @@ fn sigint_in_simulation_writes_the_run_as_stopped() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     let s: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    // A run that finished before the signal is not what this tests.
-    if s["outcome"] == "grasped" {
-        eprintln!("the run finished before the signal; nothing to check");
-        return;
-    }
     assert_eq!(o.status.code(), Some(130), "{stderr}");
     assert_eq!(s["outcome"], "stopped", "{s}");
     assert!(s["reason"].as_str().unwrap().contains("interrupted"), "{s}");
