@@ -788,26 +788,21 @@ fn every_subcommand_that_takes_a_checkpoint_names_one_without_its_json() {
     fails_with(&["eval", "--table1", "--data", data, "--model", bad], data);
 }
 
-#[test]
-fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
+/// Runs `clf servo ARGS --timeout 60 --no-animation --out DIR/run`, sends SIGINT after 2.5 s
+/// (the loop is running by then: its first trace row is written only at the end, so wait on
+/// time), and checks what every interrupted run must show: exit 130, outcome "stopped" for
+/// "interrupted", a trace. Returns the run folder (inside `dir`).
+fn interrupted_servo(dir: &std::path::Path, args: &[&str]) -> std::path::PathBuf {
+    let out = dir.join("run");
     let child = Command::new(env!("CARGO_BIN_EXE_clf"))
-        .args([
-            "servo", "--robot", "fake", "--camera", "sim", "--policy", "oracle",
-        ])
-        .arg("--scene")
-        .arg(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/configs/scenes/low-start.toml"
-        ))
+        .arg("servo")
+        .args(args)
         .args(["--timeout", "60", "--no-animation", "--out"])
         .arg(&out)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Until the loop runs (its first trace row is written only at the end, so wait on time).
     std::thread::sleep(std::time::Duration::from_millis(2500));
     let sent = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -822,6 +817,19 @@ fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
     assert_eq!(s["outcome"], "stopped", "{s}");
     assert!(s["reason"].as_str().unwrap().contains("interrupted"), "{s}");
     assert!(out.join("trace.jsonl").is_file());
+    out
+}
+
+#[test]
+fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/low-start.toml");
+    let out = interrupted_servo(
+        dir.path(),
+        &[
+            "--robot", "fake", "--camera", "sim", "--policy", "oracle", "--scene", scene,
+        ],
+    );
     // The fake's own account: clf ended its program (no watchdog trip), and the fingertips
     // stayed above the table at every controller cycle.
     let f: Value =
@@ -839,38 +847,28 @@ fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
 
 #[test]
 fn sigint_in_simulation_writes_the_run_as_stopped() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
     // The shipped networks from a high start: a few seconds of network steps on a CPU (the
     // oracle alone is done in well under a second), so the run is going when the signal
     // comes.
+    let dir = tempfile::tempdir().unwrap();
     let m = concat!(env!("CARGO_MANIFEST_DIR"), "/models/cpu/");
-    let child = Command::new(env!("CARGO_BIN_EXE_clf"))
-        .args(["servo", "--sim", "--seed", "3", "--random-start"])
-        .arg("--global")
-        .arg(format!("{m}global-siamese.safetensors"))
-        .arg("--local")
-        .arg(format!("{m}local-siamese.safetensors"))
-        .args(["--timeout", "60", "--no-animation", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(2500));
-    let sent = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
-    let o = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    let s: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(o.status.code(), Some(130), "{stderr}");
-    assert_eq!(s["outcome"], "stopped", "{s}");
-    assert!(s["reason"].as_str().unwrap().contains("interrupted"), "{s}");
-    assert!(out.join("trace.jsonl").is_file());
+    let (g, l) = (
+        format!("{m}global-siamese.safetensors"),
+        format!("{m}local-siamese.safetensors"),
+    );
+    interrupted_servo(
+        dir.path(),
+        &[
+            "--sim",
+            "--seed",
+            "3",
+            "--random-start",
+            "--global",
+            &g,
+            "--local",
+            &l,
+        ],
+    );
 }
 
 #[test]

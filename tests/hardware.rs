@@ -548,15 +548,7 @@ fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
     assert_eq!(e.summary.outcome, Outcome::Timeout, "{}", e.summary.reason);
     assert!(e.summary.barrier.steps > 10, "{:?}", e.summary.barrier);
     // The fake arm, not the loop's model of it: its fingertips stay above the table top.
-    let geometry = clf::servo::GripperGeometry::from_model(&rig.model).unwrap();
-    let tip = |q: [f64; 6]| {
-        let tool = rig.model.chain.tool_in_base(&JointAngles::from(q));
-        clf::servo::fingertip_height(
-            &geometry,
-            &tool,
-            geometry.max_opening + geometry.inner_offset,
-        )
-    };
+    let tip = fingertips(&rig);
     let lowest = e
         .trace
         .iter()
@@ -584,18 +576,24 @@ fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
     assert!(!robot.calls.contains(&"command"), "{:?}", robot.calls);
 }
 
-/// Has the fake watch the fingertips (fully open) at every controller cycle.
-fn watch_fingertips(rig: &Rig, fake: &FakeController) {
+/// The fingertips' height above the table top (m) at θ, fully open (as while reaching).
+fn fingertips(rig: &Rig) -> impl Fn([f64; 6]) -> f64 + Send + Sync + 'static {
     let geometry = clf::servo::GripperGeometry::from_model(&rig.model).unwrap();
     let chain = rig.model.chain.clone();
-    fake.watch(std::sync::Arc::new(move |q: &[f64; 6]| {
-        let tool = chain.tool_in_base(&JointAngles::from(*q));
+    move |q: [f64; 6]| {
+        let tool = chain.tool_in_base(&JointAngles::from(q));
         clf::servo::fingertip_height(
             &geometry,
             &tool,
             geometry.max_opening + geometry.inner_offset,
         )
-    }));
+    }
+}
+
+/// Has the fake watch the fingertips at every controller cycle.
+fn watch_fingertips(rig: &Rig, fake: &FakeController) {
+    let tip = fingertips(rig);
+    fake.watch(std::sync::Arc::new(move |q: &[f64; 6]| tip(*q)));
 }
 
 #[test]
