@@ -948,6 +948,20 @@ fn earlier_results_are_not_overwritten_without_force_and_a_folder_never_mixes_ru
     assert!(clf(&["export", "--checkpoint", c, "--out", cp, "--force"])
         .status
         .success());
+    // The hardware path's flags are refused in simulation, not ignored.
+    let demo = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/demo.toml");
+    for flag in [
+        &["--calib", "configs/calib.toml"][..],
+        &["--dry-run"],
+        &["--fake-stall", "10/100"],
+        &["--record", "x.avi"],
+    ] {
+        let mut a = vec![
+            "servo", "--sim", "--policy", "oracle", "--scene", demo, "--out", o,
+        ];
+        a.extend_from_slice(flag);
+        fails_with(&a, &format!("'--sim' cannot be used with '{}", flag[0]));
+    }
     // A finished Table II is not replaced without --force (refused before any trial runs).
     let t2 = dir.path().join("t2");
     std::fs::create_dir(&t2).unwrap();

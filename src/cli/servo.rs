@@ -11,7 +11,13 @@ use super::{load_sim, threshold_choice, views_binding, LightingArg};
 #[derive(Args)]
 pub struct ServoArgs {
     /// Run in simulation (the rendered camera and a simulated arm).
-    #[arg(long, required_unless_present = "robot", conflicts_with = "robot")]
+    // The hardware path's flags are refused with it by name: their `requires = "robot"`
+    // alone let `--sim --calib FILE` through.
+    #[arg(
+        long,
+        required_unless_present = "robot",
+        conflicts_with_all = ["robot", "calib", "dry_run", "record", "fake_stall"]
+    )]
     pub sim: bool,
     /// Run on the hardware interfaces: `ur://HOST` (a UR controller), `fake` / `fake:e-series`
     /// (a fake UR controller in-process on a free loopback address), or `sim`.
