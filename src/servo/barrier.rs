@@ -35,8 +35,9 @@
 //! `safety.deadline_s` (0.1 s): the simulated arm integrates no longer step. On the hardware
 //! path clf's own deadline check runs only when clf runs: a process descheduled, or a state
 //! stream that stalls, leaves the last command acting until the controller's RTDE watchdog
-//! stops the program, 1 / `safety.watchdog_hz` (0.2 s) after the last write, and the stop
-//! brakes at no less than a. So the hardware path uses Δ = 1 / `watchdog_hz`
+//! stops the program, 1 / `safety.watchdog_hz` (0.2 s) after the last write; clf's stop
+//! brakes at no less than a (the controller's is assumed to). So the hardware path uses
+//! Δ = 1 / `watchdog_hz`
 //! ([`BarrierFilter::with_command_hold`]). (Δ = 0.1 s, τ = 30 ms, a = 4 rad/s², s = 0.5
 //! rad/s: α ≤ 1.9/s, 1.9 cm/s at 1 cm above the margin; on hardware, Δ = 0.2 s: α ≤ 1.3/s.)
 //! `tests/barrier.rs` holds it against an arm with that lag and limit, at 35 Hz and with
