@@ -127,6 +127,10 @@ pub enum Error {
     #[error("libtorch: {0}")]
     Torch(String),
 
+    /// ONNX Runtime could not be loaded or reported an error (`crate::infer`).
+    #[error("onnxruntime: {0}")]
+    OnnxRuntime(String),
+
     /// A robot-controller protocol (RTDE, dashboard, URScript ports) was violated or refused.
     #[error("{peer}: {message}")]
     Protocol { peer: String, message: String },

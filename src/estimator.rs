@@ -1,12 +1,15 @@
 //! The inference API for the servo: a trained checkpoint mapping (image, θ) → (V̂, ∂V̂).
 //! Images get the centre crop that matches the checkpoint's training crops, as in evaluation.
+//! The network runs on libtorch or, on the CPU by default, on ONNX Runtime (`crate::infer`);
+//! both compute the same function of the same weights.
 
 use std::path::Path;
 
 use tch::{nn, Device, Kind, Tensor};
 
 use crate::checkpoint::{load_weights, CheckpointMeta, ValueTarget};
-use crate::net::{joint_descriptors, ClfNet, ModelConfig};
+use crate::infer::OrtNet;
+use crate::net::{joint_descriptor_f32, joint_descriptors, ClfNet, ModelConfig};
 use crate::render::RgbImage;
 use crate::render::ViewKind;
 use crate::robot::{Chain, JointAngles, RobotModel};
@@ -25,6 +28,9 @@ pub struct Estimate {
 pub struct ClfEstimator {
     net: ClfNet,
     _vs: nn::VarStore,
+    /// The same network on ONNX Runtime, when that backend runs it ([`crate::infer`]).
+    ort: Option<OrtNet>,
+    tool_yaw_harmonics: bool,
     chain: Chain,
     device: Device,
     pub input_size: usize,
@@ -32,6 +38,12 @@ pub struct ClfEstimator {
     /// The centre crop fraction matching the checkpoint's training crops (none: the image
     /// is used as it is).
     pub center_crop: Option<f64>,
+    /// Its table of taps, built for `input_size` at load.
+    crop_taps: Option<crate::net::CenterCrop>,
+    /// The input normalisation as a table, and the planar input buffer it fills (reused: a
+    /// fresh half-megabyte allocation per call costs page faults), for ONNX Runtime.
+    normaliser: std::sync::OnceLock<crate::net::Normaliser>,
+    planar: std::sync::Mutex<Vec<f32>>,
     /// What the network's outputs are; [`ClfEstimator::infer`] maps them to V̂ and ∂V̂ on V_η's
     /// scale ([`ValueTarget::to_value_scale`]).
     pub value_target: ValueTarget,
@@ -41,26 +53,45 @@ pub struct ClfEstimator {
 }
 
 impl ClfEstimator {
-    /// Loads `best.safetensors` (or any checkpoint) with its JSON.
+    /// Loads `best.safetensors` (or any checkpoint) with its JSON, on the process's backend
+    /// ([`crate::infer::use_onnxruntime`]).
     pub fn load(weights: &Path) -> Result<Self> {
+        Self::load_on(
+            weights,
+            crate::infer::use_onnxruntime(crate::device::device()),
+        )
+    }
+
+    /// [`Self::load`] on ONNX Runtime (`true`) or libtorch (`false`), whatever the process's
+    /// backend.
+    pub fn load_on(weights: &Path, onnxruntime: bool) -> Result<Self> {
         let meta = CheckpointMeta::for_weights(weights)?;
         let device = crate::device::device();
         let mut vs = nn::VarStore::new(device);
         let net = ClfNet::new(&vs.root(), &meta.model);
         load_weights(&mut vs, weights)?;
+        let ort = onnxruntime
+            .then(|| onnx_session(&vs, &meta.model, meta.input_size))
+            .transpose()?;
+        let center_crop = meta
+            .train_config
+            .augment
+            .enabled
+            .then_some(meta.train_config.augment.crop_fraction)
+            .filter(|&f| f < 1.0);
         Ok(ClfEstimator {
             net,
             _vs: vs,
+            ort,
+            tool_yaw_harmonics: meta.model.tool_yaw_harmonics,
             chain: RobotModel::ur5().chain,
             device,
             input_size: meta.input_size,
             view: Some(meta.view),
-            center_crop: meta
-                .train_config
-                .augment
-                .enabled
-                .then_some(meta.train_config.augment.crop_fraction)
-                .filter(|&f| f < 1.0),
+            center_crop,
+            crop_taps: center_crop.map(|f| crate::net::CenterCrop::new(meta.input_size, f)),
+            normaliser: Default::default(),
+            planar: Default::default(),
             value_target: meta.train_config.loss.value_target,
             global_view: meta.global_view,
         })
@@ -70,14 +101,22 @@ impl ClfEstimator {
     pub fn untrained(model: &ModelConfig, input_size: usize, device: Device) -> Self {
         let vs = nn::VarStore::new(device);
         let net = ClfNet::new(&vs.root(), model);
+        let ort = crate::infer::use_onnxruntime(device)
+            .then(|| onnx_session(&vs, model, input_size).ok())
+            .flatten();
         ClfEstimator {
             net,
             _vs: vs,
+            ort,
+            tool_yaw_harmonics: model.tool_yaw_harmonics,
             chain: RobotModel::ur5().chain,
             device,
             input_size,
             view: None,
             center_crop: None,
+            crop_taps: None,
+            normaliser: Default::default(),
+            planar: Default::default(),
             value_target: ValueTarget::VEta,
             global_view: None,
         }
@@ -92,29 +131,23 @@ impl ClfEstimator {
                 required: self.input_size,
             });
         }
-        let n = self.input_size as i64;
-        let cropped;
-        let data = match self.center_crop {
-            Some(f) => {
-                let mut out = vec![0u8; image.data.len()];
-                crate::net::center_view(&image.data, self.input_size, f, &mut out);
-                cropped = out;
-                &cropped
+        let t: [f32; 6] = theta.map(|v| v as f32).into();
+        let v = match &self.ort {
+            Some(ort) => self.infer_onnx(ort, &image.data, &t)?,
+            None => {
+                let cropped;
+                let data = match &self.crop_taps {
+                    Some(crop) => {
+                        let mut out = vec![0u8; image.data.len()];
+                        crop.apply(&image.data, &mut out);
+                        cropped = out;
+                        &cropped
+                    }
+                    None => &image.data,
+                };
+                self.infer_torch(data, &t)?
             }
-            None => &image.data,
         };
-        let out = tch::no_grad(|| {
-            let img = Tensor::from_slice(data).view([1, n, n, 3]);
-            let x = ClfNet::prepare_images(&img, self.device);
-            let t: [f32; 6] = theta.map(|v| v as f32).into();
-            let g = joint_descriptors(&self.chain, &[t]).to_device(self.device);
-            let raw = self.net.forward(&x, &g, false).to_kind(Kind::Double);
-            self.value_target
-                .to_value_scale(&raw)
-                .to_device(Device::Cpu)
-        });
-        let v: Vec<f64> =
-            Vec::<f64>::try_from(out.view([7])).map_err(|e| Error::Torch(e.to_string()))?;
         if v.iter().any(|x| !x.is_finite()) {
             return Err(Error::NonFinite {
                 context: "network output".into(),
@@ -127,4 +160,56 @@ impl ClfEstimator {
             gradient: [v[1], v[2], v[3], v[4], v[5], v[6]],
         })
     }
+
+    /// Which engine runs the network: "onnxruntime" or "torch".
+    pub fn backend(&self) -> &'static str {
+        if self.ort.is_some() {
+            "onnxruntime"
+        } else {
+            "torch"
+        }
+    }
+
+    /// The 7 outputs on V_η's scale, by libtorch.
+    fn infer_torch(&self, data: &[u8], t: &[f32; 6]) -> Result<Vec<f64>> {
+        let n = self.input_size as i64;
+        let out = tch::no_grad(|| {
+            let img = Tensor::from_slice(data).view([1, n, n, 3]);
+            let x = ClfNet::prepare_images(&img, self.device);
+            let g = joint_descriptors(&self.chain, &[*t]).to_device(self.device);
+            let raw = self.net.forward(&x, &g, false).to_kind(Kind::Double);
+            self.value_target
+                .to_value_scale(&raw)
+                .to_device(Device::Cpu)
+        });
+        Vec::<f64>::try_from(out.view([7])).map_err(|e| Error::Torch(e.to_string()))
+    }
+
+    /// The same by ONNX Runtime on the uncropped image: cropped and normalised in one pass
+    /// into the planar input (the values `ClfNet::prepare_images` makes of the cropped
+    /// bytes), the joint features as `ClfNet::joint_features` makes them.
+    fn infer_onnx(&self, ort: &OrtNet, image: &[u8], t: &[f32; 6]) -> Result<Vec<f64>> {
+        let norm = self.normaliser.get_or_init(crate::net::Normaliser::default);
+        let mut x = self.planar.lock().unwrap_or_else(|e| e.into_inner());
+        x.resize(image.len(), 0.0);
+        match &self.crop_taps {
+            Some(crop) => crop.apply_planar(image, norm, &mut x),
+            None => norm.planar(image, &mut x),
+        }
+        let g = crate::net::onnx::joint_features(
+            &joint_descriptor_f32(&self.chain, t),
+            self.tool_yaw_harmonics,
+        );
+        let raw = ort.run(&x, &g)?.map(f64::from);
+        Ok(self.value_target.to_value_scale_row(&raw).to_vec())
+    }
+}
+
+/// An ONNX Runtime session of the network in `vs` (threads: libtorch's current count, so
+/// `--threads` and Table II's one thread per worker apply to both backends).
+fn onnx_session(vs: &nn::VarStore, model: &ModelConfig, input_size: usize) -> Result<OrtNet> {
+    let onnx = crate::net::onnx::export(&vs.variables(), model, input_size)?;
+    let joints = crate::robot::JOINT_DESCRIPTOR_LEN + if model.tool_yaw_harmonics { 2 } else { 0 };
+    let threads = tch::get_num_threads().max(1) as usize;
+    OrtNet::new(&onnx, input_size, joints, threads)
 }

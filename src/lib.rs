@@ -10,6 +10,7 @@ mod error;
 pub mod estimator;
 pub mod eval;
 pub mod hw;
+pub mod infer;
 pub mod interrupt;
 pub mod io;
 pub mod net;

@@ -25,6 +25,10 @@ struct Cli {
     /// libtorch sees it, else the CPU), cpu, cuda or cuda:N.
     #[arg(long, global = true, default_value = "auto")]
     device: clf::device::DeviceChoice,
+    /// What runs trained networks: auto (ONNX Runtime for networks on the CPU when its library
+    /// loads, else libtorch), torch or onnxruntime. Training always runs on libtorch.
+    #[arg(long, global = true, default_value = "auto")]
+    backend: clf::infer::BackendChoice,
     #[command(subcommand)]
     command: Command,
 }
@@ -83,6 +87,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     clf::device::set(cli.device)?;
+    clf::infer::set(cli.backend)?;
     let model = match &cli.urdf {
         Some(p) => RobotModel::from_urdf_file(p)?,
         None => RobotModel::ur5(),

@@ -1,4 +1,4 @@
-//! What libtorch this build links and which devices it sees.
+//! What libtorch this build links, which devices it sees, and what runs the networks.
 
 use serde::Serialize;
 
@@ -19,6 +19,13 @@ pub struct TorchInfo {
     pub device: String,
     /// Sum of a small tensor computed by libtorch (proves the library loads and runs).
     pub smoke_sum: f64,
+    /// What runs trained networks on that device (`--backend`, [`crate::infer`]):
+    /// "onnxruntime" or "torch".
+    pub inference_backend: String,
+    /// The ONNX Runtime library clf loads, and why not when it does not.
+    pub onnxruntime_library: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub onnxruntime_error: Option<String>,
 }
 
 /// Queries libtorch.
@@ -37,6 +44,13 @@ pub fn torch_info() -> TorchInfo {
         cpu_threads: tch::get_num_threads(),
         device: format!("{:?}", crate::device::device()),
         smoke_sum: t.sum(tch::Kind::Double).double_value(&[]),
+        inference_backend: if crate::infer::use_onnxruntime(crate::device::device()) {
+            "onnxruntime".into()
+        } else {
+            "torch".into()
+        },
+        onnxruntime_library: crate::infer::runtime_library().map(|p| p.display().to_string()),
+        onnxruntime_error: crate::infer::runtime().err(),
     }
 }
 

@@ -1,6 +1,6 @@
-//! The closed-loop servo: the oracle converges and grasps, the hot swap switches exactly as
-//! scripted, divergence and non-finite outputs stop the arm, dynamic scenes are followed, the
-//! grasp criterion and the hot-swap threshold hold geometrically, bad input is refused.
+//! The closed-loop servo: the oracle converges and grasps, divergence and non-finite outputs
+//! stop the arm, dynamic scenes are followed, the grasp criterion and the hot-swap threshold
+//! hold geometrically, bad input is refused (the switching rule itself: tests/hotswap.rs).
 
 mod common;
 
@@ -12,8 +12,8 @@ use clf::render::{Appearance, Camera, CameraConfig, SceneRenderer, SimConfig};
 use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{Lighting, SceneSpec, WorldConfig};
 use clf::servo::{
-    check_grasp, run_episode, EpisodeSetup, GraspConfig, GripperGeometry, HotSwap, HotSwapConfig,
-    Network, Observation, OraclePolicy, Outcome, Period, ServoConfig, ServoPolicy,
+    check_grasp, run_episode, EpisodeSetup, GraspConfig, GripperGeometry, HotSwapConfig, Network,
+    Observation, OraclePolicy, Outcome, Period, ServoConfig, ServoPolicy,
 };
 use clf::Error;
 use nalgebra::{Point3, Rotation3, Translation3, Vector3};
@@ -121,63 +121,6 @@ fn oracle_converges_and_grasps_from_twenty_random_starts_and_scenes() {
         }
         assert!(s.switches.iter().any(|sw| sw.to == Network::Local));
     }
-}
-
-#[test]
-fn hysteresis_switches_exactly_as_scripted() {
-    let mut swap = HotSwap::new(&HotSwapConfig {
-        zeta: 0.1,
-        rho: 0.05,
-        blend_s: 0.0,
-        enabled: true,
-    });
-    // V̂ of the active network at t = 0, 1, 2, …
-    let script = [
-        0.5, 0.2, 0.11, 0.1, 0.099, 0.12, 0.15, 0.149, 0.151, 0.12, 0.09, 0.2, 0.05,
-    ];
-    let mut switches = Vec::new();
-    let mut active = Vec::new();
-    for (k, v) in script.iter().enumerate() {
-        if let Some(s) = swap.update(k as f64, *v) {
-            switches.push((k, s.to));
-        }
-        active.push(swap.active());
-    }
-    // 0.1 is not < ζ; 0.099 is. 0.15 and 0.149 are ≤ ζ + ρ; 0.151 is not. 0.12 on global
-    // stays global (not < ζ); 0.09 switches; 0.2 switches back; 0.05 switches again.
-    assert_eq!(
-        switches,
-        vec![
-            (4, Network::Local),
-            (8, Network::Global),
-            (10, Network::Local),
-            (11, Network::Global),
-            (12, Network::Local),
-        ]
-    );
-    assert_eq!(active[7], Network::Local);
-    assert_eq!(active[9], Network::Global);
-    let mut off = HotSwap::new(&HotSwapConfig {
-        enabled: false,
-        ..HotSwapConfig::default()
-    });
-    assert!(script.iter().all(|v| off.update(0.0, *v).is_none()));
-}
-
-#[test]
-fn blend_weights_rise_linearly_over_the_hand_over() {
-    let mut swap = HotSwap::new(&HotSwapConfig {
-        zeta: 0.1,
-        rho: 0.05,
-        blend_s: 0.2,
-        enabled: true,
-    });
-    assert!(swap.blend(0.0).is_none());
-    swap.update(1.0, 0.05).unwrap();
-    let (from, w) = swap.blend(1.05).unwrap();
-    assert_eq!(from, Network::Global);
-    assert!((w - 0.25).abs() < 1e-12);
-    assert!(swap.blend(1.21).is_none());
 }
 
 /// The oracle's estimate with the gradient reversed: drives the arm up the cLf.
@@ -696,7 +639,9 @@ fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
     assert!(s.steps > 10 && s.rate_hz > 0.0);
     let timing = s.timing.unwrap();
     assert!(timing.global_infer_ms > 0.0 && timing.global_render_ms > 0.0);
-    assert!(ep.trace.iter().all(|r| r.value_global.is_finite()));
+    assert!(ep.trace.iter().all(|r| r
+        .value_global
+        .map_or(r.network == Network::Local, f64::is_finite)));
     for f in [&files.trace, &files.summary, &files.plot] {
         assert!(std::fs::metadata(f).unwrap().len() > 0, "{}", f.display());
     }

@@ -69,6 +69,7 @@ pub fn run_barrier(round: Duration) -> crate::Result<Vec<BenchResult>> {
         out.push(BenchResult {
             name: name.into(),
             ns_per_call: ns,
+            gflop: None,
         });
     }
     Ok(out)

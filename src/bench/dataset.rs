@@ -24,6 +24,7 @@ pub fn run_dataset(round: Duration) -> crate::Result<Vec<BenchResult>> {
             out.push(BenchResult {
                 name: format!("sample_{name}_{view:?}").to_lowercase(),
                 ns_per_call: ns,
+                gflop: None,
             });
         }
     }

@@ -40,6 +40,7 @@ pub fn run_hardware(round: Duration) -> crate::Result<Vec<BenchResult>> {
         out.push(BenchResult {
             name: name.into(),
             ns_per_call: ns,
+            gflop: None,
         })
     };
     // Views from a raw frame (the CPU config's 128 px views, an untrained quarter-width net).
@@ -158,10 +159,12 @@ fn rtde_codec(round: Duration) -> Vec<BenchResult> {
         BenchResult {
             name: "rtde_decode_state_package".into(),
             ns_per_call: decode_ns,
+            gflop: None,
         },
         BenchResult {
             name: "rtde_encode_command_package".into(),
             ns_per_call: encode_ns,
+            gflop: None,
         },
     ]
 }

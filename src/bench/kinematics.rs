@@ -22,6 +22,7 @@ pub fn run_kinematics(model: &RobotModel, round: Duration) -> Vec<BenchResult> {
         out.push(BenchResult {
             name: name.to_string(),
             ns_per_call: ns,
+            gflop: None,
         })
     };
     push(

@@ -9,6 +9,7 @@
 mod barrier;
 mod dataset;
 mod hardware;
+mod inference;
 mod kinematics;
 mod network;
 mod render;
@@ -23,6 +24,7 @@ use crate::robot::RobotModel;
 pub use barrier::run_barrier;
 pub use dataset::run_dataset;
 pub use hardware::run_hardware;
+pub use inference::{forward_flops, run_inference};
 pub use kinematics::run_kinematics;
 pub use network::{run_network, run_servo};
 pub use render::{run_render, RenderBenchInputs};
@@ -53,6 +55,21 @@ pub fn benchmark_cubes() -> [Cube; 3] {
 pub struct BenchResult {
     pub name: String,
     pub ns_per_call: f64,
+    /// The floating-point work of one call (GFLOP), where the figure is a computation whose
+    /// rate is worth comparing with the machine's GEMM rate (`clf bench` prints GFLOP/s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gflop: Option<f64>,
+}
+
+impl BenchResult {
+    /// A figure with its work per call.
+    pub fn with_work(name: &str, ns_per_call: f64, gflop: f64) -> Self {
+        BenchResult {
+            name: name.into(),
+            ns_per_call,
+            gflop: Some(gflop),
+        }
+    }
 }
 
 /// Times `f` (called with a rotating index) and returns nanoseconds per call.
@@ -101,6 +118,9 @@ pub enum Suite {
     Hardware,
     /// One dataset sample (scenario, pose, IK, label, render).
     Dataset,
+    /// Batch-one inference of the shipped networks (models/cpu, or CLF_BENCH_MODELS) on
+    /// libtorch and ONNX Runtime, against the machine's GEMM rate.
+    Inference,
 }
 
 impl Suite {
@@ -128,6 +148,7 @@ impl Suite {
             Suite::Barrier => run_barrier(round)?,
             Suite::Hardware => run_hardware(round)?,
             Suite::Dataset => run_dataset(round)?,
+            Suite::Inference => run_inference(round)?,
         })
     }
 }

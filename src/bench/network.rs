@@ -66,14 +66,17 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
         BenchResult {
             name: "train_step".into(),
             ns_per_call: train_ns,
+            gflop: None,
         },
         BenchResult {
             name: "train_step_bf16".into(),
             ns_per_call: train_bf16_ns,
+            gflop: None,
         },
         BenchResult {
             name: "infer_global".into(),
             ns_per_call: infer_ns,
+            gflop: None,
         },
     ]
 }
@@ -83,9 +86,10 @@ pub fn run_network(round: Duration) -> Vec<BenchResult> {
 /// at 192 px, the local one at 160, as `configs/cpu.toml`; `_bands192`: the same with the local
 /// view at 128, the recipe until 2026-12-17) and of the paper config (full width,
 /// 224 px): rendering the view(s), inference and the control law. `servo_step_global` runs the
-/// global network only (before the hot swap), `servo_step_both` the global and the local
-/// network (after it, as the paper runs them in parallel). 1e9 / ns is the achievable
-/// closed-loop rate.
+/// global network only (before the hot swap), `servo_step_local` the local one (after it, as
+/// the loop runs since `hotswap.monitor_every` = 0), `servo_step_both` the two (after it with
+/// `monitor_every = 1`, as the paper runs them in parallel). Networks run on the process's
+/// backend (`--backend`). 1e9 / ns is the achievable closed-loop rate.
 pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
     use crate::net::ModelConfig;
     use crate::servo::{command, Network, NetworkPolicy, Observation, ServoPolicy};
@@ -127,22 +131,24 @@ pub fn run_servo(round: Duration) -> crate::Result<Vec<BenchResult>> {
             frame: None,
             seen: None,
         };
-        let mut step = |both: bool| {
-            let g = policy.estimate(Network::Global, &obs).expect("finite");
-            let mut cmd = command(&g);
-            if both {
-                let l = policy.estimate(Network::Local, &obs).expect("finite");
-                cmd += command(&l);
-            }
+        let mut step = |nets: &[Network]| {
+            let cmd = nets.iter().fold(nalgebra::Vector6::zeros(), |c, &n| {
+                c + command(&policy.estimate(n, &obs).expect("finite"))
+            });
             black_box(cmd);
         };
         for _ in 0..2 {
-            step(true);
+            step(&[Network::Global, Network::Local]);
         }
-        for (name, both) in [("servo_step_global", false), ("servo_step_both", true)] {
+        for (name, nets) in [
+            ("servo_step_global", &[Network::Global][..]),
+            ("servo_step_local", &[Network::Local][..]),
+            ("servo_step_both", &[Network::Global, Network::Local][..]),
+        ] {
             out.push(BenchResult {
                 name: format!("{name}{tag}"),
-                ns_per_call: time_ns(round, |_| step(both)),
+                ns_per_call: time_ns(round, |_| step(nets)),
+                gflop: None,
             });
         }
     }

@@ -62,6 +62,7 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
         ns_per_call: time_ns(round, |_| {
             black_box(r.render(black_box(&state), view));
         }),
+        gflop: None,
     })
     .collect()
 }

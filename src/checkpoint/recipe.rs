@@ -81,6 +81,17 @@ impl ValueTarget {
             }
         }
     }
+
+    /// [`Self::to_value_scale`] of one output row.
+    pub fn to_value_scale_row(self, x: &[f64; 7]) -> [f64; 7] {
+        match self {
+            ValueTarget::VEta | ValueTarget::V => *x,
+            ValueTarget::SqrtVEta => {
+                let s = x[0].max(0.0);
+                std::array::from_fn(|i| if i == 0 { s * s } else { x[i] * s * 2.0 })
+            }
+        }
+    }
 }
 
 /// Optimisation settings (section IV-B).

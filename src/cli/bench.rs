@@ -48,20 +48,34 @@ pub fn run(model: &RobotModel, args: BenchArgs) -> Result<()> {
         let mut m = serde_json::Map::new();
         for r in &results {
             m.insert(r.name.clone(), json!(r.ns_per_call));
+            if let Some(g) = r.gflop {
+                m.insert(format!("{}_gflop", r.name), json!(g));
+            }
         }
         m.insert("threads".into(), json!(threads));
         print_json(&serde_json::Value::Object(m));
     } else {
         println!(
-            "{:<40} {:>14} {:>14}",
-            "benchmark", "ns per call", "calls per s"
+            "{:<40} {:>14} {:>14} {:>10} {:>9}",
+            "benchmark", "ns per call", "calls per s", "GFLOP/s", "of GEMM"
         );
+        // The rate of `gemm_f32_512` (the inference suite) is this machine's yardstick.
+        let gemm = results
+            .iter()
+            .find(|r| r.name == "gemm_f32_512")
+            .and_then(|r| Some(r.gflop? / r.ns_per_call * 1e9));
         for r in &results {
+            let rate = r.gflop.map(|g| g / r.ns_per_call * 1e9);
+            let of_gemm = rate
+                .zip(gemm)
+                .map(|(r, g)| format!("{:.0} %", 100.0 * r / g));
             println!(
-                "{:<40} {:>14.1} {:>14.1}",
+                "{:<40} {:>14.1} {:>14.1} {:>10} {:>9}",
                 r.name,
                 r.ns_per_call,
-                1e9 / r.ns_per_call
+                1e9 / r.ns_per_call,
+                rate.map_or(String::new(), |r| format!("{r:.1}")),
+                of_gemm.unwrap_or_default()
             );
         }
         println!("({threads} threads available)");

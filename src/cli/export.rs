@@ -20,8 +20,14 @@ pub struct ExportArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Store the weights as f16 (half the size; loaded back as f32).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "onnx")]
     pub half: bool,
+    /// Write the network as an ONNX graph (opset 17, f32, batch norms folded) to --out instead,
+    /// for ONNX Runtime, OpenVINO or TensorRT: inputs `image` [1, 3, N, N] (normalised as
+    /// `ClfNet::prepare_images`) and `joints` [1, J] (the normalised joint descriptor), output
+    /// `out` [1, 7] (V̂ then ∂V̂ on the checkpoint's value target). docs/speed.md says more.
+    #[arg(long)]
+    pub onnx: bool,
     /// Replace an existing --out (never one of the input checkpoints).
     #[arg(long)]
     pub force: bool,
@@ -45,8 +51,12 @@ pub fn run(args: ExportArgs) -> Result<()> {
         checkpoint,
         out,
         half,
+        onnx,
         force,
     } = args;
+    if onnx {
+        return export_onnx(&checkpoint, &out, force);
+    }
     let json = |p: &std::path::Path| p.with_extension("json");
     for input in &checkpoint {
         for (o, i) in [(&out, input), (&json(&out), &json(input))] {
@@ -71,5 +81,41 @@ pub fn run(args: ExportArgs) -> Result<()> {
         many => clf::train::average_checkpoints(many, &out, half)?,
     };
     print_json(&json!({"out": out, "bytes": bytes, "half": half, "members": checkpoint}));
+    Ok(())
+}
+
+/// `--onnx`: one checkpoint's network as an ONNX graph at `out`.
+fn export_onnx(checkpoint: &[PathBuf], out: &std::path::Path, force: bool) -> Result<()> {
+    let [input] = checkpoint else {
+        anyhow::bail!(
+            "--onnx: exports one --checkpoint (got {})",
+            checkpoint.len()
+        );
+    };
+    anyhow::ensure!(
+        resolved(out) != resolved(input),
+        "--out {}: is the input checkpoint; export to another file",
+        out.display()
+    );
+    anyhow::ensure!(
+        force || !out.exists(),
+        "--out {}: exists; pass --force to replace it, or choose another file",
+        out.display()
+    );
+    let meta = clf::checkpoint::CheckpointMeta::for_weights(input)?;
+    let mut vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let _net = clf::net::ClfNet::new(&vs.root(), &meta.model);
+    clf::checkpoint::load_weights(&mut vs, input)?;
+    let bytes = clf::net::onnx::export(&vs.variables(), &meta.model, meta.input_size)?;
+    clf::io::write_atomic(out, &bytes)?;
+    let joints =
+        clf::robot::JOINT_DESCRIPTOR_LEN + if meta.model.tool_yaw_harmonics { 2 } else { 0 };
+    print_json(&json!({
+        "out": out,
+        "bytes": bytes.len(),
+        "inputs": {"image": [1, 3, meta.input_size, meta.input_size], "joints": [1, joints]},
+        "output": {"out": [1, 7]},
+        "value_target": meta.train_config.loss.value_target,
+    }));
     Ok(())
 }

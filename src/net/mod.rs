@@ -3,12 +3,17 @@
 
 mod loss;
 mod model;
+pub mod onnx;
+mod onnx_proto;
 pub mod preprocess;
 mod resnet;
 
 pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights};
-pub use model::{joint_descriptors, siamese_descriptors, ClfNet, ModelConfig, TrunkPrecision};
-pub use preprocess::center_view;
+pub use model::{
+    joint_descriptor_f32, joint_descriptors, siamese_descriptors, ClfNet, ModelConfig,
+    TrunkPrecision, IMAGE_MEAN, IMAGE_STD,
+};
+pub use preprocess::{center_view, CenterCrop, Normaliser};
 pub use resnet::{resnet18_trunk, stage_channels};
 
 /// Runs `f` with libtorch's global random generator seeded with `seed`, holding a process-wide

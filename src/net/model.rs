@@ -99,8 +99,8 @@ impl TrunkPrecision {
 }
 
 /// ImageNet normalisation used by torchvision's ResNet weights.
-const MEAN: [f64; 3] = [0.485, 0.456, 0.406];
-const STD: [f64; 3] = [0.229, 0.224, 0.225];
+pub const IMAGE_MEAN: [f64; 3] = [0.485, 0.456, 0.406];
+pub const IMAGE_STD: [f64; 3] = [0.229, 0.224, 0.225];
 
 /// The network. Build it under a `VarStore` root; trunk parameters sit at the root with
 /// torchvision names, the regressor under `head.fc1`, `head.fc2`, `head.fc3`.
@@ -233,11 +233,11 @@ impl ClfNet {
             .permute([0, 3, 1, 2])
             .to_kind(Kind::Float)
             / 255.0;
-        let mean = Tensor::from_slice(&MEAN)
+        let mean = Tensor::from_slice(&IMAGE_MEAN)
             .to_kind(Kind::Float)
             .to_device(device)
             .view([1, 3, 1, 1]);
-        let std = Tensor::from_slice(&STD)
+        let std = Tensor::from_slice(&IMAGE_STD)
             .to_kind(Kind::Float)
             .to_device(device)
             .view([1, 3, 1, 1]);
@@ -322,14 +322,18 @@ fn l2_normalise(x: &Tensor) -> Tensor {
 pub fn joint_descriptors(chain: &Chain, thetas: &[[f32; 6]]) -> Tensor {
     let mut flat = Vec::with_capacity(thetas.len() * JOINT_DESCRIPTOR_LEN);
     for t in thetas {
-        let theta = JointAngles::from(t.map(f64::from));
-        flat.extend(
-            joint_descriptor(&chain.forward_kinematics(&theta))
-                .iter()
-                .map(|&x| x as f32),
-        );
+        flat.extend(joint_descriptor_f32(chain, t));
     }
     Tensor::from_slice(&flat).view([thetas.len() as i64, JOINT_DESCRIPTOR_LEN as i64])
+}
+
+/// g(θ) of one joint vector in f32, as the networks get it.
+pub fn joint_descriptor_f32(chain: &Chain, theta: &[f32; 6]) -> Vec<f32> {
+    let theta = JointAngles::from(theta.map(f64::from));
+    joint_descriptor(&chain.forward_kinematics(&theta))
+        .iter()
+        .map(|&x| x as f32)
+        .collect()
 }
 
 /// The 7 stacked joint descriptors of the Siamese regressor (section III-C): rows

@@ -20,6 +20,123 @@ pub fn center_view(src: &[u8], n: usize, crop_fraction: f64, out: &mut [u8]) {
     warp(src, n, [o, o, c], 0.0, &neutral, out);
 }
 
+/// [`center_view`] as a table of bilinear taps, built once for a network's N and crop: with
+/// no rotation the warp's source column depends on the output column only and its row on the
+/// output row only, so each output pixel is four table look-ups and the same arithmetic as
+/// [`warp`] (the same f32 operations in the same order: the bytes are identical). ≈ 10×
+/// faster than [`center_view`], which recomputes the coordinates of every pixel; the servo
+/// crops every frame.
+#[derive(Debug, Clone)]
+pub struct CenterCrop {
+    n: usize,
+    /// Per output column: source columns x0, x1 (clamped) and the weight of x1.
+    cols: Vec<(usize, usize, f32)>,
+    /// Per output row: source rows y0, y1 (clamped) and the weight of y1.
+    rows: Vec<(usize, usize, f32)>,
+}
+
+impl CenterCrop {
+    pub fn new(n: usize, crop_fraction: f64) -> Self {
+        let nf = n as f64;
+        let c = (nf * crop_fraction).clamp(1.0, nf);
+        let o = 0.5 * (nf - c);
+        let scale = (c / nf) as f32;
+        let centre = (o + 0.5 * c) as f32;
+        let half = 0.5 * n as f32;
+        let last = n as i64 - 1;
+        // As `warp` with a = 0: sin 0 = 0 and cos 0 = 1 leave sx = (cx + dx) − 0.5 exactly.
+        let taps = (0..n)
+            .map(|i| {
+                let d = (i as f32 + 0.5 - half) * scale;
+                let s = centre + d - 0.5;
+                let si = (s + 16.0) as i64 - 16;
+                let t = s - si as f32;
+                (
+                    si.clamp(0, last) as usize,
+                    (si + 1).clamp(0, last) as usize,
+                    t,
+                )
+            })
+            .collect::<Vec<_>>();
+        CenterCrop {
+            n,
+            cols: taps.clone(),
+            rows: taps,
+        }
+    }
+
+    /// `src` (N × N RGB8, row-major) → `out`, as `center_view(src, n, crop_fraction, out)`.
+    pub fn apply(&self, src: &[u8], out: &mut [u8]) {
+        let n = self.n;
+        for (y, row) in out.chunks_exact_mut(3 * n).take(n).enumerate() {
+            for (x, px) in row.chunks_exact_mut(3).enumerate() {
+                px.copy_from_slice(&self.pixel(src, x, y));
+            }
+        }
+    }
+
+    /// The crop straight into the network's normalised planar input [3, N, N] (`norm`'s
+    /// values of the same bytes [`Self::apply`] writes).
+    pub fn apply_planar(&self, src: &[u8], norm: &Normaliser, out: &mut [f32]) {
+        let n = self.n;
+        let (r, rest) = out.split_at_mut(n * n);
+        let (g, b) = rest.split_at_mut(n * n);
+        for y in 0..n {
+            for x in 0..n {
+                let [p0, p1, p2] = self.pixel(src, x, y);
+                let i = y * n + x;
+                r[i] = norm.lut[0][p0 as usize];
+                g[i] = norm.lut[1][p1 as usize];
+                b[i] = norm.lut[2][p2 as usize];
+            }
+        }
+    }
+
+    /// Output pixel (x, y): `warp`'s bilinear blend of its four source pixels, rounded.
+    #[inline(always)]
+    fn pixel(&self, src: &[u8], x: usize, y: usize) -> [u8; 3] {
+        let n = self.n;
+        let ((x0, x1, tx), (y0, y1, ty)) = (self.cols[x], self.rows[y]);
+        let (a, b) = (3 * (y0 * n + x0), 3 * (y0 * n + x1));
+        let (c, d) = (3 * (y1 * n + x0), 3 * (y1 * n + x1));
+        std::array::from_fn(|k| {
+            let v = (1.0 - ty) * ((1.0 - tx) * src[a + k] as f32 + tx * src[b + k] as f32)
+                + ty * ((1.0 - tx) * src[c + k] as f32 + tx * src[d + k] as f32);
+            (v + 0.5) as u8
+        })
+    }
+}
+
+/// The networks' input normalisation of a byte, (b / 255 − mean) / std per channel (ImageNet's
+/// mean and standard deviation, as `ClfNet::prepare_images` computes it in f32), as a table.
+#[derive(Debug, Clone)]
+pub struct Normaliser {
+    lut: [[f32; 256]; 3],
+}
+
+impl Default for Normaliser {
+    fn default() -> Self {
+        let (mean, std) = (super::IMAGE_MEAN, super::IMAGE_STD);
+        Normaliser {
+            lut: std::array::from_fn(|k| {
+                std::array::from_fn(|b| (b as f32 / 255.0 - mean[k] as f32) / std[k] as f32)
+            }),
+        }
+    }
+}
+
+impl Normaliser {
+    /// An N × N RGB8 image (HWC) → the normalised planar input [3, N, N].
+    pub fn planar(&self, hwc: &[u8], out: &mut [f32]) {
+        let plane = hwc.len() / 3;
+        for (p, px) in hwc.chunks_exact(3).enumerate() {
+            for k in 0..3 {
+                out[k * plane + p] = self.lut[k][px[k] as usize];
+            }
+        }
+    }
+}
+
 /// Colour jitter factors (1, 1, 1, 0 is neutral).
 #[derive(Clone, Copy)]
 pub struct Colour {

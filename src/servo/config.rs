@@ -67,6 +67,12 @@ pub struct HotSwapConfig {
     pub blend_s: f64,
     /// `false`: never switch (global network only).
     pub enabled: bool,
+    /// While the local network drives (after its hand-over blend), also run the global one
+    /// every this many steps, for the trace's `value_global` only; 0: never. The switching
+    /// rule reads the local V̂ alone while the local network drives, and the global network
+    /// runs again on the step that hands control back, so no value changes what the arm
+    /// does; 1 is the paper's both-networks-in-parallel, at twice the inference per step.
+    pub monitor_every: usize,
 }
 
 impl Default for HotSwapConfig {
@@ -82,6 +88,7 @@ impl Default for HotSwapConfig {
             rho: 0.02,
             blend_s: 0.2,
             enabled: true,
+            monitor_every: 0,
         }
     }
 }

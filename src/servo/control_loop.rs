@@ -150,11 +150,11 @@ struct Io<'x> {
     observer: &'x mut dyn Observer,
 }
 
-/// A step's estimates: the active network's, the global's, the local's if it ran, and the
-/// hand-over's blend (previous network, weight of the new one).
+/// A step's estimates: the active network's, the global's and the local's if each ran, and
+/// the hand-over's blend (previous network, weight of the new one).
 struct Estimates {
     active: Estimate,
-    global: Estimate,
+    global: Option<Estimate>,
     local: Option<Estimate>,
     blend: Option<(Network, f64)>,
 }
@@ -340,10 +340,11 @@ impl Run<'_, '_> {
             frame: frame.as_ref(),
             seen: seen.as_ref(),
         };
+        let step = self.monitor.rows.len();
         match estimate_step(
             io.policy,
             &mut self.swap,
-            &obs,
+            (&obs, step),
             &mut self.switches,
             io.observer,
         ) {
@@ -374,7 +375,7 @@ impl Run<'_, '_> {
     ) -> Result<ControlFlow<Ending, Sent>> {
         let spec = self.spec;
         let (cfg, act, theta) = (spec.config, &spec.actuation, &state.theta);
-        let blended = blended_command(est.blend, &est.active, &est.global, est.local);
+        let blended = blended_command(est.blend, &est.active, est.global, est.local);
         let wanted = limit_velocity(&blended, &act.speed_limits);
         let period = io.robot.period_s();
         let dt = self
@@ -442,7 +443,7 @@ impl Run<'_, '_> {
             theta: (*theta).into(),
             theta_dot: theta_dot.into(),
             value_hat: active.value,
-            value_global: est.global.value,
+            value_global: est.global.map(|e| e.value),
             value_local: est.local.map(|e| e.value),
             value_true: truth.as_ref().map_or(f64::NAN, |e| e.value),
             value_true_eta: truth.as_ref().map_or(f64::NAN, |e| e.value_weighted),
@@ -616,29 +617,38 @@ impl Run<'_, '_> {
     }
 }
 
-/// The estimates of one step: (the active network's, the global's, the local's if it ran).
-/// The global network runs every step (its V̂ is the monitor and the switching signal); the
-/// local one while it is active or being handed over from, as the paper runs both in parallel.
+/// The estimates of one step (number `step`): (the active network's, the global's and the
+/// local's if each ran). The global network runs while it drives or is being handed over
+/// from, on the step the local one hands control back, and every `hotswap.monitor_every`
+/// steps otherwise; the local one while it drives or is being handed over from. The switching
+/// rule reads the driving network's V̂ only, so skipping the other network changes nothing
+/// the arm does.
 fn estimate_step(
     policy: &mut dyn ServoPolicy,
     swap: &mut HotSwap,
-    obs: &Observation,
+    (obs, step): (&Observation, usize),
     switches: &mut Vec<Switch>,
     observer: &mut dyn Observer,
-) -> Result<(Estimate, Estimate, Option<Estimate>)> {
-    let global = policy.estimate(Network::Global, obs)?;
-    let needs_local = swap.active() == Network::Local
-        || swap
-            .blend(obs.t)
-            .is_some_and(|(from, _)| from == Network::Local);
+) -> Result<(Estimate, Option<Estimate>, Option<Estimate>)> {
+    let blending_from = swap.blend(obs.t).map(|(from, _)| from);
+    let every = swap.monitor_every;
+    let needs_global = swap.active() == Network::Global
+        || blending_from == Some(Network::Global)
+        || (every > 0 && step % every == 0);
+    let needs_local = swap.active() == Network::Local || blending_from == Some(Network::Local);
+    let mut global = if needs_global {
+        Some(policy.estimate(Network::Global, obs)?)
+    } else {
+        None
+    };
     let mut local = if needs_local {
         Some(policy.estimate(Network::Local, obs)?)
     } else {
         None
     };
-    let signal = match (swap.active(), local) {
-        (Network::Local, Some(l)) => l.value,
-        _ => global.value,
+    let signal = match swap.active() {
+        Network::Local => local.expect("the local network ran").value,
+        Network::Global => global.expect("the global network ran").value,
     };
     if let Some(s) = swap.update(obs.t, signal) {
         observer.note(
@@ -646,12 +656,18 @@ fn estimate_step(
             &format!("hot swap to {:?} at V̂ = {:.4}", s.to, s.value),
         );
         switches.push(s);
-        if s.to == Network::Local && local.is_none() {
-            local = Some(policy.estimate(Network::Local, obs)?);
+        match s.to {
+            Network::Local if local.is_none() => {
+                local = Some(policy.estimate(Network::Local, obs)?)
+            }
+            Network::Global if global.is_none() => {
+                global = Some(policy.estimate(Network::Global, obs)?)
+            }
+            _ => {}
         }
     }
     let active = match swap.active() {
-        Network::Global => global,
+        Network::Global => global.expect("the global network ran"),
         Network::Local => local.expect("the local network ran"),
     };
     Ok((active, global, local))
@@ -662,12 +678,12 @@ fn estimate_step(
 fn blended_command(
     blend: Option<(Network, f64)>,
     active: &Estimate,
-    global: &Estimate,
+    global: Option<Estimate>,
     local: Option<Estimate>,
 ) -> Vector6<f64> {
     let theta_dot = command(active);
     let old = blend.and_then(|(from, w)| match from {
-        Network::Global => Some((*global, w)),
+        Network::Global => global.map(|g| (g, w)),
         Network::Local => local.map(|l| (l, w)),
     });
     match old {

@@ -32,6 +32,8 @@ pub struct HotSwap {
     /// Length of the blended hand-over (s).
     pub blend_s: f64,
     pub enabled: bool,
+    /// [`HotSwapConfig::monitor_every`].
+    pub monitor_every: usize,
     active: Network,
     last_switch: Option<Switch>,
 }
@@ -43,6 +45,7 @@ impl HotSwap {
             rho: cfg.rho,
             blend_s: cfg.blend_s,
             enabled: cfg.enabled,
+            monitor_every: cfg.monitor_every,
             active: Network::Global,
             last_switch: None,
         }

@@ -46,10 +46,12 @@ pub struct TraceRow {
     /// θ (rad) and the commanded θ̇ (rad/s) after blending and clamping.
     pub theta: [f64; 6],
     pub theta_dot: [f64; 6],
-    /// V̂ of the network in control, of the global network, and of the local network when
-    /// it ran this step.
+    /// V̂ of the network in control, and of the global and the local network when each ran
+    /// this step (the global one does not while the local one drives, unless
+    /// `hotswap.monitor_every` asks for it).
     pub value_hat: f64,
-    pub value_global: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub value_global: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub value_local: Option<f64>,
     /// The true V (eq. 2) and V_η of the current cubes.

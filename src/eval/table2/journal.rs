@@ -35,10 +35,12 @@ pub(super) struct Journal {
     file: Mutex<File>,
 }
 
-/// The protocol's fingerprint: everything a trial's result depends on.
+/// The protocol's fingerprint: everything a trial's result depends on (the inference
+/// backend too: libtorch and ONNX Runtime round differently).
 pub(super) fn protocol_key(opts: &Table2Options, set: &MethodSet) -> Result<String> {
+    let backend = crate::infer::use_onnxruntime(crate::device::device());
     let mut text = format!(
-        "{}|{}|{:?}|{:?}|{:?}|{:?}|{:?}",
+        "{}|{}|{:?}|{:?}|{:?}|{:?}|{:?}|ort {backend}",
         opts.seed, opts.trials, opts.lighting, opts.starts, opts.shift, set.configs, opts.sim
     );
     for (_, kind) in &set.methods {

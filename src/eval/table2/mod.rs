@@ -310,6 +310,8 @@ pub struct Table2 {
     /// The shift of the trials (`none`, or `key=value,…`) and its magnitudes.
     pub shift: String,
     pub shift_spec: ShiftSpec,
+    /// What ran the networks: "onnxruntime" or "torch" (`--backend`, `crate::infer`).
+    pub inference_backend: String,
     pub wall_time_s: f64,
 }
 
@@ -359,6 +361,11 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         thresholds: set.thresholds,
         shift: opts.shift.to_string(),
         shift_spec: opts.shift,
+        inference_backend: if crate::infer::use_onnxruntime(crate::device::device()) {
+            "onnxruntime".into()
+        } else {
+            "torch".into()
+        },
         wall_time_s: wall0.elapsed().as_secs_f64(),
     };
     let json = serde_json::to_string_pretty(&table).expect("table serialises");

@@ -1,0 +1,177 @@
+//! The inference backend of trained networks: libtorch (eager, as training runs them) or ONNX
+//! Runtime on the network's ONNX graph (`net::onnx`), chosen once per process by
+//! `clf --backend auto|torch|onnxruntime` (a global flag, like `--device`).
+//!
+//! At batch one on the CPU, ONNX Runtime runs the shipped networks 1.4–3× faster than libtorch
+//! eager (docs/speed.md "Inference engines", `scripts/bench-inference`): it folds the batch
+//! norms, picks blocked-layout convolution kernels and runs the graph without a dispatcher
+//! per operator. `auto` (the default) uses it for networks on the CPU when its library loads,
+//! and libtorch otherwise (on CUDA, or without ONNX Runtime). Training always runs on libtorch.
+//!
+//! The runtime is the shared library of the PyPI wheel `onnxruntime` that scripts/setup
+//! installs beside libtorch, loaded at run time (never linked): `CLF_ONNXRUNTIME` names another
+//! `libonnxruntime.so`, and build.rs records the wheel's path as the default.
+
+use std::path::PathBuf;
+use std::str::FromStr;
+use std::sync::{Mutex, OnceLock, RwLock};
+
+use ort::session::Session;
+use ort::value::TensorRef;
+
+use crate::{Error, Result};
+
+/// Which engine runs trained networks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendChoice {
+    /// ONNX Runtime for networks on the CPU when its library loads, else libtorch.
+    #[default]
+    Auto,
+    Torch,
+    OnnxRuntime,
+}
+
+impl FromStr for BackendChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "auto" => Ok(BackendChoice::Auto),
+            "torch" => Ok(BackendChoice::Torch),
+            "onnxruntime" => Ok(BackendChoice::OnnxRuntime),
+            _ => Err(format!(
+                "'{s}' is not a backend: auto, torch or onnxruntime"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for BackendChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BackendChoice::Auto => "auto",
+            BackendChoice::Torch => "torch",
+            BackendChoice::OnnxRuntime => "onnxruntime",
+        })
+    }
+}
+
+static CHOICE: RwLock<BackendChoice> = RwLock::new(BackendChoice::Auto);
+
+/// Sets the process's backend; `onnxruntime` is refused when its library does not load.
+pub fn set(choice: BackendChoice) -> Result<()> {
+    if choice == BackendChoice::OnnxRuntime {
+        runtime().map_err(|message| Error::InvalidArgument {
+            flag: "--backend".into(),
+            field: "onnxruntime".into(),
+            message,
+        })?;
+    }
+    *CHOICE.write().unwrap_or_else(|e| e.into_inner()) = choice;
+    Ok(())
+}
+
+/// The chosen backend ([`set`]; `Auto` until then).
+pub fn choice() -> BackendChoice {
+    *CHOICE.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Whether networks on `device` run on ONNX Runtime.
+pub fn use_onnxruntime(device: tch::Device) -> bool {
+    match choice() {
+        BackendChoice::Torch => false,
+        BackendChoice::OnnxRuntime => true,
+        BackendChoice::Auto => device == tch::Device::Cpu && runtime().is_ok(),
+    }
+}
+
+/// The ONNX Runtime library clf loads: `CLF_ONNXRUNTIME`, else the wheel's (build.rs).
+pub fn runtime_library() -> Option<PathBuf> {
+    std::env::var_os("CLF_ONNXRUNTIME")
+        .map(PathBuf::from)
+        .or_else(|| option_env!("CLF_ONNXRUNTIME_DEFAULT").map(PathBuf::from))
+}
+
+/// Loads ONNX Runtime once per process; the error says which library and why.
+pub fn runtime() -> std::result::Result<(), String> {
+    environment().map(|_| ())
+}
+
+fn environment() -> std::result::Result<&'static ort::environment::Environment, String> {
+    static ENV: OnceLock<std::result::Result<ort::environment::Environment, String>> =
+        OnceLock::new();
+    ENV.get_or_init(|| {
+        let path = runtime_library().ok_or(
+            "no ONNX Runtime library: run scripts/setup (it installs the onnxruntime wheel) or set CLF_ONNXRUNTIME to a libonnxruntime.so",
+        )?;
+        if !path.is_file() {
+            return Err(format!(
+                "{}: no such file (CLF_ONNXRUNTIME or the wheel scripts/setup installs)",
+                path.display()
+            ));
+        }
+        ort::init_from(&path)
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .with_name("clf")
+            .with_telemetry(false)
+            .build()
+            .map_err(|e| format!("{}: {e}", path.display()))
+    })
+    .as_ref()
+    .map_err(Clone::clone)
+}
+
+/// A network's ONNX graph in an ONNX Runtime session, for batch-one inference.
+pub struct OrtNet {
+    session: Mutex<Session>,
+    n: usize,
+    joints: usize,
+}
+
+impl OrtNet {
+    /// A session for `onnx` (`net::onnx::export` of an N × N network with `joints` joint
+    /// features), with all graph optimisations and `threads` intra-op threads.
+    pub fn new(onnx: &[u8], n: usize, joints: usize, threads: usize) -> Result<Self> {
+        let env = environment().map_err(Error::OnnxRuntime)?;
+        let err = |e: ort::Error| Error::OnnxRuntime(e.to_string());
+        let session = Session::builder(env)
+            .map_err(err)?
+            .with_optimization_level(ort::session::builder::GraphOptimizationLevel::Level3)
+            .map_err(|e| err(e.into()))?
+            .with_intra_threads(threads.max(1))
+            .map_err(|e| err(e.into()))?
+            .with_inter_threads(1)
+            .map_err(|e| err(e.into()))?
+            .commit_from_memory(onnx)
+            .map_err(err)?;
+        Ok(OrtNet {
+            session: Mutex::new(session),
+            n,
+            joints,
+        })
+    }
+
+    /// The network's 7 outputs for a normalised image [3, N, N] (NCHW, row-major) and the
+    /// normalised joint features.
+    pub fn run(&self, image: &[f32], joints: &[f32]) -> Result<[f32; 7]> {
+        let n = self.n;
+        if image.len() != 3 * n * n || joints.len() != self.joints {
+            return Err(Error::SizeMismatch {
+                what: "ONNX network input".into(),
+                input: image.len() + joints.len(),
+                required: 3 * n * n + self.joints,
+            });
+        }
+        let err = |e: ort::Error| Error::OnnxRuntime(e.to_string());
+        let x = TensorRef::from_array_view(([1usize, 3, n, n], image)).map_err(err)?;
+        let g = TensorRef::from_array_view(([1usize, self.joints], joints)).map_err(err)?;
+        let mut session = self.session.lock().unwrap_or_else(|e| e.into_inner());
+        let outputs = session
+            .run(ort::inputs!["image" => x, "joints" => g])
+            .map_err(err)?;
+        let (_, v) = outputs["out"].try_extract_tensor::<f32>().map_err(err)?;
+        let mut out = [0f32; 7];
+        out.copy_from_slice(&v[..7]);
+        Ok(out)
+    }
+}

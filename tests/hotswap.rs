@@ -1,0 +1,216 @@
+//! The hot swap of section III-D: the hysteresis switches exactly as scripted, the blend
+//! weights rise linearly, and in the loop the network that does not drive is not run (the
+//! global one only every `hotswap.monitor_every` steps) without changing what the arm does.
+
+use std::path::Path;
+
+use clf::estimator::Estimate;
+use clf::render::{Appearance, Camera, CameraConfig};
+use clf::robot::{JointAngles, RobotModel};
+use clf::scene::{Lighting, SceneSpec, WorldConfig};
+use clf::servo::{
+    run_episode, Episode, EpisodeSetup, HotSwap, HotSwapConfig, Network, Observation, OraclePolicy,
+    Period, Phase, ServoConfig, ServoPolicy,
+};
+
+#[test]
+fn hysteresis_switches_exactly_as_scripted() {
+    let mut swap = HotSwap::new(&HotSwapConfig {
+        zeta: 0.1,
+        rho: 0.05,
+        blend_s: 0.0,
+        enabled: true,
+        monitor_every: 0,
+    });
+    // V̂ of the active network at t = 0, 1, 2, …
+    let script = [
+        0.5, 0.2, 0.11, 0.1, 0.099, 0.12, 0.15, 0.149, 0.151, 0.12, 0.09, 0.2, 0.05,
+    ];
+    let mut switches = Vec::new();
+    let mut active = Vec::new();
+    for (k, v) in script.iter().enumerate() {
+        if let Some(s) = swap.update(k as f64, *v) {
+            switches.push((k, s.to));
+        }
+        active.push(swap.active());
+    }
+    // 0.1 is not < ζ; 0.099 is. 0.15 and 0.149 are ≤ ζ + ρ; 0.151 is not. 0.12 on global
+    // stays global (not < ζ); 0.09 switches; 0.2 switches back; 0.05 switches again.
+    assert_eq!(
+        switches,
+        vec![
+            (4, Network::Local),
+            (8, Network::Global),
+            (10, Network::Local),
+            (11, Network::Global),
+            (12, Network::Local),
+        ]
+    );
+    assert_eq!(active[7], Network::Local);
+    assert_eq!(active[9], Network::Global);
+    let mut off = HotSwap::new(&HotSwapConfig {
+        enabled: false,
+        ..HotSwapConfig::default()
+    });
+    assert!(script.iter().all(|v| off.update(0.0, *v).is_none()));
+}
+
+#[test]
+fn blend_weights_rise_linearly_over_the_hand_over() {
+    let mut swap = HotSwap::new(&HotSwapConfig {
+        zeta: 0.1,
+        rho: 0.05,
+        blend_s: 0.2,
+        enabled: true,
+        monitor_every: 0,
+    });
+    assert!(swap.blend(0.0).is_none());
+    swap.update(1.0, 0.05).unwrap();
+    let (from, w) = swap.blend(1.05).unwrap();
+    assert_eq!(from, Network::Global);
+    assert!((w - 0.25).abs() < 1e-12);
+    assert!(swap.blend(1.21).is_none());
+}
+
+/// The oracle, counting its calls per network and step time; the local network's V̂ raised
+/// by `bump` from `bump_from` s on (a local cLf that loses the cube: the hand-back).
+struct Counting {
+    inner: OraclePolicy,
+    calls: Vec<(Network, f64)>,
+    bump_from: f64,
+    bump: f64,
+}
+
+impl Counting {
+    fn new(bump_from: f64, bump: f64) -> Self {
+        Counting {
+            inner: OraclePolicy::ur5(),
+            calls: Vec::new(),
+            bump_from,
+            bump,
+        }
+    }
+}
+
+impl ServoPolicy for Counting {
+    fn name(&self) -> &str {
+        "counting-oracle"
+    }
+    fn estimate(&mut self, n: Network, obs: &Observation) -> clf::Result<Estimate> {
+        self.calls.push((n, obs.t));
+        let mut e = self.inner.estimate(n, obs)?;
+        if n == Network::Local && obs.t >= self.bump_from {
+            e.value += self.bump;
+        }
+        // The global network's gradient scaled: if its estimate reached a command while the
+        // local network drives, the trajectory would change.
+        if n == Network::Global {
+            e.gradient = e.gradient.map(|g| 1.5 * g);
+        }
+        Ok(e)
+    }
+}
+
+fn episode(cfg: &ServoConfig, policy: &mut Counting) -> Episode {
+    let model = RobotModel::ur5();
+    let world = WorldConfig::default();
+    let camera = Camera::from_config(&CameraConfig::default());
+    let scene = SceneSpec::from_toml_str(
+        "[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 20.0\n",
+        Path::new("test.toml"),
+    )
+    .unwrap();
+    let setup = EpisodeSetup {
+        model: &model,
+        world: &world,
+        camera: &camera,
+        scene: &scene,
+        start: JointAngles::from(clf::HOME_THETA),
+        appearance: Appearance::preset(Lighting::Day),
+        config: cfg,
+        shift: None,
+    };
+    run_episode(&setup, policy, &mut ()).unwrap()
+}
+
+fn config(monitor_every: usize) -> ServoConfig {
+    let mut cfg = ServoConfig::default();
+    cfg.control.period_s = Period::Fixed(0.02);
+    cfg.hotswap.zeta = 0.3;
+    cfg.hotswap.monitor_every = monitor_every;
+    cfg
+}
+
+/// The reaching rows driven by the local network alone (not in a hand-over blend).
+fn local_only(ep: &Episode) -> impl Iterator<Item = &clf::servo::TraceRow> {
+    ep.trace
+        .iter()
+        .filter(|r| r.phase == Phase::Reach && r.network == Network::Local && r.blend.is_none())
+}
+
+#[test]
+fn the_global_network_is_not_run_while_the_local_one_drives_and_the_arm_moves_the_same() {
+    let (mut off, mut every) = (
+        Counting::new(f64::INFINITY, 0.0),
+        Counting::new(f64::INFINITY, 0.0),
+    );
+    let a = episode(&config(0), &mut off);
+    let b = episode(&config(1), &mut every);
+    assert_eq!(
+        a.summary.outcome,
+        clf::servo::Outcome::Grasped,
+        "{}",
+        a.summary.reason
+    );
+    let local_rows = local_only(&a).count();
+    assert!(
+        local_rows > 20,
+        "{local_rows} rows driven by the local network alone"
+    );
+    // Same commands, step for step, whether or not the global network also ran.
+    assert_eq!(a.trace.len(), b.trace.len());
+    for (x, y) in a.trace.iter().zip(&b.trace) {
+        assert_eq!(x.theta, y.theta, "t {}", x.t);
+        assert_eq!(x.theta_dot, y.theta_dot, "t {}", x.t);
+    }
+    assert!(local_only(&a).all(|r| r.value_global.is_none()));
+    assert!(local_only(&b).all(|r| r.value_global.is_some()));
+    assert!(a
+        .trace
+        .iter()
+        .filter(|r| r.network == Network::Global)
+        .all(|r| r.value_global.is_some()));
+    // The global network ran once per step it was needed for (and twice in the warm-up).
+    let global_calls = |p: &Counting| p.calls.iter().filter(|c| c.0 == Network::Global).count();
+    assert_eq!(global_calls(&every) - global_calls(&off), local_rows);
+    // Every 4th step: a quarter of those rows carry the global V̂.
+    let mut fourth = Counting::new(f64::INFINITY, 0.0);
+    let c = episode(&config(4), &mut fourth);
+    let monitored = local_only(&c).filter(|r| r.value_global.is_some()).count();
+    assert!(
+        monitored.abs_diff(local_rows / 4) <= 1,
+        "{monitored} of {local_rows}"
+    );
+}
+
+#[test]
+fn the_global_network_runs_on_the_step_the_local_one_hands_control_back() {
+    // The local V̂ jumps above ζ + ρ at 1.5 s: that step switches to the global network,
+    // which must have run on it (its estimate drives the arm from then on).
+    let mut p = Counting::new(1.5, 1.0);
+    let ep = episode(&config(0), &mut p);
+    let back = ep
+        .summary
+        .switches
+        .iter()
+        .find(|s| s.to == Network::Global)
+        .expect("a hand-back");
+    assert!(back.t >= 1.5);
+    let row = ep.trace.iter().find(|r| r.t == back.t).unwrap();
+    assert_eq!(row.network, Network::Global);
+    assert!(row.value_global.is_some());
+    assert!(p
+        .calls
+        .iter()
+        .any(|c| c.0 == Network::Global && c.1 == back.t));
+}

@@ -1,0 +1,266 @@
+//! The ONNX Runtime backend against libtorch: the exported graph computes what `ClfNet` does
+//! (batch norms folded, features normalised, the output standardisation), the table-driven
+//! centre crop and normalisation give the bytes and values of the reference functions, and
+//! the shipped networks' estimates agree between the two engines. ONNX Runtime is an
+//! independent implementation, so agreement checks the export, not a copy of it.
+
+use clf::estimator::ClfEstimator;
+use clf::net::{center_view, CenterCrop, ClfNet, ModelConfig, Normaliser};
+use clf::robot::JointAngles;
+use rand::{Rng, SeedableRng};
+use tch::{nn, Device, Kind, Tensor};
+
+fn shipped(which: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/cpu")
+        .join(format!("{which}-siamese.safetensors"))
+}
+
+fn runtime() {
+    clf::infer::runtime()
+        .expect("ONNX Runtime loads (scripts/setup installs the onnxruntime wheel)");
+}
+
+fn random_image(n: usize, seed: u64) -> Vec<u8> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..3 * n * n).map(|_| rng.random()).collect()
+}
+
+#[test]
+fn the_crop_table_gives_center_views_bytes_and_the_normalised_planar_input() {
+    let norm = Normaliser::default();
+    for (n, f, seed) in [(160, 0.95, 1), (192, 0.95, 2), (128, 0.8, 3), (64, 1.0, 4)] {
+        let src = random_image(n, seed);
+        let mut want = vec![0u8; src.len()];
+        center_view(&src, n, f, &mut want);
+        let crop = CenterCrop::new(n, f);
+        let mut got = vec![0u8; src.len()];
+        crop.apply(&src, &mut got);
+        assert_eq!(got, want, "n {n}, crop {f}");
+        // Planar and normalised: libtorch's prepare_images of the same bytes.
+        let mut planar = vec![0f32; src.len()];
+        crop.apply_planar(&src, &norm, &mut planar);
+        let t = ClfNet::prepare_images(
+            &Tensor::from_slice(&want).view([1, n as i64, n as i64, 3]),
+            Device::Cpu,
+        )
+        .contiguous();
+        let reference = Vec::<f32>::try_from(t.flatten(0, -1)).unwrap();
+        let worst = planar
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(worst < 1e-6, "n {n}: max |Δ| {worst}");
+        let mut direct = vec![0f32; src.len()];
+        norm.planar(&want, &mut direct);
+        assert_eq!(direct, planar);
+    }
+}
+
+#[test]
+fn joint_features_match_the_networks_own() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let chain = clf::robot::RobotModel::ur5().chain;
+    for harmonics in [false, true] {
+        let cfg = ModelConfig {
+            width: 0.125,
+            hidden: [16, 8],
+            tool_yaw_harmonics: harmonics,
+            ..Default::default()
+        };
+        let net = ClfNet::new(&(vs.root() / format!("h{harmonics}")), &cfg);
+        let theta = [0.3f32, -1.2, 1.4, -1.7, -1.5, 0.9];
+        let g = clf::net::joint_descriptor_f32(&chain, &theta);
+        let want = net.joint_features(&Tensor::from_slice(&g).view([1, 72]));
+        let want = Vec::<f32>::try_from(want.flatten(0, -1)).unwrap();
+        let got = clf::net::onnx::joint_features(&g, harmonics);
+        assert_eq!(got.len(), want.len());
+        for (a, b) in got.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
+    runtime();
+    // An untrained network with non-trivial batch-norm statistics, standardised outputs and
+    // the harmonics: every part of the graph.
+    let cfg = ModelConfig {
+        width: 0.25,
+        hidden: [64, 32],
+        standardised_outputs: true,
+        tool_yaw_harmonics: true,
+        ..Default::default()
+    };
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new_seeded(&vs.root(), &cfg, 7);
+    tch::no_grad(|| {
+        for (name, t) in vs.variables() {
+            if name.ends_with("running_mean") {
+                t.shallow_clone().copy_(&(Tensor::randn_like(&t) * 0.1));
+            } else if name.ends_with("running_var")
+                || name.ends_with("bn1.weight")
+                || name.ends_with("bn2.weight")
+            {
+                t.shallow_clone().copy_(&(Tensor::rand_like(&t) + 0.5));
+            }
+        }
+    });
+    net.set_label_stats(
+        &[0.5, 0.1, -0.1, 0.2, 0.0, 0.3, -0.2],
+        &[2.0, 0.5, 0.5, 1.0, 1.0, 0.7, 0.9],
+    );
+    let n = 96;
+    let onnx = clf::net::onnx::export(&vs.variables(), &cfg, n).unwrap();
+    let ort = clf::infer::OrtNet::new(&onnx, n, 74, 1).unwrap();
+    let chain = clf::robot::RobotModel::ur5().chain;
+    for seed in 0..3 {
+        let img = random_image(n, 10 + seed);
+        let x = ClfNet::prepare_images(
+            &Tensor::from_slice(&img).view([1, n as i64, n as i64, 3]),
+            Device::Cpu,
+        );
+        let theta = [0.1 * seed as f32, -1.0, 1.2, -1.5, -1.6, 0.4];
+        let g = clf::net::joint_descriptor_f32(&chain, &theta);
+        let want = tch::no_grad(|| net.forward(&x, &Tensor::from_slice(&g).view([1, 72]), false));
+        let want = Vec::<f32>::try_from(want.to_kind(Kind::Float).flatten(0, -1)).unwrap();
+        let planar = Vec::<f32>::try_from(x.contiguous().flatten(0, -1)).unwrap();
+        let got = ort
+            .run(&planar, &clf::net::onnx::joint_features(&g, true))
+            .unwrap();
+        for (a, b) in got.iter().zip(&want) {
+            assert!(
+                (a - b).abs() <= 1e-4 * (1.0 + b.abs()),
+                "seed {seed}: {got:?} vs {want:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_shipped_networks_estimate_the_same_on_both_engines() {
+    runtime();
+    let theta = JointAngles::from(clf::HOME_THETA);
+    for which in ["global", "local"] {
+        let torch = ClfEstimator::load_on(&shipped(which), false).unwrap();
+        let ort = ClfEstimator::load_on(&shipped(which), true).unwrap();
+        assert_eq!((torch.backend(), ort.backend()), ("torch", "onnxruntime"));
+        assert!(
+            torch.center_crop.is_some(),
+            "the shipped networks crop (both paths do)"
+        );
+        let n = torch.input_size;
+        for seed in 0..2 {
+            let image = clf::render::RgbImage {
+                width: n,
+                height: n,
+                data: random_image(n, 20 + seed),
+            };
+            let (a, b) = (
+                torch.infer(&image, &theta).unwrap(),
+                ort.infer(&image, &theta).unwrap(),
+            );
+            let close = |x: f64, y: f64| (x - y).abs() <= 1e-4 * (1.0 + x.abs());
+            assert!(close(a.value, b.value), "{which}: {a:?} vs {b:?}");
+            assert!(
+                a.gradient
+                    .iter()
+                    .zip(&b.gradient)
+                    .all(|(x, y)| close(*x, *y)),
+                "{which}: {a:?} vs {b:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn export_refuses_what_the_graph_does_not_model() {
+    let cfg = ModelConfig {
+        width: 0.125,
+        hidden: [16, 8],
+        coord_channels: true,
+        ..Default::default()
+    };
+    let vs = nn::VarStore::new(Device::Cpu);
+    let _net = ClfNet::new(&vs.root(), &cfg);
+    let e = clf::net::onnx::export(&vs.variables(), &cfg, 64)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("model.coord_channels") && e.contains("only false"),
+        "{e}"
+    );
+}
+
+fn clf() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_clf"))
+}
+
+#[test]
+fn clf_export_onnx_writes_the_graph_once_and_bad_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("local.onnx");
+    let run = |extra: &[&str]| {
+        clf()
+            .args(["export", "--onnx", "--checkpoint"])
+            .arg(shipped("local"))
+            .arg("--out")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let first = run(&[]);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let printed: serde_json::Value = serde_json::from_slice(&first.stdout).unwrap();
+    assert_eq!(
+        printed["inputs"]["image"],
+        serde_json::json!([1, 3, 160, 160])
+    );
+    assert_eq!(printed["inputs"]["joints"], serde_json::json!([1, 74]));
+    let bytes = std::fs::read(&out).unwrap();
+    assert_eq!(bytes.len() as u64, printed["bytes"].as_u64().unwrap());
+    // The same graph as the library exports, loaded by ONNX Runtime.
+    runtime();
+    clf::infer::OrtNet::new(&bytes, 160, 74, 1).unwrap();
+    let again = run(&[]);
+    assert!(!again.status.success());
+    let e = String::from_utf8_lossy(&again.stderr);
+    assert!(e.contains("exists") && e.contains("--force"), "{e}");
+    assert!(run(&["--force"]).status.success());
+    let half = run(&["--half", "--force"]);
+    assert!(!half.status.success());
+    assert!(String::from_utf8_lossy(&half.stderr).contains("--half"));
+}
+
+#[test]
+fn an_onnx_runtime_that_does_not_load_is_named_and_auto_falls_back_to_libtorch() {
+    let info = |backend: &str| {
+        clf()
+            .args(["--backend", backend, "info"])
+            .env("CLF_ONNXRUNTIME", "/nonexistent/libonnxruntime.so")
+            .output()
+            .unwrap()
+    };
+    let forced = info("onnxruntime");
+    assert!(!forced.status.success());
+    let e = String::from_utf8_lossy(&forced.stderr);
+    assert!(
+        e.contains("--backend") && e.contains("/nonexistent/libonnxruntime.so"),
+        "{e}"
+    );
+    let auto = info("auto");
+    assert!(auto.status.success());
+    let j: serde_json::Value = serde_json::from_slice(&auto.stdout).unwrap();
+    assert_eq!(j["inference_backend"], "torch");
+    assert!(j["onnxruntime_error"]
+        .as_str()
+        .unwrap()
+        .contains("no such file"));
+}
