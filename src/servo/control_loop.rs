@@ -24,7 +24,7 @@ pub(super) use super::checks::Workspace;
 use super::checks::{late, unsafe_or_late};
 use super::config::ServoConfig;
 use super::grasp::GripperGeometry;
-use super::hotswap::{HotSwap, Network, Switch};
+use super::hotswap::{estimate_step, HotSwap, Network, Switch};
 use super::monitor::{Convergence, Monitor};
 use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
 use super::record::{
@@ -615,62 +615,6 @@ impl Run<'_, '_> {
             summary,
         }
     }
-}
-
-/// The estimates of one step (number `step`): (the active network's, the global's and the
-/// local's if each ran). The global network runs while it drives or is being handed over
-/// from, on the step the local one hands control back, and every `hotswap.monitor_every`
-/// steps otherwise; the local one while it drives or is being handed over from. The switching
-/// rule reads the driving network's V̂ only, so skipping the other network changes nothing
-/// the arm does.
-fn estimate_step(
-    policy: &mut dyn ServoPolicy,
-    swap: &mut HotSwap,
-    (obs, step): (&Observation, usize),
-    switches: &mut Vec<Switch>,
-    observer: &mut dyn Observer,
-) -> Result<(Estimate, Option<Estimate>, Option<Estimate>)> {
-    let blending_from = swap.blend(obs.t).map(|(from, _)| from);
-    let every = swap.monitor_every;
-    let needs_global = swap.active() == Network::Global
-        || blending_from == Some(Network::Global)
-        || (every > 0 && step % every == 0);
-    let needs_local = swap.active() == Network::Local || blending_from == Some(Network::Local);
-    let mut global = if needs_global {
-        Some(policy.estimate(Network::Global, obs)?)
-    } else {
-        None
-    };
-    let mut local = if needs_local {
-        Some(policy.estimate(Network::Local, obs)?)
-    } else {
-        None
-    };
-    let signal = match swap.active() {
-        Network::Local => local.expect("the local network ran").value,
-        Network::Global => global.expect("the global network ran").value,
-    };
-    if let Some(s) = swap.update(obs.t, signal) {
-        observer.note(
-            obs.t,
-            &format!("hot swap to {:?} at V̂ = {:.4}", s.to, s.value),
-        );
-        switches.push(s);
-        match s.to {
-            Network::Local if local.is_none() => {
-                local = Some(policy.estimate(Network::Local, obs)?)
-            }
-            Network::Global if global.is_none() => {
-                global = Some(policy.estimate(Network::Global, obs)?)
-            }
-            _ => {}
-        }
-    }
-    let active = match swap.active() {
-        Network::Global => global.expect("the global network ran"),
-        Network::Local => local.expect("the local network ran"),
-    };
-    Ok((active, global, local))
 }
 
 /// θ̇ = −μ∂V̂ (eq. 3) of the active network, blended linearly with the previous network's
