@@ -36,6 +36,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_pytorch_step import Block  # noqa: E402  (torchvision's BasicBlock, its names)
+
 
 def read_safetensors(path):
     raw = Path(path).read_bytes()
@@ -51,24 +54,6 @@ def read_safetensors(path):
         arr = np.frombuffer(raw[8 + n + a : 8 + n + b], dtype=dtype).reshape(v["shape"])
         out[k] = torch.from_numpy(arr.astype(np.float32))
     return out
-
-
-class Block(nn.Module):
-    def __init__(self, cin, cout, stride):
-        super().__init__()
-        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
-        self.bn1 = nn.BatchNorm2d(cout)
-        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
-        self.bn2 = nn.BatchNorm2d(cout)
-        self.downsample = None
-        if stride != 1 or cin != cout:
-            self.downsample = nn.Sequential(
-                nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout)
-            )
-
-    def forward(self, x):
-        y = self.bn2(self.conv2(F.relu(self.bn1(self.conv1(x)))))
-        return F.relu(y + (self.downsample(x) if self.downsample is not None else x))
 
 
 class Head(nn.Module):

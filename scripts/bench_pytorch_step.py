@@ -19,19 +19,22 @@ torch.manual_seed(0)
 
 
 class Block(nn.Module):
+    """torchvision's BasicBlock, with its parameter names (scripts/bench_inference.py loads
+    clf's checkpoints into it)."""
+
     def __init__(self, cin, cout, stride):
         super().__init__()
         self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
         self.bn1 = nn.BatchNorm2d(cout)
         self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
         self.bn2 = nn.BatchNorm2d(cout)
-        self.down = None
+        self.downsample = None
         if stride != 1 or cin != cout:
-            self.down = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
+            self.downsample = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
 
     def forward(self, x):
         y = self.bn2(self.conv2(F.relu(self.bn1(self.conv1(x)))))
-        return F.relu(y + (self.down(x) if self.down is not None else x))
+        return F.relu(y + (self.downsample(x) if self.downsample is not None else x))
 
 
 class Net(nn.Module):
