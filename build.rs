@@ -19,7 +19,12 @@ fn main() {
     // would be false on GPU machines).
     onnxruntime_default(&lib);
     if lib.join("libtorch_cuda.so").exists() {
-        println!("cargo:rustc-link-arg=-Wl,--no-as-needed,-ltorch_cuda,--as-needed");
+        // Not for the `clf` front binary, which must not load libtorch at all.
+        let flag = "-Wl,--no-as-needed,-ltorch_cuda,--as-needed";
+        println!("cargo:rustc-link-arg-bin=clf-torch={flag}");
+        for kind in ["tests", "benches", "examples"] {
+            println!("cargo:rustc-link-arg-{kind}={flag}");
+        }
     }
 }
 

@@ -2,48 +2,11 @@
 //! flag of every command) sets it once, and training, Table I, the servo's networks and the
 //! benchmarks all take it from [`device`].
 
-use std::str::FromStr;
 use std::sync::RwLock;
 
 use crate::{Error, Result};
 
-/// Where networks run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum DeviceChoice {
-    /// The first CUDA device when libtorch sees one, else the CPU (the default).
-    #[default]
-    Auto,
-    Cpu,
-    /// CUDA device N.
-    Cuda(usize),
-}
-
-impl FromStr for DeviceChoice {
-    type Err = String;
-
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "auto" => Ok(DeviceChoice::Auto),
-            "cpu" => Ok(DeviceChoice::Cpu),
-            "cuda" => Ok(DeviceChoice::Cuda(0)),
-            _ => s
-                .strip_prefix("cuda:")
-                .and_then(|n| n.parse().ok())
-                .map(DeviceChoice::Cuda)
-                .ok_or_else(|| format!("'{s}' is not a device: auto, cpu, cuda or cuda:N")),
-        }
-    }
-}
-
-impl std::fmt::Display for DeviceChoice {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            DeviceChoice::Auto => write!(f, "auto"),
-            DeviceChoice::Cpu => write!(f, "cpu"),
-            DeviceChoice::Cuda(n) => write!(f, "cuda:{n}"),
-        }
-    }
-}
+pub use clf_core::choices::DeviceChoice;
 
 static CHOICE: RwLock<DeviceChoice> = RwLock::new(DeviceChoice::Auto);
 

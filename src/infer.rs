@@ -13,7 +13,6 @@
 //! `libonnxruntime.so`, and build.rs records the wheel's path as the default.
 
 use std::path::PathBuf;
-use std::str::FromStr;
 use std::sync::{Mutex, OnceLock, RwLock};
 
 use ort::session::Session;
@@ -21,40 +20,7 @@ use ort::value::TensorRef;
 
 use crate::{Error, Result};
 
-/// Which engine runs trained networks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum BackendChoice {
-    /// ONNX Runtime for networks on the CPU when its library loads, else libtorch.
-    #[default]
-    Auto,
-    Torch,
-    OnnxRuntime,
-}
-
-impl FromStr for BackendChoice {
-    type Err = String;
-
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "auto" => Ok(BackendChoice::Auto),
-            "torch" => Ok(BackendChoice::Torch),
-            "onnxruntime" => Ok(BackendChoice::OnnxRuntime),
-            _ => Err(format!(
-                "'{s}' is not a backend: auto, torch or onnxruntime"
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for BackendChoice {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            BackendChoice::Auto => "auto",
-            BackendChoice::Torch => "torch",
-            BackendChoice::OnnxRuntime => "onnxruntime",
-        })
-    }
-}
+pub use clf_core::choices::BackendChoice;
 
 static CHOICE: RwLock<BackendChoice> = RwLock::new(BackendChoice::Auto);
 

@@ -1,15 +1,13 @@
-//! The `clf` command line: parses the arguments and dispatches to one function per
-//! subcommand family in `cli/`.
+//! `clf-torch`, the whole `clf` command line: parses the arguments and dispatches to one
+//! function per subcommand family in `cli/`. Users run `clf` (src/front.rs), which runs the
+//! commands that need no network itself and hands every other one to this binary.
 
 mod cli;
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-
-use clf::robot::RobotModel;
 
 #[derive(Parser)]
 #[command(
@@ -18,31 +16,18 @@ use clf::robot::RobotModel;
     about = "Learned control Lyapunov functions for visual reaching (Zhuang, Leitner, Mahony)"
 )]
 struct Cli {
-    /// Robot URDF (default: the shipped models/ur5.urdf, embedded in the binary).
-    #[arg(long, global = true)]
-    urdf: Option<PathBuf>,
-    /// Where networks run (training, evaluation, the servo, benchmarks): auto (CUDA when
-    /// libtorch sees it, else the CPU), cpu, cuda or cuda:N.
-    #[arg(long, global = true, default_value = "auto")]
-    device: clf::device::DeviceChoice,
-    /// What runs trained networks: auto (ONNX Runtime for networks on the CPU when its library
-    /// loads, else libtorch), torch or onnxruntime. Training always runs on libtorch.
-    #[arg(long, global = true, default_value = "auto")]
-    backend: clf::infer::BackendChoice,
+    #[command(flatten)]
+    globals: cli::common::Globals,
     #[command(subcommand)]
     command: Command,
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Kinematics of the arm, printed as JSON (metres, radians, row-major 4x4 matrices).
-    Kin(cli::kin::KinArgs),
-    /// cLf label (V, dV, nearest goal) of a scene at a joint configuration, as JSON.
-    Label(cli::label::LabelArgs),
+    #[command(flatten)]
+    Core(cli::common::CoreCommand),
     /// Closed-loop descent on the exact cLf from a scene (kinematics only: no rendering, no networks).
     Demo(cli::demo::DemoArgs),
-    /// Render a scene from the paper's camera: raw.png, global.png, local.png.
-    Render(cli::render::RenderArgs),
     /// Scene files.
     Scene(cli::scene::SceneArgs),
     /// Generate a dataset (section IV-A): sampled scenes and poses, rendered views, cLf labels,
@@ -86,17 +71,12 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    clf::device::set(cli.device)?;
-    clf::infer::set(cli.backend)?;
-    let model = match &cli.urdf {
-        Some(p) => RobotModel::from_urdf_file(p)?,
-        None => RobotModel::ur5(),
-    };
+    clf::device::set(cli.globals.device)?;
+    clf::infer::set(cli.globals.backend)?;
+    let model = cli.globals.model()?;
     match cli.command {
-        Command::Kin(a) => cli::kin::run(&model, a),
-        Command::Label(a) => cli::label::run(&model, a),
+        Command::Core(c) => c.run(model),
         Command::Demo(a) => cli::demo::run(&model, a),
-        Command::Render(a) => cli::render::run(model, a),
         Command::Scene(a) => cli::scene::run(a),
         Command::GenDataset(a) => cli::dataset::gen_dataset(a),
         Command::Dataset(a) => cli::dataset::run(a),

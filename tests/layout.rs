@@ -24,10 +24,10 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 
 fn src_files() -> Vec<PathBuf> {
     let mut files = Vec::new();
-    rust_files(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("src"),
-        &mut files,
-    );
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for dir in ["src", "core/src"] {
+        rust_files(&root.join(dir), &mut files);
+    }
     files.sort();
     assert!(
         files.len() > 20,

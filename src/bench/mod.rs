@@ -13,6 +13,7 @@ mod inference;
 mod kinematics;
 mod network;
 mod render;
+mod startup;
 
 use std::time::{Duration, Instant};
 
@@ -28,6 +29,7 @@ pub use inference::{forward_flops, run_inference};
 pub use kinematics::run_kinematics;
 pub use network::{run_network, run_servo};
 pub use render::{run_render, RenderBenchInputs};
+pub use startup::run_startup;
 
 /// The three-cube scene every benchmark uses (across the workspace, different yaws).
 pub fn benchmark_cubes() -> [Cube; 3] {
@@ -121,6 +123,8 @@ pub enum Suite {
     /// Batch-one inference of the shipped networks (models/cpu, or CLF_BENCH_MODELS) on
     /// libtorch and ONNX Runtime, against the machine's GEMM rate.
     Inference,
+    /// Whole `clf` processes of commands that need no network, in each binary.
+    Startup,
 }
 
 impl Suite {
@@ -149,6 +153,7 @@ impl Suite {
             Suite::Hardware => run_hardware(round)?,
             Suite::Dataset => run_dataset(round)?,
             Suite::Inference => run_inference(round)?,
+            Suite::Startup => run_startup(round)?,
         })
     }
 }

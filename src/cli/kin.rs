@@ -4,8 +4,8 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use serde_json::json;
 
-use clf::robot::{RobotModel, UrGeometry};
-use clf::se3::{pose_from_row_major, to_rows};
+use clf_core::robot::{RobotModel, UrGeometry};
+use clf_core::se3::{pose_from_row_major, to_rows};
 
 use super::print_json;
 

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use clf::clf::{ClfParams, LabelJson, Labeller};
-use clf::robot::RobotModel;
-use clf::scene::WorldConfig;
+use clf_core::clf::{ClfParams, LabelJson, Labeller};
+use clf_core::robot::RobotModel;
+use clf_core::scene::WorldConfig;
 
 use super::{clf_params, print_json};
 

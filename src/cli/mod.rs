@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod common;
 pub mod dataset;
 pub mod demo;
 pub mod eval;
@@ -19,17 +20,8 @@ pub mod ur;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use clap::ValueEnum;
 
-use clf::clf::ClfParams;
-
-/// Prints one JSON value on a line.
-pub fn print_json(v: &serde_json::Value) {
-    println!(
-        "{}",
-        serde_json::to_string(v).expect("JSON values serialise")
-    );
-}
+pub use common::{clf_params, joint_angles, load_sim, print_json, LightingArg};
 
 /// `--thresholds auto|config|FILE`.
 pub fn threshold_choice(arg: &str) -> clf::servo::ThresholdChoice {
@@ -38,13 +30,6 @@ pub fn threshold_choice(arg: &str) -> clf::servo::ThresholdChoice {
         "config" => clf::servo::ThresholdChoice::Config,
         file => clf::servo::ThresholdChoice::File(PathBuf::from(file)),
     }
-}
-
-pub fn load_sim(sim: &Option<PathBuf>) -> Result<clf::render::SimConfig> {
-    Ok(match sim {
-        Some(p) => clf::render::SimConfig::from_file(p)?,
-        None => clf::render::SimConfig::default(),
-    })
 }
 
 /// The files of a servo run in its `--out` folder: a new run into a folder that holds an
@@ -89,43 +74,6 @@ pub fn views_binding(sim: &Option<PathBuf>) -> Result<bool> {
     match sim {
         Some(p) => Ok(clf::render::SimConfig::states_view_sizes(p)?),
         None => Ok(false),
-    }
-}
-
-/// Joint angles from a flag: six finite values inside the URDF's joint limits (as
-/// `clf servo` holds a start to them), the flag named in the error.
-pub fn joint_angles(
-    chain: &clf::robot::Chain,
-    values: &[f64],
-    flag: &str,
-) -> Result<clf::robot::JointAngles> {
-    let theta = clf::robot::check_joint_angles(values, flag)?;
-    chain
-        .check_limits(&theta)
-        .map_err(|e| anyhow::anyhow!("{flag}: {e}"))?;
-    Ok(theta)
-}
-
-pub fn clf_params(eta: f64) -> Result<ClfParams> {
-    anyhow::ensure!(
-        eta.is_finite() && eta > 0.0,
-        "--eta: {eta} must be a positive number"
-    );
-    Ok(ClfParams { eta })
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum LightingArg {
-    Day,
-    Night,
-}
-
-impl From<LightingArg> for clf::scene::Lighting {
-    fn from(l: LightingArg) -> Self {
-        match l {
-            LightingArg::Day => clf::scene::Lighting::Day,
-            LightingArg::Night => clf::scene::Lighting::Night,
-        }
     }
 }
 

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use clf::robot::RobotModel;
+use clf_core::robot::RobotModel;
 
 use super::{load_sim, print_json, LightingArg};
 
@@ -47,16 +47,16 @@ pub fn run(model: RobotModel, args: RenderArgs) -> Result<()> {
         seed,
     } = args;
     let out = out.as_path();
-    use clf::render::{Appearance, SceneRenderer, SceneState, View};
+    use clf_core::render::{Appearance, SceneRenderer, SceneState, View};
     let cfg = load_sim(&sim)?;
     let spec = cfg.world.load_scene(&scene)?;
     let theta = match theta {
         Some(t) => super::joint_angles(&model.chain, &t, "--theta")?,
         None => spec
             .start_theta()
-            .unwrap_or_else(|| clf::robot::JointAngles::from(clf::HOME_THETA)),
+            .unwrap_or_else(|| clf_core::robot::JointAngles::from(clf_core::HOME_THETA)),
     };
-    let lighting: clf::scene::Lighting = lighting
+    let lighting: clf_core::scene::Lighting = lighting
         .map(Into::into)
         .or(spec.lighting)
         .unwrap_or_default();
@@ -106,7 +106,7 @@ pub fn run(model: RobotModel, args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-fn chain_tool(model: &RobotModel, theta: &clf::robot::JointAngles) -> [f64; 3] {
+fn chain_tool(model: &RobotModel, theta: &clf_core::robot::JointAngles) -> [f64; 3] {
     let t = model.chain.tool_in_base(theta).translation.vector;
     [t.x, t.y, t.z]
 }

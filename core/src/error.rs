@@ -127,7 +127,7 @@ pub enum Error {
     #[error("libtorch: {0}")]
     Torch(String),
 
-    /// ONNX Runtime could not be loaded or reported an error (`crate::infer`).
+    /// ONNX Runtime could not be loaded or reported an error (`clf::infer`).
     #[error("onnxruntime: {0}")]
     OnnxRuntime(String),
 
@@ -162,14 +162,14 @@ pub enum Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
-    pub(crate) fn protocol(peer: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn protocol(peer: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Protocol {
             peer: peer.into(),
             message: message.into(),
         }
     }
 
-    pub(crate) fn io(path: impl Into<PathBuf>, error: std::io::Error) -> Self {
+    pub fn io(path: impl Into<PathBuf>, error: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
             error,

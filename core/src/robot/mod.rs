@@ -25,7 +25,7 @@ pub use kinematics::ChainFrames;
 
 /// The UR5 + gripper URDF shipped with clf (`models/ur5.urdf`), embedded so the binary
 /// works from any folder.
-pub const UR5_URDF: &str = include_str!("../../models/ur5.urdf");
+pub const UR5_URDF: &str = include_str!("../../../models/ur5.urdf");
 
 impl RobotModel {
     /// The shipped UR5 with its two-finger gripper.
