@@ -22,11 +22,7 @@ use clap::Parser;
 /// The front's command line: the global flags and the commands that need no network, with
 /// the whole command line's name, version and help texts.
 #[derive(Parser)]
-#[command(
-    name = "clf",
-    version,
-    about = "Learned control Lyapunov functions for visual reaching (Zhuang, Leitner, Mahony)"
-)]
+#[command(name = "clf", version, about = cli::common::ABOUT)]
 struct Front {
     #[command(flatten)]
     globals: cli::common::Globals,

@@ -10,11 +10,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(
-    name = "clf",
-    version,
-    about = "Learned control Lyapunov functions for visual reaching (Zhuang, Leitner, Mahony)"
-)]
+#[command(name = "clf", version, about = cli::common::ABOUT)]
 struct Cli {
     #[command(flatten)]
     globals: cli::common::Globals,

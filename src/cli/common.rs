@@ -11,6 +11,10 @@ use clf_core::choices::{BackendChoice, DeviceChoice};
 use clf_core::clf::ClfParams;
 use clf_core::robot::RobotModel;
 
+/// The one-line description both binaries print as `clf`.
+pub const ABOUT: &str =
+    "Learned control Lyapunov functions for visual reaching (Zhuang, Leitner, Mahony)";
+
 /// The flags of every command.
 #[derive(Args)]
 pub struct Globals {
