@@ -12,30 +12,21 @@ kinematics,render` and writes the ratios.
 import argparse
 import json
 import math
-import time
+import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_inference import median_ms  # noqa: E402  (one timing harness for both scripts)
 
 ROOT = Path(__file__).resolve().parent.parent
 Q = np.array([0.1, -1.2, 1.3, -1.6, -1.5, 0.2])
 
 
-def per_call_ns(fn, min_s=0.5, rounds=7):
-    for _ in range(50):
-        fn()
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < 0.05:
-        fn()
-        n += 1
-    batch = max(1, int(n * min_s / rounds / 0.05))
-    out = []
-    for _ in range(rounds):
-        t = time.perf_counter()
-        for _ in range(batch):
-            fn()
-        out.append((time.perf_counter() - t) / batch * 1e9)
-    return float(np.median(out))
+def per_call_ns(fn, min_s=0.5):
+    """bench_inference.py's timing (the median of 7 rounds after a warm-up), in ns."""
+    return median_ms(fn, min_s=min_s) * 1e6
 
 
 def rtb_figures():

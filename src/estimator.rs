@@ -71,7 +71,7 @@ impl ClfEstimator {
         let net = ClfNet::new(&vs.root(), &meta.model);
         load_weights(&mut vs, weights)?;
         let ort = onnxruntime
-            .then(|| onnx_session(&vs, &meta.model, meta.input_size))
+            .then(|| OrtNet::of_network(&vs, &meta.model, meta.input_size))
             .transpose()?;
         let center_crop = meta
             .train_config
@@ -102,7 +102,7 @@ impl ClfEstimator {
         let vs = nn::VarStore::new(device);
         let net = ClfNet::new(&vs.root(), model);
         let ort = crate::infer::use_onnxruntime(device)
-            .then(|| onnx_session(&vs, model, input_size).ok())
+            .then(|| OrtNet::of_network(&vs, model, input_size).ok())
             .flatten();
         ClfEstimator {
             net,
@@ -203,13 +203,4 @@ impl ClfEstimator {
         let raw = ort.run(&x, &g)?.map(f64::from);
         Ok(self.value_target.to_value_scale_row(&raw).to_vec())
     }
-}
-
-/// An ONNX Runtime session of the network in `vs` (threads: libtorch's current count, so
-/// `--threads` and Table II's one thread per worker apply to both backends).
-fn onnx_session(vs: &nn::VarStore, model: &ModelConfig, input_size: usize) -> Result<OrtNet> {
-    let onnx = crate::net::onnx::export(&vs.variables(), model, input_size)?;
-    let joints = crate::robot::JOINT_DESCRIPTOR_LEN + if model.tool_yaw_harmonics { 2 } else { 0 };
-    let threads = tch::get_num_threads().max(1) as usize;
-    OrtNet::new(&onnx, input_size, joints, threads)
 }

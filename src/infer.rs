@@ -51,6 +51,16 @@ pub fn use_onnxruntime(device: tch::Device) -> bool {
     }
 }
 
+/// The name of what runs networks on `device`: "onnxruntime" or "torch" (`clf info`,
+/// table2.json).
+pub fn backend_name(device: tch::Device) -> &'static str {
+    if use_onnxruntime(device) {
+        "onnxruntime"
+    } else {
+        "torch"
+    }
+}
+
 /// The ONNX Runtime library clf loads: `CLF_ONNXRUNTIME`, else the wheel's (build.rs).
 pub fn runtime_library() -> Option<PathBuf> {
     std::env::var_os("CLF_ONNXRUNTIME")
@@ -115,6 +125,19 @@ impl OrtNet {
             n,
             joints,
         })
+    }
+
+    /// A session of the network whose weights are in `vs` (`model`, N × N inputs), exported
+    /// by `net::onnx::export`, with libtorch's current thread count, so `--threads` and Table
+    /// II's one thread per worker apply to both backends.
+    pub fn of_network(
+        vs: &tch::nn::VarStore,
+        model: &crate::net::ModelConfig,
+        n: usize,
+    ) -> Result<Self> {
+        let onnx = crate::net::onnx::export(&vs.variables(), model, n)?;
+        let threads = tch::get_num_threads().max(1) as usize;
+        OrtNet::new(&onnx, n, model.joint_features_len(), threads)
     }
 
     /// The network's 7 outputs for a normalised image [3, N, N] (NCHW, row-major) and the

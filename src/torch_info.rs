@@ -44,11 +44,7 @@ pub fn torch_info() -> TorchInfo {
         cpu_threads: tch::get_num_threads(),
         device: format!("{:?}", crate::device::device()),
         smoke_sum: t.sum(tch::Kind::Double).double_value(&[]),
-        inference_backend: if crate::infer::use_onnxruntime(crate::device::device()) {
-            "onnxruntime".into()
-        } else {
-            "torch".into()
-        },
+        inference_backend: crate::infer::backend_name(crate::device::device()).into(),
         onnxruntime_library: crate::infer::runtime_library().map(|p| p.display().to_string()),
         onnxruntime_error: crate::infer::runtime().err(),
     }

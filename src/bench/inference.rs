@@ -38,8 +38,7 @@ pub fn forward_flops(cfg: &ModelConfig, n: usize) -> f64 {
         flops += 2.0 * conv(c, c, 3.0, side);
         c_prev = c;
     }
-    let joints =
-        crate::robot::JOINT_DESCRIPTOR_LEN as f64 + if cfg.tool_yaw_harmonics { 2.0 } else { 0.0 };
+    let joints = cfg.joint_features_len() as f64;
     let [h1, h2] = cfg.hidden.map(|h| h as f64);
     flops + 2.0 * ((c4 as f64 + joints) * h1 + h1 * h2 + h2 * 7.0)
 }
@@ -135,15 +134,8 @@ fn forward_ns(
             pass();
         }));
     }
-    let onnx = crate::net::onnx::export(&vs.variables(), &meta.model, meta.input_size)?;
-    let joints =
-        crate::robot::JOINT_DESCRIPTOR_LEN + if meta.model.tool_yaw_harmonics { 2 } else { 0 };
-    let ort = crate::infer::OrtNet::new(
-        &onnx,
-        meta.input_size,
-        joints,
-        tch::get_num_threads().max(1) as usize,
-    )?;
+    let ort = crate::infer::OrtNet::of_network(&vs, &meta.model, meta.input_size)?;
+    let joints = meta.model.joint_features_len();
     let planar = Vec::<f32>::try_from(x.contiguous().flatten(0, -1))
         .map_err(|e| Error::Torch(e.to_string()))?;
     let jf = vec![0.1f32; joints];

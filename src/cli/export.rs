@@ -108,8 +108,7 @@ fn export_onnx(checkpoint: &[PathBuf], out: &std::path::Path, force: bool) -> Re
     clf::checkpoint::load_weights(&mut vs, input)?;
     let bytes = clf::net::onnx::export(&vs.variables(), &meta.model, meta.input_size)?;
     clf::io::write_atomic(out, &bytes)?;
-    let joints =
-        clf::robot::JOINT_DESCRIPTOR_LEN + if meta.model.tool_yaw_harmonics { 2 } else { 0 };
+    let joints = meta.model.joint_features_len();
     print_json(&json!({
         "out": out,
         "bytes": bytes.len(),

@@ -77,6 +77,14 @@ impl Default for ModelConfig {
     }
 }
 
+impl ModelConfig {
+    /// Entries of the normalised joint descriptor g̃(θ) the head takes: g(θ)'s 72, and
+    /// cos 4ψ, sin 4ψ with [`ModelConfig::tool_yaw_harmonics`].
+    pub fn joint_features_len(&self) -> usize {
+        JOINT_DESCRIPTOR_LEN + if self.tool_yaw_harmonics { 2 } else { 0 }
+    }
+}
+
 /// The precision of the trunk's training-mode passes (`train.precision`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -140,7 +148,7 @@ impl ClfNet {
     fn build(root: &nn::Path, cfg: &ModelConfig) -> Self {
         let feature_dim = stage_channels(cfg.width)[3] * cfg.pool_grid * cfg.pool_grid;
         let head = root / "head";
-        let joints = JOINT_DESCRIPTOR_LEN as i64 + if cfg.tool_yaw_harmonics { 2 } else { 0 };
+        let joints = cfg.joint_features_len() as i64;
         let input = feature_dim + joints;
         ClfNet {
             trunk: resnet18_trunk(root, cfg.width, cfg.pool_grid, cfg.coord_channels),

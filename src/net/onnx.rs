@@ -61,8 +61,7 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
         nodes: Vec::new(),
         inits: Vec::new(),
     };
-    let joints =
-        crate::robot::JOINT_DESCRIPTOR_LEN as i64 + if cfg.tool_yaw_harmonics { 2 } else { 0 };
+    let joints = cfg.joint_features_len() as i64;
     let [c1, c2, c3, c4] = stage_channels(cfg.width);
     let x = g.conv_bn("conv1", "bn1", "image", 2, 3)?;
     let x = g.node("Relu", &[&x], vec![]);

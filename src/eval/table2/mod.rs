@@ -361,11 +361,7 @@ pub fn table2(opts: &Table2Options) -> Result<Table2> {
         thresholds: set.thresholds,
         shift: opts.shift.to_string(),
         shift_spec: opts.shift,
-        inference_backend: if crate::infer::use_onnxruntime(crate::device::device()) {
-            "onnxruntime".into()
-        } else {
-            "torch".into()
-        },
+        inference_backend: crate::infer::backend_name(crate::device::device()).into(),
         wall_time_s: wall0.elapsed().as_secs_f64(),
     };
     let json = serde_json::to_string_pretty(&table).expect("table serialises");
