@@ -7,6 +7,7 @@ use clf::robot::{joint_descriptor, JointAngles, UrGeometry};
 use clf::se3::wrap_angle;
 use common::*;
 use nalgebra::{Matrix4, Matrix6};
+use rand::Rng;
 
 #[test]
 fn fk_at_zero_matches_published_ur5_values() {
@@ -263,5 +264,43 @@ fn joint_descriptor_layout() {
             axis,
             epsilon = 1e-15
         );
+    }
+}
+
+/// The distance between two floats in units in the last place of the larger.
+fn ulps(a: f64, b: f64) -> f64 {
+    let scale = a.abs().max(b.abs()).max(f64::MIN_POSITIVE);
+    (a - b).abs() / (scale * f64::EPSILON)
+}
+
+#[test]
+fn sin_cos6_agrees_with_libm_within_two_ulp() {
+    use clf::robot::sin_cos6;
+    let mut rng = rng(9);
+    let mut angles: Vec<f64> = (0..60_000).map(|_| rng.random_range(-20.0..20.0)).collect();
+    // Multiples of π/2 (where the reduction cancels), tiny angles, and the ends of the range.
+    for k in -400..=400 {
+        let x = k as f64 * std::f64::consts::FRAC_PI_2;
+        angles.extend([x, x.next_up(), x.next_down(), x + 1e-9, x - 1e-9]);
+    }
+    angles.extend([0.0, -0.0, 1e-300, -1e-20, 3e-8, 9.9e4, -9.9e4, 1.0e5]);
+    for chunk in angles.chunks_exact(6) {
+        let q: [f64; 6] = chunk.try_into().unwrap();
+        let (s, c) = sin_cos6(&q);
+        for i in 0..6 {
+            let (ws, wc) = q[i].sin_cos();
+            // Near a zero the value is tiny and 2 ulp of it meaningless: also accept 2 ulp of 1.
+            let ok = |a: f64, b: f64| ulps(a, b) <= 2.0 || (a - b).abs() <= 2.0 * f64::EPSILON;
+            assert!(ok(s[i], ws), "sin {:e}: {:e} vs {:e}", q[i], s[i], ws);
+            assert!(ok(c[i], wc), "cos {:e}: {:e} vs {:e}", q[i], c[i], wc);
+        }
+    }
+    // Beyond the reduction's range, and non-finite angles, it is libm's answer exactly.
+    let q = [2.0e5, -1.0e9, f64::INFINITY, f64::NAN, 0.5, 1.0];
+    let (s, c) = sin_cos6(&q);
+    for i in 0..6 {
+        let (ws, wc) = q[i].sin_cos();
+        assert!(s[i].to_bits() == ws.to_bits() || (s[i].is_nan() && ws.is_nan()));
+        assert!(c[i].to_bits() == wc.to_bits() || (c[i].is_nan() && wc.is_nan()));
     }
 }

@@ -3,9 +3,10 @@
 mod common;
 
 use approx::assert_relative_eq;
-use clf::robot::{Geometry, RobotModel, UrGeometry};
+use clf::robot::{Geometry, JointAngles, RobotModel, UrGeometry};
 use clf::Error;
 use common::*;
+use rand::{Rng, SeedableRng};
 
 const FIXTURE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -204,4 +205,43 @@ fn ik_refuses_an_arm_that_is_not_ur_shaped() {
     let m = RobotModel::from_urdf_str(&text, "bent.urdf").unwrap();
     let e = UrGeometry::from_chain(&m.chain).unwrap_err();
     assert!(matches!(e, Error::NotUrGeometry { .. }), "{e:?}");
+}
+
+/// Forward kinematics as a plain product of homogeneous matrices: each joint's origin, then
+/// its rotation about its axis, then the flange and the tool.
+fn naive_tool_in_base(chain: &clf::robot::Chain, theta: &JointAngles) -> nalgebra::Matrix4<f64> {
+    let mut x = nalgebra::Matrix4::<f64>::identity();
+    for (i, j) in chain.joints.iter().enumerate() {
+        let turn = nalgebra::Rotation3::from_axis_angle(&j.axis, theta[i]).to_homogeneous();
+        x = x * j.origin().to_homogeneous() * turn;
+    }
+    x * chain.flange_in_joint6.to_homogeneous() * chain.tool_in_flange.to_homogeneous()
+}
+
+#[test]
+fn fk_equals_the_plain_matrix_product_on_every_path() {
+    // The shipped UR5: every origin an axis permutation, every axis z (the fast path). The
+    // edited one: an elbow origin turned by an arbitrary rpy, and a wrist turning about y.
+    let edited = shipped_with(
+        "<origin xyz=\"-0.425 0 0\" rpy=\"0 0 0\"/>",
+        "<origin xyz=\"-0.425 0.01 0.02\" rpy=\"0.3 -0.2 0.1\"/>",
+    );
+    let edited = edited.replacen(
+        "<origin xyz=\"0 0.0823 0\" rpy=\"-1.5707963267948966 0 0\"/>\n    <axis xyz=\"0 0 1\"/>",
+        "<origin xyz=\"0 0.0823 0\" rpy=\"-1.5707963267948966 0 0\"/>\n    <axis xyz=\"0 1 0\"/>",
+        1,
+    );
+    assert!(edited.contains("<axis xyz=\"0 1 0\"/>"), "fixture edit");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    for model in [
+        RobotModel::ur5(),
+        RobotModel::from_urdf_str(&edited, "edited.urdf").unwrap(),
+    ] {
+        for _ in 0..500 {
+            let theta = JointAngles::from_fn(|_, _| rng.random_range(-7.0..7.0));
+            let got = model.chain.tool_in_base(&theta).to_homogeneous();
+            let want = naive_tool_in_base(&model.chain, &theta);
+            assert!((got - want).abs().max() < 1e-12, "{got} vs {want}");
+        }
+    }
 }

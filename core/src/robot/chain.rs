@@ -1,6 +1,6 @@
 //! clf's own robot types. Nothing outside `robot::urdf` sees urdf-rs types.
 
-use nalgebra::{Unit, Vector3, Vector6};
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3, Vector6};
 
 use crate::se3::Pose;
 use crate::{Error, Result};
@@ -16,17 +16,93 @@ pub struct ChainJoint {
     /// The URDF child link of this joint (its frame is joint frame X_i).
     pub child_link: String,
     /// Pose of the joint frame at θ_i = 0 relative to the previous joint frame (or the base
-    /// frame for the first joint), including any fixed joints in between.
-    pub origin: Pose,
+    /// frame for the first joint), including any fixed joints in between. Read it with
+    /// [`ChainJoint::origin`]; it is fixed at construction because forward kinematics keeps a
+    /// form of it.
+    origin: Pose,
     /// Rotation axis, a unit vector in the joint frame.
     pub axis: Unit<Vector3<f64>>,
     /// `true` when `axis` is +z, which takes a faster path in forward kinematics.
     pub(crate) axis_is_z: bool,
+    /// `origin`'s rotation as a signed permutation of axes, when it is one (URDF rpy in
+    /// multiples of π/2, as on every UR): forward kinematics then permutes columns instead of
+    /// multiplying matrices.
+    pub(crate) origin_axes: Option<SignedAxes>,
     /// Lower and upper position limits (rad); ±∞ for continuous joints.
     pub lower: f64,
     pub upper: f64,
     /// Velocity limit (rad/s); ∞ when the URDF gives none.
     pub velocity_limit: f64,
+}
+
+/// A rotation whose column j is `sign[j]` times the unit vector e_`axis[j]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SignedAxes {
+    pub(crate) axis: [usize; 3],
+    pub(crate) sign: [f64; 3],
+}
+
+impl SignedAxes {
+    /// Entries this close to 0 or ±1 are read as exact: the float noise of rpy = ±π/2.
+    const NOISE: f64 = 1e-14;
+
+    /// `r` as signed axes, when each column is a signed unit vector up to [`Self::NOISE`].
+    fn of(r: &Rotation3<f64>) -> Option<Self> {
+        let m = r.matrix();
+        let mut axis = [0; 3];
+        let mut sign = [0.0; 3];
+        for j in 0..3 {
+            let col = m.column(j);
+            let k = col.iamax();
+            let ones = (col[k].abs() - 1.0).abs() <= Self::NOISE;
+            let zeros = (0..3).all(|i| i == k || col[i].abs() <= Self::NOISE);
+            if !(ones && zeros) {
+                return None;
+            }
+            axis[j] = k;
+            sign[j] = col[k].signum();
+        }
+        Some(SignedAxes { axis, sign })
+    }
+
+    /// The rotation matrix itself (exact zeros and ones).
+    fn rotation(&self) -> Rotation3<f64> {
+        let mut m = Matrix3::zeros();
+        for j in 0..3 {
+            m[(self.axis[j], j)] = self.sign[j];
+        }
+        Rotation3::from_matrix_unchecked(m)
+    }
+}
+
+impl ChainJoint {
+    /// A revolute joint without limits (set `lower`, `upper`, `velocity_limit` after);
+    /// `origin` as in [`ChainJoint::origin`]. A rotation within float noise of a signed
+    /// permutation of axes is stored as exactly that.
+    pub fn new(name: String, child_link: String, origin: Pose, axis: Unit<Vector3<f64>>) -> Self {
+        let origin_axes = SignedAxes::of(&origin.rotation);
+        let origin = match origin_axes {
+            Some(a) => Pose::from_parts(origin.translation, a.rotation()),
+            None => origin,
+        };
+        ChainJoint {
+            name,
+            child_link,
+            origin,
+            axis_is_z: (axis.into_inner() - Vector3::z()).norm() < 1e-12,
+            axis,
+            origin_axes,
+            lower: f64::NEG_INFINITY,
+            upper: f64::INFINITY,
+            velocity_limit: f64::INFINITY,
+        }
+    }
+
+    /// Pose of the joint frame at θ_i = 0 relative to the previous joint frame (or the base
+    /// frame for the first joint), fixed joints in between included.
+    pub fn origin(&self) -> &Pose {
+        &self.origin
+    }
 }
 
 /// A serial chain of six revolute joints from the base frame to the tool frame {H}.

@@ -1,8 +1,9 @@
 //! Forward kinematics and velocity Jacobians (paper section II-A and II-C).
 
-use nalgebra::{Matrix3, Matrix3x6, Matrix6, Rotation3, Vector3};
+use nalgebra::{Matrix3, Matrix3x6, Matrix6, Rotation3, Translation3, Vector3};
 
-use super::chain::{Chain, JointAngles};
+use super::chain::{Chain, ChainJoint, JointAngles, SignedAxes};
+use super::trig::sin_cos6;
 use crate::se3::Pose;
 
 /// All frames of the chain for one θ, expressed in the base frame.
@@ -20,18 +21,29 @@ impl Chain {
     /// Forward kinematics: the six joint frames, the flange and the tool frame X_H(θ), all in
     /// the base frame (metres, radians).
     pub fn forward_kinematics(&self, theta: &JointAngles) -> ChainFrames {
+        let (sin, cos) = sin_cos6(&std::array::from_fn(|i| theta[i]));
         let mut joints_in_base = [Pose::identity(); 6];
-        let mut x = Pose::identity();
+        let mut x = Frame::IDENTITY;
         for (i, j) in self.joints.iter().enumerate() {
-            x *= j.origin;
-            rotate_about_joint_axis(&mut x, j, theta[i]);
-            joints_in_base[i] = x;
+            x = match (j.axis_is_z, j.origin_axes) {
+                (true, Some(axes)) => x.step_signed_axes_z(j, &axes, sin[i], cos[i]),
+                _ => {
+                    let mut pose = x.pose() * j.origin();
+                    if j.axis_is_z {
+                        rotate_about_z(&mut pose, sin[i], cos[i]);
+                    } else {
+                        pose.rotation *= Rotation3::from_axis_angle(&j.axis, theta[i]);
+                    }
+                    Frame::of(&pose)
+                }
+            };
+            joints_in_base[i] = x.pose();
         }
-        let flange_in_base = x * self.flange_in_joint6;
+        let flange = x.times(&Frame::of(&self.flange_in_joint6));
         ChainFrames {
             joints_in_base,
-            flange_in_base,
-            tool_in_base: flange_in_base * self.tool_in_flange,
+            flange_in_base: flange.pose(),
+            tool_in_base: flange.times(&Frame::of(&self.tool_in_flange)).pose(),
         }
     }
 
@@ -55,20 +67,94 @@ impl Chain {
     }
 }
 
+/// R ← R Rz(q) from (sin q, cos q): mixes the first two columns; translation is unchanged.
 #[inline]
-fn rotate_about_joint_axis(x: &mut Pose, j: &super::chain::ChainJoint, q: f64) {
-    if j.axis_is_z {
-        // R ← R Rz(q): mix the first two columns; translation is unchanged.
-        let (s, c) = q.sin_cos();
-        let m = x.rotation.matrix_mut_unchecked();
-        for r in 0..3 {
-            let a = m[(r, 0)];
-            let b = m[(r, 1)];
-            m[(r, 0)] = c * a + s * b;
-            m[(r, 1)] = -s * a + c * b;
+fn rotate_about_z(x: &mut Pose, s: f64, c: f64) {
+    let m = x.rotation.matrix_mut_unchecked();
+    for r in 0..3 {
+        let a = m[(r, 0)];
+        let b = m[(r, 1)];
+        m[(r, 0)] = c * a + s * b;
+        m[(r, 1)] = -s * a + c * b;
+    }
+}
+
+/// A pose as plain columns (rotation columns c, translation p): forward kinematics' working
+/// form, which the compiler keeps in registers.
+#[derive(Clone, Copy)]
+struct Frame {
+    c: [[f64; 3]; 3],
+    p: [f64; 3],
+}
+
+impl Frame {
+    const IDENTITY: Frame = Frame {
+        c: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        p: [0.0; 3],
+    };
+
+    fn of(pose: &Pose) -> Frame {
+        let m = pose.rotation.matrix();
+        Frame {
+            c: std::array::from_fn(|j| std::array::from_fn(|i| m[(i, j)])),
+            p: std::array::from_fn(|i| pose.translation.vector[i]),
         }
-    } else {
-        x.rotation *= Rotation3::from_axis_angle(&j.axis, q);
+    }
+
+    #[inline]
+    fn pose(&self) -> Pose {
+        let [a, b, c] = self.c;
+        let m = Matrix3::new(a[0], b[0], c[0], a[1], b[1], c[1], a[2], b[2], c[2]);
+        Pose::from_parts(
+            Translation3::new(self.p[0], self.p[1], self.p[2]),
+            Rotation3::from_matrix_unchecked(m),
+        )
+    }
+
+    /// The product X · Y.
+    #[inline]
+    fn times(&self, y: &Frame) -> Frame {
+        let rotate = |v: &[f64; 3]| -> [f64; 3] {
+            std::array::from_fn(|i| self.c[0][i] * v[0] + self.c[1][i] * v[1] + self.c[2][i] * v[2])
+        };
+        let t = rotate(&y.p);
+        Frame {
+            c: [rotate(&y.c[0]), rotate(&y.c[1]), rotate(&y.c[2])],
+            p: std::array::from_fn(|i| self.p[i] + t[i]),
+        }
+    }
+
+    /// Rotation column `a` (0, 1 or 2), chosen by comparisons: an indexed load would send
+    /// the frame through memory at every joint (2× the time of the whole step, measured).
+    #[inline(always)]
+    fn column(&self, a: usize) -> [f64; 3] {
+        if a == 0 {
+            self.c[0]
+        } else if a == 1 {
+            self.c[1]
+        } else {
+            self.c[2]
+        }
+    }
+
+    /// X · origin · Rz(q) for an origin whose rotation is a signed permutation of axes: the
+    /// product with the origin's rotation is a choice of X's columns and their signs.
+    #[inline]
+    fn step_signed_axes_z(&self, j: &ChainJoint, axes: &SignedAxes, s: f64, c: f64) -> Frame {
+        let t = j.origin().translation.vector;
+        let p = std::array::from_fn(|i| {
+            self.p[i] + self.c[0][i] * t[0] + self.c[1][i] * t[1] + self.c[2][i] * t[2]
+        });
+        let n: [[f64; 3]; 3] =
+            std::array::from_fn(|k| self.column(axes.axis[k]).map(|v| v * axes.sign[k]));
+        Frame {
+            c: [
+                std::array::from_fn(|i| n[0][i] * c + n[1][i] * s),
+                std::array::from_fn(|i| n[1][i] * c - n[0][i] * s),
+                n[2],
+            ],
+            p,
+        }
     }
 }
 

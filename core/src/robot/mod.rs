@@ -13,6 +13,7 @@ mod chain;
 mod decoder;
 mod ik;
 mod kinematics;
+mod trig;
 mod urdf;
 
 pub use chain::{
@@ -22,6 +23,7 @@ pub use chain::{
 pub use decoder::{joint_descriptor, JOINT_DESCRIPTOR_LEN};
 pub use ik::{IkSolutions, UrGeometry};
 pub use kinematics::ChainFrames;
+pub use trig::sin_cos6;
 
 /// The UR5 + gripper URDF shipped with clf (`models/ur5.urdf`), embedded so the binary
 /// works from any folder.

@@ -210,16 +210,11 @@ impl<'a> Converter<'a> {
                     } else {
                         f64::INFINITY
                     };
-                    chain_joints.push(ChainJoint {
-                        name: j.name.clone(),
-                        child_link: j.child.link.clone(),
-                        origin,
-                        axis_is_z: (axis.into_inner() - Vector3::z()).norm() < 1e-12,
-                        axis,
-                        lower,
-                        upper,
-                        velocity_limit,
-                    });
+                    let mut joint =
+                        ChainJoint::new(j.name.clone(), j.child.link.clone(), origin, axis);
+                    (joint.lower, joint.upper) = (lower, upper);
+                    joint.velocity_limit = velocity_limit;
+                    chain_joints.push(joint);
                     acc = Pose::identity();
                 }
                 _ => {
