@@ -9,6 +9,7 @@ use clf::bench::Suite;
 use clf::robot::RobotModel;
 
 fn main() {
+    clf::alloc::keep_frame_buffers();
     let wanted: Vec<String> = std::env::args()
         .skip(1)
         .filter(|a| !a.starts_with('-'))

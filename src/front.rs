@@ -77,6 +77,7 @@ fn main() -> ExitCode {
     if !runs_here(&args) {
         return hand_over(&args);
     }
+    clf::alloc::keep_frame_buffers();
     let front = Front::parse();
     let run = || -> anyhow::Result<()> {
         let model = front.globals.model()?;

@@ -15,5 +15,5 @@ pub mod servo;
 pub mod torch_info;
 pub mod train;
 
-pub use clf_core::{clf, io, render, robot, scene, se3};
+pub use clf_core::{alloc, clf, io, render, robot, scene, se3};
 pub use clf_core::{Error, Result, HOME_THETA};

@@ -57,6 +57,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    clf::alloc::keep_frame_buffers();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

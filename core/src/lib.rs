@@ -5,6 +5,7 @@
 //! commands that need no network (`clf --version`, `clf kin`, `clf label`, `clf render`) are a
 //! binary that does not load libtorch (docs/architecture.md "Two binaries").
 
+pub mod alloc;
 pub mod choices;
 pub mod clf;
 mod error;

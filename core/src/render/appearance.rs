@@ -128,15 +128,54 @@ pub fn add_noise(data: &mut [u8], amplitude: f32, seed: u64) {
     // Fixed point: offsets in 1/256 units; amplitudes above 64 are clamped (i32 range).
     let amp = (amplitude.min(64.0) * 256.0) as i32;
     let key = splitmix64(seed);
-    for (i, px) in data.chunks_exact_mut(3).enumerate() {
-        let h = ((i as u64) ^ key).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    let whole_pixels = data.len() / 3 * 3;
+    for (b, block) in data[..whole_pixels].chunks_mut(3 * NOISE_BLOCK).enumerate() {
+        noise_block(block, (b * NOISE_BLOCK) as u64, key, amp);
+    }
+}
+
+/// Pixels per block of [`add_noise`]: their hashes and byte offsets fit in the L1 cache.
+const NOISE_BLOCK: usize = 64;
+
+/// [`add_noise`] on the pixels `first`, `first` + 1, … of `block` (≤ [`NOISE_BLOCK`] of
+/// them). Integer arithmetic, so every code path gives the same bytes; with AVX2 (checked at
+/// run time) the compiler runs the 64-bit hash products and the offsets four or eight at once.
+fn noise_block(block: &mut [u8], first: u64, key: u64, amp: i32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked on the line above.
+        return unsafe { noise_block_avx2(block, first, key, amp) };
+    }
+    noise_block_portable(block, first, key, amp)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn noise_block_avx2(block: &mut [u8], first: u64, key: u64, amp: i32) {
+    noise_block_portable(block, first, key, amp)
+}
+
+#[inline(always)]
+fn noise_block_portable(block: &mut [u8], first: u64, key: u64, amp: i32) {
+    // Per pixel: a luminance offset from the hash's top 16 bits, a chroma offset per channel
+    // from its bytes 1..=3 (1/256 units, rounding included); then one flat pass over bytes.
+    let mut lum = [0i32; NOISE_BLOCK];
+    let mut bits = [0u32; NOISE_BLOCK];
+    for k in 0..NOISE_BLOCK {
+        let h = ((first + k as u64) ^ key).wrapping_mul(0x9e37_79b9_7f4a_7c15);
         let h = (h ^ (h >> 29)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        let lum = (((h >> 48) as i32 - 32768) * amp) >> 15;
-        let bits = (h >> 8) as u32;
-        for (c, v) in px.iter_mut().enumerate() {
-            let chroma = ((((bits >> (8 * c)) & 0xff) as i32 - 128) * amp) >> 9;
-            *v = ((((*v as i32) << 8) + lum + chroma + 128) >> 8).clamp(0, 255) as u8;
+        lum[k] = ((((h >> 48) as i32 - 32768) * amp) >> 15) + 128;
+        bits[k] = (h >> 8) as u32;
+    }
+    let mut offsets = [0i32; 3 * NOISE_BLOCK];
+    for c in 0..3 {
+        for k in 0..NOISE_BLOCK {
+            let chroma = ((((bits[k] >> (8 * c)) & 0xff) as i32 - 128) * amp) >> 9;
+            offsets[3 * k + c] = lum[k] + chroma;
         }
+    }
+    for (v, &o) in block.iter_mut().zip(&offsets) {
+        *v = ((((*v as i32) << 8) + o) >> 8).clamp(0, 255) as u8;
     }
 }
 
@@ -146,4 +185,48 @@ fn splitmix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The noise as first written, a pixel at a time: the reference for the blocked form.
+    fn add_noise_per_pixel(data: &mut [u8], amplitude: f32, seed: u64) {
+        let amp = (amplitude.min(64.0) * 256.0) as i32;
+        let key = splitmix64(seed);
+        for (i, px) in data.chunks_exact_mut(3).enumerate() {
+            let h = ((i as u64) ^ key).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            let h = (h ^ (h >> 29)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            let lum = (((h >> 48) as i32 - 32768) * amp) >> 15;
+            let bits = (h >> 8) as u32;
+            for (c, v) in px.iter_mut().enumerate() {
+                let chroma = ((((bits >> (8 * c)) & 0xff) as i32 - 128) * amp) >> 9;
+                *v = ((((*v as i32) << 8) + lum + chroma + 128) >> 8).clamp(0, 255) as u8;
+            }
+        }
+    }
+
+    #[test]
+    fn blocked_noise_equals_the_per_pixel_reference_on_every_path() {
+        // Lengths around the block size, one with a stray byte; bytes near 0 and 255 so the
+        // clamps act; amplitudes inside and above the fixed-point clamp.
+        for len in [0, 3, 189, 192, 195, 3 * 1000 + 1] {
+            for (amplitude, seed) in [(6.0, 1), (0.7, 99), (200.0, 5)] {
+                let input: Vec<u8> = (0..len).map(|i| (i * 37 % 256) as u8).collect();
+                let mut want = input.clone();
+                add_noise_per_pixel(&mut want, amplitude, seed);
+                let mut got = input.clone();
+                add_noise(&mut got, amplitude, seed);
+                assert_eq!(got, want, "len {len}, amplitude {amplitude}");
+                let mut portable = input.clone();
+                let amp = (amplitude.min(64.0) * 256.0) as i32;
+                let whole = len / 3 * 3;
+                for (b, block) in portable[..whole].chunks_mut(3 * NOISE_BLOCK).enumerate() {
+                    noise_block_portable(block, (b * NOISE_BLOCK) as u64, splitmix64(seed), amp);
+                }
+                assert_eq!(portable, want, "portable path, len {len}");
+            }
+        }
+    }
 }
