@@ -561,14 +561,19 @@ fn scale_mesh(m: &Mesh, e: f32) -> Mesh {
 /// u = u0 + (x + 0.5) · scale at its centre.
 fn mask_outside_raw(img: &mut RgbImage, origin: [f64; 2], scale: f64, raw_w: usize, raw_h: usize) {
     let (w, h) = (img.width, img.height);
-    for y in 0..h {
-        let v = origin[1] + (y as f64 + 0.5) * scale;
-        for x in 0..w {
-            let u = origin[0] + (x as f64 + 0.5) * scale;
-            if u < 0.0 || v < 0.0 || u >= raw_w as f64 || v >= raw_h as f64 {
-                let i = 3 * (y * w + x);
-                img.data[i..i + 3].fill(0);
-            }
+    // The test is separable: which columns and which rows sample inside the raw frame.
+    let inside = |o: f64, i: usize, size: usize| {
+        let u = o + (i as f64 + 0.5) * scale;
+        u >= 0.0 && u < size as f64
+    };
+    let columns: Vec<bool> = (0..w).map(|x| inside(origin[0], x, raw_w)).collect();
+    for (y, row) in img.data.chunks_exact_mut(3 * w).enumerate().take(h) {
+        if !inside(origin[1], y, raw_h) {
+            row.fill(0);
+            continue;
+        }
+        for (px, _) in row.chunks_exact_mut(3).zip(&columns).filter(|(_, &c)| !c) {
+            px.fill(0);
         }
     }
 }
