@@ -42,7 +42,7 @@ pub struct ClfEstimator {
     crop_taps: Option<crate::net::CenterCrop>,
     /// The input normalisation as a table, and the planar input buffer it fills (reused: a
     /// fresh half-megabyte allocation per call costs page faults), for ONNX Runtime.
-    normaliser: std::sync::OnceLock<crate::net::Normaliser>,
+    normaliser: crate::net::Normaliser,
     planar: std::sync::Mutex<Vec<f32>>,
     /// What the network's outputs are; [`ClfEstimator::infer`] maps them to V̂ and ∂V̂ on V_η's
     /// scale ([`ValueTarget::to_value_scale`]).
@@ -90,7 +90,7 @@ impl ClfEstimator {
             view: Some(meta.view),
             center_crop,
             crop_taps: center_crop.map(|f| crate::net::CenterCrop::new(meta.input_size, f)),
-            normaliser: Default::default(),
+            normaliser: crate::net::Normaliser::default(),
             planar: Default::default(),
             value_target: meta.train_config.loss.value_target,
             global_view: meta.global_view,
@@ -115,7 +115,7 @@ impl ClfEstimator {
             view: None,
             center_crop: None,
             crop_taps: None,
-            normaliser: Default::default(),
+            normaliser: crate::net::Normaliser::default(),
             planar: Default::default(),
             value_target: ValueTarget::VEta,
             global_view: None,
@@ -189,7 +189,7 @@ impl ClfEstimator {
     /// into the planar input (the values `ClfNet::prepare_images` makes of the cropped
     /// bytes), the joint features as `ClfNet::joint_features` makes them.
     fn infer_onnx(&self, ort: &OrtNet, image: &[u8], t: &[f32; 6]) -> Result<Vec<f64>> {
-        let norm = self.normaliser.get_or_init(crate::net::Normaliser::default);
+        let norm = &self.normaliser;
         let mut x = self.planar.lock().unwrap_or_else(|e| e.into_inner());
         x.resize(image.len(), 0.0);
         match &self.crop_taps {
