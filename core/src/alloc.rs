@@ -7,6 +7,10 @@
 //! took 12.6 ms with the default settings and 6.3 ms with blocks up to 64 MiB kept in the heap
 //! (`clf bench --suite render`, AMD EPYC, 2026-12-18; docs/speed.md). The binaries call
 //! [`keep_frame_buffers`] first thing.
+//!
+//! The price: freed blocks below the threshold stay mapped, so a process keeps the peak of
+//! what it allocated in them (frames, libtorch's CPU tensors) until 256 MiB lie free at the
+//! top of a heap. For clf's jobs that peak is what they need anyway.
 
 /// Blocks below this come from the heap and stay mapped when freed (bytes).
 pub const MMAP_THRESHOLD: usize = 64 << 20;
