@@ -747,3 +747,74 @@ fn distractors_in_a_dataset_change_the_images_never_the_labels_and_are_reproduci
         "{e}"
     );
 }
+
+#[test]
+fn a_shift_in_a_dataset_draws_a_fraction_of_the_images_through_it_never_the_labels() {
+    // dataset.shift = "realistic" on half the samples of a local set: those images change
+    // (the true camera off its calibration, the lens, the sensor, the light), the others and
+    // every label stay; the same config gives the same bytes; a fraction of 0 is the set
+    // without it, byte for byte.
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = tiny();
+    cfg.dataset.local_samples = 64;
+    cfg.dataset.shard_size = 32;
+    let plain = dir.path().join("plain");
+    generate(&cfg, &opts(ViewKind::Local, &plain)).unwrap();
+    cfg.dataset.shift = "realistic".into();
+    let zero = dir.path().join("zero");
+    generate(&cfg, &opts(ViewKind::Local, &zero)).unwrap();
+    cfg.dataset.shift_fraction = 0.5;
+    let with = dir.path().join("with");
+    generate(&cfg, &opts(ViewKind::Local, &with)).unwrap();
+    let again = dir.path().join("again");
+    generate(&cfg, &opts(ViewKind::Local, &again)).unwrap();
+    assert_eq!(files(&with), files(&again));
+    let (a, z, b) = (
+        Dataset::open(&plain).unwrap(),
+        Dataset::open(&zero).unwrap(),
+        Dataset::open(&with).unwrap(),
+    );
+    let (mut differ, mut n) = (0, 0);
+    for k in 0..a.manifest.shards.len() {
+        let (sa, sz, sb) = (
+            a.shard(k).unwrap(),
+            z.shard(k).unwrap(),
+            b.shard(k).unwrap(),
+        );
+        assert_eq!(sa.value, sb.value, "the labels are the true ones");
+        assert_eq!(sa.gradient, sb.gradient);
+        for i in 0..sa.len {
+            n += 1;
+            assert_eq!(sa.image(i), sz.image(i), "fraction 0: no shift");
+            differ += usize::from(sa.image(i) != sb.image(i));
+        }
+    }
+    assert!(
+        (n / 4..=3 * n / 4).contains(&differ),
+        "{differ} of {n} images changed at fraction 0.5"
+    );
+    // Left out of the config (and its hash) when unused; a bad SPEC or fraction is refused.
+    assert!(!toml::to_string(&tiny()).unwrap().contains("shift"));
+    let refused = |edit: &dyn Fn(&mut DatasetConfig)| {
+        let mut bad = tiny();
+        edit(&mut bad);
+        DatasetConfig::from_toml_str(&toml::to_string(&bad).unwrap(), Path::new("d.toml"))
+            .unwrap_err()
+            .to_string()
+    };
+    let e = refused(&|c| c.dataset.shift_fraction = 1.5);
+    assert!(
+        e.contains("d.toml: dataset.shift_fraction: 1.5 is not in [0, 1]"),
+        "{e}"
+    );
+    let e = refused(&|c| c.dataset.shift = "camera_mm=banana".into());
+    assert!(
+        e.contains("dataset.shift") && e.contains("camera_mm"),
+        "{e}"
+    );
+    let e = refused(&|c| c.dataset.shift_fraction = 0.5);
+    assert!(
+        e.contains("dataset.shift: is \"none\" while dataset.shift_fraction is 0.5"),
+        "{e}"
+    );
+}

@@ -97,6 +97,18 @@ pub struct DatasetSection {
     /// goal). 0 (the paper; left out of the file and of the config hash): none. At most 8.
     #[serde(default, skip_serializing_if = "is_zero_count")]
     pub max_distractors: usize,
+    /// A fraction of the samples (`shift_fraction`, drawn per sample) is drawn through the
+    /// image side of `shift`, a `clf eval --shift` SPEC (`"realistic"`, `"key=value,…"`):
+    /// the true camera off its calibration, the intrinsics and the lens, the sensor's gains,
+    /// JPEG and extra noise, the light turned, each drawn per sample as `clf eval` draws it
+    /// per trial, while the local crop is placed through the calibrated camera and the
+    /// labels are the true ones. A still sample has no time: the timing, arm, encoder and
+    /// cube-size families of the SPEC do not apply, and its distractors are
+    /// `max_distractors`'. 0 (the paper; left out of the file and of the config hash): none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub shift_fraction: f64,
+    #[serde(default = "default_shift", skip_serializing_if = "is_default_shift")]
+    pub shift: String,
     #[serde(
         default = "default_close_pair_radius",
         skip_serializing_if = "is_default_close_pair_radius"
@@ -119,6 +131,14 @@ fn is_zero(x: &f64) -> bool {
 
 fn is_zero_count(x: &usize) -> bool {
     *x == 0
+}
+
+fn default_shift() -> String {
+    "none".into()
+}
+
+fn is_default_shift(x: &String) -> bool {
+    x == "none"
 }
 
 /// A second cube 6–16 cm from the first: never overlapping, always inside the 130 px crop.
@@ -259,6 +279,27 @@ impl DatasetSection {
             return Err((
                 "dataset.max_distractors".into(),
                 format!("{} is more than 8", d.max_distractors),
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.shift_fraction) {
+            return Err((
+                "dataset.shift_fraction".into(),
+                format!("{} is not in [0, 1]", d.shift_fraction),
+            ));
+        }
+        let spec = crate::servo::ShiftSpec::parse(&d.shift, "dataset.shift").map_err(|e| {
+            let text = e.to_string();
+            let message = text.strip_prefix("dataset.shift: ").unwrap_or(&text);
+            ("dataset.shift".to_string(), message.to_string())
+        })?;
+        if d.shift_fraction > 0.0 && spec.is_none() {
+            return Err((
+                "dataset.shift".into(),
+                format!(
+                    "is \"{}\" while dataset.shift_fraction is {}: name the shift to draw \
+                     (e.g. \"realistic\") or set the fraction to 0",
+                    d.shift, d.shift_fraction
+                ),
             ));
         }
         if !(0.0..=1.0).contains(&d.close_pair_fraction) {

@@ -7,7 +7,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::config::DatasetConfig;
-use super::sampling::{appearance_rng, draw_pose, scenario, scene_distractors};
+use super::sampling::{appearance_rng, draw_pose, sample_shift, scenario, scene_distractors};
 use super::shard::{
     decode_shard, encode_shard, manifest_path, shard_file_name, Manifest, Sample, ShardEntry,
     FORMAT,
@@ -48,6 +48,8 @@ pub struct GenerateReport {
 /// Everything shared by the sample workers.
 pub struct SampleContext {
     pub cfg: DatasetConfig,
+    /// `dataset.shift`, parsed.
+    pub shift: crate::servo::ShiftSpec,
     pub view: ViewKind,
     pub renderer: SceneRenderer,
     pub labeller: Labeller,
@@ -70,7 +72,9 @@ impl SampleContext {
             views: cfg.views.clone(),
         };
         let renderer = SceneRenderer::new(model, sim)?;
+        let shift = crate::servo::ShiftSpec::parse(&cfg.dataset.shift, "dataset.shift")?;
         Ok(SampleContext {
+            shift,
             cfg,
             view,
             renderer,
@@ -98,6 +102,10 @@ impl SampleContext {
             Appearance::randomized(scene.lighting, &mut rng)
         } else {
             Appearance::preset_seeded(scene.lighting, i)
+        };
+        let appearance = match sample_shift(cfg, &self.shift, self.view, i) {
+            Some(shift) => shift.appearance(&appearance),
+            None => appearance,
         };
         let distractors = scene_distractors(cfg, self.view, s, &scene.cubes);
         let state = SceneState {

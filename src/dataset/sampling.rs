@@ -51,6 +51,7 @@ const SCENE_STREAM: u64 = 1;
 const POSE_STREAM: u64 = 2;
 const LOOK_STREAM: u64 = 3;
 const DISTRACTOR_STREAM: u64 = 4;
+const SHIFT_STREAM: u64 = 5;
 
 /// The distractors of scene `s` ([`super::config::DatasetSection::max_distractors`]): a
 /// count uniform in 0..=max and their placement, from the seed, the view and `s` alone, so
@@ -130,6 +131,24 @@ pub fn move_next_to_first(
 /// The RNG of sample `i`'s appearance randomisation.
 pub fn appearance_rng(cfg: &DatasetConfig, view: ViewKind, i: u64) -> ChaCha8Rng {
     stream_rng(cfg.dataset.seed, LOOK_STREAM | view_tag(view), i)
+}
+
+/// Sample `i`'s draw of `dataset.shift` (its own stream, so datasets without one are as
+/// before), or `None` for the samples outside `dataset.shift_fraction`.
+pub fn sample_shift(
+    cfg: &DatasetConfig,
+    spec: &crate::servo::ShiftSpec,
+    view: ViewKind,
+    i: u64,
+) -> Option<crate::servo::TrialShift> {
+    let fraction = cfg.dataset.shift_fraction;
+    if fraction <= 0.0 {
+        return None;
+    }
+    let mut rng = stream_rng(cfg.dataset.seed, SHIFT_STREAM | view_tag(view), i);
+    // The arm's dynamics are not used by a still sample: any acceleration limit will do.
+    rng.random_bool(fraction)
+        .then(|| crate::servo::TrialShift::draw(spec, rng.random(), 0, 1.0))
 }
 
 /// A tool pose around `cube`: position uniform on the upper half-sphere of a radius drawn
