@@ -36,9 +36,9 @@ pub struct ClfEstimator {
     pub input_size: usize,
     pub view: Option<ViewKind>,
     /// The centre crop fraction matching the checkpoint's training crops (none: the image
-    /// is used as it is).
-    pub center_crop: Option<f64>,
-    /// Its table of taps, built for `input_size` at load.
+    /// is used as it is): [`Self::center_crop`], [`Self::set_center_crop`].
+    center_crop: Option<f64>,
+    /// Its table of taps for `input_size`, built with it.
     crop_taps: Option<crate::net::CenterCrop>,
     /// The input normalisation as a table, and the planar input buffer it fills (reused: a
     /// fresh half-megabyte allocation per call costs page faults), for ONNX Runtime.
@@ -79,7 +79,7 @@ impl ClfEstimator {
             .enabled
             .then_some(meta.train_config.augment.crop_fraction)
             .filter(|&f| f < 1.0);
-        Ok(ClfEstimator {
+        let mut estimator = ClfEstimator {
             net,
             _vs: vs,
             ort,
@@ -88,13 +88,26 @@ impl ClfEstimator {
             device,
             input_size: meta.input_size,
             view: Some(meta.view),
-            center_crop,
-            crop_taps: center_crop.map(|f| crate::net::CenterCrop::new(meta.input_size, f)),
+            center_crop: None,
+            crop_taps: None,
             normaliser: crate::net::Normaliser::default(),
             planar: Default::default(),
             value_target: meta.train_config.loss.value_target,
             global_view: meta.global_view,
-        })
+        };
+        estimator.set_center_crop(center_crop);
+        Ok(estimator)
+    }
+
+    /// The centre crop fraction applied to every input image (none: the image as it is).
+    pub fn center_crop(&self) -> Option<f64> {
+        self.center_crop
+    }
+
+    /// Sets the centre crop fraction and builds its taps for `input_size`.
+    pub fn set_center_crop(&mut self, fraction: Option<f64>) {
+        self.center_crop = fraction;
+        self.crop_taps = fraction.map(|f| crate::net::CenterCrop::new(self.input_size, f));
     }
 
     /// A randomly initialised network (benchmarks).

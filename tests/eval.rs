@@ -275,7 +275,7 @@ fn exported_half_checkpoints_are_half_the_size_and_estimate_the_same() {
         ClfEstimator::load(&half).unwrap(),
     );
     // Trained on 180/224 crops, so inference takes the matching centre crop.
-    assert_eq!(a.center_crop, Some(180.0 / 224.0));
+    assert_eq!(a.center_crop(), Some(180.0 / 224.0));
     let mut img = clf::render::RgbImage::new(a.input_size, a.input_size);
     for (i, v) in img.data.iter_mut().enumerate() {
         *v = (i * 37 % 251) as u8;

@@ -148,7 +148,7 @@ fn the_shipped_networks_estimate_the_same_on_both_engines() {
         let ort = ClfEstimator::load_on(&shipped(which), true).unwrap();
         assert_eq!((torch.backend(), ort.backend()), ("torch", "onnxruntime"));
         assert!(
-            torch.center_crop.is_some(),
+            torch.center_crop().is_some(),
             "the shipped networks crop (both paths do)"
         );
         let n = torch.input_size;
@@ -263,4 +263,32 @@ fn an_onnx_runtime_that_does_not_load_is_named_and_auto_falls_back_to_libtorch()
         .as_str()
         .unwrap()
         .contains("no such file"));
+}
+
+#[test]
+fn a_centre_crop_set_after_loading_is_the_one_inference_applies() {
+    // A loaded network with its crop removed and set again estimates as loaded; without the
+    // crop it estimates otherwise (so setting the fraction reaches the crop taps).
+    runtime();
+    let theta = JointAngles::from(clf::HOME_THETA);
+    for onnxruntime in [false, true] {
+        let loaded = ClfEstimator::load_on(&shipped("local"), onnxruntime).unwrap();
+        let fraction = loaded.center_crop();
+        let mut reset = ClfEstimator::load_on(&shipped("local"), onnxruntime).unwrap();
+        reset.set_center_crop(None);
+        let n = loaded.input_size;
+        let image = clf::render::RgbImage {
+            width: n,
+            height: n,
+            data: random_image(n, 40),
+        };
+        let uncropped = reset.infer(&image, &theta).unwrap();
+        reset.set_center_crop(fraction);
+        let (a, b) = (
+            loaded.infer(&image, &theta).unwrap(),
+            reset.infer(&image, &theta).unwrap(),
+        );
+        assert_eq!((a.value, a.gradient), (b.value, b.gradient));
+        assert_ne!(a.value, uncropped.value, "the crop changes the input");
+    }
 }

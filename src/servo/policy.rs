@@ -267,7 +267,7 @@ impl NetworkPolicy {
         let part = |view: ViewKind| -> Result<(ClfEstimator, SceneRenderer)> {
             let n = sim.views.size_of(view);
             let mut policy = ClfEstimator::untrained(net, n, device);
-            policy.center_crop = Some(180.0 / 224.0);
+            policy.set_center_crop(Some(180.0 / 224.0));
             let mut cfg = sim.clone();
             (cfg.views.size, cfg.views.global_size) = (n, None);
             Ok((policy, SceneRenderer::new(model.clone(), cfg)?))
