@@ -288,9 +288,11 @@ impl DatasetSection {
             ));
         }
         let spec = crate::servo::ShiftSpec::parse(&d.shift, "dataset.shift").map_err(|e| {
-            let text = e.to_string();
-            let message = text.strip_prefix("dataset.shift: ").unwrap_or(&text);
-            ("dataset.shift".to_string(), message.to_string())
+            let message = match e {
+                Error::InvalidArgument { field, message, .. } => format!("{field}: {message}"),
+                e => e.to_string(),
+            };
+            ("dataset.shift".to_string(), message)
         })?;
         if d.shift_fraction > 0.0 && spec.is_none() {
             return Err((

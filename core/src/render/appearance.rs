@@ -125,12 +125,23 @@ pub fn add_noise(data: &mut [u8], amplitude: f32, seed: u64) {
     if amplitude <= 0.0 {
         return;
     }
-    // Fixed point: offsets in 1/256 units; amplitudes above 64 are clamped (i32 range).
+    noise_in_blocks(data, amplitude, seed, noise_block);
+}
+
+/// Runs `block_fn` on each block of whole pixels with its first pixel's index, the hash key
+/// and the fixed-point amplitude (offsets in 1/256 units; amplitudes above 64 are clamped,
+/// the i32 range).
+fn noise_in_blocks(
+    data: &mut [u8],
+    amplitude: f32,
+    seed: u64,
+    block_fn: impl Fn(&mut [u8], u64, u64, i32),
+) {
     let amp = (amplitude.min(64.0) * 256.0) as i32;
     let key = splitmix64(seed);
     let whole_pixels = data.len() / 3 * 3;
     for (b, block) in data[..whole_pixels].chunks_mut(3 * NOISE_BLOCK).enumerate() {
-        noise_block(block, (b * NOISE_BLOCK) as u64, key, amp);
+        block_fn(block, (b * NOISE_BLOCK) as u64, key, amp);
     }
 }
 
@@ -220,11 +231,7 @@ mod tests {
                 add_noise(&mut got, amplitude, seed);
                 assert_eq!(got, want, "len {len}, amplitude {amplitude}");
                 let mut portable = input.clone();
-                let amp = (amplitude.min(64.0) * 256.0) as i32;
-                let whole = len / 3 * 3;
-                for (b, block) in portable[..whole].chunks_mut(3 * NOISE_BLOCK).enumerate() {
-                    noise_block_portable(block, (b * NOISE_BLOCK) as u64, splitmix64(seed), amp);
-                }
+                noise_in_blocks(&mut portable, amplitude, seed, noise_block_portable);
                 assert_eq!(portable, want, "portable path, len {len}");
             }
         }

@@ -560,14 +560,14 @@ fn scale_mesh(m: &Mesh, e: f32) -> Mesh {
 /// view matches cropping a raw frame that ends at its border. Crop pixel x covers raw
 /// u = u0 + (x + 0.5) · scale at its centre.
 fn mask_outside_raw(img: &mut RgbImage, origin: [f64; 2], scale: f64, raw_w: usize, raw_h: usize) {
-    let (w, h) = (img.width, img.height);
+    let w = img.width;
     // The test is separable: which columns and which rows sample inside the raw frame.
     let inside = |o: f64, i: usize, size: usize| {
         let u = o + (i as f64 + 0.5) * scale;
         u >= 0.0 && u < size as f64
     };
     let columns: Vec<bool> = (0..w).map(|x| inside(origin[0], x, raw_w)).collect();
-    for (y, row) in img.data.chunks_exact_mut(3 * w).enumerate().take(h) {
+    for (y, row) in img.data.chunks_exact_mut(3 * w).enumerate() {
         if !inside(origin[1], y, raw_h) {
             row.fill(0);
             continue;

@@ -15,10 +15,7 @@ pub struct ChainJoint {
     pub name: String,
     /// The URDF child link of this joint (its frame is joint frame X_i).
     pub child_link: String,
-    /// Pose of the joint frame at θ_i = 0 relative to the previous joint frame (or the base
-    /// frame for the first joint), including any fixed joints in between. Read it with
-    /// [`ChainJoint::origin`]; it is fixed at construction because forward kinematics keeps a
-    /// form of it.
+    /// [`ChainJoint::origin`]; fixed at construction, since `origin_axes` is derived from it.
     origin: Pose,
     /// Rotation axis, a unit vector in the joint frame.
     pub axis: Unit<Vector3<f64>>,

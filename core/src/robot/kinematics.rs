@@ -111,16 +111,29 @@ impl Frame {
         )
     }
 
+    /// R v for this frame's rotation R.
+    #[inline]
+    fn rotate(&self, v: &[f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|i| self.c[0][i] * v[0] + self.c[1][i] * v[1] + self.c[2][i] * v[2])
+    }
+
+    /// The point X v (the frame's origin plus R v).
+    #[inline]
+    fn apply(&self, v: &[f64; 3]) -> [f64; 3] {
+        let r = self.rotate(v);
+        std::array::from_fn(|i| self.p[i] + r[i])
+    }
+
     /// The product X · Y.
     #[inline]
     fn times(&self, y: &Frame) -> Frame {
-        let rotate = |v: &[f64; 3]| -> [f64; 3] {
-            std::array::from_fn(|i| self.c[0][i] * v[0] + self.c[1][i] * v[1] + self.c[2][i] * v[2])
-        };
-        let t = rotate(&y.p);
         Frame {
-            c: [rotate(&y.c[0]), rotate(&y.c[1]), rotate(&y.c[2])],
-            p: std::array::from_fn(|i| self.p[i] + t[i]),
+            c: [
+                self.rotate(&y.c[0]),
+                self.rotate(&y.c[1]),
+                self.rotate(&y.c[2]),
+            ],
+            p: self.apply(&y.p),
         }
     }
 
@@ -142,9 +155,7 @@ impl Frame {
     #[inline]
     fn step_signed_axes_z(&self, j: &ChainJoint, axes: &SignedAxes, s: f64, c: f64) -> Frame {
         let t = j.origin().translation.vector;
-        let p = std::array::from_fn(|i| {
-            self.p[i] + self.c[0][i] * t[0] + self.c[1][i] * t[1] + self.c[2][i] * t[2]
-        });
+        let p = self.apply(&[t[0], t[1], t[2]]);
         let n: [[f64; 3]; 3] =
             std::array::from_fn(|k| self.column(axes.axis[k]).map(|v| v * axes.sign[k]));
         Frame {
