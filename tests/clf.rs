@@ -5,13 +5,13 @@ mod common;
 
 use approx::assert_relative_eq;
 use clf::clf::{
-    clf_gradient, clf_value, clf_value_weighted, descend, evaluate, grasp_goals, mu,
-    velocity_command, ClfParams, Cube, DescentOptions, Labeller,
+    clf_gradient, clf_value, clf_value_weighted, descend, evaluate, grasp_goals, limit_stopping,
+    mu, stopping_speed, velocity_command, ClfParams, Cube, DescentOptions, Labeller,
 };
 use clf::robot::{JointAngles, UrGeometry};
 use clf::se3::{hat, Pose};
 use common::*;
-use nalgebra::{Matrix4, Vector6};
+use nalgebra::{Matrix4, Matrix6, Vector6};
 use rand::Rng;
 
 fn random_cube(rng: &mut impl Rng) -> Cube {
@@ -415,4 +415,88 @@ fn the_goal_minimises_v_eta_which_is_eq2_at_eta_one() {
     }
     // Orientation would pick another goal than V_η in a good share of random poses.
     assert!(differ > 30, "{differ}");
+}
+
+/// Integrates one joint that holds `speed` for `reaction` s and then slows at `a` (rad/s²) to
+/// rest; returns the distance it covered (rad). 1 µs steps, the mean speed per step.
+fn braking_distance(speed: f64, a: f64, reaction: f64) -> f64 {
+    let dt = 1e-6;
+    let (mut t, mut v, mut x) = (0.0, speed, 0.0);
+    while v > 0.0 {
+        let next = if t < reaction { v } else { (v - a * dt).max(0.0) };
+        x += 0.5 * (v + next) * dt;
+        v = next;
+        t += dt;
+    }
+    x
+}
+
+#[test]
+fn the_stopping_speed_brings_a_delayed_braking_arm_to_rest_at_the_goal() {
+    // V = ½λ‖e‖² about θ* (an isotropic quadratic): the fastest joint has ‖e‖_∞ to go, and
+    // from the stopping speed, after the reaction time, it stops exactly there.
+    let mut rng = rng(41);
+    for _ in 0..20 {
+        let lambda = rng.random_range(1.0..30.0);
+        let e = Vector6::from_fn(|_, _| rng.random_range(-0.3..0.3));
+        let (value, gradient) = (0.5 * lambda * e.norm_squared(), lambda * e);
+        let a = rng.random_range(1.0..10.0);
+        let reaction = rng.random_range(0.0..0.2);
+        let s = stopping_speed(value, &gradient, a, reaction);
+        let travelled = braking_distance(s, a, reaction);
+        assert!(
+            (travelled - e.amax()).abs() < 1e-5,
+            "{travelled} vs {} (s {s}, a {a}, D {reaction})",
+            e.amax()
+        );
+        // 2 % faster overshoots.
+        assert!(braking_distance(1.02 * s, a, reaction) > e.amax() + 1e-5);
+    }
+    // The limits of the formula: no reaction time √(2ad); no acceleration bound d/D.
+    let g = Vector6::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.0);
+    assert_relative_eq!(stopping_speed(0.01, &g, 4.0, 0.0), (2.0 * 4.0f64 * 0.1).sqrt());
+    assert_relative_eq!(stopping_speed(0.01, &g, f64::INFINITY, 0.1), 0.1 / 0.1);
+    assert_eq!(stopping_speed(-0.01, &g, 4.0, 0.1), 0.0);
+    assert_eq!(stopping_speed(0.3, &Vector6::zeros(), 4.0, 0.1), f64::INFINITY);
+}
+
+#[test]
+fn the_distance_read_from_v_and_its_gradient_never_exceeds_the_true_one() {
+    // For V = ½eᵀHe, 2V/‖∂V‖ ≤ ‖e‖ (equal along an eigenvector of H): random SPD H.
+    let mut rng = rng(43);
+    for _ in 0..200 {
+        let b = Matrix6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let h = b * b.transpose() + Matrix6::identity() * 0.01;
+        let e = Vector6::from_fn(|_, _| rng.random_range(-0.3..0.3));
+        let g = h * e;
+        let d = 2.0 * (0.5 * e.dot(&g)) / g.norm();
+        assert!(d <= e.norm() * (1.0 + 1e-12), "{d} vs {}", e.norm());
+        let eig = h.symmetric_eigen();
+        let u = eig.eigenvectors.column(0) * 0.2;
+        let gu = h * u;
+        assert_relative_eq!(2.0 * (0.5 * u.dot(&gu)) / gu.norm(), 0.2, epsilon = 1e-9);
+    }
+}
+
+#[test]
+fn the_stopping_limit_scales_the_command_keeping_its_direction_and_descent() {
+    let mut rng = rng(47);
+    for _ in 0..100 {
+        let theta = random_theta(&mut rng);
+        let cubes = vec![random_cube(&mut rng)];
+        let goals = grasp_goals(&cubes, true);
+        let e = evaluate(&ur5().chain, &theta, &goals, &ClfParams::default()).unwrap();
+        let wanted = velocity_command(e.value_weighted, &e.gradient);
+        let got = limit_stopping(&wanted, e.value_weighted, &e.gradient, 4.0, 0.12);
+        let s = stopping_speed(e.value_weighted, &e.gradient, 4.0, 0.12);
+        assert!(got.amax() <= s * (1.0 + 1e-12) && got.amax() <= wanted.amax());
+        if wanted.amax() <= s {
+            assert_eq!(got, wanted);
+        } else {
+            assert_relative_eq!(got.amax(), s, max_relative = 1e-12);
+        }
+        // Parallel to eq. (3)'s command, so ∂V·θ̇ < 0 still.
+        assert_relative_eq!(got.normalize(), wanted.normalize(), epsilon = 1e-9);
+        assert!(e.gradient.dot(&got) < 0.0);
+    }
 }

@@ -13,7 +13,7 @@ use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{Lighting, SceneSpec, WorldConfig};
 use clf::servo::{
     check_grasp, run_episode, EpisodeSetup, GraspConfig, GripperGeometry, HotSwapConfig, Network,
-    Observation, OraclePolicy, Outcome, Period, ServoConfig, ServoPolicy,
+    Observation, OraclePolicy, Outcome, Period, ServoConfig, ServoPolicy, ShiftSpec, TrialShift,
 };
 use clf::Error;
 use nalgebra::{Point3, Rotation3, Translation3, Vector3};
@@ -47,6 +47,17 @@ impl Rig {
         cfg: &ServoConfig,
         policy: &mut dyn ServoPolicy,
     ) -> clf::servo::Episode {
+        self.run_shifted(scene, start, cfg, policy, None)
+    }
+
+    fn run_shifted(
+        &self,
+        scene: &SceneSpec,
+        start: JointAngles,
+        cfg: &ServoConfig,
+        policy: &mut dyn ServoPolicy,
+        shift: Option<&TrialShift>,
+    ) -> clf::servo::Episode {
         let setup = EpisodeSetup {
             model: &self.model,
             world: &self.world,
@@ -55,7 +66,7 @@ impl Rig {
             start,
             appearance: Appearance::preset(Lighting::Day),
             config: cfg,
-            shift: None,
+            shift,
         };
         run_episode(&setup, policy, &mut ()).unwrap()
     }
@@ -121,6 +132,83 @@ fn oracle_converges_and_grasps_from_twenty_random_starts_and_scenes() {
         }
         assert!(s.switches.iter().any(|sw| sw.to == Network::Local));
     }
+}
+
+/// The largest rise of the true V_η over the reach while the goal stays the same: how far the
+/// arm overshoots and comes back.
+fn largest_rise(ep: &clf::servo::Episode) -> f64 {
+    let reach: Vec<_> = ep
+        .trace
+        .iter()
+        .filter(|r| r.phase == clf::servo::Phase::Reach)
+        .collect();
+    let mut rise: f64 = 0.0;
+    let mut low = f64::INFINITY;
+    for (k, r) in reach.iter().enumerate() {
+        if k > 0 && r.goal != reach[k - 1].goal {
+            low = f64::INFINITY;
+        }
+        low = low.min(r.value_true_eta);
+        rise = rise.max(r.value_true_eta - low);
+    }
+    rise
+}
+
+/// The exact cLf of what a late frame shows: the oracle at the θ of the frame's instant, as a
+/// perfect camera-based estimator is under latency.
+struct LateOracle(OraclePolicy);
+
+impl ServoPolicy for LateOracle {
+    fn name(&self) -> &str {
+        "late-oracle"
+    }
+    fn estimate(&mut self, n: Network, obs: &Observation) -> clf::Result<Estimate> {
+        let seen = obs.seen.expect("a shifted episode has a seen world");
+        let late = Observation {
+            theta: &seen.theta,
+            ..*obs
+        };
+        self.0.estimate(n, &late)
+    }
+}
+
+#[test]
+fn with_the_stopping_limit_a_late_frame_and_a_lagged_arm_do_not_overshoot_the_goal() {
+    // The frame is 60 ms old and the arm follows θ̇ through a 30 ms first-order lag within
+    // 4 rad/s² (a UR under speedj): eq. (3) unlimited brings the arm to the goal faster than
+    // it can brake, and it overshoots; limited to the stopping speed it comes to rest without
+    // climbing back.
+    let rig = Rig::new();
+    let spec = ShiftSpec::parse("latency_ms=60,lag_ms=30", "--shift").unwrap();
+    let mut rng = common::rng(17);
+    let (mut worst_on, mut worst_off, mut missed_off) = (0.0f64, 0.0f64, 0);
+    for trial in 0..6 {
+        let cubes = rig.world.sample_cubes(&mut rng);
+        let spec_cubes: Vec<([f64; 2], f64)> = cubes
+            .iter()
+            .map(|c| (c.position_xy, c.yaw.to_degrees()))
+            .collect();
+        let scene = scene_of(&spec_cubes, "");
+        let start = clf::servo::random_start(&rig.model, &mut rng).unwrap();
+        let mut cfg = fixed_config();
+        let shift = TrialShift::draw(&spec, 3, trial, cfg.safety.max_acceleration);
+        let late = || LateOracle(OraclePolicy::ur5());
+        let on = rig.run_shifted(&scene, start, &cfg, &mut late(), Some(&shift));
+        assert_eq!(on.summary.outcome, Outcome::Grasped, "trial {trial}");
+        worst_on = worst_on.max(largest_rise(&on));
+        cfg.control.stopping = false;
+        let off = rig.run_shifted(&scene, start, &cfg, &mut late(), Some(&shift));
+        worst_off = worst_off.max(largest_rise(&off));
+        if off.summary.outcome != Outcome::Grasped {
+            missed_off += 1;
+        }
+    }
+    eprintln!("largest rise of V_eta: stopping on {worst_on:.4}, off {worst_off:.4}");
+    // Measured: 0.064 with the limit, 3.5 without it, and without it all 6 time out (the arm
+    // circles the goal, never settling).
+    assert!(worst_on < 0.1, "with the limit: {worst_on}");
+    assert!(worst_off > 1.0, "without it: {worst_off}");
+    assert!(missed_off >= 3, "without the limit {missed_off} of 6 missed");
 }
 
 /// The oracle's estimate with the gradient reversed: drives the arm up the cLf.

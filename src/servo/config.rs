@@ -42,6 +42,16 @@ pub struct ControlConfig {
     /// Fraction of the URDF joint velocity limits the command may use; a faster command is
     /// scaled down uniformly (keeping its direction, so the cLf still decreases).
     pub velocity_scale: f64,
+    /// Limit the command to the speed the arm can stop from within the distance the cLf
+    /// estimates is left ([`crate::clf::stopping_speed`]), slowing at `safety.max_acceleration`
+    /// after `reaction_s` plus one control period. The arm then cannot overshoot the goal by
+    /// the distance it needs to brake, the way a UR following `speedj` through its
+    /// acceleration limit and servo delay does under an unlimited eq. (3) (docs/servo.md
+    /// "Stopping distance"). Uniform scaling: the direction, and V̇ < 0, are kept.
+    pub stopping: bool,
+    /// What the loop waits before the arm answers a frame, less the control period (s): the
+    /// camera's latency (60 ms for a USB camera) plus the arm's servo delay (30 ms for a UR).
+    pub reaction_s: f64,
 }
 
 impl Default for ControlConfig {
@@ -51,6 +61,8 @@ impl Default for ControlConfig {
             min_period_s: 0.008,
             timeout_s: 20.0,
             velocity_scale: 1.0,
+            stopping: true,
+            reaction_s: 0.09,
         }
     }
 }
@@ -400,6 +412,7 @@ impl ServoConfig {
             ("barrier.alpha_joint", self.barrier.alpha_joint),
         ];
         let non_negative: Vec<(&'static str, f64)> = vec![
+            ("control.reaction_s", c.reaction_s),
             ("hotswap.rho", h.rho),
             ("hotswap.blend_s", h.blend_s),
             ("termination.rest_converge_s", t.rest_converge_s),
@@ -451,6 +464,7 @@ impl ServoConfig {
             ));
         }
         for (field, v, max) in [
+            ("control.reaction_s", c.reaction_s, 0.5),
             ("safety.max_joint_speed", self.safety.max_joint_speed, 3.15),
             (
                 "safety.max_acceleration",

@@ -31,7 +31,9 @@ use super::record::{
     BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
 };
 use super::world_view::WorldView;
-use crate::clf::{evaluate, grasp_goals, limit_velocity, mu, ClfParams, Cube, PoseError};
+use crate::clf::{
+    evaluate, grasp_goals, limit_stopping, limit_velocity, mu, ClfParams, Cube, PoseError,
+};
 use crate::estimator::Estimate;
 use crate::hw::{FrameSource, JointState, Robot};
 use crate::render::Appearance;
@@ -362,7 +364,8 @@ impl Run<'_, '_> {
         }
     }
 
-    /// θ̇ = −μ∂V̂ (eq. 3), blended during a hand-over → the speed clamp → on hardware the
+    /// θ̇ = −μ∂V̂ (eq. 3), blended during a hand-over → the speed clamp → the stopping-distance
+    /// limit (`control.stopping`, on the driving network's V̂ and ∂V̂) → on hardware the
     /// acceleration clamp → the safety filter → on hardware the joint-limit look-ahead → the
     /// deadline; then sent to the arm, unless a dry run.
     fn command(
@@ -376,12 +379,19 @@ impl Run<'_, '_> {
         let spec = self.spec;
         let (cfg, act, theta) = (spec.config, &spec.actuation, &state.theta);
         let blended = blended_command(est.blend, &est.active, est.global, est.local);
-        let wanted = limit_velocity(&blended, &act.speed_limits);
         let period = io.robot.period_s();
         let dt = self
             .last_command
             .map_or(period, |(tc, _)| (t - tc).max(period));
         let max_acceleration = cfg.safety.max_acceleration;
+        let wanted = limit_velocity(&blended, &act.speed_limits);
+        let wanted = if cfg.control.stopping {
+            let gradient = Vector6::from(est.active.gradient);
+            let reaction = cfg.control.reaction_s + dt;
+            limit_stopping(&wanted, est.active.value, &gradient, max_acceleration, reaction)
+        } else {
+            wanted
+        };
         let motion = Motion {
             measured: state.theta_dot,
             reach: act

@@ -168,3 +168,46 @@ pub fn limit_velocity(theta_dot: &Vector6<f64>, limits: &Vector6<f64>) -> Vector
         *theta_dot
     }
 }
+
+/// The largest joint speed (rad/s, the fastest joint) from which the arm, holding its speed
+/// for `reaction_s` and then slowing every joint at `max_acceleration` (rad/s²), stops within
+/// the distance the cLf says is left: s·D + s²/(2a) ≤ d, solved as s = 2d / (D + √(D² + 2d/a)).
+///
+/// d is read from V and its gradient g = ∂V as for a quadratic V = ½ eᵀHe about the goal:
+/// 2V/‖g‖ = eᵀHe/‖He‖ ≤ ‖e‖ (Cauchy–Schwarz; equal when e is an eigenvector of H), so the
+/// distance along the descent direction is never overestimated; the fastest joint's share of
+/// it is d = 2V‖g‖_∞/‖g‖². Near the goal s ≈ d/D: the loop's rate is held to 1/D, the delay
+/// margin of a first-order loop; far from it s ≈ √(2ad). `f64::INFINITY` when g = 0 (nothing
+/// to limit) and 0 when V ≤ 0.
+pub fn stopping_speed(
+    value: f64,
+    gradient: &Vector6<f64>,
+    max_acceleration: f64,
+    reaction_s: f64,
+) -> f64 {
+    let g2 = gradient.norm_squared();
+    if g2 == 0.0 {
+        return f64::INFINITY;
+    }
+    let d = 2.0 * value.max(0.0) * gradient.amax() / g2;
+    let (a, r) = (max_acceleration, reaction_s);
+    2.0 * d / (r + (r * r + 2.0 * d / a).sqrt())
+}
+
+/// Scales θ̇ down uniformly so its fastest joint is no faster than [`stopping_speed`]; the
+/// direction is kept, so V̇ = ∂V·θ̇ keeps its sign and eq. (3) still descends the cLf.
+pub fn limit_stopping(
+    theta_dot: &Vector6<f64>,
+    value: f64,
+    gradient: &Vector6<f64>,
+    max_acceleration: f64,
+    reaction_s: f64,
+) -> Vector6<f64> {
+    let s = stopping_speed(value, gradient, max_acceleration, reaction_s);
+    let fastest = theta_dot.amax();
+    if fastest > s {
+        theta_dot * (s / fastest)
+    } else {
+        *theta_dot
+    }
+}
