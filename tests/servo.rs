@@ -654,6 +654,10 @@ fn bad_servo_configs_and_scene_events_are_refused_naming_the_field() {
     assert!(err("[control]\nperiod_s = 0.0\n").contains("control.period_s"));
     assert!(err("[control]\nperiod_s = \"fast\"\n").contains("s.toml"));
     assert!(err("[control]\nvelocity_scale = 2.0\n").contains("velocity_scale"));
+    let e = err("[control]\nreaction_s = -0.01\n");
+    assert!(e.contains("control.reaction_s") && e.contains(">= 0"), "{e}");
+    let e = err("[control]\nreaction_s = 0.6\n");
+    assert!(e.contains("control.reaction_s") && e.contains("0.5"), "{e}");
     assert!(err("[grasp]\nmax_tilt = 3.0\n").contains("unknown field"));
     let scene_err = |events: &str| {
         let text = format!("[[cubes]]\nposition = [0.45, 0.1]\n{events}");
