@@ -423,7 +423,11 @@ fn braking_distance(speed: f64, a: f64, reaction: f64) -> f64 {
     let dt = 1e-6;
     let (mut t, mut v, mut x) = (0.0, speed, 0.0);
     while v > 0.0 {
-        let next = if t < reaction { v } else { (v - a * dt).max(0.0) };
+        let next = if t < reaction {
+            v
+        } else {
+            (v - a * dt).max(0.0)
+        };
         x += 0.5 * (v + next) * dt;
         v = next;
         t += dt;
@@ -454,10 +458,16 @@ fn the_stopping_speed_brings_a_delayed_braking_arm_to_rest_at_the_goal() {
     }
     // The limits of the formula: no reaction time √(2ad); no acceleration bound d/D.
     let g = Vector6::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.0);
-    assert_relative_eq!(stopping_speed(0.01, &g, 4.0, 0.0), (2.0 * 4.0f64 * 0.1).sqrt());
+    assert_relative_eq!(
+        stopping_speed(0.01, &g, 4.0, 0.0),
+        (2.0 * 4.0f64 * 0.1).sqrt()
+    );
     assert_relative_eq!(stopping_speed(0.01, &g, f64::INFINITY, 0.1), 0.1 / 0.1);
     assert_eq!(stopping_speed(-0.01, &g, 4.0, 0.1), 0.0);
-    assert_eq!(stopping_speed(0.3, &Vector6::zeros(), 4.0, 0.1), f64::INFINITY);
+    assert_eq!(
+        stopping_speed(0.3, &Vector6::zeros(), 4.0, 0.1),
+        f64::INFINITY
+    );
 }
 
 #[test]

@@ -208,7 +208,10 @@ fn with_the_stopping_limit_a_late_frame_and_a_lagged_arm_do_not_overshoot_the_go
     // circles the goal, never settling).
     assert!(worst_on < 0.1, "with the limit: {worst_on}");
     assert!(worst_off > 1.0, "without it: {worst_off}");
-    assert!(missed_off >= 3, "without the limit {missed_off} of 6 missed");
+    assert!(
+        missed_off >= 3,
+        "without the limit {missed_off} of 6 missed"
+    );
 }
 
 /// The oracle's estimate with the gradient reversed: drives the arm up the cLf.
@@ -655,7 +658,10 @@ fn bad_servo_configs_and_scene_events_are_refused_naming_the_field() {
     assert!(err("[control]\nperiod_s = \"fast\"\n").contains("s.toml"));
     assert!(err("[control]\nvelocity_scale = 2.0\n").contains("velocity_scale"));
     let e = err("[control]\nreaction_s = -0.01\n");
-    assert!(e.contains("control.reaction_s") && e.contains(">= 0"), "{e}");
+    assert!(
+        e.contains("control.reaction_s") && e.contains(">= 0"),
+        "{e}"
+    );
     let e = err("[control]\nreaction_s = 0.6\n");
     assert!(e.contains("control.reaction_s") && e.contains("0.5"), "{e}");
     assert!(err("[grasp]\nmax_tilt = 3.0\n").contains("unknown field"));

@@ -388,7 +388,13 @@ impl Run<'_, '_> {
         let wanted = if cfg.control.stopping {
             let gradient = Vector6::from(est.active.gradient);
             let reaction = cfg.control.reaction_s + dt;
-            limit_stopping(&wanted, est.active.value, &gradient, max_acceleration, reaction)
+            limit_stopping(
+                &wanted,
+                est.active.value,
+                &gradient,
+                max_acceleration,
+                reaction,
+            )
         } else {
             wanted
         };

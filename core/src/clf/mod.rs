@@ -11,7 +11,6 @@ pub use goals::{grasp_goals, Cube, Goal, PoseError};
 pub use label::{Label, LabelJson, Labeller};
 pub use lyapunov::{
     clf_gradient, clf_value, clf_value_weighted, evaluate, limit_stopping, limit_velocity, mu,
-    stopping_speed, velocity_command,
-    ClfEval, ClfParams,
+    stopping_speed, velocity_command, ClfEval, ClfParams,
 };
 pub use oracle::{descend, DescentOptions, DescentStep};
