@@ -1,0 +1,77 @@
+//! Why batch-one inference takes longer inside the servo loop than back to back: the shipped
+//! local network's `ClfEstimator::infer` timed alone, after a render of its view (what the
+//! loop does), after 1.2 ms of sleep (the inference threads go idle), and after 1.2 ms of
+//! arithmetic on the calling thread (time passes, no memory is touched). Rounds alternate
+//! the four, so machine drift falls on all alike.
+//!
+//! `cargo run --release --example infer_in_loop [models/cpu/local-siamese.safetensors]`
+
+use std::time::{Duration, Instant};
+
+use clf::estimator::ClfEstimator;
+use clf::render::{Appearance, SceneRenderer, SceneState, SimConfig, View};
+use clf::robot::{JointAngles, RobotModel};
+use clf::scene::{Lighting, WorldConfig};
+
+fn spin(d: Duration) -> f64 {
+    let t = Instant::now();
+    let mut x = 1.0f64;
+    while t.elapsed() < d {
+        for _ in 0..100 {
+            x = (x * 1.000_001).sqrt() + 1e-9;
+        }
+    }
+    x
+}
+
+fn main() {
+    clf::alloc::keep_frame_buffers();
+    let path = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "models/cpu/local-siamese.safetensors".into());
+    let net = ClfEstimator::load(std::path::Path::new(&path)).expect("load the network");
+    let model = RobotModel::ur5();
+    let mut sim = SimConfig::default();
+    sim.views.size = net.input_size;
+    let renderer = SceneRenderer::new(model, sim).expect("renderer");
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+    let cubes = WorldConfig::default().sample_cubes(&mut rng);
+    let theta = JointAngles::from(clf::HOME_THETA);
+    let appearance = Appearance::preset(Lighting::Day);
+    let state = SceneState {
+        theta: &theta,
+        cubes: &cubes,
+        gripper_opening: 0.035,
+        appearance: &appearance,
+        distractors: &[],
+    };
+    let image = renderer.render(&state, View::Local).image;
+    println!("backend {}, {} px", net.backend(), net.input_size);
+    let names = ["back to back", "after a render", "after 1.2 ms sleep", "after 1.2 ms spin"];
+    let mut times: [Vec<f64>; 4] = Default::default();
+    let mut sink = 0.0;
+    for round in 0..40 {
+        for (k, t) in times.iter_mut().enumerate() {
+            for _ in 0..10 {
+                match k {
+                    1 => sink += renderer.render(&state, View::Local).image.data[0] as f64,
+                    2 => std::thread::sleep(Duration::from_micros(1200)),
+                    3 => sink += spin(Duration::from_micros(1200)),
+                    _ => {}
+                }
+                let t0 = Instant::now();
+                sink += net.infer(&image, &theta).unwrap().value;
+                if round >= 2 {
+                    t.push(t0.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+        }
+    }
+    for (name, t) in names.iter().zip(times.iter_mut()) {
+        t.sort_by(f64::total_cmp);
+        let median = t[t.len() / 2];
+        let mean = t.iter().sum::<f64>() / t.len() as f64;
+        println!("{name:>20}: median {median:.3} ms, mean {mean:.3} ms ({} calls)", t.len());
+    }
+    std::hint::black_box(sink);
+}
