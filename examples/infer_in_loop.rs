@@ -33,6 +33,10 @@ fn main() {
     let model = RobotModel::ur5();
     let mut sim = SimConfig::default();
     sim.views.size = net.input_size;
+    let view = match net.view {
+        Some(clf::render::ViewKind::Global) => View::Global,
+        _ => View::Local,
+    };
     let renderer = SceneRenderer::new(model, sim).expect("renderer");
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
     let cubes = WorldConfig::default().sample_cubes(&mut rng);
@@ -45,8 +49,27 @@ fn main() {
         appearance: &appearance,
         distractors: &[],
     };
-    let image = renderer.render(&state, View::Local).image;
+    let image = renderer.render(&state, view).image;
     println!("backend {}, {} px", net.backend(), net.input_size);
+    let first: Vec<String> = (0..8)
+        .map(|_| {
+            let t0 = Instant::now();
+            net.infer(&image, &theta).unwrap();
+            format!("{:.2}", t0.elapsed().as_secs_f64() * 1e3)
+        })
+        .collect();
+    println!("the first calls (ms): {}", first.join(", "));
+    if let Some(f) = net.center_crop() {
+        let crop = clf::net::CenterCrop::new(net.input_size, f);
+        let norm = clf::net::Normaliser::default();
+        let mut x = vec![0f32; image.data.len()];
+        let t0 = Instant::now();
+        for _ in 0..200 {
+            crop.apply_planar(std::hint::black_box(&image.data), &norm, &mut x);
+        }
+        let ms = t0.elapsed().as_secs_f64() * 1e3 / 200.0;
+        println!("the centre crop into the planar input: {ms:.3} ms (crop {f})");
+    }
     let names = ["back to back", "after a render", "after 1.2 ms sleep", "after 1.2 ms spin"];
     let mut times: [Vec<f64>; 4] = Default::default();
     let mut sink = 0.0;
@@ -54,7 +77,7 @@ fn main() {
         for (k, t) in times.iter_mut().enumerate() {
             for _ in 0..10 {
                 match k {
-                    1 => sink += renderer.render(&state, View::Local).image.data[0] as f64,
+                    1 => sink += renderer.render(&state, view).image.data[0] as f64,
                     2 => std::thread::sleep(Duration::from_micros(1200)),
                     3 => sink += spin(Duration::from_micros(1200)),
                     _ => {}

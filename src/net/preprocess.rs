@@ -67,11 +67,9 @@ impl CenterCrop {
 
     /// `src` (N × N RGB8, row-major) → `out`, as `center_view(src, n, crop_fraction, out)`.
     pub fn apply(&self, src: &[u8], out: &mut [u8]) {
-        let n = self.n;
-        for (y, row) in out.chunks_exact_mut(3 * n).take(n).enumerate() {
-            for (x, px) in row.chunks_exact_mut(3).enumerate() {
-                px.copy_from_slice(&self.pixel(src, x, y));
-            }
+        let mut rows = RowBlends::new(self.n);
+        for (y, row) in out.chunks_exact_mut(3 * self.n).take(self.n).enumerate() {
+            self.row(src, y, &mut rows, row);
         }
     }
 
@@ -81,29 +79,80 @@ impl CenterCrop {
         let n = self.n;
         let (r, rest) = out.split_at_mut(n * n);
         let (g, b) = rest.split_at_mut(n * n);
+        let mut rows = RowBlends::new(n);
+        let mut bytes = vec![0u8; 3 * n];
         for y in 0..n {
-            for x in 0..n {
-                let [p0, p1, p2] = self.pixel(src, x, y);
-                let i = y * n + x;
-                r[i] = norm.lut[0][p0 as usize];
-                g[i] = norm.lut[1][p1 as usize];
-                b[i] = norm.lut[2][p2 as usize];
+            self.row(src, y, &mut rows, &mut bytes);
+            let span = y * n..(y + 1) * n;
+            let planes = r[span.clone()]
+                .iter_mut()
+                .zip(&mut g[span.clone()])
+                .zip(&mut b[span]);
+            for (((r, g), b), px) in planes.zip(bytes.chunks_exact(3)) {
+                *r = norm.lut[0][px[0] as usize];
+                *g = norm.lut[1][px[1] as usize];
+                *b = norm.lut[2][px[2] as usize];
             }
         }
     }
 
-    /// Output pixel (x, y): `warp`'s bilinear blend of its four source pixels, rounded.
-    #[inline(always)]
-    fn pixel(&self, src: &[u8], x: usize, y: usize) -> [u8; 3] {
-        let n = self.n;
-        let ((x0, x1, tx), (y0, y1, ty)) = (self.cols[x], self.rows[y]);
-        let (a, b) = (3 * (y0 * n + x0), 3 * (y0 * n + x1));
-        let (c, d) = (3 * (y1 * n + x0), 3 * (y1 * n + x1));
-        std::array::from_fn(|k| {
-            let v = (1.0 - ty) * ((1.0 - tx) * src[a + k] as f32 + tx * src[b + k] as f32)
-                + ty * ((1.0 - tx) * src[c + k] as f32 + tx * src[d + k] as f32);
-            (v + 0.5) as u8
-        })
+    /// Output row `y` (3N bytes): each pixel `warp`'s bilinear blend of its four source
+    /// pixels, rounded, computed as ((1 − t_y) h₀ + t_y h₁) with h = (1 − t_x) a + t_x b the
+    /// horizontal blend of a source row: the same f32 operations in the same order as the
+    /// per-pixel form, so the same bytes. The horizontal blends of the two source rows are
+    /// kept in `rows` and reused by the next output row when it reads the same source rows.
+    fn row(&self, src: &[u8], y: usize, rows: &mut RowBlends, out: &mut [u8]) {
+        let (y0, y1, ty) = self.rows[y];
+        let (h0, h1) = rows.pair(y0, y1, |sy, h| self.blend_row(src, sy, h));
+        let (h0, h1) = (&rows.slots[h0], &rows.slots[h1]);
+        for ((o, a), b) in out.iter_mut().zip(h0).zip(h1) {
+            *o = ((1.0 - ty) * a + ty * b + 0.5) as u8;
+        }
+    }
+
+    /// The horizontal blends (1 − t_x) a + t_x b of source row `sy`, 3N values.
+    fn blend_row(&self, src: &[u8], sy: usize, h: &mut [f32]) {
+        let line = &src[3 * sy * self.n..3 * (sy + 1) * self.n];
+        for (px, &(x0, x1, tx)) in h.chunks_exact_mut(3).zip(&self.cols) {
+            let (a, b) = (&line[3 * x0..3 * x0 + 3], &line[3 * x1..3 * x1 + 3]);
+            for k in 0..3 {
+                px[k] = (1.0 - tx) * a[k] as f32 + tx * b[k] as f32;
+            }
+        }
+    }
+}
+
+/// The horizontal blends of the last two source rows a crop read (two slots of 3N values).
+struct RowBlends {
+    slots: [Vec<f32>; 2],
+    source: [usize; 2],
+}
+
+impl RowBlends {
+    fn new(n: usize) -> Self {
+        RowBlends {
+            slots: [vec![0.0; 3 * n], vec![0.0; 3 * n]],
+            source: [usize::MAX; 2],
+        }
+    }
+
+    /// The slots holding source rows `y0` and `y1`; a row not held is filled by `fill` into
+    /// the slot that does not hold the other.
+    fn pair(&mut self, y0: usize, y1: usize, fill: impl Fn(usize, &mut [f32])) -> (usize, usize) {
+        let held = |s: &[usize; 2], sy: usize| s.iter().position(|&v| v == sy);
+        let i0 = held(&self.source, y0).unwrap_or_else(|| {
+            let k = held(&self.source, y1).map_or(0, |j| 1 - j);
+            fill(y0, &mut self.slots[k]);
+            self.source[k] = y0;
+            k
+        });
+        let i1 = held(&self.source, y1).unwrap_or_else(|| {
+            let k = 1 - i0;
+            fill(y1, &mut self.slots[k]);
+            self.source[k] = y1;
+            k
+        });
+        (i0, i1)
     }
 }
 
