@@ -84,6 +84,15 @@ fn scene_of(cubes: &[([f64; 2], f64)], events: &str) -> SceneSpec {
     SceneSpec::from_toml_str(&text, Path::new("test.toml")).unwrap()
 }
 
+/// A scene of these cubes and no events.
+fn scene_with(cubes: &[Cube]) -> SceneSpec {
+    let spec: Vec<([f64; 2], f64)> = cubes
+        .iter()
+        .map(|c| (c.position_xy, c.yaw.to_degrees()))
+        .collect();
+    scene_of(&spec, "")
+}
+
 fn home() -> JointAngles {
     JointAngles::from(clf::HOME_THETA)
 }
@@ -101,11 +110,7 @@ fn oracle_converges_and_grasps_from_twenty_random_starts_and_scenes() {
                 break c;
             }
         };
-        let spec: Vec<([f64; 2], f64)> = cubes
-            .iter()
-            .map(|c| (c.position_xy, c.yaw.to_degrees()))
-            .collect();
-        let scene = scene_of(&spec, "");
+        let scene = scene_with(&cubes);
         let start = clf::servo::random_start(&rig.model, &mut rng).unwrap();
         let ep = rig.run(&scene, start, &cfg, &mut OraclePolicy::ur5());
         let s = &ep.summary;
@@ -184,11 +189,7 @@ fn with_the_stopping_limit_a_late_frame_and_a_lagged_arm_do_not_overshoot_the_go
     let (mut worst_on, mut worst_off, mut missed_off) = (0.0f64, 0.0f64, 0);
     for trial in 0..6 {
         let cubes = rig.world.sample_cubes(&mut rng);
-        let spec_cubes: Vec<([f64; 2], f64)> = cubes
-            .iter()
-            .map(|c| (c.position_xy, c.yaw.to_degrees()))
-            .collect();
-        let scene = scene_of(&spec_cubes, "");
+        let scene = scene_with(&cubes);
         let start = clf::servo::random_start(&rig.model, &mut rng).unwrap();
         let mut cfg = fixed_config();
         let shift = TrialShift::draw(&spec, 3, trial, cfg.safety.max_acceleration);
