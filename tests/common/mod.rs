@@ -6,6 +6,15 @@ use clf::robot::{JointAngles, RobotModel};
 use nalgebra::Matrix4;
 use rand::{Rng, SeedableRng};
 
+/// The scene of `configs/scenes/demo.toml`.
+pub fn demo_scene() -> clf::scene::SceneSpec {
+    clf::scene::SceneSpec::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/scenes/demo.toml"
+    ))
+    .unwrap()
+}
+
 pub fn ur5() -> RobotModel {
     RobotModel::ur5()
 }
@@ -128,4 +137,23 @@ pub fn tiny_checkpoints(
         out.push(run.join("best.safetensors"));
     }
     (out[0].clone(), out[1].clone())
+}
+
+/// Tests that run against the clock take turns: on a 2-core machine, two of them at once
+/// (each rendering, decoding or integrating in real time) can starve each other past the
+/// 100 ms step deadline and the controller's 5 Hz watchdog, which is what those tests check.
+pub fn real_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Fails with the install hint when ffmpeg (the camera sources' decoder) is missing.
+pub fn ffmpeg_available() {
+    assert!(
+        std::process::Command::new("ffmpeg")
+            .arg("-version")
+            .output()
+            .is_ok(),
+        "ffmpeg is not installed: scripts/setup installs it (Debian: apt-get install ffmpeg)"
+    );
 }
