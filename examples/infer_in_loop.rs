@@ -70,7 +70,12 @@ fn main() {
         let ms = t0.elapsed().as_secs_f64() * 1e3 / 200.0;
         println!("the centre crop into the planar input: {ms:.3} ms (crop {f})");
     }
-    let names = ["back to back", "after a render", "after 1.2 ms sleep", "after 1.2 ms spin"];
+    let names = [
+        "back to back",
+        "after a render",
+        "after 1.2 ms sleep",
+        "after 1.2 ms spin",
+    ];
     let mut times: [Vec<f64>; 4] = Default::default();
     let mut sink = 0.0;
     for round in 0..40 {
@@ -94,7 +99,10 @@ fn main() {
         t.sort_by(f64::total_cmp);
         let median = t[t.len() / 2];
         let mean = t.iter().sum::<f64>() / t.len() as f64;
-        println!("{name:>20}: median {median:.3} ms, mean {mean:.3} ms ({} calls)", t.len());
+        println!(
+            "{name:>20}: median {median:.3} ms, mean {mean:.3} ms ({} calls)",
+            t.len()
+        );
     }
     std::hint::black_box(sink);
 }
