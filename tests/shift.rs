@@ -48,8 +48,11 @@ fn bad_specs_are_refused_naming_the_flag_key_value_and_what_is_allowed() {
         e.contains("latency_ms") && e.contains("-5") && e.contains("[0, 500]"),
         "{e}"
     );
-    let e = err("shadows=1");
-    assert!(e.contains("shadows: not modelled"), "{e}");
+    let e = err("shadows=1.5");
+    assert!(
+        e.contains("shadows: 1.5 is outside the allowed range [0, 1]"),
+        "{e}"
+    );
     let e = err("jpeg=85.5");
     assert!(e.contains("jpeg: 85.5 is not a whole number"), "{e}");
     let e = err("noise=loud");

@@ -25,7 +25,7 @@ use crate::{Error, Result};
 /// The sweep: each family's key and its three levels beyond 0, mildest first (decided before
 /// any point was run; `docs/reality-gap.md` says why each). `jpeg` is a quality: lower is
 /// stronger.
-pub const SWEEP: [(&str, [f64; 3]); 17] = [
+pub const SWEEP: [(&str, [f64; 3]); 20] = [
     ("camera_mm", [10.0, 20.0, 40.0]),
     ("camera_deg", [1.0, 2.0, 4.0]),
     ("focal_pct", [2.0, 5.0, 10.0]),
@@ -43,6 +43,9 @@ pub const SWEEP: [(&str, [f64; 3]); 17] = [
     ("distractors", [1.0, 2.0, 4.0]),
     ("encoder_deg", [0.1, 0.3, 1.0]),
     ("cube_mm", [2.0, 5.0, 10.0]),
+    ("shadows", [0.5, 0.75, 1.0]),
+    ("texture", [0.15, 0.3, 0.5]),
+    ("specular", [0.2, 0.4, 0.8]),
 ];
 
 /// Trials per lighting of the quick sweep (`--quick`): 6 × 2 lightings = 12 per method and

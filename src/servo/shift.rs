@@ -1,7 +1,8 @@
 //! Shifts between the world and the policy (`--shift SPEC`): what a real set-up does that
 //! the renderer the networks were trained in does not — a camera off its calibration, a real
 //! lens, late frames, an arm that follows commands through its dynamics, a different sensor
-//! and light, other objects on the table, encoder offsets, cubes of another size.
+//! and light, other objects on the table, encoder offsets, cubes of another size, shadows,
+//! textures and highlights.
 //!
 //! A [`ShiftSpec`] names each family's magnitude; [`TrialShift::draw`] turns it into the
 //! concrete world of one trial, from the protocol's seed and the trial's index alone, so every
@@ -23,7 +24,7 @@ use serde::Serialize;
 
 use crate::clf::Cube;
 use crate::hw::sim::ArmDynamics;
-use crate::render::{Appearance, Lens};
+use crate::render::{Appearance, Lens, Surface};
 use crate::scene::{place_distractors, Distractor, WorldConfig};
 use crate::se3::Pose;
 use crate::{Error, Result};
@@ -71,10 +72,18 @@ pub struct ShiftSpec {
     pub encoder_deg: f64,
     /// The cubes' true edge is the configured one ± cube_mm (random sign).
     pub cube_mm: f64,
+    /// Cast shadows on the table top and the floor, removing this fraction (0..1) of the
+    /// direct light ([`crate::render::Surface`]).
+    pub shadows: f64,
+    /// Procedural textures (wood, cloth or speckle; kind, period and direction drawn per trial)
+    /// on the table top and the floor, of this contrast (0..1).
+    pub texture: f64,
+    /// Specular highlights of this strength (0..1), exponent drawn per trial in [8, 64].
+    pub specular: f64,
 }
 
 /// The keys of a SPEC, their field and the unit they are read in (for errors and `Display`).
-const KEYS: [(&str, &str); 17] = [
+const KEYS: [(&str, &str); 20] = [
     ("camera_mm", "mm"),
     ("camera_deg", "°"),
     ("focal_pct", "%"),
@@ -92,10 +101,10 @@ const KEYS: [(&str, &str); 17] = [
     ("distractors", "count"),
     ("encoder_deg", "°"),
     ("cube_mm", "mm"),
+    ("shadows", "fraction of the direct light"),
+    ("texture", "contrast"),
+    ("specular", "strength"),
 ];
-
-/// Families the benchmark names but does not model yet: refused by name, never ignored.
-const NOT_MODELLED: [&str; 3] = ["shadows", "texture", "specular"];
 
 /// The largest magnitude each key accepts (beyond it the scene leaves the camera's view or
 /// the model stops meaning anything).
@@ -117,6 +126,7 @@ fn max_of(key: &str) -> f64 {
         "distractors" => 8.0,
         "encoder_deg" => 5.0,
         "cube_mm" => 20.0,
+        "shadows" | "texture" | "specular" => 1.0,
         _ => 0.0,
     }
 }
@@ -151,6 +161,9 @@ impl ShiftSpec {
             distractors: 2,
             encoder_deg: 0.02,
             cube_mm: 1.0,
+            shadows: 0.0,
+            texture: 0.0,
+            specular: 0.0,
         }
     }
 
@@ -185,12 +198,6 @@ impl ShiftSpec {
                 ));
             };
             let key = key.trim();
-            if NOT_MODELLED.contains(&key) {
-                return Err(bad(
-                    key,
-                    "not modelled by this simulator yet (see docs/reality-gap.md)".into(),
-                ));
-            }
             if !KEYS.iter().any(|(k, _)| *k == key) {
                 let names: Vec<&str> = KEYS.iter().map(|(k, _)| *k).collect();
                 return Err(bad(
@@ -248,12 +255,15 @@ impl ShiftSpec {
             "distractors" => self.distractors = v as usize,
             "encoder_deg" => self.encoder_deg = v,
             "cube_mm" => self.cube_mm = v,
+            "shadows" => self.shadows = v,
+            "texture" => self.texture = v,
+            "specular" => self.specular = v,
             _ => unreachable!("keys are checked against KEYS"),
         }
     }
 
     /// Each key's value, in [`KEYS`] order.
-    pub fn values(&self) -> [f64; 17] {
+    pub fn values(&self) -> [f64; 20] {
         [
             self.camera_mm,
             self.camera_deg,
@@ -272,6 +282,9 @@ impl ShiftSpec {
             self.distractors as f64,
             self.encoder_deg,
             self.cube_mm,
+            self.shadows,
+            self.texture,
+            self.specular,
         ]
     }
 }
@@ -307,6 +320,8 @@ pub struct TrialShift {
     pub cube_edge_delta: f64,
     /// Seed of the distractors' placement.
     pub distractor_seed: u64,
+    /// The room's shadows, textures and highlights.
+    pub surface: Surface,
     pub arm: ArmDynamics,
     /// Latency (s) and exposure time (s) of each frame.
     pub latency_s: f64,
@@ -351,6 +366,8 @@ impl TrialShift {
         let cube_sign = sign(&mut rng);
         let distractor_seed: u64 = rng.random();
         let jitter_seed: u64 = rng.random();
+        // Drawn last, so the trials of every earlier family are as they were before it.
+        let surface_seed: u64 = rng.random();
         let ev = (2.0f64).powf(ev_sign * spec.exposure_ev);
         let horizontal = Unit::new_normalize(Vector3::new(light_axis.cos(), light_axis.sin(), 0.0));
         TrialShift {
@@ -371,6 +388,7 @@ impl TrialShift {
             ),
             cube_edge_delta: cube_sign * spec.cube_mm * 1e-3,
             distractor_seed,
+            surface: Surface::drawn(spec.shadows, spec.texture, spec.specular, surface_seed),
             arm: ArmDynamics {
                 lag_s: spec.lag_ms * 1e-3,
                 max_acceleration,
@@ -386,7 +404,7 @@ impl TrialShift {
     }
 
     /// The look of the trial: `base` (a lighting preset) with the camera error, lens, sensor
-    /// gains and compression, extra noise and the rotated light.
+    /// gains and compression, extra noise, the rotated light and the room's surfaces.
     pub fn appearance(&self, base: &Appearance) -> Appearance {
         let mut a = *base;
         a.camera_jitter = base.camera_jitter * self.camera_error;
@@ -395,6 +413,7 @@ impl TrialShift {
         a.sensor.jpeg_quality = (self.spec.jpeg > 0).then_some(self.spec.jpeg);
         a.noise_amplitude += self.spec.noise as f32;
         a.light.towards_light = (self.light * a.light.towards_light).normalize();
+        a.surface = self.surface;
         a
     }
 

@@ -7,6 +7,7 @@ use rand_distr::{Distribution, Normal};
 
 use super::raster::Light;
 use super::sensor::{Lens, Sensor};
+use super::surface::Surface;
 use crate::scene::Lighting;
 use crate::se3::Pose;
 
@@ -29,6 +30,8 @@ pub struct Appearance {
     pub lens: Lens,
     /// The sensor's gains and compression (identity: none).
     pub sensor: Sensor,
+    /// Shadows, textures and highlights (default: none, the paper's matte, shadowless scene).
+    pub surface: Surface,
 }
 
 /// The default cube colour (a saturated red, linear RGB).
@@ -55,6 +58,7 @@ impl Appearance {
                 camera_jitter: Pose::identity(),
                 lens: Lens::default(),
                 sensor: Sensor::default(),
+                surface: Surface::default(),
             },
             Lighting::Night => Appearance {
                 light: Light {
@@ -73,6 +77,7 @@ impl Appearance {
                 camera_jitter: Pose::identity(),
                 lens: Lens::default(),
                 sensor: Sensor::default(),
+                surface: Surface::default(),
             },
         }
     }

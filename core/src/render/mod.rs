@@ -8,6 +8,7 @@ mod mesh;
 mod raster;
 mod scene_renderer;
 mod sensor;
+mod surface;
 mod views;
 
 pub use appearance::{add_noise, Appearance, CUBE_COLOUR};
@@ -17,6 +18,7 @@ pub use mesh::{Mesh, ROUND_SEGMENTS};
 pub use raster::{Framebuffer, Light, Material, NEAR};
 pub use scene_renderer::{ids, Rendered, SceneRenderer, SceneState};
 pub use sensor::{Lens, Sensor};
+pub use surface::{Surface, Texture, TextureKind};
 pub use views::{
     global_bands, global_view_of_frame, workspace_rect, GlobalBand, GlobalFrame, GlobalViewSpec,
     SimConfig, View, ViewConfig, ViewKind, ViewMode,

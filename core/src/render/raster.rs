@@ -84,7 +84,7 @@ impl Framebuffer {
         }
     }
 
-    /// Draws `mesh` placed at `mesh_in_base`, seen by `camera`.
+    /// Draws `mesh` placed at `mesh_in_base`, seen by `camera` (matte: Lambert + ambient).
     pub fn draw_mesh(
         &mut self,
         camera: &Camera,
@@ -93,10 +93,27 @@ impl Framebuffer {
         material: &Material,
         light: &Light,
     ) {
+        self.draw_mesh_glossy(camera, mesh, mesh_in_base, material, light, [0.0, 1.0]);
+    }
+
+    /// [`Self::draw_mesh`] with a Blinn–Phong highlight `k_s (n·h)^m` of `[k_s, m]` added at
+    /// each vertex in the light's tint (h: the half vector of the light and the direction to
+    /// the camera); `k_s = 0` is exactly `draw_mesh`.
+    pub fn draw_mesh_glossy(
+        &mut self,
+        camera: &Camera,
+        mesh: &Mesh,
+        mesh_in_base: &Pose,
+        material: &Material,
+        light: &Light,
+        [ks, shininess]: [f32; 2],
+    ) {
         let cam_from_mesh = camera.camera_in_base.inverse() * mesh_in_base;
         let r = cam_from_mesh.rotation.matrix().cast::<f32>();
         let t = cam_from_mesh.translation.vector.cast::<f32>();
         let r_base = mesh_in_base.rotation.matrix().cast::<f32>();
+        let t_base = mesh_in_base.translation.vector.cast::<f32>();
+        let eye = camera.camera_in_base.translation.vector.cast::<f32>();
         let albedo = Vector3::from(material.albedo);
         let tint = Vector3::from(light.tint);
         let verts: Vec<ClipVertex> = mesh
@@ -104,11 +121,18 @@ impl Framebuffer {
             .iter()
             .zip(&mesh.normals)
             .map(|(p, n)| {
-                let lambert = (r_base * n).dot(&light.towards_light).max(0.0);
+                let n_base = r_base * n;
+                let lambert = n_base.dot(&light.towards_light).max(0.0);
                 let k = light.ambient + light.diffuse * lambert;
+                let mut shade = albedo.component_mul(&tint) * k * 255.0;
+                if ks > 0.0 && lambert > 0.0 {
+                    let to_eye = (eye - (r_base * p + t_base)).normalize();
+                    let h = (light.towards_light + to_eye).normalize();
+                    shade += tint * (ks * n_base.dot(&h).max(0.0).powf(shininess) * 255.0);
+                }
                 ClipVertex {
                     p: r * p + t,
-                    shade: albedo.component_mul(&tint) * k * 255.0,
+                    shade,
                 }
             })
             .collect();

@@ -1,6 +1,8 @@
 //! Draws the whole simulated scene — floor, table, cubes, the UR5 and its gripper — from the
 //! paper's camera, as the raw frame, the global view and the local view (section III-D).
 
+use std::borrow::Cow;
+
 use nalgebra::{Point3, Translation3, Vector3};
 
 use super::appearance::{add_noise, Appearance};
@@ -9,6 +11,7 @@ use super::image::RgbImage;
 use super::mesh::Mesh;
 use super::raster::{Framebuffer, Material};
 use super::sensor::bilinear_rgb;
+use super::surface;
 use super::views::{global_bands, global_view_of_frame, GlobalBand, SimConfig, View, ViewMode};
 use crate::clf::Cube;
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
@@ -184,31 +187,50 @@ impl SceneRenderer {
             .collect()
     }
 
-    /// Draws the scene into a framebuffer seen by `camera` (no noise).
+    /// Draws the scene into a framebuffer seen by `camera` (no noise), then the surface
+    /// effects of the appearance, if any ([`super::surface`]).
     pub fn draw(&self, state: &SceneState, camera: &Camera) -> Framebuffer {
         let a = state.appearance;
         let mut fb = Framebuffer::new(camera.width, camera.height, a.background);
-        let light = a.light;
+        let gloss = [a.surface.specular, a.surface.shininess];
+        // Front to back (robot, cubes, distractors, table, floor), so the depth test rejects
+        // hidden pixels before they are shaded.
+        let objects = self.objects(state);
+        for (mesh, pose, material) in &objects {
+            fb.draw_mesh_glossy(camera, mesh, pose, material, &a.light, gloss);
+        }
+        if !a.surface.is_plain() {
+            self.shade_planes(&mut fb, camera, a, &objects);
+        }
+        fb
+    }
+
+    /// Every mesh of the scene, placed in the base frame, with its material: the arm's
+    /// parts, the cubes, the distractors, the table and the floor, in that order.
+    fn objects<'m>(&'m self, state: &SceneState) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
+        let a = state.appearance;
         let opaque = |albedo: [f32; 3], id: u16| Material {
             albedo,
             id,
             cull_back_faces: true,
         };
-        // Front to back (robot, cubes, table, floor), so the depth test rejects hidden pixels
-        // before they are shaded.
+        let mut out = Vec::new();
         let poses = self.link_poses(state.theta, state.gripper_opening);
         for p in &self.parts {
             let albedo = [0, 1, 2].map(|k| (p.albedo[k] * a.robot_tint[k]).min(1.0));
             let m = opaque(albedo, ids::ROBOT + p.attachment as u16);
-            fb.draw_mesh(camera, &p.mesh, &poses[p.attachment], &m, &light);
+            out.push((Cow::Borrowed(&p.mesh), poses[p.attachment], m));
         }
         for (i, c) in state.cubes.iter().enumerate() {
             let [x, y, z] = c.centre();
             let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), c.yaw);
             let pose = Pose::from_parts(Translation3::new(x, y, z), yaw);
             let scaled = scale_mesh(&self.cube, c.edge as f32);
-            let m = opaque(a.cube, ids::CUBE + i as u16);
-            fb.draw_mesh(camera, &scaled, &pose, &m, &light);
+            out.push((
+                Cow::Owned(scaled),
+                pose,
+                opaque(a.cube, ids::CUBE + i as u16),
+            ));
         }
         for (i, d) in state.distractors.iter().enumerate() {
             let (mesh, height) = distractor_mesh(d);
@@ -216,24 +238,57 @@ impl SceneRenderer {
             let [x, y] = d.position_xy;
             let pose = Pose::from_parts(Translation3::new(x, y, 0.5 * height), yaw);
             let m = opaque(d.albedo, ids::DISTRACTOR + i as u16);
-            fb.draw_mesh(camera, &mesh, &pose, &m, &light);
+            out.push((Cow::Owned(mesh), pose, m));
         }
         let id = Pose::identity();
-        fb.draw_mesh(
-            camera,
-            &self.table,
-            &id,
-            &opaque(a.table, ids::TABLE),
-            &light,
-        );
-        fb.draw_mesh(
-            camera,
-            &self.floor,
-            &id,
-            &opaque(a.floor, ids::FLOOR),
-            &light,
-        );
-        fb
+        out.push((Cow::Borrowed(&self.table), id, opaque(a.table, ids::TABLE)));
+        out.push((Cow::Borrowed(&self.floor), id, opaque(a.floor, ids::FLOOR)));
+        out
+    }
+
+    /// The table top (z = 0) and the floor re-shaded with the appearance's textures,
+    /// highlights and shadows. Everything above the table casts on it; that and the table
+    /// cast on the floor.
+    fn shade_planes(
+        &self,
+        fb: &mut Framebuffer,
+        camera: &Camera,
+        a: &Appearance,
+        objects: &[(Cow<Mesh>, Pose, Material)],
+    ) {
+        let (above_table, table_and_floor) = objects.split_at(objects.len() - 2);
+        let floor_z = -self.config.world.table_height;
+        let planes = [
+            (
+                0.0,
+                ids::TABLE,
+                a.table,
+                a.surface.table_texture,
+                above_table,
+            ),
+            (
+                floor_z,
+                ids::FLOOR,
+                a.floor,
+                a.surface.floor_texture,
+                &objects[..objects.len() - 1],
+            ),
+        ];
+        debug_assert_eq!(table_and_floor[0].2.id, ids::TABLE);
+        for (z, id, albedo, texture, casters) in planes {
+            let occluders: Vec<(&Mesh, Pose)> =
+                casters.iter().map(|(m, p, _)| (m.as_ref(), *p)).collect();
+            let mask = (a.surface.shadow > 0.0)
+                .then(|| surface::shadow_mask(camera, z, &occluders, &a.light))
+                .flatten();
+            let plane = surface::Plane {
+                z,
+                id,
+                albedo,
+                texture,
+            };
+            surface::shade_plane(fb, camera, &plane, &a.light, &a.surface, mask.as_deref());
+        }
     }
 
     /// Renders one view, with the appearance's camera jitter, lens, sensor and noise; the
