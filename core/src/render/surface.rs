@@ -101,7 +101,11 @@ impl Surface {
             (texture > 0.0).then_some(t)
         };
         let table_texture = pattern(&mut rng);
-        let floor_texture = pattern(&mut rng);
+        // A floor's boards, tiles or carpet are coarser than a table's grain.
+        let floor_texture = pattern(&mut rng).map(|t| Texture {
+            scale_m: 4.0 * t.scale_m,
+            ..t
+        });
         let shininess = 8.0f32 * 8.0f32.powf(rng.random_range(0.0..1.0));
         Surface {
             shadow: shadow as f32,
@@ -137,6 +141,17 @@ impl Texture {
             }
         };
         1.0 + self.contrast * f as f32
+    }
+
+    /// [`Self::factor`] seen through a pixel whose footprint on the plane is `footprint_m`:
+    /// the pattern fades to its mean (1) as the footprint grows from a quarter to three
+    /// quarters of its period, instead of aliasing (a one-level mip-map).
+    pub fn factor_filtered(&self, x: f64, y: f64, footprint_m: f64) -> f32 {
+        let fade = (1.5 - 2.0 * footprint_m / self.scale_m as f64).clamp(0.0, 1.0) as f32;
+        if fade == 0.0 {
+            return 1.0;
+        }
+        1.0 + fade * (self.factor(x, y) - 1.0)
     }
 }
 
@@ -251,7 +266,12 @@ pub fn shade_plane(
                 continue; // not the plane's face (a side, a leg) at this pixel
             }
             let p = c + d * t;
-            let texture = plane.texture.map_or(1.0, |tx| tx.factor(p.x, p.y));
+            // The pixel's footprint on the plane: its angular size times the distance,
+            // stretched by the grazing angle.
+            let footprint = t * d.norm() / (camera.fx * (d.z / d.norm()).abs().max(0.05));
+            let texture = plane
+                .texture
+                .map_or(1.0, |tx| tx.factor_filtered(p.x, p.y, footprint));
             let direct = 1.0 - surface.shadow * mask.map_or(0.0, |m| m[i] as u8 as f32);
             let k = light.ambient + light.diffuse * lambert * direct;
             let mut rgb = base * (texture * k);
