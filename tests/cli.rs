@@ -282,6 +282,8 @@ fn bench_json_names_every_hot_path() {
         "render_global",
         "render_global_bands",
         "render_local",
+        "render_global_surfaces",
+        "render_local_surfaces",
     ] {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
     }

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use super::{benchmark_cubes, time_ns, BenchResult};
 use crate::clf::Cube;
-use crate::render::{Appearance, SceneRenderer, SceneState, View};
+use crate::render::{Appearance, SceneRenderer, SceneState, Surface, View};
 use crate::robot::JointAngles;
 use crate::scene::Lighting;
 
@@ -41,8 +41,11 @@ impl RenderBenchInputs {
 }
 
 /// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene,
-/// and the global view as two bands of the workspace (`render_global_bands`,
-/// `views.global = "workspace"`, `global_bands = 2`; two crops drawn instead of one).
+/// the global view as two bands of the workspace (`render_global_bands`,
+/// `views.global = "workspace"`, `global_bands = 2`; two crops drawn instead of one), and the
+/// global and local views with the reality-gap surfaces on (`*_surfaces`: `shadows=1`,
+/// `texture=0.3`, `specular=0.4`, drawn from seed 1), what the shadow masks and the per-pixel
+/// plane pass cost.
 pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
     let inputs = RenderBenchInputs::default();
     let state = inputs.state();
@@ -50,17 +53,25 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
     config.views.global = crate::render::GlobalFrame::Workspace;
     config.views.global_bands = 2;
     let bands = SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
+    let mut rough = inputs.appearance;
+    rough.surface = Surface::drawn(1.0, 0.3, 0.4, 1);
+    let surfaces = SceneState {
+        appearance: &rough,
+        ..state
+    };
     [
-        ("render_raw", renderer, View::Raw),
-        ("render_global", renderer, View::Global),
-        ("render_global_bands", &bands, View::Global),
-        ("render_local", renderer, View::Local),
+        ("render_raw", renderer, View::Raw, &state),
+        ("render_global", renderer, View::Global, &state),
+        ("render_global_bands", &bands, View::Global, &state),
+        ("render_local", renderer, View::Local, &state),
+        ("render_global_surfaces", renderer, View::Global, &surfaces),
+        ("render_local_surfaces", renderer, View::Local, &surfaces),
     ]
     .into_iter()
-    .map(|(name, r, view)| BenchResult {
+    .map(|(name, r, view, s)| BenchResult {
         name: name.to_string(),
         ns_per_call: time_ns(round, |_| {
-            black_box(r.render(black_box(&state), view));
+            black_box(r.render(black_box(s), view));
         }),
         gflop: None,
     })

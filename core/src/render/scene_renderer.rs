@@ -276,6 +276,9 @@ impl SceneRenderer {
         ];
         debug_assert_eq!(table_and_floor[0].2.id, ids::TABLE);
         for (z, id, albedo, texture, casters) in planes {
+            if !fb.ids.contains(&id) {
+                continue; // not in this view (the floor is outside most crops)
+            }
             let occluders: Vec<(&Mesh, Pose)> =
                 casters.iter().map(|(m, p, _)| (m.as_ref(), *p)).collect();
             let mask = (a.surface.shadow > 0.0)

@@ -39,7 +39,8 @@ pub struct Surface {
     pub table_texture: Option<Texture>,
     /// The floor's texture (`None`: plain).
     pub floor_texture: Option<Texture>,
-    /// Blinn–Phong specular strength k_s (0: matte, the default) and exponent m.
+    /// Blinn–Phong specular strength k_s (0: matte, the default) and exponent m (a whole
+    /// number on the planes).
     pub specular: f32,
     pub shininess: f32,
 }
@@ -106,7 +107,7 @@ impl Surface {
             scale_m: 4.0 * t.scale_m,
             ..t
         });
-        let shininess = 8.0f32 * 8.0f32.powf(rng.random_range(0.0..1.0));
+        let shininess = (8.0f32 * 8.0f32.powf(rng.random_range(0.0..1.0))).round();
         Surface {
             shadow: shadow as f32,
             table_texture,
@@ -120,19 +121,54 @@ impl Surface {
 impl Texture {
     /// The albedo factor at (x, y) (base frame, m): in [1 − contrast, 1 + contrast].
     pub fn factor(&self, x: f64, y: f64) -> f32 {
+        self.oriented().factor(x, y)
+    }
+
+    /// [`Self::factor`] seen through a pixel whose footprint on the plane is `footprint_m`:
+    /// the pattern fades to its mean (1) as the footprint grows from a quarter to three
+    /// quarters of its period, instead of aliasing (a one-level mip-map).
+    pub fn factor_filtered(&self, x: f64, y: f64, footprint_m: f64) -> f32 {
+        self.oriented().factor_filtered(x, y, footprint_m)
+    }
+
+    /// The texture with its grain direction and period resolved once, for a pass over pixels.
+    fn oriented(&self) -> Oriented {
         let (s, c) = (self.angle as f64).sin_cos();
+        Oriented {
+            texture: *self,
+            along: [c, s],
+            per_m: 1.0 / self.scale_m as f64,
+        }
+    }
+}
+
+/// A [`Texture`] with the unit vector along its grain and its inverse period.
+#[derive(Clone, Copy)]
+struct Oriented {
+    texture: Texture,
+    along: [f64; 2],
+    per_m: f64,
+}
+
+impl Oriented {
+    fn factor(&self, x: f64, y: f64) -> f32 {
+        let t = &self.texture;
+        let [c, s] = self.along;
         // Along the grain (u) and across it (v), in periods.
-        let k = 1.0 / self.scale_m as f64;
-        let (u, v) = ((c * x + s * y) * k, (-s * x + c * y) * k);
-        let noise = |u: f64, v: f64, salt: u64| value_noise(u, v, self.seed ^ salt);
-        let f = match self.kind {
+        let (u, v) = ((c * x + s * y) * self.per_m, (-s * x + c * y) * self.per_m);
+        let noise = |u: f64, v: f64, salt: u64| value_noise(u, v, t.seed ^ salt);
+        let f = match t.kind {
             TextureKind::Wood => {
                 let warp = 1.5 * (noise(u / 6.0, v / 2.0, 1) - 0.5);
                 let rings = (std::f64::consts::TAU * (v + warp)).sin();
                 0.75 * rings + 0.25 * (2.0 * noise(u / 3.0, v * 4.0, 2) - 1.0)
             }
             TextureKind::Cloth => {
-                let stripe = |t: f64| (3.0 * (std::f64::consts::TAU * t).sin()).tanh();
+                // tanh(3 sin 2πt) by its (3, 2) Padé approximant, within 2 % and far faster.
+                let stripe = |t: f64| {
+                    let x = (3.0 * (std::f64::consts::TAU * t).sin()).clamp(-3.0, 3.0);
+                    x * (27.0 + x * x) / (27.0 + 9.0 * x * x)
+                };
                 0.5 * (stripe(u) + stripe(v))
             }
             TextureKind::Speckle => {
@@ -140,14 +176,11 @@ impl Texture {
                 (4.0 * (n - 0.5)).clamp(-1.0, 1.0)
             }
         };
-        1.0 + self.contrast * f as f32
+        1.0 + t.contrast * f as f32
     }
 
-    /// [`Self::factor`] seen through a pixel whose footprint on the plane is `footprint_m`:
-    /// the pattern fades to its mean (1) as the footprint grows from a quarter to three
-    /// quarters of its period, instead of aliasing (a one-level mip-map).
-    pub fn factor_filtered(&self, x: f64, y: f64, footprint_m: f64) -> f32 {
-        let fade = (1.5 - 2.0 * footprint_m / self.scale_m as f64).clamp(0.0, 1.0) as f32;
+    fn factor_filtered(&self, x: f64, y: f64, footprint_m: f64) -> f32 {
+        let fade = (1.5 - 2.0 * footprint_m * self.per_m).clamp(0.0, 1.0) as f32;
         if fade == 0.0 {
             return 1.0;
         }
@@ -238,48 +271,56 @@ pub fn shade_plane(
     mask: Option<&[bool]>,
 ) {
     let r = camera.camera_in_base.rotation.matrix().cast::<f32>();
-    let c = camera.camera_in_base.translation.vector;
+    let c = camera.camera_in_base.translation.vector.cast::<f32>();
     let l = light.towards_light;
     let tint = Vector3::from(light.tint);
     let base = Vector3::from(plane.albedo).component_mul(&tint);
     let lambert = l.z.max(0.0);
+    // Below this n·h the highlight adds under half a level of 255: not computed.
+    let cut = (-(510.0 * surface.specular.max(1e-6)).ln() / surface.shininess.max(1e-6)).exp();
+    let shininess = surface.shininess.round() as i32;
     let (fx, fy, cx, cy) = (
         camera.fx as f32,
         camera.fy as f32,
         camera.cx as f32,
         camera.cy as f32,
     );
+    let plane_z = plane.z as f32;
+    let pattern = plane.texture.map(|t| t.oriented());
     for y in 0..fb.height {
+        // The pixel's ray in the base frame, at camera depth 1: d(x) = d0 + x·dx.
+        let d0 = r * Vector3::new((0.5 - cx) / fx, (y as f32 + 0.5 - cy) / fy, 1.0);
+        let dx = r.column(0) / fx;
         for x in 0..fb.width {
             let i = y * fb.width + x;
             if fb.ids[i] != plane.id {
                 continue;
             }
-            // The pixel's ray (camera depth 1 per unit of t) and its point on the plane.
-            let d_cam = Vector3::new((x as f32 + 0.5 - cx) / fx, (y as f32 + 0.5 - cy) / fy, 1.0);
-            let d = (r * d_cam).cast::<f64>();
+            let d = d0 + dx * x as f32;
             if d.z.abs() < 1e-9 {
                 continue;
             }
-            let t = (plane.z - c.z) / d.z;
-            if t <= 0.0 || ((fb.inv_depth[i] as f64) * t - 1.0).abs() > 1e-3 {
+            let t = (plane_z - c.z) / d.z;
+            if t <= 0.0 || (fb.inv_depth[i] * t - 1.0).abs() > 1e-3 {
                 continue; // not the plane's face (a side, a leg) at this pixel
             }
             let p = c + d * t;
-            // The pixel's footprint on the plane: its angular size times the distance,
-            // stretched by the grazing angle.
-            let footprint = t * d.norm() / (camera.fx * (d.z / d.norm()).abs().max(0.05));
-            let texture = plane
-                .texture
-                .map_or(1.0, |tx| tx.factor_filtered(p.x, p.y, footprint));
+            let norm = d.norm();
+            let texture = pattern.map_or(1.0, |tx| {
+                // The pixel's footprint on the plane: its angular size times the distance,
+                // stretched by the grazing angle.
+                let footprint = t * norm / (fx * (d.z / norm).abs().max(0.05));
+                tx.factor_filtered(p.x as f64, p.y as f64, footprint as f64)
+            });
             let direct = 1.0 - surface.shadow * mask.map_or(0.0, |m| m[i] as u8 as f32);
             let k = light.ambient + light.diffuse * lambert * direct;
             let mut rgb = base * (texture * k);
             if surface.specular > 0.0 && lambert > 0.0 {
-                let v = (-d).normalize().cast::<f32>();
-                let h = (l + v).normalize();
-                let spec = surface.specular * h.z.max(0.0).powf(surface.shininess) * direct;
-                rgb += tint * spec;
+                let h = l - d / norm;
+                let cos = h.z / h.norm();
+                if cos > cut {
+                    rgb += tint * (surface.specular * cos.powi(shininess) * direct);
+                }
             }
             let px = &mut fb.color[3 * i..3 * i + 3];
             for (o, v) in px.iter_mut().zip(rgb.iter()) {
