@@ -56,8 +56,7 @@ fn ray_hits_cube(p: &Vector3<f64>, l: &Vector3<f64>, cube: &Cube, grow: f64) -> 
     lo <= hi
 }
 
-fn scene(app: &Appearance, cubes: &[Cube], theta: &JointAngles) -> Framebuffer {
-    let r = SceneRenderer::ur5_default().unwrap();
+fn scene(r: &SceneRenderer, app: &Appearance, cubes: &[Cube], theta: &JointAngles) -> Framebuffer {
     let state = SceneState {
         theta,
         cubes,
@@ -80,9 +79,9 @@ fn a_cubes_shadow_on_the_table_is_where_the_ray_to_the_light_meets_the_cube() {
     let plain = Appearance::preset(Lighting::Day);
     let mut app = plain;
     app.light.towards_light = Vector3::new(-0.7, 0.3, 0.7).normalize();
-    let lit = scene(&app, &[cube], &theta);
+    let lit = scene(&r, &app, &[cube], &theta);
     app.surface.shadow = 1.0;
-    let shaded = scene(&app, &[cube], &theta);
+    let shaded = scene(&r, &app, &[cube], &theta);
     let l = app.light.towards_light.cast::<f64>();
     // The table's colour under ambient light alone, from the shading formula.
     let ambient: [u8; 3] = std::array::from_fn(|k| {
@@ -132,6 +131,7 @@ fn a_cubes_shadow_on_the_table_is_where_the_ray_to_the_light_meets_the_cube() {
 
 #[test]
 fn a_plain_surface_renders_the_bytes_of_the_matte_scene_and_every_effect_changes_them() {
+    let r = SceneRenderer::ur5_default().unwrap();
     let theta = JointAngles::from(clf::HOME_THETA);
     let cubes = [Cube {
         position_xy: [0.45, -0.1],
@@ -139,16 +139,16 @@ fn a_plain_surface_renders_the_bytes_of_the_matte_scene_and_every_effect_changes
         edge: 0.05,
     }];
     let plain = Appearance::preset(Lighting::Night);
-    let reference = scene(&plain, &cubes, &theta);
+    let reference = scene(&r, &plain, &cubes, &theta);
     // Drawn with all magnitudes 0, a trial's surface is plain, whatever its seed.
     let mut a = plain;
     a.surface = Surface::drawn(0.0, 0.0, 0.0, 77);
     assert!(a.surface.is_plain());
-    assert_eq!(scene(&a, &cubes, &theta).color, reference.color);
+    assert_eq!(scene(&r, &a, &cubes, &theta).color, reference.color);
     for (shadow, texture, specular) in [(1.0, 0.0, 0.0), (0.0, 0.4, 0.0), (0.0, 0.0, 0.8)] {
         let mut a = plain;
         a.surface = Surface::drawn(shadow, texture, specular, 77);
-        let changed = scene(&a, &cubes, &theta)
+        let changed = scene(&r, &a, &cubes, &theta)
             .color
             .chunks(3)
             .zip(reference.color.chunks(3))
@@ -216,12 +216,12 @@ fn the_highlight_on_the_table_peaks_at_the_mirror_point_of_the_light() {
     app.light.towards_light = Vector3::new((q.x - eye.x) / eye.z, (q.y - eye.y) / eye.z, 1.0)
         .normalize()
         .cast::<f32>();
-    let matte = scene(&app, &[], &theta);
+    let matte = scene(&r, &app, &[], &theta);
     // Weak enough that no channel clips, so the peak is one pixel.
     app.surface.specular = 0.12;
     // Sharp: the camera is far, so a pixel turns the view by only ≈ 1 mrad.
     app.surface.shininess = 20000.0;
-    let glossy = scene(&app, &[], &theta);
+    let glossy = scene(&r, &app, &[], &theta);
     let gain = |x: usize, y: usize| -> f64 {
         let i = y * matte.width + x;
         if matte.ids[i] != ids::TABLE {

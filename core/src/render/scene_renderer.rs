@@ -256,31 +256,23 @@ impl SceneRenderer {
         a: &Appearance,
         objects: &[(Cow<Mesh>, Pose, Material)],
     ) {
-        let (above_table, table_and_floor) = objects.split_at(objects.len() - 2);
+        // The table and the floor are the last two objects; each receives the shadows of
+        // everything drawn before it.
         let floor_z = -self.config.world.table_height;
+        let n = objects.len();
         let planes = [
-            (
-                0.0,
-                ids::TABLE,
-                a.table,
-                a.surface.table_texture,
-                above_table,
-            ),
-            (
-                floor_z,
-                ids::FLOOR,
-                a.floor,
-                a.surface.floor_texture,
-                &objects[..objects.len() - 1],
-            ),
+            (0.0, n - 2, a.surface.table_texture),
+            (floor_z, n - 1, a.surface.floor_texture),
         ];
-        debug_assert_eq!(table_and_floor[0].2.id, ids::TABLE);
-        for (z, id, albedo, texture, casters) in planes {
+        for (z, k, texture) in planes {
+            let Material { albedo, id, .. } = objects[k].2;
             if !fb.ids.contains(&id) {
                 continue; // not in this view (the floor is outside most crops)
             }
-            let occluders: Vec<(&Mesh, Pose)> =
-                casters.iter().map(|(m, p, _)| (m.as_ref(), *p)).collect();
+            let occluders: Vec<(&Mesh, Pose)> = objects[..k]
+                .iter()
+                .map(|(m, p, _)| (m.as_ref(), *p))
+                .collect();
             let mask = (a.surface.shadow > 0.0)
                 .then(|| surface::shadow_mask(camera, z, &occluders, &a.light))
                 .flatten();

@@ -237,16 +237,10 @@ pub fn shadow_mask(
     }
     let mut shadow = Mesh::default();
     for (mesh, pose) in occluders {
-        let placed = mesh.transformed(pose);
-        let projected = Mesh {
-            positions: placed
-                .positions
-                .iter()
-                .map(|p| p - (p.z - z as f32).max(0.0) / l.z * l)
-                .collect(),
-            normals: placed.normals.clone(),
-            triangles: placed.triangles.clone(),
-        };
+        let mut projected = mesh.transformed(pose);
+        for p in &mut projected.positions {
+            *p -= (p.z - z as f32).max(0.0) / l.z * l;
+        }
         shadow.append(&projected);
     }
     let mut fb = Framebuffer::new(camera.width, camera.height, [0, 0, 0]);
