@@ -219,7 +219,7 @@ fn naive_tool_in_base(chain: &clf::robot::Chain, theta: &JointAngles) -> nalgebr
 }
 
 #[test]
-fn fk_equals_the_plain_matrix_product_on_every_path() {
+fn fk_and_jacobians_equal_the_plain_matrix_product_on_every_path() {
     // The shipped UR5: every origin an axis permutation, every axis z (the fast path). The
     // edited one: an elbow origin turned by an arbitrary rpy, and a wrist turning about y.
     let edited = shipped_with(
@@ -242,6 +242,15 @@ fn fk_equals_the_plain_matrix_product_on_every_path() {
             let got = model.chain.tool_in_base(&theta).to_homogeneous();
             let want = naive_tool_in_base(&model.chain, &theta);
             assert!((got - want).abs().max() < 1e-12, "{got} vs {want}");
+            // The Jacobians from θ skip the poses of forward kinematics; from the frames
+            // they take them: the two paths must agree on every kind of joint.
+            let frames = model.chain.forward_kinematics(&theta);
+            let body = model.chain.jacobian_body(&theta);
+            let base = model.chain.jacobian_base(&theta);
+            let body_at = model.chain.jacobian_body_at(&frames);
+            let base_at = model.chain.jacobian_base_at(&frames);
+            assert!((body - body_at).abs().max() < 1e-12, "{body} vs {body_at}");
+            assert!((base - base_at).abs().max() < 1e-12, "{base} vs {base_at}");
         }
     }
 }

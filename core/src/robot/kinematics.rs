@@ -56,15 +56,81 @@ impl Chain {
     /// (ω_i, v_i) with ω the angular velocity in the base frame (rad/s) and v the velocity of
     /// the tool origin in the base frame (m/s), per unit θ̇_i. Rows (Ω, V) order.
     pub fn jacobian_base(&self, theta: &JointAngles) -> Matrix6<f64> {
-        self.jacobian_base_at(&self.forward_kinematics(theta))
+        let (axes, origins, tool) = self.axes_origins_tool(theta);
+        let mut jac = Matrix6::zeros();
+        for i in 0..6 {
+            let a = axes[i];
+            let r = std::array::from_fn(|k| tool.p[k] - origins[i][k]);
+            let v = cross(&a, &r);
+            for k in 0..3 {
+                jac[(k, i)] = a[k];
+                jac[(k + 3, i)] = v[k];
+            }
+        }
+        jac
     }
 
     /// Body-frame Jacobian J(θ) of {H} as the paper's section II-C uses it:
     /// (Ω, V)ᵀ = J(θ) θ̇ with Ω and V the angular and translational velocity of X_H expressed
     /// in the tool frame, i.e. X_H⁻¹ Ẋ_H = (J θ̇)^∧.
     pub fn jacobian_body(&self, theta: &JointAngles) -> Matrix6<f64> {
-        self.jacobian_body_at(&self.forward_kinematics(theta))
+        let (axes, origins, tool) = self.axes_origins_tool(theta);
+        let mut jac = Matrix6::zeros();
+        for i in 0..6 {
+            let a = axes[i];
+            let r = std::array::from_fn(|k| tool.p[k] - origins[i][k]);
+            let v = cross(&a, &r);
+            for k in 0..3 {
+                // Rᵀ x: the tool frame's columns dotted with x.
+                let c = &tool.c[k];
+                jac[(k, i)] = c[0] * a[0] + c[1] * a[1] + c[2] * a[2];
+                jac[(k + 3, i)] = c[0] * v[0] + c[1] * v[1] + c[2] * v[2];
+            }
+        }
+        jac
     }
+
+    /// Each joint's axis and origin and the tool frame, all in the base frame: what both
+    /// Jacobians need, without the poses of [`Chain::forward_kinematics`].
+    fn axes_origins_tool(&self, theta: &JointAngles) -> ([[f64; 3]; 6], [[f64; 3]; 6], Frame) {
+        let (sin, cos) = sin_cos6(&std::array::from_fn(|i| theta[i]));
+        let mut axes = [[0.0; 3]; 6];
+        let mut origins = [[0.0; 3]; 6];
+        let mut x = Frame::IDENTITY;
+        for (i, j) in self.joints.iter().enumerate() {
+            x = match (j.axis_is_z, j.origin_axes) {
+                (true, Some(signed)) => x.step_signed_axes_z(j, &signed, sin[i], cos[i]),
+                _ => {
+                    let mut pose = x.pose() * j.origin();
+                    if j.axis_is_z {
+                        rotate_about_z(&mut pose, sin[i], cos[i]);
+                    } else {
+                        pose.rotation *= Rotation3::from_axis_angle(&j.axis, theta[i]);
+                    }
+                    Frame::of(&pose)
+                }
+            };
+            axes[i] = if j.axis_is_z {
+                x.c[2]
+            } else {
+                x.rotate(&[j.axis.x, j.axis.y, j.axis.z])
+            };
+            origins[i] = x.p;
+        }
+        let tool = x
+            .times(&Frame::of(&self.flange_in_joint6))
+            .times(&Frame::of(&self.tool_in_flange));
+        (axes, origins, tool)
+    }
+}
+
+#[inline]
+fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// R ← R Rz(q) from (sin q, cos q): mixes the first two columns; translation is unchanged.
