@@ -25,18 +25,7 @@ impl Chain {
         let mut joints_in_base = [Pose::identity(); 6];
         let mut x = Frame::IDENTITY;
         for (i, j) in self.joints.iter().enumerate() {
-            x = match (j.axis_is_z, j.origin_axes) {
-                (true, Some(axes)) => x.step_signed_axes_z(j, &axes, sin[i], cos[i]),
-                _ => {
-                    let mut pose = x.pose() * j.origin();
-                    if j.axis_is_z {
-                        rotate_about_z(&mut pose, sin[i], cos[i]);
-                    } else {
-                        pose.rotation *= Rotation3::from_axis_angle(&j.axis, theta[i]);
-                    }
-                    Frame::of(&pose)
-                }
-            };
+            x = x.step(j, theta[i], sin[i], cos[i]);
             joints_in_base[i] = x.pose();
         }
         let flange = x.times(&Frame::of(&self.flange_in_joint6));
@@ -98,18 +87,7 @@ impl Chain {
         let mut origins = [[0.0; 3]; 6];
         let mut x = Frame::IDENTITY;
         for (i, j) in self.joints.iter().enumerate() {
-            x = match (j.axis_is_z, j.origin_axes) {
-                (true, Some(signed)) => x.step_signed_axes_z(j, &signed, sin[i], cos[i]),
-                _ => {
-                    let mut pose = x.pose() * j.origin();
-                    if j.axis_is_z {
-                        rotate_about_z(&mut pose, sin[i], cos[i]);
-                    } else {
-                        pose.rotation *= Rotation3::from_axis_angle(&j.axis, theta[i]);
-                    }
-                    Frame::of(&pose)
-                }
-            };
+            x = x.step(j, theta[i], sin[i], cos[i]);
             axes[i] = if j.axis_is_z {
                 x.c[2]
             } else {
@@ -200,6 +178,24 @@ impl Frame {
                 self.rotate(&y.c[2]),
             ],
             p: self.apply(&y.p),
+        }
+    }
+
+    /// X · origin · R_axis(q) for joint `j` at angle q = `theta` (with its sin `s` and cos
+    /// `c`): the next joint frame.
+    #[inline(always)]
+    fn step(&self, j: &ChainJoint, theta: f64, s: f64, c: f64) -> Frame {
+        match (j.axis_is_z, j.origin_axes) {
+            (true, Some(axes)) => self.step_signed_axes_z(j, &axes, s, c),
+            _ => {
+                let mut pose = self.pose() * j.origin();
+                if j.axis_is_z {
+                    rotate_about_z(&mut pose, s, c);
+                } else {
+                    pose.rotation *= Rotation3::from_axis_angle(&j.axis, theta);
+                }
+                Frame::of(&pose)
+            }
         }
     }
 
