@@ -45,12 +45,9 @@ impl Chain {
     /// (ω_i, v_i) with ω the angular velocity in the base frame (rad/s) and v the velocity of
     /// the tool origin in the base frame (m/s), per unit θ̇_i. Rows (Ω, V) order.
     pub fn jacobian_base(&self, theta: &JointAngles) -> Matrix6<f64> {
-        let (axes, origins, tool) = self.axes_origins_tool(theta);
+        let (columns, _) = self.base_columns(theta);
         let mut jac = Matrix6::zeros();
-        for i in 0..6 {
-            let a = axes[i];
-            let r = std::array::from_fn(|k| tool.p[k] - origins[i][k]);
-            let v = cross(&a, &r);
+        for (i, (a, v)) in columns.iter().enumerate() {
             for k in 0..3 {
                 jac[(k, i)] = a[k];
                 jac[(k + 3, i)] = v[k];
@@ -63,12 +60,9 @@ impl Chain {
     /// (Ω, V)ᵀ = J(θ) θ̇ with Ω and V the angular and translational velocity of X_H expressed
     /// in the tool frame, i.e. X_H⁻¹ Ẋ_H = (J θ̇)^∧.
     pub fn jacobian_body(&self, theta: &JointAngles) -> Matrix6<f64> {
-        let (axes, origins, tool) = self.axes_origins_tool(theta);
+        let (columns, tool) = self.base_columns(theta);
         let mut jac = Matrix6::zeros();
-        for i in 0..6 {
-            let a = axes[i];
-            let r = std::array::from_fn(|k| tool.p[k] - origins[i][k]);
-            let v = cross(&a, &r);
+        for (i, (a, v)) in columns.iter().enumerate() {
             for k in 0..3 {
                 // Rᵀ x: the tool frame's columns dotted with x.
                 let c = &tool.c[k];
@@ -79,9 +73,11 @@ impl Chain {
         jac
     }
 
-    /// Each joint's axis and origin and the tool frame, all in the base frame: what both
-    /// Jacobians need, without the poses of [`Chain::forward_kinematics`].
-    fn axes_origins_tool(&self, theta: &JointAngles) -> ([[f64; 3]; 6], [[f64; 3]; 6], Frame) {
+    /// The base-frame Jacobian's columns, each joint's axis a_i and the tool origin's velocity
+    /// a_i × (p_H − o_i) (base frame), and the tool frame, without the poses of
+    /// [`Chain::forward_kinematics`]: what both Jacobians need.
+    #[inline(always)]
+    fn base_columns(&self, theta: &JointAngles) -> ([Column; 6], Frame) {
         let (sin, cos) = sin_cos6(&std::array::from_fn(|i| theta[i]));
         let mut axes = [[0.0; 3]; 6];
         let mut origins = [[0.0; 3]; 6];
@@ -98,9 +94,16 @@ impl Chain {
         let tool = x
             .times(&Frame::of(&self.flange_in_joint6))
             .times(&Frame::of(&self.tool_in_flange));
-        (axes, origins, tool)
+        let columns = std::array::from_fn(|i| {
+            let r = std::array::from_fn(|k| tool.p[k] - origins[i][k]);
+            (axes[i], cross(&axes[i], &r))
+        });
+        (columns, tool)
     }
 }
+
+/// A base-frame Jacobian column: the joint's axis and the tool origin's velocity.
+type Column = ([f64; 3], [f64; 3]);
 
 #[inline]
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
