@@ -264,17 +264,15 @@ impl SceneRenderer {
             (0.0, n - 2, a.surface.table_texture),
             (floor_z, n - 1, a.surface.floor_texture),
         ];
+        let casters: Vec<(&Mesh, Pose)> =
+            objects.iter().map(|(m, p, _)| (m.as_ref(), *p)).collect();
         for (z, k, texture) in planes {
             let Material { albedo, id, .. } = objects[k].2;
             if !fb.ids.contains(&id) {
                 continue; // not in this view (the floor is outside most crops)
             }
-            let occluders: Vec<(&Mesh, Pose)> = objects[..k]
-                .iter()
-                .map(|(m, p, _)| (m.as_ref(), *p))
-                .collect();
             let mask = (a.surface.shadow > 0.0)
-                .then(|| surface::shadow_mask(camera, z, &occluders, &a.light))
+                .then(|| surface::shadow_mask(camera, z, &casters[..k], &a.light))
                 .flatten();
             let plane = surface::Plane {
                 z,
