@@ -818,3 +818,148 @@ fn a_shift_in_a_dataset_draws_a_fraction_of_the_images_through_it_never_the_labe
         "{e}"
     );
 }
+
+/// An episode folder as `clf servo --out` writes it: two cubes, and a trace whose reach rows
+/// alternate between the networks (`theta[0]` tells the rows apart).
+fn write_episode(dir: &Path, shift: f64) {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(
+        dir.join("scene.toml"),
+        "lighting = \"night\"\n[[cubes]]\nposition = [0.45, 0.10]\nyaw_deg = 10.0\n\
+         [[cubes]]\nposition = [0.52, 0.21]\nyaw_deg = -30.0\n",
+    )
+    .unwrap();
+    let mut trace = String::new();
+    for k in 0..25 {
+        let mut theta = clf::HOME_THETA;
+        theta[0] += shift + 0.01 * k as f64;
+        let network = if k < 5 { "global" } else { "local" };
+        let phase = if k < 24 { "reach" } else { "grasp" };
+        trace.push_str(&format!(
+            "{{\"t\":{},\"phase\":\"{phase}\",\"network\":\"{network}\",\"theta\":{theta:?}}}\n",
+            k as f64 * 0.03
+        ));
+    }
+    std::fs::write(dir.join("trace.jsonl"), trace).unwrap();
+}
+
+#[test]
+fn visited_states_become_a_fraction_of_the_poses_labelled_in_their_own_scene() {
+    // dataset.visits: every visit_every-th reach step under the view's network, and the last,
+    // of each episode under the folder, drawn into visit_fraction of the samples in the
+    // episode's scene and labelled by eq. (5) there; the other samples are the set without
+    // visits byte for byte, and other visits are another dataset.
+    let dir = tempfile::tempdir().unwrap();
+    let episodes = dir.path().join("episodes");
+    write_episode(&episodes.join("a"), 0.0);
+    write_episode(&episodes.join("deeper/b"), 0.5);
+    let mut cfg = tiny();
+    cfg.dataset.local_samples = 64;
+    cfg.dataset.shard_size = 32;
+    let plain = dir.path().join("plain");
+    generate(&cfg, &opts(ViewKind::Local, &plain)).unwrap();
+    cfg.dataset.visits = episodes.to_string_lossy().into_owned();
+    cfg.dataset.visit_fraction = 0.5;
+    cfg.dataset.visit_every = 4;
+    let with = dir.path().join("with");
+    generate(&cfg, &opts(ViewKind::Local, &with)).unwrap();
+    // Local rows k = 5..=23 of each episode: k − 5 ∈ {0, 4, 8, 12, 16} and the last (18).
+    let visited: Vec<f32> = [0.0, 0.5]
+        .iter()
+        .flat_map(|s| {
+            [5, 9, 13, 17, 21, 23].map(|k| (clf::HOME_THETA[0] + s + 0.01 * k as f64) as f32)
+        })
+        .collect();
+    let cubes = [
+        Cube {
+            position_xy: [0.45, 0.10],
+            yaw: 10f64.to_radians(),
+            edge: cfg.world.cube_edge,
+        },
+        Cube {
+            position_xy: [0.52, 0.21],
+            yaw: (-30f64).to_radians(),
+            edge: cfg.world.cube_edge,
+        },
+    ];
+    let labeller = Labeller::new(common::ur5().chain, ClfParams { eta: cfg.clf.eta }, true);
+    let (a, b) = (
+        Dataset::open(&plain).unwrap(),
+        Dataset::open(&with).unwrap(),
+    );
+    let (mut visits, mut seen) = (0, std::collections::BTreeSet::new());
+    for k in 0..a.manifest.shards.len() {
+        let (sa, sb) = (a.shard(k).unwrap(), b.shard(k).unwrap());
+        for i in 0..sb.len {
+            let theta = sb.theta(i);
+            let Some(v) = visited.iter().position(|q| *q == theta[0]) else {
+                assert_eq!(
+                    sa.image(i),
+                    sb.image(i),
+                    "a sample that is no visit is as before"
+                );
+                assert_eq!(sa.theta(i), theta);
+                continue;
+            };
+            visits += 1;
+            seen.insert(v);
+            assert_eq!(sb.lighting[i], 1, "the episode's lighting");
+            let l = labeller
+                .label(&cubes, &JointAngles::from(theta.map(f64::from)))
+                .unwrap();
+            assert!((l.value as f32 - sb.value[i]).abs() < 1e-4 * (1.0 + l.value as f32));
+            assert_eq!(
+                l.cube as i32, sb.target_cube[i],
+                "the target is the cube descended to"
+            );
+            let want = [
+                [0.45, 0.10, 10f32.to_radians()],
+                [0.52, 0.21, (-30f32).to_radians()],
+            ];
+            assert_eq!(sb.cubes(i)[..], want[..], "the episode's cubes");
+        }
+    }
+    assert!(
+        (16..=48).contains(&visits),
+        "{visits} of 64 samples are visits"
+    );
+    assert!(seen.len() >= 6, "visits drawn from both episodes: {seen:?}");
+    // Other visits under the same folder name: another dataset (its hash differs), and the
+    // global view takes the global network's rows.
+    write_episode(&episodes.join("deeper/b"), 0.6);
+    let again = dir.path().join("again");
+    generate(&cfg, &opts(ViewKind::Local, &again)).unwrap();
+    let hash = |d: &Path| Dataset::open(d).unwrap().manifest.config_hash;
+    assert_ne!(hash(&with), hash(&again));
+    // Left out of the config (and its hash) when unset; bad settings are named.
+    assert!(!toml::to_string(&tiny()).unwrap().contains("visit"));
+    let refused = |f: &dyn Fn(&mut DatasetConfig)| {
+        let mut bad = tiny();
+        f(&mut bad);
+        DatasetConfig::from_toml_str(&toml::to_string(&bad).unwrap(), Path::new("d.toml"))
+            .unwrap_err()
+            .to_string()
+    };
+    let e = refused(&|c| c.dataset.visit_fraction = 0.3);
+    assert!(
+        e.contains("d.toml: dataset.visits: is empty while dataset.visit_fraction is 0.3"),
+        "{e}"
+    );
+    let e = refused(&|c| c.dataset.visit_fraction = 1.5);
+    assert!(
+        e.contains("dataset.visit_fraction: 1.5 is not in [0, 1]"),
+        "{e}"
+    );
+    let e = refused(&|c| c.dataset.visit_every = 0);
+    assert!(e.contains("dataset.visit_every: must be at least 1"), "{e}");
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    cfg.dataset.visits = empty.to_string_lossy().into_owned();
+    let e = generate(&cfg, &opts(ViewKind::Local, &dir.path().join("none")))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("empty") && e.contains("holds no episode folder"),
+        "{e}"
+    );
+}

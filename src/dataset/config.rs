@@ -123,6 +123,32 @@ pub struct DatasetSection {
     /// (and of the config hash) when 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub between_fraction: f64,
+    /// A folder of servo episodes (each a folder with `scene.toml` and `trace.jsonl`, at any
+    /// depth: what `clf servo --sim --out` and `clf eval --table2`'s `failures/` write) whose
+    /// visited states become a fraction `visit_fraction` of the poses, each drawn uniformly
+    /// from the visits, in the episode's scene, rendered with this config's appearance and
+    /// labelled by eq. (5) ([`super::visits`]: on-policy data, as DAgger). "" (the paper;
+    /// left out of the file and of the config hash, as are the two fields below at their
+    /// defaults): none. The hash covers the visits themselves, not the folder's name.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub visits: String,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub visit_fraction: f64,
+    /// A visit every `visit_every` steps of an episode under the view's network, and its
+    /// last step (default 10: 0.29 s at 35 Hz).
+    #[serde(
+        default = "default_visit_every",
+        skip_serializing_if = "is_default_visit_every"
+    )]
+    pub visit_every: usize,
+}
+
+fn default_visit_every() -> usize {
+    10
+}
+
+fn is_default_visit_every(x: &usize) -> bool {
+    *x == default_visit_every()
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -315,6 +341,25 @@ impl DatasetSection {
                 "dataset.between_fraction".into(),
                 format!("{} is not in [0, 1]", d.between_fraction),
             ));
+        }
+        if !(0.0..=1.0).contains(&d.visit_fraction) {
+            return Err((
+                "dataset.visit_fraction".into(),
+                format!("{} is not in [0, 1]", d.visit_fraction),
+            ));
+        }
+        if d.visit_fraction > 0.0 && d.visits.is_empty() {
+            return Err((
+                "dataset.visits".into(),
+                format!(
+                    "is empty while dataset.visit_fraction is {}: name a folder of servo \
+                     episodes or set the fraction to 0",
+                    d.visit_fraction
+                ),
+            ));
+        }
+        if d.visit_every == 0 {
+            return Err(("dataset.visit_every".into(), "must be at least 1".into()));
         }
         let [r0, r1] = d.close_pair_radius;
         if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {

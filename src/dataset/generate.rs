@@ -7,11 +7,14 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::config::DatasetConfig;
-use super::sampling::{appearance_rng, draw_pose, sample_shift, scenario, scene_distractors};
+use super::sampling::{
+    appearance_rng, draw_pose, sample_shift, sample_visit, scenario, scene_distractors, Scenario,
+};
 use super::shard::{
     decode_shard, encode_shard, manifest_path, shard_file_name, Manifest, Sample, ShardEntry,
     FORMAT,
 };
+use super::visits::Visits;
 use crate::clf::{grasp_goals, ClfParams, Labeller};
 use crate::io::sha256_hex;
 use crate::render::ViewKind;
@@ -54,6 +57,8 @@ pub struct SampleContext {
     pub renderer: SceneRenderer,
     pub labeller: Labeller,
     pub ur: UrGeometry,
+    /// `dataset.visits`, collected (`None` when the config names none).
+    pub visits: Option<Visits>,
 }
 
 impl SampleContext {
@@ -73,7 +78,15 @@ impl SampleContext {
         };
         let renderer = SceneRenderer::new(model, sim)?;
         let shift = crate::servo::ShiftSpec::parse(&cfg.dataset.shift, "dataset.shift")?;
+        let visits = if cfg.dataset.visit_fraction > 0.0 {
+            let root = Path::new(&cfg.dataset.visits);
+            let edge = cfg.world.cube_edge;
+            Some(Visits::collect(root, view, cfg.dataset.visit_every, edge)?)
+        } else {
+            None
+        };
         Ok(SampleContext {
+            visits,
             shift,
             cfg,
             view,
@@ -88,15 +101,35 @@ impl SampleContext {
         let cfg = &self.cfg;
         let pps = cfg.dataset.poses_per_scene as u64;
         let (s, j) = (i / pps, (i % pps) as usize);
-        let scene = scenario(cfg, self.view, s);
-        let pose = draw_pose(cfg, self.view, &self.labeller.chain, &self.ur, &scene, i, j)
-            .ok_or_else(|| Error::InvalidSetting {
-                what: "dataset config".into(),
-                field: format!("{:?} sampling", self.view).to_lowercase(),
-                message: format!("no reachable pose in 10000 draws around a cube of scene {s}"),
-            })?;
+        let n_visits = self.visits.as_ref().map_or(0, |v| v.visits.len());
+        let (scene, theta, target_cube, rejected) = match sample_visit(cfg, self.view, i, n_visits)
+        {
+            Some(k) => {
+                let v = &self.visits.as_ref().expect("visits collected").visits[k];
+                let scene = Scenario {
+                    index: s,
+                    cubes: v.cubes.clone(),
+                    lighting: v.lighting,
+                };
+                (scene, v.theta, None, 0)
+            }
+            None => {
+                let scene = scenario(cfg, self.view, s);
+                let pose = draw_pose(cfg, self.view, &self.labeller.chain, &self.ur, &scene, i, j)
+                    .ok_or_else(|| Error::InvalidSetting {
+                        what: "dataset config".into(),
+                        field: format!("{:?} sampling", self.view).to_lowercase(),
+                        message: format!(
+                            "no reachable pose in 10000 draws around a cube of scene {s}"
+                        ),
+                    })?;
+                (scene, pose.theta, Some(pose.target_cube), pose.rejected)
+            }
+        };
         let goals = grasp_goals(&scene.cubes, cfg.dataset.symmetric_goals);
-        let label = self.labeller.label_goals(&goals, &pose.theta)?;
+        let label = self.labeller.label_goals(&goals, &theta)?;
+        // A visit's target is the cube its label descends to.
+        let target_cube = target_cube.unwrap_or(label.cube);
         let mut rng = appearance_rng(cfg, self.view, i);
         let appearance = if cfg.dataset.randomize {
             Appearance::randomized(scene.lighting, &mut rng)
@@ -109,7 +142,7 @@ impl SampleContext {
         };
         let distractors = scene_distractors(cfg, self.view, s, &scene.cubes);
         let state = SceneState {
-            theta: &pose.theta,
+            theta: &theta,
             cubes: &scene.cubes,
             gripper_opening: cfg.dataset.gripper_opening,
             appearance: &appearance,
@@ -120,7 +153,7 @@ impl SampleContext {
             ViewKind::Local => View::Local,
         };
         let image = self.renderer.render(&state, view).image;
-        let tool_pixel = self.tool_pixel_in_view(&pose.theta);
+        let tool_pixel = self.tool_pixel_in_view(&theta);
         let max_cubes = cfg.world.max_cubes;
         let cubes = (0..max_cubes)
             .map(|k| match scene.cubes.get(k) {
@@ -135,13 +168,13 @@ impl SampleContext {
             .collect();
         let sample = Sample {
             image: image.data,
-            theta: pose.theta.map(|x| x as f32).into(),
+            theta: theta.map(|x| x as f32).into(),
             value: label.value as f32,
             value_weighted: label.value_weighted as f32,
             gradient: label.gradient.map(|x| x as f32),
             goal: label.goal as i32,
             cube: label.cube as i32,
-            target_cube: pose.target_cube as i32,
+            target_cube: target_cube as i32,
             cubes,
             tool_pixel,
             sample_index: i as i64,
@@ -152,7 +185,7 @@ impl SampleContext {
             },
             appearance_seed: appearance.noise_seed,
         };
-        Ok((sample, pose.rejected))
+        Ok((sample, rejected))
     }
 
     /// Where the tool frame projects in this dataset's view (N × N pixels).
@@ -208,6 +241,16 @@ pub fn config_hash(cfg: &DatasetConfig) -> String {
     sha256_hex(cfg.canonical_json().to_string().as_bytes())
 }
 
+/// The hash a dataset of `ctx` is known by: the config's, and with `dataset.visits` the
+/// visits' digest folded in (the same folder name may hold other episodes later).
+fn dataset_hash(ctx: &SampleContext) -> String {
+    let hash = config_hash(&ctx.cfg);
+    match &ctx.visits {
+        Some(v) => sha256_hex(format!("{hash}{}", v.digest).as_bytes()),
+        None => hash,
+    }
+}
+
 fn dataset_error(dir: &Path, field: &str, message: String) -> Error {
     Error::InvalidFile {
         path: dir.to_path_buf(),
@@ -234,7 +277,7 @@ pub fn generate(cfg: &DatasetConfig, opts: &GenerateOptions) -> Result<GenerateR
     // dataset".
     let ctx = SampleContext::new(cfg.clone(), opts.view)?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let hash = config_hash(cfg);
+    let hash = dataset_hash(&ctx);
     let total = cfg.samples(opts.view);
     if total == 0 {
         return Err(dataset_error(

@@ -7,6 +7,7 @@ mod inspect;
 mod reader;
 mod sampling;
 mod shard;
+mod visits;
 
 pub use config::{ClfSection, DatasetConfig, DatasetSection, PoseSampling};
 pub use generate::{
@@ -22,3 +23,4 @@ pub use shard::{
     decode_shard, encode_shard, read_shard, shard_file_name, write_dataset, Manifest, Sample,
     ShardData, ShardEntry, FORMAT,
 };
+pub use visits::{Visit, Visits};

@@ -52,6 +52,7 @@ const POSE_STREAM: u64 = 2;
 const LOOK_STREAM: u64 = 3;
 const DISTRACTOR_STREAM: u64 = 4;
 const SHIFT_STREAM: u64 = 5;
+const VISIT_STREAM: u64 = 6;
 
 /// The distractors of scene `s` ([`super::config::DatasetSection::max_distractors`]): a
 /// count uniform in 0..=max and their placement, from the seed, the view and `s` alone, so
@@ -149,6 +150,17 @@ pub fn sample_shift(
     // The arm's dynamics are not used by a still sample: any acceleration limit will do.
     rng.random_bool(fraction)
         .then(|| crate::servo::TrialShift::draw(spec, rng.random(), 0, 1.0))
+}
+
+/// Which of `n` visits sample `i` takes (its own stream, so datasets without visits are as
+/// before), or `None` for the samples outside `dataset.visit_fraction`.
+pub fn sample_visit(cfg: &DatasetConfig, view: ViewKind, i: u64, n: usize) -> Option<usize> {
+    let fraction = cfg.dataset.visit_fraction;
+    if fraction <= 0.0 || n == 0 {
+        return None;
+    }
+    let mut rng = stream_rng(cfg.dataset.seed, VISIT_STREAM | view_tag(view), i);
+    rng.random_bool(fraction).then(|| rng.random_range(0..n))
 }
 
 /// A tool pose around `cube`: position uniform on the upper half-sphere of a radius drawn
