@@ -952,6 +952,15 @@ fn visited_states_become_a_fraction_of_the_poses_labelled_in_their_own_scene() {
     );
     let e = refused(&|c| c.dataset.visit_every = 0);
     assert!(e.contains("dataset.visit_every: must be at least 1"), "{e}");
+    let mut few = cfg.clone();
+    few.world.max_cubes = 1;
+    let e = generate(&few, &opts(ViewKind::Local, &dir.path().join("few")))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("dataset.visits") && e.contains("2 cubes, more than world.max_cubes = 1"),
+        "{e}"
+    );
     let empty = dir.path().join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     cfg.dataset.visits = empty.to_string_lossy().into_owned();

@@ -81,7 +81,19 @@ impl SampleContext {
         let visits = if cfg.dataset.visit_fraction > 0.0 {
             let root = Path::new(&cfg.dataset.visits);
             let edge = cfg.world.cube_edge;
-            Some(Visits::collect(root, view, cfg.dataset.visit_every, edge)?)
+            let v = Visits::collect(root, view, cfg.dataset.visit_every, edge)?;
+            let most = v.visits.iter().map(|v| v.cubes.len()).max().unwrap_or(0);
+            if most > cfg.world.max_cubes {
+                return Err(Error::InvalidFile {
+                    path: root.to_path_buf(),
+                    field: "dataset.visits".into(),
+                    message: format!(
+                        "an episode has {most} cubes, more than world.max_cubes = {}",
+                        cfg.world.max_cubes
+                    ),
+                });
+            }
+            Some(v)
         } else {
             None
         };
@@ -99,33 +111,8 @@ impl SampleContext {
     /// Sample `i` (deterministic in the config, the seed and `i`) and its IK rejections.
     pub fn sample(&self, i: u64) -> Result<(Sample, u32)> {
         let cfg = &self.cfg;
-        let pps = cfg.dataset.poses_per_scene as u64;
-        let (s, j) = (i / pps, (i % pps) as usize);
-        let n_visits = self.visits.as_ref().map_or(0, |v| v.visits.len());
-        let (scene, theta, target_cube, rejected) = match sample_visit(cfg, self.view, i, n_visits)
-        {
-            Some(k) => {
-                let v = &self.visits.as_ref().expect("visits collected").visits[k];
-                let scene = Scenario {
-                    index: s,
-                    cubes: v.cubes.clone(),
-                    lighting: v.lighting,
-                };
-                (scene, v.theta, None, 0)
-            }
-            None => {
-                let scene = scenario(cfg, self.view, s);
-                let pose = draw_pose(cfg, self.view, &self.labeller.chain, &self.ur, &scene, i, j)
-                    .ok_or_else(|| Error::InvalidSetting {
-                        what: "dataset config".into(),
-                        field: format!("{:?} sampling", self.view).to_lowercase(),
-                        message: format!(
-                            "no reachable pose in 10000 draws around a cube of scene {s}"
-                        ),
-                    })?;
-                (scene, pose.theta, Some(pose.target_cube), pose.rejected)
-            }
-        };
+        let s = i / cfg.dataset.poses_per_scene as u64;
+        let (scene, theta, target_cube, rejected) = self.scene_and_pose(i)?;
         let goals = grasp_goals(&scene.cubes, cfg.dataset.symmetric_goals);
         let label = self.labeller.label_goals(&goals, &theta)?;
         // A visit's target is the cube its label descends to.
@@ -186,6 +173,35 @@ impl SampleContext {
             appearance_seed: appearance.noise_seed,
         };
         Ok((sample, rejected))
+    }
+
+    /// Sample `i`'s scenario, θ, target cube (`None` for a visit: the one its label descends
+    /// to) and IK rejections: a visit ([`super::visits`]) or a pose drawn around a cube.
+    fn scene_and_pose(
+        &self,
+        i: u64,
+    ) -> Result<(Scenario, crate::robot::JointAngles, Option<usize>, u32)> {
+        let cfg = &self.cfg;
+        let pps = cfg.dataset.poses_per_scene as u64;
+        let (s, j) = (i / pps, (i % pps) as usize);
+        let n_visits = self.visits.as_ref().map_or(0, |v| v.visits.len());
+        if let Some(k) = sample_visit(cfg, self.view, i, n_visits) {
+            let v = &self.visits.as_ref().expect("visits collected").visits[k];
+            let scene = Scenario {
+                index: s,
+                cubes: v.cubes.clone(),
+                lighting: v.lighting,
+            };
+            return Ok((scene, v.theta, None, 0));
+        }
+        let scene = scenario(cfg, self.view, s);
+        let pose = draw_pose(cfg, self.view, &self.labeller.chain, &self.ur, &scene, i, j)
+            .ok_or_else(|| Error::InvalidSetting {
+                what: "dataset config".into(),
+                field: format!("{:?} sampling", self.view).to_lowercase(),
+                message: format!("no reachable pose in 10000 draws around a cube of scene {s}"),
+            })?;
+        Ok((scene, pose.theta, Some(pose.target_cube), pose.rejected))
     }
 
     /// Where the tool frame projects in this dataset's view (N × N pixels).
