@@ -20,6 +20,15 @@ fn tiny() -> DatasetConfig {
     DatasetConfig::from_file(TINY).unwrap()
 }
 
+/// The error of the tiny config with `edit` applied, read back from TOML as `d.toml`.
+fn refused_tiny(edit: &dyn Fn(&mut DatasetConfig)) -> String {
+    let mut bad = tiny();
+    edit(&mut bad);
+    DatasetConfig::from_toml_str(&toml::to_string(&bad).unwrap(), Path::new("d.toml"))
+        .unwrap_err()
+        .to_string()
+}
+
 fn opts(view: ViewKind, out: &Path) -> GenerateOptions {
     GenerateOptions {
         view,
@@ -795,24 +804,17 @@ fn a_shift_in_a_dataset_draws_a_fraction_of_the_images_through_it_never_the_labe
     );
     // Left out of the config (and its hash) when unused; a bad SPEC or fraction is refused.
     assert!(!toml::to_string(&tiny()).unwrap().contains("shift"));
-    let refused = |edit: &dyn Fn(&mut DatasetConfig)| {
-        let mut bad = tiny();
-        edit(&mut bad);
-        DatasetConfig::from_toml_str(&toml::to_string(&bad).unwrap(), Path::new("d.toml"))
-            .unwrap_err()
-            .to_string()
-    };
-    let e = refused(&|c| c.dataset.shift_fraction = 1.5);
+    let e = refused_tiny(&|c| c.dataset.shift_fraction = 1.5);
     assert!(
         e.contains("d.toml: dataset.shift_fraction: 1.5 is not in [0, 1]"),
         "{e}"
     );
-    let e = refused(&|c| c.dataset.shift = "camera_mm=banana".into());
+    let e = refused_tiny(&|c| c.dataset.shift = "camera_mm=banana".into());
     assert!(
         e.contains("dataset.shift") && e.contains("camera_mm"),
         "{e}"
     );
-    let e = refused(&|c| c.dataset.shift_fraction = 0.5);
+    let e = refused_tiny(&|c| c.dataset.shift_fraction = 0.5);
     assert!(
         e.contains("dataset.shift: is \"none\" while dataset.shift_fraction is 0.5"),
         "{e}"
@@ -933,24 +935,17 @@ fn visited_states_become_a_fraction_of_the_poses_labelled_in_their_own_scene() {
     assert_ne!(hash(&with), hash(&again));
     // Left out of the config (and its hash) when unset; bad settings are named.
     assert!(!toml::to_string(&tiny()).unwrap().contains("visit"));
-    let refused = |f: &dyn Fn(&mut DatasetConfig)| {
-        let mut bad = tiny();
-        f(&mut bad);
-        DatasetConfig::from_toml_str(&toml::to_string(&bad).unwrap(), Path::new("d.toml"))
-            .unwrap_err()
-            .to_string()
-    };
-    let e = refused(&|c| c.dataset.visit_fraction = 0.3);
+    let e = refused_tiny(&|c| c.dataset.visit_fraction = 0.3);
     assert!(
         e.contains("d.toml: dataset.visits: is empty while dataset.visit_fraction is 0.3"),
         "{e}"
     );
-    let e = refused(&|c| c.dataset.visit_fraction = 1.5);
+    let e = refused_tiny(&|c| c.dataset.visit_fraction = 1.5);
     assert!(
         e.contains("dataset.visit_fraction: 1.5 is not in [0, 1]"),
         "{e}"
     );
-    let e = refused(&|c| c.dataset.visit_every = 0);
+    let e = refused_tiny(&|c| c.dataset.visit_every = 0);
     assert!(e.contains("dataset.visit_every: must be at least 1"), "{e}");
     let mut few = cfg.clone();
     few.world.max_cubes = 1;

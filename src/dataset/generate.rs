@@ -111,8 +111,8 @@ impl SampleContext {
     /// Sample `i` (deterministic in the config, the seed and `i`) and its IK rejections.
     pub fn sample(&self, i: u64) -> Result<(Sample, u32)> {
         let cfg = &self.cfg;
-        let s = i / cfg.dataset.poses_per_scene as u64;
         let (scene, theta, target_cube, rejected) = self.scene_and_pose(i)?;
+        let s = scene.index;
         let goals = grasp_goals(&scene.cubes, cfg.dataset.symmetric_goals);
         let label = self.labeller.label_goals(&goals, &theta)?;
         // A visit's target is the cube its label descends to.

@@ -33,7 +33,6 @@ pub struct Visit {
 #[derive(Debug, Clone)]
 pub struct Visits {
     pub visits: Vec<Visit>,
-    pub episodes: usize,
     pub digest: String,
 }
 
@@ -104,7 +103,6 @@ impl Visits {
         }
         Ok(Visits {
             visits,
-            episodes: dirs.len(),
             digest: sha256_hex(digest.as_bytes()),
         })
     }
