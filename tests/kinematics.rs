@@ -258,7 +258,7 @@ fn joint_descriptor_layout() {
             assert_eq!(g[12 * i + 9 + c], p[c]);
         }
         // The joint axis (z of the joint frame) is entries 6..9 of the block.
-        let axis = f.joints_in_base[i].rotation * model.chain.joints[i].axis.into_inner();
+        let axis = f.joints_in_base[i].rotation * model.chain.joints[i].axis().into_inner();
         assert_relative_eq!(
             nalgebra::Vector3::new(g[12 * i + 6], g[12 * i + 7], g[12 * i + 8]),
             axis,

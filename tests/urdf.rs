@@ -212,7 +212,7 @@ fn ik_refuses_an_arm_that_is_not_ur_shaped() {
 fn naive_tool_in_base(chain: &clf::robot::Chain, theta: &JointAngles) -> nalgebra::Matrix4<f64> {
     let mut x = nalgebra::Matrix4::<f64>::identity();
     for (i, j) in chain.joints.iter().enumerate() {
-        let turn = nalgebra::Rotation3::from_axis_angle(&j.axis, theta[i]).to_homogeneous();
+        let turn = nalgebra::Rotation3::from_axis_angle(j.axis(), theta[i]).to_homogeneous();
         x = x * j.origin().to_homogeneous() * turn;
     }
     x * chain.flange_in_joint6.to_homogeneous() * chain.tool_in_flange.to_homogeneous()
@@ -220,8 +220,9 @@ fn naive_tool_in_base(chain: &clf::robot::Chain, theta: &JointAngles) -> nalgebr
 
 #[test]
 fn fk_and_jacobians_equal_the_plain_matrix_product_on_every_path() {
-    // The shipped UR5: every origin an axis permutation, every axis z (the fast path). The
-    // edited one: an elbow origin turned by an arbitrary rpy, and a wrist turning about y.
+    // The shipped UR5: every origin one of the UR's four axis permutations, every axis z (the
+    // walk compiled for a UR). The edited one: an elbow origin turned by an arbitrary rpy, and
+    // a wrist turning about y (the general product).
     let edited = shipped_with(
         "<origin xyz=\"-0.425 0 0\" rpy=\"0 0 0\"/>",
         "<origin xyz=\"-0.425 0.01 0.02\" rpy=\"0.3 -0.2 0.1\"/>",
@@ -232,10 +233,17 @@ fn fk_and_jacobians_equal_the_plain_matrix_product_on_every_path() {
         1,
     );
     assert!(edited.contains("<axis xyz=\"0 1 0\"/>"), "fixture edit");
+    // A third: the elbow origin turned by Ry(π/2), a signed permutation of axes that is none
+    // of the UR's four, so the walk chooses its columns at run time.
+    let permuted = shipped_with(
+        "<origin xyz=\"-0.425 0 0\" rpy=\"0 0 0\"/>",
+        "<origin xyz=\"-0.425 0 0\" rpy=\"0 1.5707963267948966 0\"/>",
+    );
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     for model in [
         RobotModel::ur5(),
         RobotModel::from_urdf_str(&edited, "edited.urdf").unwrap(),
+        RobotModel::from_urdf_str(&permuted, "permuted.urdf").unwrap(),
     ] {
         for _ in 0..500 {
             let theta = JointAngles::from_fn(|_, _| rng.random_range(-7.0..7.0));

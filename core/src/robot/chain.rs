@@ -15,21 +15,58 @@ pub struct ChainJoint {
     pub name: String,
     /// The URDF child link of this joint (its frame is joint frame X_i).
     pub child_link: String,
-    /// [`ChainJoint::origin`]; fixed at construction, since `origin_axes` is derived from it.
+    /// [`ChainJoint::origin`]; fixed at construction, since `step` is derived from it.
     origin: Pose,
-    /// Rotation axis, a unit vector in the joint frame.
-    pub axis: Unit<Vector3<f64>>,
+    /// [`ChainJoint::axis`]; fixed at construction, since `axis_is_z` and `step` are derived
+    /// from it.
+    pub(crate) axis: Unit<Vector3<f64>>,
     /// `true` when `axis` is +z, which takes a faster path in forward kinematics.
     pub(crate) axis_is_z: bool,
-    /// `origin`'s rotation as a signed permutation of axes, when it is one (URDF rpy in
-    /// multiples of π/2, as on every UR): forward kinematics then permutes columns instead of
-    /// multiplying matrices.
-    pub(crate) origin_axes: Option<SignedAxes>,
+    /// How forward kinematics steps through this joint, chosen once from `origin` and `axis`:
+    /// when `origin`'s rotation is a signed permutation of axes (URDF rpy in multiples of π/2,
+    /// as on every UR) and the axis is z, it permutes columns instead of multiplying matrices.
+    pub(crate) step: StepKind,
     /// Lower and upper position limits (rad); ±∞ for continuous joints.
     pub lower: f64,
     pub upper: f64,
     /// Velocity limit (rad/s); ∞ when the URDF gives none.
     pub velocity_limit: f64,
+}
+
+/// The form of a joint's step X · origin · R_axis(q) that forward kinematics takes. A UR's
+/// origins (DH's Tx(a) Rx(α) Tz(d), α ∈ {0, ±π/2}, and the base's Rz(π)) are each one of the
+/// four named rotations, whose product with X is a choice of X's columns and their signs
+/// known at compile time; any other signed permutation chooses them at run time, and any
+/// other origin or axis takes the general product.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum StepKind {
+    /// Origin rotation I, axis z.
+    Identity,
+    /// Origin rotation Rx(π/2): columns (e₀, e₂, −e₁), axis z.
+    RxHalfPi,
+    /// Origin rotation Rx(−π/2): columns (e₀, −e₂, e₁), axis z.
+    RxMinusHalfPi,
+    /// Origin rotation Rz(π): columns (−e₀, −e₁, e₂), axis z.
+    RzPi,
+    /// Another signed permutation of axes, axis z.
+    Axes(SignedAxes),
+    /// Any other origin rotation or axis.
+    General,
+}
+
+impl StepKind {
+    fn of(origin_axes: Option<SignedAxes>, axis_is_z: bool) -> Self {
+        let Some(a) = origin_axes.filter(|_| axis_is_z) else {
+            return StepKind::General;
+        };
+        match (a.axis, a.sign) {
+            ([0, 1, 2], [1.0, 1.0, 1.0]) => StepKind::Identity,
+            ([0, 2, 1], [1.0, 1.0, -1.0]) => StepKind::RxHalfPi,
+            ([0, 2, 1], [1.0, -1.0, 1.0]) => StepKind::RxMinusHalfPi,
+            ([0, 1, 2], [-1.0, -1.0, 1.0]) => StepKind::RzPi,
+            _ => StepKind::Axes(a),
+        }
+    }
 }
 
 /// A rotation whose column j is `sign[j]` times the unit vector e_`axis[j]`.
@@ -82,13 +119,14 @@ impl ChainJoint {
             Some(a) => Pose::from_parts(origin.translation, a.rotation()),
             None => origin,
         };
+        let axis_is_z = (axis.into_inner() - Vector3::z()).norm() < 1e-12;
         ChainJoint {
             name,
             child_link,
             origin,
-            axis_is_z: (axis.into_inner() - Vector3::z()).norm() < 1e-12,
+            axis_is_z,
             axis,
-            origin_axes,
+            step: StepKind::of(origin_axes, axis_is_z),
             lower: f64::NEG_INFINITY,
             upper: f64::INFINITY,
             velocity_limit: f64::INFINITY,
@@ -99,6 +137,11 @@ impl ChainJoint {
     /// frame for the first joint), fixed joints in between included.
     pub fn origin(&self) -> &Pose {
         &self.origin
+    }
+
+    /// Rotation axis, a unit vector in the joint frame.
+    pub fn axis(&self) -> &Unit<Vector3<f64>> {
+        &self.axis
     }
 }
 

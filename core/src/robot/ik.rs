@@ -110,7 +110,8 @@ impl UrGeometry {
     pub fn from_chain(chain: &Chain) -> Result<Self> {
         let not_ur = |reason: String| Error::NotUrGeometry { reason };
         let frames = chain.forward_kinematics(&JointAngles::zeros());
-        let axis = |i: usize| frames.joints_in_base[i].rotation * chain.joints[i].axis.into_inner();
+        let axis =
+            |i: usize| frames.joints_in_base[i].rotation * chain.joints[i].axis().into_inner();
         let point = |i: usize| frames.joints_in_base[i].translation.vector;
         let z0 = axis(0);
         let y0 = -axis(1);

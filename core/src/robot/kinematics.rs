@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Rotation3, Translation3, Vector3};
 
-use super::chain::{Chain, ChainJoint, JointAngles, SignedAxes};
+use super::chain::{Chain, ChainJoint, JointAngles, SignedAxes, StepKind};
 use super::trig::sin_cos6;
 use crate::se3::Pose;
 
@@ -21,13 +21,8 @@ impl Chain {
     /// Forward kinematics: the six joint frames, the flange and the tool frame X_H(θ), all in
     /// the base frame (metres, radians).
     pub fn forward_kinematics(&self, theta: &JointAngles) -> ChainFrames {
-        let (sin, cos) = sin_cos6(&std::array::from_fn(|i| theta[i]));
         let mut joints_in_base = [Pose::identity(); 6];
-        let mut x = Frame::IDENTITY;
-        for (i, j) in self.joints.iter().enumerate() {
-            x = x.step(j, theta[i], sin[i], cos[i]);
-            joints_in_base[i] = x.pose();
-        }
+        let x = self.walk(theta, |i, x| joints_in_base[i] = x.pose());
         let flange = x.times(&Frame::of(&self.flange_in_joint6));
         ChainFrames {
             joints_in_base,
@@ -78,19 +73,17 @@ impl Chain {
     /// [`Chain::forward_kinematics`]: what both Jacobians need.
     #[inline(always)]
     fn base_columns(&self, theta: &JointAngles) -> ([Column; 6], Frame) {
-        let (sin, cos) = sin_cos6(&std::array::from_fn(|i| theta[i]));
         let mut axes = [[0.0; 3]; 6];
         let mut origins = [[0.0; 3]; 6];
-        let mut x = Frame::IDENTITY;
-        for (i, j) in self.joints.iter().enumerate() {
-            x = x.step(j, theta[i], sin[i], cos[i]);
+        let x = self.walk(theta, |i, x| {
+            let j = &self.joints[i];
             axes[i] = if j.axis_is_z {
                 x.c[2]
             } else {
                 x.rotate(&[j.axis.x, j.axis.y, j.axis.z])
             };
             origins[i] = x.p;
-        }
+        });
         let tool = x
             .times(&Frame::of(&self.flange_in_joint6))
             .times(&Frame::of(&self.tool_in_flange));
@@ -112,6 +105,53 @@ fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+
+/// The step kinds of every UR in the URDF's DH convention (models/ur5.urdf; ROS-Industrial's
+/// `ur_description` has the same origins): the base's Rz(π), then Rx(π/2), I, I, Rx(π/2),
+/// Rx(−π/2). A chain of exactly these takes a walk compiled for them.
+const UR_STEPS: [StepKind; 6] = [
+    StepKind::RzPi,
+    StepKind::RxHalfPi,
+    StepKind::Identity,
+    StepKind::Identity,
+    StepKind::RxHalfPi,
+    StepKind::RxMinusHalfPi,
+];
+
+impl Chain {
+    /// The joint frames X_1..X_6 in the base frame for θ, each handed to `visit` with its
+    /// index as it is reached; returns X_6. A UR chain ([`UR_STEPS`]) takes a copy of the
+    /// walk in which every step's kind is a constant, any other the same walk reading them.
+    #[inline(always)]
+    fn walk(&self, theta: &JointAngles, visit: impl FnMut(usize, &Frame)) -> Frame {
+        let sin_cos = sin_cos6(&std::array::from_fn(|i| theta[i]));
+        let steps = self.joints.each_ref().map(|j| j.step);
+        if steps == UR_STEPS {
+            self.walk_steps(theta, sin_cos, UR_STEPS, visit)
+        } else {
+            self.walk_steps(theta, sin_cos, steps, visit)
+        }
+    }
+
+    #[inline(always)]
+    fn walk_steps(
+        &self,
+        theta: &JointAngles,
+        (sin, cos): ([f64; 6], [f64; 6]),
+        steps: [StepKind; 6],
+        mut visit: impl FnMut(usize, &Frame),
+    ) -> Frame {
+        let mut x = Frame::IDENTITY;
+        macro_rules! joint {
+            ($($i:literal)*) => {$(
+                x = x.step(&self.joints[$i], steps[$i], theta[$i], sin[$i], cos[$i]);
+                visit($i, &x);
+            )*};
+        }
+        joint!(0 1 2 3 4 5);
+        x
+    }
 }
 
 /// R ← R Rz(q) from (sin q, cos q): mixes the first two columns; translation is unchanged.
@@ -185,21 +225,48 @@ impl Frame {
     }
 
     /// X · origin · R_axis(q) for joint `j` at angle q = `theta` (with its sin `s` and cos
-    /// `c`): the next joint frame.
+    /// `c`): the next joint frame. The four named kinds pick X's columns at compile time;
+    /// negating a column is the old form's multiplication by −1, so every kind computes the
+    /// same bits as [`Frame::step_signed_axes_z`].
     #[inline(always)]
-    fn step(&self, j: &ChainJoint, theta: f64, s: f64, c: f64) -> Frame {
-        match (j.axis_is_z, j.origin_axes) {
-            (true, Some(axes)) => self.step_signed_axes_z(j, &axes, s, c),
-            _ => {
-                let mut pose = self.pose() * j.origin();
-                if j.axis_is_z {
-                    rotate_about_z(&mut pose, s, c);
-                } else {
-                    pose.rotation *= Rotation3::from_axis_angle(&j.axis, theta);
-                }
-                Frame::of(&pose)
-            }
+    fn step(&self, j: &ChainJoint, kind: StepKind, theta: f64, s: f64, c: f64) -> Frame {
+        let [c0, c1, c2] = self.c;
+        let n = match kind {
+            StepKind::Identity => [c0, c1, c2],
+            StepKind::RxHalfPi => [c0, c2, neg(c1)],
+            StepKind::RxMinusHalfPi => [c0, neg(c2), c1],
+            StepKind::RzPi => [neg(c0), neg(c1), c2],
+            StepKind::Axes(axes) => return self.step_signed_axes_z(j, &axes, s, c),
+            StepKind::General => return self.step_general(j, theta, s, c),
+        };
+        self.step_z(j, n, s, c)
+    }
+
+    /// X · origin · Rz(q) from n, the columns of X · origin's rotation.
+    #[inline(always)]
+    fn step_z(&self, j: &ChainJoint, n: [[f64; 3]; 3], s: f64, c: f64) -> Frame {
+        let t = j.origin().translation.vector;
+        Frame {
+            c: [
+                std::array::from_fn(|i| n[0][i] * c + n[1][i] * s),
+                std::array::from_fn(|i| n[1][i] * c - n[0][i] * s),
+                n[2],
+            ],
+            p: self.apply(&[t[0], t[1], t[2]]),
         }
+    }
+
+    /// The step for any origin and axis: the product of poses.
+    #[cold]
+    #[inline(never)]
+    fn step_general(&self, j: &ChainJoint, theta: f64, s: f64, c: f64) -> Frame {
+        let mut pose = self.pose() * j.origin();
+        if j.axis_is_z {
+            rotate_about_z(&mut pose, s, c);
+        } else {
+            pose.rotation *= Rotation3::from_axis_angle(&j.axis, theta);
+        }
+        Frame::of(&pose)
     }
 
     /// Rotation column `a` (0, 1 or 2), chosen by comparisons: an indexed load would send
@@ -217,21 +284,18 @@ impl Frame {
 
     /// X · origin · Rz(q) for an origin whose rotation is a signed permutation of axes: the
     /// product with the origin's rotation is a choice of X's columns and their signs.
-    #[inline]
+    #[inline(never)]
     fn step_signed_axes_z(&self, j: &ChainJoint, axes: &SignedAxes, s: f64, c: f64) -> Frame {
-        let t = j.origin().translation.vector;
-        let p = self.apply(&[t[0], t[1], t[2]]);
         let n: [[f64; 3]; 3] =
             std::array::from_fn(|k| self.column(axes.axis[k]).map(|v| v * axes.sign[k]));
-        Frame {
-            c: [
-                std::array::from_fn(|i| n[0][i] * c + n[1][i] * s),
-                std::array::from_fn(|i| n[1][i] * c - n[0][i] * s),
-                n[2],
-            ],
-            p,
-        }
+        self.step_z(j, n, s, c)
     }
+}
+
+/// −v, exactly v · (−1).
+#[inline(always)]
+fn neg(v: [f64; 3]) -> [f64; 3] {
+    v.map(|x| -x)
 }
 
 /// Joint axes (unit, base frame) and the tool origin, shared by both Jacobians.
@@ -302,5 +366,34 @@ impl Chain {
             jac.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
         }
         jac
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::RobotModel;
+
+    #[test]
+    fn the_shipped_ur5_takes_the_walk_compiled_for_a_ur_and_it_equals_the_read_walk_bit_for_bit() {
+        let chain = RobotModel::ur5().chain;
+        assert_eq!(chain.joints.each_ref().map(|j| j.step), UR_STEPS);
+        // The same walk with the kinds read at run time (a copy the optimiser cannot see
+        // through), against the one with them as constants.
+        let read = std::hint::black_box(UR_STEPS);
+        for k in 0..200 {
+            let theta = JointAngles::from_fn(|i, _| ((k * 6 + i) as f64 * 0.7371).sin() * 6.0);
+            let sc = sin_cos6(&std::array::from_fn(|i| theta[i]));
+            let mut a = Vec::new();
+            let mut b = Vec::new();
+            let xa = chain.walk_steps(&theta, sc, UR_STEPS, |_, x| a.push(x.pose()));
+            let xb = chain.walk_steps(&theta, sc, read, |_, x| b.push(x.pose()));
+            a.push(xa.pose());
+            b.push(xb.pose());
+            for (p, q) in a.iter().zip(&b) {
+                let bits = |x: &Pose| x.to_homogeneous().map(f64::to_bits);
+                assert_eq!(bits(p), bits(q), "θ = {theta:?}");
+            }
+        }
     }
 }
