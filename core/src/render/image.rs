@@ -58,19 +58,20 @@ impl RgbImage {
         let (w, h) = (self.width / factor, self.height / factor);
         let mut out = RgbImage::new(w, h);
         if factor == 2 {
-            // The common case, without index arithmetic per sample.
+            // The common case: each pair of rows summed into one row of u16 (a loop the
+            // compiler vectorises), then each pair of pixels of that row; integer sums, so the
+            // same bytes as the general case.
             let stride = 3 * self.width;
+            let mut sums = vec![0u16; stride];
             for (y, orow) in out.data.chunks_exact_mut(3 * w).enumerate() {
                 let r0 = &self.data[2 * y * stride..(2 * y + 1) * stride];
                 let r1 = &self.data[(2 * y + 1) * stride..(2 * y + 2) * stride];
-                for ((o, a), b) in orow
-                    .chunks_exact_mut(3)
-                    .zip(r0.chunks_exact(6))
-                    .zip(r1.chunks_exact(6))
-                {
+                for ((s, &a), &b) in sums.iter_mut().zip(r0).zip(r1) {
+                    *s = a as u16 + b as u16;
+                }
+                for (o, p) in orow.chunks_exact_mut(3).zip(sums.chunks_exact(6)) {
                     for c in 0..3 {
-                        let sum = a[c] as u16 + a[c + 3] as u16 + b[c] as u16 + b[c + 3] as u16;
-                        o[c] = ((sum + 2) >> 2) as u8;
+                        o[c] = ((p[c] + p[c + 3] + 2) >> 2) as u8;
                     }
                 }
             }
@@ -227,5 +228,38 @@ impl RgbImage {
             .map(|(a, b)| (*a as i32 - *b as i32).unsigned_abs() as u64)
             .sum();
         s as f64 / self.data.len() as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_downsampling_is_the_rounded_mean_of_each_block() {
+        let (w, h) = (18, 12);
+        let data = (0..w * h * 3).map(|i| (i * 7919 % 256) as u8).collect();
+        let img = RgbImage {
+            width: w,
+            height: h,
+            data,
+        };
+        for f in [1, 2, 3] {
+            let out = img.downsample_box(f);
+            assert_eq!((out.width, out.height), (w / f, h / f));
+            for (y, x, c) in (0..h / f)
+                .flat_map(|y| (0..w / f).flat_map(move |x| (0..3).map(move |c| (y, x, c))))
+            {
+                let sum: u32 = (0..f * f)
+                    .map(|k| img.data[3 * ((y * f + k / f) * w + x * f + k % f) + c] as u32)
+                    .sum();
+                let n = (f * f) as u32;
+                assert_eq!(
+                    out.data[3 * (y * (w / f) + x) + c] as u32,
+                    (sum + n / 2) / n,
+                    "f {f} at {x},{y},{c}"
+                );
+            }
+        }
     }
 }

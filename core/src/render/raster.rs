@@ -189,10 +189,10 @@ impl Framebuffer {
         let min_y = s.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
         let max_y = s.iter().map(|p| p[1]).fold(f32::NEG_INFINITY, f32::max);
         // Pixels whose centres (x + 0.5, y + 0.5) may be covered.
-        let x0 = (min_x - 0.5).ceil().max(0.0) as i64;
-        let x1 = ((max_x - 0.5).floor() as i64).min(self.width as i64 - 1);
-        let y0 = (min_y - 0.5).ceil().max(0.0) as i64;
-        let y1 = ((max_y - 0.5).floor() as i64).min(self.height as i64 - 1);
+        let x0 = ceil(min_x - 0.5).max(0.0) as i64;
+        let x1 = (floor(max_x - 0.5) as i64).min(self.width as i64 - 1);
+        let y0 = ceil(min_y - 0.5).max(0.0) as i64;
+        let y1 = (floor(max_y - 0.5) as i64).min(self.height as i64 - 1);
         if x0 > x1 || y0 > y1 {
             return;
         }
@@ -217,6 +217,14 @@ impl Framebuffer {
                 continue;
             };
             let row = y as usize * self.width;
+            // Every pixel of the span already holds something nearer than the triangle can be
+            // anywhere: none would pass the depth test, so none is visited.
+            if hi - lo + 1 >= OCCLUSION_MIN_SPAN
+                && min_of(&self.inv_depth[row + lo..=row + hi]) as f64
+                    >= row_inv_z_bound(b0, db, w, lo, hi)
+            {
+                continue;
+            }
             let depth = &mut self.inv_depth[row + lo..=row + hi];
             let idrow = &mut self.ids[row + lo..=row + hi];
             let color = &mut self.color[3 * (row + lo)..3 * (row + hi + 1)];
@@ -250,6 +258,48 @@ impl Framebuffer {
     }
 }
 
+/// Spans shorter than this are drawn without the occlusion test of [`row_inv_z_bound`]: the
+/// test would cost more than the pixels.
+const OCCLUSION_MIN_SPAN: usize = 16;
+
+/// An upper bound on every 1/z that [`Framebuffer::raster`] computes on a row's covered pixels
+/// in `lo..=hi`, from the row's barycentrics at pixel 0 (`b0`), their step `db` and the vertices'
+/// 1/z `w`. The raster loop sets b_i(lo) = b0_i + db_i·lo and adds db_i once per pixel, in f32;
+/// the exact affine β_i(x) = b0_i + db_i·x differs from that by at most ε(|b0_i| + 2|db_i| hi)
+/// plus ε·max|β_i| per step. At a covered pixel every b_i ≥ 0, so its 1/z = Σ b_i w_i (3
+/// roundings) is at most the affine Σ β_i w_i, whose largest value on the span is at one of its
+/// ends (computed in f64), plus w_i times those errors. The bound takes each error twice.
+fn row_inv_z_bound(b0: [f32; 3], db: [f32; 3], w: [f32; 3], lo: usize, hi: usize) -> f64 {
+    let eps = f32::EPSILON as f64;
+    let (lo, hi) = (lo as f64, hi as f64);
+    let steps = hi - lo + 2.0;
+    let beta = |i: usize, x: f64| b0[i] as f64 + db[i] as f64 * x;
+    let z = |x: f64| (0..3).map(|i| beta(i, x) * w[i] as f64).sum::<f64>();
+    let mut bound = z(lo).max(z(hi));
+    for i in 0..3 {
+        let big = beta(i, lo).abs().max(beta(i, hi).abs());
+        let err = eps * ((b0[i] as f64).abs() + 2.0 * (db[i] as f64).abs() * hi + steps * big);
+        bound += 2.0 * w[i] as f64 * (err + 3.0 * eps * (big + err));
+    }
+    bound + 1e-9 * bound.abs()
+}
+
+/// The smallest of `d` (no NaN in a depth buffer), eight lanes at a time.
+#[inline]
+fn min_of(d: &[f32]) -> f32 {
+    let mut lanes = [f32::INFINITY; 8];
+    let chunks = d.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..8 {
+            lanes[k] = if c[k] < lanes[k] { c[k] } else { lanes[k] };
+        }
+    }
+    rest.iter()
+        .chain(&lanes)
+        .fold(f32::INFINITY, |m, &x| if x < m { x } else { m })
+}
+
 /// The pixel columns of a row in [x0, x1] that may be inside the triangle, from the three
 /// affine barycentrics b_i(x) = b0_i + db_i x (one pixel of slack each side; the per-pixel
 /// test stays exact).
@@ -258,14 +308,48 @@ fn covered_span(b0: [f32; 3], db: [f32; 3], x0: i64, x1: i64) -> Option<(usize, 
     let (mut lo, mut hi) = (x0 as f32, x1 as f32);
     for i in 0..3 {
         if db[i] > 0.0 {
-            lo = lo.max((-b0[i] / db[i]).floor() - 1.0);
+            lo = lo.max(floor(-b0[i] / db[i]) - 1.0);
         } else if db[i] < 0.0 {
-            hi = hi.min((-b0[i] / db[i]).ceil() + 1.0);
+            hi = hi.min(ceil(-b0[i] / db[i]) + 1.0);
         } else if b0[i] < 0.0 {
             return None;
         }
     }
     (lo <= hi).then_some((lo as usize, hi as usize))
+}
+
+/// Every f32 of magnitude 2²³ or more is an integer.
+const INTEGRAL: f32 = 8_388_608.0;
+
+/// `v.floor()` without the call into libm that x86-64's baseline instruction set needs: the
+/// same value (a zero's sign aside), by truncation where |v| < 2²³ (NaN and ±∞ pass through).
+#[inline(always)]
+fn floor(v: f32) -> f32 {
+    if v.abs() < INTEGRAL {
+        let t = v as i32 as f32;
+        if t > v {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        v
+    }
+}
+
+/// `v.ceil()` as [`floor`] gives `v.floor()`.
+#[inline(always)]
+fn ceil(v: f32) -> f32 {
+    if v.abs() < INTEGRAL {
+        let t = v as i32 as f32;
+        if t < v {
+            t + 1.0
+        } else {
+            t
+        }
+    } else {
+        v
+    }
 }
 
 /// Sutherland–Hodgman clip of a triangle against z ≥ NEAR (camera frame).
@@ -286,4 +370,71 @@ fn clip_near(v: &[ClipVertex; 3]) -> Vec<ClipVertex> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floor_and_ceil_equal_libm_on_every_kind_of_value() {
+        let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5, -2.5, 1e-30, -1e-30];
+        values.extend([
+            INTEGRAL,
+            -INTEGRAL,
+            INTEGRAL - 0.5,
+            0.5 - INTEGRAL,
+            1e20,
+            -1e20,
+        ]);
+        values.extend([f32::MAX, f32::MIN, f32::INFINITY, f32::NEG_INFINITY]);
+        let mut x = 0x1234_5678u32;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            let v = f32::from_bits(x);
+            if v.is_finite() {
+                values.push(v);
+                values.push(v.rem_euclid(4096.0) - 2048.0);
+            }
+        }
+        for v in values {
+            assert_eq!(floor(v), v.floor(), "floor({v:e})");
+            assert_eq!(ceil(v), v.ceil(), "ceil({v:e})");
+        }
+        assert!(floor(f32::NAN).is_nan() && ceil(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn the_row_bound_holds_over_the_rasters_own_running_sums() {
+        // Long spans of steep and shallow barycentrics, in the order the raster loop adds.
+        let mut x = 0x9e37_79b9u32;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            (x as f32 / u32::MAX as f32) * 2.0 - 1.0
+        };
+        for _ in 0..2000 {
+            let scale = 10f32.powf(3.0 * next());
+            let b0 = [next() * scale, next() * scale, next() * scale];
+            let db = [next() * 0.05, next() * 0.05, next() * 0.05];
+            let w = [next().abs() * 100.0, next().abs() * 2.0, next().abs()];
+            let lo = (next().abs() * 500.0) as usize;
+            let hi = lo + (next().abs() * 1500.0) as usize;
+            let bound = row_inv_z_bound(b0, db, w, lo, hi);
+            let xf = lo as f32;
+            let mut b = [b0[0] + db[0] * xf, b0[1] + db[1] * xf, b0[2] + db[2] * xf];
+            for _ in lo..=hi {
+                if b.iter().all(|&v| v >= 0.0) {
+                    let inv_z = b[0] * w[0] + b[1] * w[1] + b[2] * w[2];
+                    assert!((inv_z as f64) <= bound, "{inv_z} > {bound}");
+                }
+                for i in 0..3 {
+                    b[i] += db[i];
+                }
+            }
+        }
+    }
 }
