@@ -104,5 +104,33 @@ fn main() {
             t.len()
         );
     }
+    // The other way round: the view's render alone, and right after an inference (ONNX
+    // Runtime's workers spin for a while after a call, on the core the render may want).
+    let mut renders: [Vec<f64>; 2] = Default::default();
+    for round in 0..40 {
+        for (k, t) in renders.iter_mut().enumerate() {
+            for _ in 0..10 {
+                if k == 1 {
+                    sink += net.infer(&image, &theta).unwrap().value;
+                }
+                let t0 = Instant::now();
+                sink += renderer.render(&state, view).image.data[0] as f64;
+                if round >= 2 {
+                    t.push(t0.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+        }
+    }
+    for (name, t) in ["render back to back", "render after an inference"]
+        .iter()
+        .zip(renders.iter_mut())
+    {
+        t.sort_by(f64::total_cmp);
+        println!(
+            "{name:>26}: median {:.3} ms ({} calls)",
+            t[t.len() / 2],
+            t.len()
+        );
+    }
     std::hint::black_box(sink);
 }

@@ -217,13 +217,17 @@ impl Framebuffer {
                 continue;
             };
             let row = y as usize * self.width;
-            // Every pixel of the span already holds something nearer than the triangle can be
-            // anywhere: none would pass the depth test, so none is visited.
-            if hi - lo + 1 >= OCCLUSION_MIN_SPAN
-                && min_of(&self.inv_depth[row + lo..=row + hi]) as f64
-                    >= row_inv_z_bound(b0, db, w, lo, hi)
-            {
-                continue;
+            // The pixels at the span's end that already hold something nearer than the
+            // triangle can be anywhere on it would fail the depth test: the span stops before
+            // them, and a span of such pixels only is not visited. (Its start stays, so the
+            // running barycentrics are summed from the same pixel.)
+            let mut hi = hi;
+            if hi - lo + 1 >= OCCLUSION_MIN_SPAN {
+                let nearest = row_inv_z_bound(b0, db, w, lo, hi);
+                match last_below(&self.inv_depth[row + lo..=row + hi], nearest) {
+                    Some(k) => hi = lo + k,
+                    None => continue,
+                }
             }
             let depth = &mut self.inv_depth[row + lo..=row + hi];
             let idrow = &mut self.ids[row + lo..=row + hi];
@@ -284,20 +288,21 @@ fn row_inv_z_bound(b0: [f32; 3], db: [f32; 3], w: [f32; 3], lo: usize, hi: usize
     bound + 1e-9 * bound.abs()
 }
 
-/// The smallest of `d` (no NaN in a depth buffer), eight lanes at a time.
+/// The index of the last entry of `d` below `bound`, if any: eight entries at a time from the
+/// end, so a run of entries at or above it costs a compare per lane.
 #[inline]
-fn min_of(d: &[f32]) -> f32 {
-    let mut lanes = [f32::INFINITY; 8];
-    let chunks = d.chunks_exact(8);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for k in 0..8 {
-            lanes[k] = if c[k] < lanes[k] { c[k] } else { lanes[k] };
+fn last_below(d: &[f32], bound: f64) -> Option<usize> {
+    let below = |x: f32| (x as f64) < bound;
+    let tail = d.len() % 8;
+    if let Some(k) = d[d.len() - tail..].iter().rposition(|&x| below(x)) {
+        return Some(d.len() - tail + k);
+    }
+    for (c, chunk) in d[..d.len() - tail].chunks_exact(8).enumerate().rev() {
+        if chunk.iter().fold(false, |any, &x| any | below(x)) {
+            return chunk.iter().rposition(|&x| below(x)).map(|k| 8 * c + k);
         }
     }
-    rest.iter()
-        .chain(&lanes)
-        .fold(f32::INFINITY, |m, &x| if x < m { x } else { m })
+    None
 }
 
 /// The pixel columns of a row in [x0, x1] that may be inside the triangle, from the three
@@ -404,6 +409,22 @@ mod tests {
             assert_eq!(ceil(v), v.ceil(), "ceil({v:e})");
         }
         assert!(floor(f32::NAN).is_nan() && ceil(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn last_below_is_the_last_index_under_the_bound() {
+        for len in 0..40 {
+            for hole in 0..=len {
+                // All entries at the bound except (when hole < len) one below it at `hole`.
+                let mut d = vec![1.0f32; len];
+                if hole < len {
+                    d[hole] = 0.5;
+                }
+                let want = (hole < len).then_some(hole);
+                assert_eq!(last_below(&d, 1.0), want, "len {len}, hole {hole}");
+                assert_eq!(last_below(&d, 1.0 + 1e-9), (len > 0).then(|| len - 1));
+            }
+        }
     }
 
     #[test]
