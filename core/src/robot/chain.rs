@@ -33,11 +33,11 @@ pub struct ChainJoint {
     pub velocity_limit: f64,
 }
 
-/// The form of a joint's step X · origin · R_axis(q) that forward kinematics takes. A UR's
-/// origins (DH's Tx(a) Rx(α) Tz(d), α ∈ {0, ±π/2}, and the base's Rz(π)) are each one of the
-/// four named rotations, whose product with X is a choice of X's columns and their signs
-/// known at compile time; any other signed permutation chooses them at run time, and any
-/// other origin or axis takes the general product.
+/// The form of a joint's step X · origin · R_axis(q) that forward kinematics takes. The shipped
+/// UR5's origins (DH's Tx(a) Rx(α) Tz(d), α ∈ {0, ±π/2}, and the base's Rz(π)) are each one of
+/// the four named rotations, whose product with X is a fixed choice of X's columns and their
+/// signs; any other signed permutation chooses them from its axes at run time, and any other
+/// origin or axis takes the general product.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum StepKind {
     /// Origin rotation I, axis z.

@@ -107,9 +107,9 @@ fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// The step kinds of every UR in the URDF's DH convention (models/ur5.urdf; ROS-Industrial's
-/// `ur_description` has the same origins): the base's Rz(π), then Rx(π/2), I, I, Rx(π/2),
-/// Rx(−π/2). A chain of exactly these takes a walk compiled for them.
+/// The step kinds of the shipped UR5 (models/ur5.urdf, whose origins are DH's Tx(a) Rx(α) Tz(d)
+/// of each joint) and of any UR written the same way: the base's Rz(π), then Rx(π/2), I, I,
+/// Rx(π/2), Rx(−π/2). A chain of exactly these takes a walk compiled for them.
 const UR_STEPS: [StepKind; 6] = [
     StepKind::RzPi,
     StepKind::RxHalfPi,
