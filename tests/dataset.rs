@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use clf::clf::{grasp_goals, ClfParams, Cube, Labeller};
 use clf::dataset::{
-    between_centre, decode_shard, draw_pose, draw_tool_pose, generate, merge_slices, scenario,
-    stream_rng, Dataset, DatasetConfig, GenerateOptions, Manifest,
+    between_centre, decode_shard, draw_pose, draw_tool_pose, generate, loop_command, merge_slices,
+    sample_motion, scenario, stream_rng, Dataset, DatasetConfig, GenerateOptions, Manifest,
 };
 use clf::render::ViewKind;
 use clf::robot::{JointAngles, UrGeometry};
@@ -966,4 +966,102 @@ fn visited_states_become_a_fraction_of_the_poses_labelled_in_their_own_scene() {
         e.contains("empty") && e.contains("holds no episode folder"),
         "{e}"
     );
+}
+
+#[test]
+fn a_late_frames_arm_is_drawn_behind_the_loops_command_while_the_labels_take_theta() {
+    // dataset.motion_s / motion_fraction: the chosen samples draw the arm at θ − τθ̇ (θ̇ the
+    // loop's command at θ on the exact cLf); θ, the labels and the cubes are the set's without
+    // it, and so is every other sample, byte for byte.
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = tiny();
+    cfg.dataset.local_samples = 48;
+    cfg.dataset.shard_size = 48;
+    let plain = dir.path().join("plain");
+    generate(&cfg, &opts(ViewKind::Local, &plain)).unwrap();
+    cfg.dataset.motion_s = 0.09;
+    cfg.dataset.motion_fraction = 0.5;
+    let moved = dir.path().join("moved");
+    generate(&cfg, &opts(ViewKind::Local, &moved)).unwrap();
+    let (a, b) = (
+        Dataset::open(&plain).unwrap(),
+        Dataset::open(&moved).unwrap(),
+    );
+    assert_ne!(a.manifest.config_hash, b.manifest.config_hash);
+    let (sa, sb) = (a.shard(0).unwrap(), b.shard(0).unwrap());
+    let chain = common::ur5().chain;
+    let (mut chosen, mut differ, mut still) = (0, 0, 0);
+    for i in 0..sb.len {
+        assert_eq!(sa.theta(i), sb.theta(i), "θ is the set's");
+        assert_eq!(sa.value[i], sb.value[i], "the label takes θ");
+        assert_eq!(sa.gradient[6 * i..6 * i + 6], sb.gradient[6 * i..6 * i + 6]);
+        assert_eq!(sa.cubes(i), sb.cubes(i));
+        let Some(tau) = sample_motion(&cfg, ViewKind::Local, i as u64) else {
+            assert_eq!(
+                sa.image(i),
+                sb.image(i),
+                "a sample outside the fraction is as before"
+            );
+            continue;
+        };
+        chosen += 1;
+        assert!((0.0..=0.09).contains(&tau));
+        let g = nalgebra::Vector6::from_fn(|k, _| sb.gradient[6 * i + k] as f64);
+        let step = loop_command(&chain, sb.value[i] as f64, &g) * tau;
+        if step.amax() > 2e-3 {
+            differ += (sa.image(i) != sb.image(i)) as usize;
+        } else {
+            still += 1;
+        }
+    }
+    assert!((12..=36).contains(&chosen), "{chosen} of 48 chosen");
+    assert!(
+        differ + still == chosen && differ >= chosen / 3,
+        "{differ} of {chosen} differ, {still} barely move"
+    );
+    // Left out of the config (and its hash) when unset; bad settings are named.
+    assert!(!toml::to_string(&tiny()).unwrap().contains("motion"));
+    let e = refused_tiny(&|c| c.dataset.motion_fraction = 0.3);
+    assert!(
+        e.contains("d.toml: dataset.motion_s: is 0 while dataset.motion_fraction is 0.3"),
+        "{e}"
+    );
+    let e = refused_tiny(&|c| c.dataset.motion_fraction = 1.5);
+    assert!(
+        e.contains("dataset.motion_fraction: 1.5 is not in [0, 1]"),
+        "{e}"
+    );
+    let e = refused_tiny(&|c| c.dataset.motion_s = 0.8);
+    assert!(
+        e.contains("dataset.motion_s: 0.8 s is not in [0, 0.5]"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_loops_command_descends_within_the_speed_and_stopping_limits() {
+    // Eq. (3)'s direction −∂V, no joint beyond the default speed limits, the fastest no faster
+    // than it can stop from within the distance V and ∂V leave (4 rad/s² after 0.09 s + one
+    // period at 35 Hz).
+    let chain = common::ur5().chain;
+    let servo = clf::servo::ServoConfig::default();
+    let limits = chain.velocity_limits() * servo.control.velocity_scale;
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(11);
+    for _ in 0..500 {
+        let value: f64 = rng.random_range(0.0..3.0);
+        let g = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-4.0..4.0));
+        let c = loop_command(&chain, value, &g);
+        let cos = -c.dot(&g) / (c.norm() * g.norm());
+        assert!(
+            c.norm() == 0.0 || (cos - 1.0).abs() < 1e-12,
+            "along −∂V: {cos}"
+        );
+        assert!(c
+            .iter()
+            .zip(limits.iter())
+            .all(|(v, l)| v.abs() <= l * (1.0 + 1e-12)));
+        let s =
+            clf::clf::stopping_speed(value, &g, servo.safety.max_acceleration, 0.09 + 1.0 / 35.0);
+        assert!(c.amax() <= s * (1.0 + 1e-12), "{} > {s}", c.amax());
+    }
 }

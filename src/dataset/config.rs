@@ -141,6 +141,17 @@ pub struct DatasetSection {
         skip_serializing_if = "is_default_visit_every"
     )]
     pub visit_every: usize,
+    /// A fraction `motion_fraction` of the samples (drawn per sample) shows the arm as the
+    /// servo loop sees it through a late frame and a lagging arm: drawn at θ − τθ̇, τ uniform
+    /// in [0, `motion_s`] (s), θ̇ the loop's command at θ on the exact cLf (eq. 3, the speed
+    /// limits and the stopping-distance limit of the default servo config at 35 Hz), while the
+    /// local crop and the labels take θ, as `render_placed` draws a frame under
+    /// `--shift latency_ms`. 0 (the paper; left out of the file and of the config hash, as is
+    /// the fraction at 0): none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub motion_s: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub motion_fraction: f64,
 }
 
 fn default_visit_every() -> usize {
@@ -360,6 +371,28 @@ impl DatasetSection {
         }
         if d.visit_every == 0 {
             return Err(("dataset.visit_every".into(), "must be at least 1".into()));
+        }
+        if !(0.0..=1.0).contains(&d.motion_fraction) {
+            return Err((
+                "dataset.motion_fraction".into(),
+                format!("{} is not in [0, 1]", d.motion_fraction),
+            ));
+        }
+        if !(0.0..=0.5).contains(&d.motion_s) {
+            return Err((
+                "dataset.motion_s".into(),
+                format!("{} s is not in [0, 0.5]", d.motion_s),
+            ));
+        }
+        if d.motion_fraction > 0.0 && d.motion_s == 0.0 {
+            return Err((
+                "dataset.motion_s".into(),
+                format!(
+                    "is 0 while dataset.motion_fraction is {}: give the frame's largest age \
+                     (e.g. 0.09 s) or set the fraction to 0",
+                    d.motion_fraction
+                ),
+            ));
         }
         let [r0, r1] = d.close_pair_radius;
         if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {

@@ -8,7 +8,8 @@ use rayon::prelude::*;
 
 use super::config::DatasetConfig;
 use super::sampling::{
-    appearance_rng, draw_pose, sample_shift, sample_visit, scenario, scene_distractors, Scenario,
+    appearance_rng, draw_pose, loop_command, sample_motion, sample_shift, sample_visit, scenario,
+    scene_distractors, Scenario,
 };
 use super::shard::{
     decode_shard, encode_shard, manifest_path, shard_file_name, Manifest, Sample, ShardEntry,
@@ -128,8 +129,16 @@ impl SampleContext {
             None => appearance,
         };
         let distractors = scene_distractors(cfg, self.view, s, &scene.cubes);
+        // A late frame's arm: drawn where the loop's command at θ had it τ ago.
+        let drawn = match sample_motion(cfg, self.view, i) {
+            Some(tau) => {
+                let gradient = nalgebra::Vector6::from(label.gradient);
+                theta - loop_command(&self.labeller.chain, label.value, &gradient) * tau
+            }
+            None => theta,
+        };
         let state = SceneState {
-            theta: &theta,
+            theta: &drawn,
             cubes: &scene.cubes,
             gripper_opening: cfg.dataset.gripper_opening,
             appearance: &appearance,
@@ -139,7 +148,7 @@ impl SampleContext {
             ViewKind::Global => View::Global,
             ViewKind::Local => View::Local,
         };
-        let image = self.renderer.render(&state, view).image;
+        let image = self.renderer.render_placed(&state, view, &theta).image;
         let tool_pixel = self.tool_pixel_in_view(&theta);
         let max_cubes = cfg.world.max_cubes;
         let cubes = (0..max_cubes)

@@ -8,7 +8,7 @@
 
 use std::f64::consts::{PI, TAU};
 
-use nalgebra::{Rotation3, Translation3, Vector3};
+use nalgebra::{Rotation3, Translation3, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -53,6 +53,7 @@ const LOOK_STREAM: u64 = 3;
 const DISTRACTOR_STREAM: u64 = 4;
 const SHIFT_STREAM: u64 = 5;
 const VISIT_STREAM: u64 = 6;
+const MOTION_STREAM: u64 = 7;
 
 /// The distractors of scene `s` ([`super::config::DatasetSection::max_distractors`]): a
 /// count uniform in 0..=max and their placement, from the seed, the view and `s` alone, so
@@ -161,6 +162,37 @@ pub fn sample_visit(cfg: &DatasetConfig, view: ViewKind, i: u64, n: usize) -> Op
     }
     let mut rng = stream_rng(cfg.dataset.seed, VISIT_STREAM | view_tag(view), i);
     rng.random_bool(fraction).then(|| rng.random_range(0..n))
+}
+
+/// How long ago sample `i`'s arm is drawn (s, [`DatasetConfig`]'s `motion_s`; its own
+/// stream, so datasets without it are as before), or `None` for the samples outside
+/// `dataset.motion_fraction`.
+pub fn sample_motion(cfg: &DatasetConfig, view: ViewKind, i: u64) -> Option<f64> {
+    let fraction = cfg.dataset.motion_fraction;
+    if fraction <= 0.0 {
+        return None;
+    }
+    let mut rng = stream_rng(cfg.dataset.seed, MOTION_STREAM | view_tag(view), i);
+    rng.random_bool(fraction)
+        .then(|| rng.random_range(0.0..=cfg.dataset.motion_s))
+}
+
+/// The servo loop's command at θ on the exact cLf of value `value` and gradient `gradient`
+/// (eq. 3), through the default servo config's speed limits and its stopping-distance limit
+/// at Table II's 35 Hz (rad/s): the motion a late frame's arm lags behind.
+pub fn loop_command(chain: &Chain, value: f64, gradient: &Vector6<f64>) -> Vector6<f64> {
+    let servo = crate::servo::ServoConfig::default();
+    let limits = chain.velocity_limits() * servo.control.velocity_scale;
+    let wanted =
+        crate::clf::limit_velocity(&crate::clf::velocity_command(value, gradient), &limits);
+    let reaction = servo.control.reaction_s + 1.0 / 35.0;
+    crate::clf::limit_stopping(
+        &wanted,
+        value,
+        gradient,
+        servo.safety.max_acceleration,
+        reaction,
+    )
 }
 
 /// A tool pose around `cube`: position uniform on the upper half-sphere of a radius drawn
