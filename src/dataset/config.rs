@@ -353,6 +353,25 @@ impl DatasetSection {
                 format!("{} is not in [0, 1]", d.between_fraction),
             ));
         }
+        d.check_added_states()?;
+        let [r0, r1] = d.close_pair_radius;
+        if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {
+            return Err((
+                "dataset.close_pair_radius".into(),
+                format!("[{r0}, {r1}] is not an interval of positive distances (m)"),
+            ));
+        }
+        if !d.min_joint_height.is_finite() {
+            return Err(("dataset.min_joint_height".into(), "must be finite".into()));
+        }
+        Ok(())
+    }
+}
+
+impl DatasetSection {
+    /// The visited states' and the late frames' settings in range ([`Self::check`]'s tail).
+    fn check_added_states(&self) -> std::result::Result<(), Invalid> {
+        let d = self;
         if !(0.0..=1.0).contains(&d.visit_fraction) {
             return Err((
                 "dataset.visit_fraction".into(),
@@ -393,16 +412,6 @@ impl DatasetSection {
                     d.motion_fraction
                 ),
             ));
-        }
-        let [r0, r1] = d.close_pair_radius;
-        if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {
-            return Err((
-                "dataset.close_pair_radius".into(),
-                format!("[{r0}, {r1}] is not an interval of positive distances (m)"),
-            ));
-        }
-        if !d.min_joint_height.is_finite() {
-            return Err(("dataset.min_joint_height".into(), "must be finite".into()));
         }
         Ok(())
     }
