@@ -284,6 +284,15 @@ impl DatasetConfig {
 /// A field out of range and why.
 type Invalid = (String, String);
 
+/// `x` as a fraction in [0, 1], or the field `field` refused.
+fn fraction(field: &str, x: f64) -> std::result::Result<(), Invalid> {
+    if (0.0..=1.0).contains(&x) {
+        Ok(())
+    } else {
+        Err((field.into(), format!("{x} is not in [0, 1]")))
+    }
+}
+
 impl DatasetSection {
     /// Counts, fractions and distances in range.
     fn check(&self) -> std::result::Result<(), Invalid> {
@@ -318,12 +327,7 @@ impl DatasetSection {
                 format!("{} is more than 8", d.max_distractors),
             ));
         }
-        if !(0.0..=1.0).contains(&d.shift_fraction) {
-            return Err((
-                "dataset.shift_fraction".into(),
-                format!("{} is not in [0, 1]", d.shift_fraction),
-            ));
-        }
+        fraction("dataset.shift_fraction", d.shift_fraction)?;
         let spec = crate::servo::ShiftSpec::parse(&d.shift, "dataset.shift").map_err(|e| {
             let message = match e {
                 Error::InvalidArgument { field, message, .. } => format!("{field}: {message}"),
@@ -341,18 +345,8 @@ impl DatasetSection {
                 ),
             ));
         }
-        if !(0.0..=1.0).contains(&d.close_pair_fraction) {
-            return Err((
-                "dataset.close_pair_fraction".into(),
-                format!("{} is not in [0, 1]", d.close_pair_fraction),
-            ));
-        }
-        if !(0.0..=1.0).contains(&d.between_fraction) {
-            return Err((
-                "dataset.between_fraction".into(),
-                format!("{} is not in [0, 1]", d.between_fraction),
-            ));
-        }
+        fraction("dataset.close_pair_fraction", d.close_pair_fraction)?;
+        fraction("dataset.between_fraction", d.between_fraction)?;
         d.check_added_states()?;
         let [r0, r1] = d.close_pair_radius;
         if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {
@@ -372,12 +366,7 @@ impl DatasetSection {
     /// The visited states' and the late frames' settings in range ([`Self::check`]'s tail).
     fn check_added_states(&self) -> std::result::Result<(), Invalid> {
         let d = self;
-        if !(0.0..=1.0).contains(&d.visit_fraction) {
-            return Err((
-                "dataset.visit_fraction".into(),
-                format!("{} is not in [0, 1]", d.visit_fraction),
-            ));
-        }
+        fraction("dataset.visit_fraction", d.visit_fraction)?;
         if d.visit_fraction > 0.0 && d.visits.is_empty() {
             return Err((
                 "dataset.visits".into(),
@@ -391,12 +380,7 @@ impl DatasetSection {
         if d.visit_every == 0 {
             return Err(("dataset.visit_every".into(), "must be at least 1".into()));
         }
-        if !(0.0..=1.0).contains(&d.motion_fraction) {
-            return Err((
-                "dataset.motion_fraction".into(),
-                format!("{} is not in [0, 1]", d.motion_fraction),
-            ));
-        }
+        fraction("dataset.motion_fraction", d.motion_fraction)?;
         if !(0.0..=0.5).contains(&d.motion_s) {
             return Err((
                 "dataset.motion_s".into(),
@@ -434,12 +418,7 @@ impl PoseSampling {
                 format!("{} m must be positive", s.r_max),
             ));
         }
-        if !(0.0..=1.0).contains(&s.normal_fraction) {
-            return Err((
-                format!("{name}.normal_fraction"),
-                format!("{} is not in [0, 1]", s.normal_fraction),
-            ));
-        }
+        fraction(&format!("{name}.normal_fraction"), s.normal_fraction)?;
         for (f, v) in [
             ("roll_max_deg", s.roll_max_deg),
             ("pitch_max_deg", s.pitch_max_deg),
@@ -451,12 +430,7 @@ impl PoseSampling {
                 ));
             }
         }
-        if !(0.0..=1.0).contains(&s.goal_fraction) {
-            return Err((
-                format!("{name}.goal_fraction"),
-                format!("{} is not in [0, 1]", s.goal_fraction),
-            ));
-        }
+        fraction(&format!("{name}.goal_fraction"), s.goal_fraction)?;
         if !pos(s.goal_sigma) {
             return Err((
                 format!("{name}.goal_sigma"),
