@@ -183,16 +183,8 @@ pub fn sample_motion(cfg: &DatasetConfig, view: ViewKind, i: u64) -> Option<f64>
 pub fn loop_command(chain: &Chain, value: f64, gradient: &Vector6<f64>) -> Vector6<f64> {
     let servo = crate::servo::ServoConfig::default();
     let limits = chain.velocity_limits() * servo.control.velocity_scale;
-    let wanted =
-        crate::clf::limit_velocity(&crate::clf::velocity_command(value, gradient), &limits);
-    let reaction = servo.control.reaction_s + 1.0 / 35.0;
-    crate::clf::limit_stopping(
-        &wanted,
-        value,
-        gradient,
-        servo.safety.max_acceleration,
-        reaction,
-    )
+    let command = crate::clf::velocity_command(value, gradient);
+    crate::servo::limit_speed(&command, &limits, value, gradient, &servo, 1.0 / 35.0)
 }
 
 /// A tool pose around `cube`: position uniform on the upper half-sphere of a radius drawn

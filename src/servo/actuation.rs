@@ -6,6 +6,32 @@ use nalgebra::Vector6;
 use super::config::ServoConfig;
 use crate::robot::{JointAngles, RobotModel};
 
+/// The speed limits of the command `theta_dot` (rad/s), as the servo loop applies them: the
+/// speed clamp to `speed_limits`, then, with `control.stopping`, the stopping-distance limit on
+/// the driving estimate's V and ∂V, reacting after `control.reaction_s` plus the step `dt` (s)
+/// and slowing at `safety.max_acceleration`. Both keep the direction.
+pub fn limit_speed(
+    theta_dot: &Vector6<f64>,
+    speed_limits: &Vector6<f64>,
+    value: f64,
+    gradient: &Vector6<f64>,
+    cfg: &ServoConfig,
+    dt: f64,
+) -> Vector6<f64> {
+    let wanted = crate::clf::limit_velocity(theta_dot, speed_limits);
+    if !cfg.control.stopping {
+        return wanted;
+    }
+    let reaction = cfg.control.reaction_s + dt;
+    crate::clf::limit_stopping(
+        &wanted,
+        value,
+        gradient,
+        cfg.safety.max_acceleration,
+        reaction,
+    )
+}
+
 /// The acceleration clamp: no joint's θ̇ may change by more than `max_acceleration · dt`
 /// from `previous`. Keeps the direction of the wanted θ̇ whenever it can: the result is
 /// α·`theta_dot` with the largest α ∈ [0, 1] that satisfies the clamp, so the arm speeds

@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use nalgebra::Vector6;
 
-use super::actuation::{joint_limit_ahead, limit_acceleration};
+use super::actuation::{joint_limit_ahead, limit_acceleration, limit_speed};
 use super::barrier::{BarrierFilter, FilterMethod, Motion};
 pub(super) use super::checks::Workspace;
 use super::checks::{late, unsafe_or_late};
@@ -31,9 +31,7 @@ use super::record::{
     BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
 };
 use super::world_view::WorldView;
-use crate::clf::{
-    evaluate, grasp_goals, limit_stopping, limit_velocity, mu, ClfParams, Cube, PoseError,
-};
+use crate::clf::{evaluate, grasp_goals, mu, ClfParams, Cube, PoseError};
 use crate::estimator::Estimate;
 use crate::hw::{FrameSource, JointState, Robot};
 use crate::render::Appearance;
@@ -384,20 +382,15 @@ impl Run<'_, '_> {
             .last_command
             .map_or(period, |(tc, _)| (t - tc).max(period));
         let max_acceleration = cfg.safety.max_acceleration;
-        let wanted = limit_velocity(&blended, &act.speed_limits);
-        let wanted = if cfg.control.stopping {
-            let gradient = Vector6::from(est.active.gradient);
-            let reaction = cfg.control.reaction_s + dt;
-            limit_stopping(
-                &wanted,
-                est.active.value,
-                &gradient,
-                max_acceleration,
-                reaction,
-            )
-        } else {
-            wanted
-        };
+        let gradient = Vector6::from(est.active.gradient);
+        let wanted = limit_speed(
+            &blended,
+            &act.speed_limits,
+            est.active.value,
+            &gradient,
+            cfg,
+            dt,
+        );
         let motion = Motion {
             measured: state.theta_dot,
             reach: act

@@ -23,7 +23,7 @@ mod shift;
 mod thresholds;
 mod world_view;
 
-pub use actuation::limit_acceleration;
+pub use actuation::{limit_acceleration, limit_speed};
 pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered, Motion};
 pub use config::{
     AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
