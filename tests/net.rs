@@ -4,8 +4,8 @@
 mod common;
 
 use clf::net::{
-    clf_loss, joint_descriptors, siamese_descriptors, ClfNet, LossWeights, ModelConfig,
-    TrunkPrecision,
+    clf_loss, joint_descriptors, select_slot, siamese_descriptors, ClfNet, LossWeights,
+    ModelConfig, TrunkPrecision,
 };
 use tch::{nn, Device, Kind, Tensor};
 
@@ -372,4 +372,134 @@ fn prepared_images_are_channels_last_and_normalised() {
             "({bi}, {c}, {h}, {w}): {got} vs {want}"
         );
     }
+}
+
+#[test]
+fn the_selected_hypothesis_is_the_one_of_least_value_the_first_on_a_tie() {
+    // Three rows of two hypotheses (V̂, then six entries that name the hypothesis).
+    let mut flat = Vec::new();
+    for (a, b) in [(0.5f32, 0.2f32), (0.1, 0.9), (0.3, 0.3)] {
+        flat.push(a);
+        flat.extend([1.0; 6]);
+        flat.push(b);
+        flat.extend([2.0; 6]);
+    }
+    let out = select_slot(&Tensor::from_slice(&flat).view([3, 14]));
+    let got = Vec::<f32>::try_from(out.flatten(0, -1)).unwrap();
+    let want: Vec<f32> = [(0.2, 2.0), (0.1, 1.0), (0.3, 1.0)]
+        .iter()
+        .flat_map(|&(v, g)| std::iter::once(v).chain([g; 6]))
+        .collect();
+    assert_eq!(got, want);
+    // One hypothesis: the outputs themselves.
+    let one = Tensor::from_slice(&flat[..7]).view([1, 7]);
+    assert_eq!(
+        Vec::<f32>::try_from(select_slot(&one).flatten(0, -1)).unwrap(),
+        flat[..7]
+    );
+}
+
+/// A network of `slots` hypotheses with FC3 repeated from `single`'s (eval-mode passes).
+fn split_into(single: &nn::VarStore, cfg: &ModelConfig, slots: i64) -> (nn::VarStore, ClfNet) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("one.safetensors");
+    single.save(&path).unwrap();
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new(
+        &vs.root(),
+        &ModelConfig {
+            slots,
+            ..cfg.clone()
+        },
+    );
+    clf::checkpoint::load_weights_tiling_head(&mut vs, &path, slots).unwrap();
+    (vs, net)
+}
+
+#[test]
+fn equal_hypotheses_give_the_one_hypothesis_loss_and_outputs() {
+    let cfg = small();
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = ClfNet::new(&vs.root(), &cfg);
+    let (_vs2, net2) = split_into(&vs, &cfg, 2);
+    assert_eq!((net.slots(), net2.slots()), (1, 2));
+    let chain = common::ur5().chain;
+    let (images, thetas, v, dv) = batch(5);
+    let g7 = siamese_descriptors(&chain, &thetas, 0.05);
+    let w = LossWeights::new(1.0, 6.0, 0.5, 0.05);
+    let (a, b) = (
+        clf_loss(&net, &images, &g7, &v, &dv, &w, false),
+        clf_loss(&net2, &images, &g7, &v, &dv, &w, false),
+    );
+    let close = |x: &Tensor, y: &Tensor| (x - y).abs().max().double_value(&[]) < 1e-5;
+    assert!(close(&a.data, &b.data), "{:?} {:?}", a.data, b.data);
+    assert!(close(&a.consistency, &b.consistency));
+    assert!(close(&a.outputs, &b.outputs));
+    let g = joint_descriptors(&chain, &thetas);
+    assert!(close(
+        &net.forward(&images, &g, false),
+        &net2.forward(&images, &g, false)
+    ));
+}
+
+#[test]
+fn the_multiple_choice_data_loss_is_the_mean_of_the_nearest_and_the_selected_error() {
+    let cfg = small();
+    let vs = nn::VarStore::new(Device::Cpu);
+    let _net = ClfNet::new(&vs.root(), &cfg);
+    let (vs2, net) = split_into(&vs, &cfg, 3);
+    // Part the hypotheses: each FC3 block moved by its own noise.
+    tch::no_grad(|| {
+        for (name, t) in vs2.variables() {
+            if name.starts_with("head.fc3") {
+                let noise = clf::net::with_torch_seed(9, || Tensor::randn_like(&t)) * 0.5;
+                t.shallow_clone().copy_(&(&t + noise));
+            }
+        }
+    });
+    let chain = common::ur5().chain;
+    let (images, thetas, v, dv) = batch(6);
+    let w = LossWeights::new(1.0, 6.0, 0.0, 0.05);
+    let parts = clf_loss(
+        &net,
+        &images,
+        &siamese_descriptors(&chain, &thetas, 0.05),
+        &v,
+        &dv,
+        &w,
+        false,
+    );
+    // The hypotheses at θ, from the head directly, and the loss by hand.
+    let raw = net.head(
+        &net.features(&images, false),
+        &joint_descriptors(&chain, &thetas),
+    );
+    let raw = Vec::<f32>::try_from(raw.flatten(0, -1)).unwrap();
+    let (v, dv) = (
+        Vec::<f32>::try_from(v).unwrap(),
+        Vec::<f32>::try_from(dv.flatten(0, -1)).unwrap(),
+    );
+    let mut sum = 0.0;
+    let mut chosen_differs = 0;
+    for i in 0..6 {
+        let hyp = |k: usize| &raw[21 * i + 7 * k..21 * i + 7 * k + 7];
+        let err = |h: &[f32]| {
+            let e_v = (h[0] - v[i]) as f64;
+            let e_dv: f64 = (0..6)
+                .map(|j| ((h[1 + j] - dv[6 * i + j]) as f64).powi(2))
+                .sum();
+            e_v * e_v + 6.0 * e_dv / 6.0
+        };
+        let chosen = (0..3).fold(0, |best, k| if hyp(k)[0] < hyp(best)[0] { k } else { best });
+        let nearest = (0..3).map(|k| err(hyp(k))).fold(f64::INFINITY, f64::min);
+        chosen_differs += usize::from(err(hyp(chosen)) > nearest);
+        sum += 0.5 * (err(hyp(chosen)) + nearest);
+    }
+    let want = sum / 6.0;
+    let got = parts.data.double_value(&[]);
+    assert!((got - want).abs() < 1e-4 * want, "{got} vs {want}");
+    assert!(
+        chosen_differs > 0,
+        "the test needs a sample whose selected hypothesis is not the nearest"
+    );
 }

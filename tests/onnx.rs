@@ -140,6 +140,62 @@ fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
 }
 
 #[test]
+fn with_several_hypotheses_the_graph_outputs_the_one_of_least_value() {
+    runtime();
+    let cfg = ModelConfig {
+        width: 0.25,
+        hidden: [64, 32],
+        standardised_outputs: true,
+        tool_yaw_harmonics: true,
+        slots: 3,
+        ..Default::default()
+    };
+    let n = 64;
+    let chain = clf::robot::RobotModel::ur5().chain;
+    for winner in 0..3i64 {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = ClfNet::new_seeded(&vs.root(), &cfg, 7);
+        net.set_label_stats(
+            &[0.5, 0.1, -0.1, 0.2, 0.0, 0.3, -0.2],
+            &[2.0, 0.5, 0.5, 1.0, 1.0, 0.7, 0.9],
+        );
+        // Hypothesis `winner`'s V̂ lowered well below the others'.
+        tch::no_grad(|| {
+            let b = &vs.variables()["head.fc3.bias"];
+            let _ = b.get(7 * winner).shallow_clone().g_sub_scalar_(20.0);
+        });
+        let onnx = clf::net::onnx::export(&vs.variables(), &cfg, n).unwrap();
+        let ort = clf::infer::OrtNet::new(&onnx, n, 74, 1).unwrap();
+        let img = random_image(n, 20 + winner as u64);
+        let x = ClfNet::prepare_images(
+            &Tensor::from_slice(&img).view([1, n as i64, n as i64, 3]),
+            Device::Cpu,
+        );
+        let g = clf::net::joint_descriptor_f32(&chain, &[0.2, -1.0, 1.2, -1.5, -1.6, 0.4]);
+        let hyps = tch::no_grad(|| {
+            net.head(
+                &net.features(&x, false),
+                &Tensor::from_slice(&g).view([1, 72]),
+            )
+        });
+        let hyps = Vec::<f32>::try_from(hyps.flatten(0, -1)).unwrap();
+        let least = (0..3).fold(0, |b, k| if hyps[7 * k] < hyps[7 * b] { k } else { b });
+        assert_eq!(least, winner as usize);
+        let want = &hyps[7 * least..7 * least + 7];
+        let planar = Vec::<f32>::try_from(x.contiguous().flatten(0, -1)).unwrap();
+        let got = ort
+            .run(&planar, &clf::net::onnx::joint_features(&g, true))
+            .unwrap();
+        for (a, b) in got.iter().zip(want) {
+            assert!(
+                (a - b).abs() <= 1e-4 * (1.0 + b.abs()),
+                "{winner}: {got:?} vs {want:?}"
+            );
+        }
+    }
+}
+
+#[test]
 fn the_shipped_networks_estimate_the_same_on_both_engines() {
     runtime();
     let theta = JointAngles::from(clf::HOME_THETA);

@@ -469,6 +469,48 @@ fn init_starts_a_fine_tune_from_a_checkpoints_weights_and_refuses_another_archit
     .unwrap_err()
     .to_string();
     assert!(e.contains("--init") && e.contains("best.json"), "{e}");
+    // Two hypotheses from one: FC3 repeated, so at a negligible rate each hypothesis is the
+    // source's head and the network's estimates are the source's.
+    let mut two = still.clone();
+    two.model.slots = 2;
+    let split = train(
+        &two,
+        &TrainOptions {
+            init: Some(a.best.clone()),
+            ..opts(&data, &dir.path().join("e"), 1)
+        },
+    )
+    .unwrap();
+    let named = |p: &Path| clf::checkpoint::read_named(p).unwrap();
+    let (src, dst) = (named(&a.best), named(&split.best));
+    for name in ["head.fc3.weight", "head.fc3.bias"] {
+        let (s, d) = (&src[name], &dst[name]);
+        assert_eq!(d.size()[0], 2 * s.size()[0], "{name}");
+        for k in 0..2 {
+            let half = d.narrow(0, k * s.size()[0], s.size()[0]);
+            assert!(
+                (half - s).abs().max().double_value(&[]) < 1e-6,
+                "{name} {k}"
+            );
+        }
+    }
+    let meta = clf::checkpoint::CheckpointMeta::for_weights(&split.best).unwrap();
+    assert_eq!(meta.model.slots, 2);
+    // ...but not the other way, nor with another change beside it.
+    let mut two_wide = wide.clone();
+    two_wide.model.slots = 2;
+    for (cfg, init, out) in [(&cfg, &split.best, "f"), (&two_wide, &a.best, "g")] {
+        let e = train(
+            cfg,
+            &TrainOptions {
+                init: Some(init.clone()),
+                ..opts(&data, &dir.path().join(out), 1)
+            },
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("--init") && e.contains("model"), "{e}");
+    }
 }
 
 #[test]

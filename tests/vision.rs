@@ -255,6 +255,7 @@ fn standardised_outputs_are_scaled_and_shifted_labels_and_survive_a_checkpoint()
         coord_channels: false,
         feature_bn: false,
         tool_yaw_harmonics: false,
+        slots: 1,
     };
     let plain = ModelConfig {
         standardised_outputs: false,

@@ -259,6 +259,12 @@ impl TrainConfig {
                 format!("{} is not in 1..=8", self.model.pool_grid),
             ));
         }
+        if !(1..=8).contains(&self.model.slots) {
+            return Err((
+                "model.slots",
+                format!("{} is not in 1..=8", self.model.slots),
+            ));
+        }
         if self.model.hidden.iter().any(|&h| h <= 0) {
             return Err(("model.hidden", "sizes must be positive".into()));
         }

@@ -68,6 +68,47 @@ pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
     .map(|_| ())
 }
 
+/// Loads the weights of a one-hypothesis checkpoint into a network of `slots` hypotheses
+/// ([`crate::net::ModelConfig::slots`]): FC3's rows repeated once per hypothesis, every
+/// other tensor as [`load_weights`] loads it. The hypotheses then start equal; the
+/// multiple-choice loss parts them (the first of equal hypotheses takes a sample's error).
+pub fn load_weights_tiling_head(vs: &mut nn::VarStore, path: &Path, slots: i64) -> Result<()> {
+    let fc3 = |n: &str| n == "head.fc3.weight" || n == "head.fc3.bias";
+    copy_named(
+        vs,
+        path,
+        |n| !fc3(n),
+        "missing: the checkpoint is of another architecture",
+        "another architecture",
+    )?;
+    let file = read_named(path)?;
+    for (name, mut var) in vs.variables().into_iter().filter(|(n, _)| fc3(n)) {
+        let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
+            path: path.into(),
+            field: name.clone(),
+            message: "missing: the checkpoint is of another architecture".into(),
+        })?;
+        let reps: Vec<i64> = (0..src.dim())
+            .map(|d| if d == 0 { slots } else { 1 })
+            .collect();
+        let tiled = src.repeat(reps.as_slice());
+        if tiled.size() != var.size() {
+            return Err(Error::InvalidFile {
+                path: path.into(),
+                field: name,
+                message: format!(
+                    "shape {:?} repeated {slots} times is {:?}, the model has {:?}",
+                    src.size(),
+                    tiled.size(),
+                    var.size()
+                ),
+            });
+        }
+        tch::no_grad(|| var.copy_(&tiled.to_device(var.device()).to_kind(var.kind())));
+    }
+    Ok(())
+}
+
 /// Loads torchvision-named trunk weights (e.g. ImageNet ResNet18 converted to safetensors or
 /// .ot); the regressor keeps its initialisation. Returns how many tensors were loaded.
 pub fn load_pretrained_trunk(vs: &mut nn::VarStore, path: &Path) -> Result<usize> {

@@ -43,6 +43,23 @@ impl LossWeights {
         }
     }
 
+    /// ℓ_D: the mean of per-sample errors [B], weighted by [`Self::sample_weights`].
+    fn weighted_mean(&self, per_sample: Tensor, value: &Tensor) -> Tensor {
+        match self.sample_weights(value) {
+            Some(sw) => (per_sample * sw).mean(Kind::Float),
+            None => per_sample.mean(Kind::Float),
+        }
+    }
+
+    /// L = ℓ_D + γ ℓ_C (eq. 10); ℓ_D alone when γ = 0.
+    fn total(&self, data: &Tensor, consistency: &Tensor) -> Tensor {
+        if self.gamma == 0.0 {
+            data.shallow_clone()
+        } else {
+            data + consistency * self.gamma
+        }
+    }
+
     /// The per-sample weights of ℓ_D for value labels `value` [B] (mean 1), or `None` when
     /// every sample weighs alike.
     fn sample_weights(&self, value: &Tensor) -> Option<Tensor> {
@@ -66,7 +83,8 @@ pub struct LossParts {
     pub features: Tensor,
 }
 
-/// Computes L for a batch. For a model with standardised outputs each error is divided by
+/// Computes L for a batch. With K > 1 hypotheses ([`super::ModelConfig::slots`]) see
+/// [`multiple_choice_loss`]. For a model with standardised outputs each error is divided by
 /// its label's standard deviation (eqs. 8 and 9 in standard units), otherwise raw as printed. `images` [B, 3, N, N]; `g7` [7B, 72] from
 /// [`super::siamese_descriptors`]; `value` [B]; `gradient` [B, 6].
 ///
@@ -84,6 +102,11 @@ pub fn clf_loss(
 ) -> LossParts {
     let b = images.size()[0];
     let features = net.features(images, train);
+    let k = net.slots();
+    if k > 1 {
+        let out = net.head_shared(&features, g7, 7).view([7, b, k, 7]);
+        return multiple_choice_loss(net, &out, value, gradient, w, features);
+    }
     let out = net.head_shared(&features, g7, 7).view([7, b, 7]);
     let base = out.get(0);
     let v_hat = base.select(1, 0);
@@ -96,24 +119,63 @@ pub fn clf_loss(
         .square()
         .mean_dim(1, false, Kind::Float);
     let per_sample = e_v * w.alpha + e_dv * w.beta;
-    let data = match w.sample_weights(value) {
-        Some(sw) => (per_sample * sw).mean(Kind::Float),
-        None => per_sample.mean(Kind::Float),
-    };
+    let data = w.weighted_mean(per_sample, value);
     // Finite differences (V̂(θ + Δθ e_i) − V̂(θ)) / Δθ, [B, 6].
     let v_pert = out.narrow(0, 1, 6).select(2, 0).transpose(0, 1);
     let fd = (v_pert - v_hat.unsqueeze(1)) / w.delta_theta;
     let consistency = ((&dv_hat - fd) / &s_dv).square().mean(Kind::Float);
-    let total = if w.gamma == 0.0 {
-        data.shallow_clone()
-    } else {
-        &data + &consistency * w.gamma
-    };
+    let total = w.total(&data, &consistency);
     LossParts {
         total,
         data,
         consistency,
         outputs: base,
+        features,
+    }
+}
+
+/// [`clf_loss`] for K > 1 hypotheses, `out` [7, B, K, 7] (block 0 at θ, blocks 1..6 at the
+/// Siamese perturbations). ℓ_D per sample is the mean of two errors of eq. (8)'s form: that of
+/// the hypothesis nearest the label (multiple choice learning: where the image leaves the
+/// nearer cube open, one hypothesis can follow each cube's labels instead of one regressing
+/// their mean), and that of the hypothesis the network outputs, the one of least V̂ (so a
+/// hypothesis that follows no label cannot undercut the others). ℓ_C (eq. 9) holds for
+/// every hypothesis, each against its own finite differences.
+pub fn multiple_choice_loss(
+    net: &ClfNet,
+    out: &Tensor,
+    value: &Tensor,
+    gradient: &Tensor,
+    w: &LossWeights,
+    features: Tensor,
+) -> LossParts {
+    let [b, k] = [out.size()[1], out.size()[2]];
+    let base = out.get(0);
+    let v_hat = base.select(2, 0);
+    let dv_hat = base.narrow(2, 1, 6);
+    let scale = net.error_scale();
+    let (s_v, s_dv) = (scale.get(0), scale.narrow(0, 1, 6));
+    let e_v = ((&v_hat - value.unsqueeze(1)) / &s_v).square();
+    let e_dv = ((&dv_hat - gradient.unsqueeze(1)) / &s_dv)
+        .square()
+        .mean_dim(2, false, Kind::Float);
+    let per_slot = e_v * w.alpha + e_dv * w.beta;
+    let chosen = v_hat.argmin(1, true).detach();
+    let nearest = per_slot.min_dim(1, false).0;
+    let per_sample = (per_slot.gather(1, &chosen, false).squeeze_dim(1) + nearest) * 0.5;
+    let data = w.weighted_mean(per_sample, value);
+    // Finite differences per hypothesis, [6, B, K], against ∂V̂ laid out the same way.
+    let v_pert = out.narrow(0, 1, 6).select(3, 0);
+    let fd = (v_pert - v_hat.unsqueeze(0)) / w.delta_theta;
+    let consistency = ((dv_hat.permute([2, 0, 1]) - fd) / s_dv.view([6, 1, 1]))
+        .square()
+        .mean(Kind::Float);
+    let total = w.total(&data, &consistency);
+    LossParts {
+        total,
+        data,
+        consistency,
+        outputs: super::select_slot(&base.view([b, 7 * k])),
         features,
     }
 }

@@ -10,7 +10,7 @@ mod resnet;
 
 pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights};
 pub use model::{
-    joint_descriptor_f32, joint_descriptors, siamese_descriptors, ClfNet, ModelConfig,
+    joint_descriptor_f32, joint_descriptors, select_slot, siamese_descriptors, ClfNet, ModelConfig,
     TrunkPrecision, IMAGE_MEAN, IMAGE_STD,
 };
 pub use preprocess::{center_view, CenterCrop, Normaliser};

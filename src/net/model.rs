@@ -1,6 +1,7 @@
 //! The cLf regressor of Fig. 2: image features f̃_φ(I) and the joint-angle decoder g̃(θ), both
 //! L2-normalised and concatenated, then FC 2048 – ReLU – FC 1024 – ReLU – FC 7 (eq. 6).
-//! Output 0 is V̂, outputs 1..6 are ∂V̂.
+//! Output 0 is V̂, outputs 1..6 are ∂V̂. With [`ModelConfig::slots`] K > 1, FC3 has 7K outputs,
+//! K hypotheses of (V̂, ∂V̂), and the network's output is the one of least V̂ ([`select_slot`]).
 
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, FuncT};
@@ -56,6 +57,16 @@ pub struct ModelConfig {
     /// kinematics"). Off in the paper.
     #[serde(default)]
     pub tool_yaw_harmonics: bool,
+    /// K hypotheses of (V̂, ∂V̂) from one FC3 of 7K outputs; the network's V̂ is their least
+    /// and its ∂V̂ that hypothesis's own, as eq. (2)'s V is the least of the goals' values
+    /// and its gradient the nearest goal's. Trained as multiple choice (each sample's error
+    /// is that of the hypothesis nearest its label, plus that of the one selected:
+    /// [`crate::net::clf_loss`]), so where the image leaves open which of two cubes is the
+    /// nearer, one hypothesis may follow each instead of one regressing their mean, whose
+    /// gradients cancel between the cubes. 1 (the paper, and checkpoints without the field):
+    /// one hypothesis.
+    #[serde(default = "one")]
+    pub slots: i64,
 }
 
 fn one() -> i64 {
@@ -73,6 +84,7 @@ impl Default for ModelConfig {
             coord_channels: false,
             feature_bn: false,
             tool_yaw_harmonics: false,
+            slots: 1,
         }
     }
 }
@@ -159,7 +171,12 @@ impl ClfNet {
                 cfg.hidden[1],
                 Default::default(),
             ),
-            fc3: nn::linear(&head / "fc3", cfg.hidden[1], 7, Default::default()),
+            fc3: nn::linear(
+                &head / "fc3",
+                cfg.hidden[1],
+                7 * cfg.slots.max(1),
+                Default::default(),
+            ),
             tool_yaw_harmonics: cfg.tool_yaw_harmonics,
             out_affine: cfg.standardised_outputs.then(|| {
                 (
@@ -223,10 +240,17 @@ impl ClfNet {
         }
     }
 
+    /// K of [`ModelConfig::slots`].
+    pub fn slots(&self) -> i64 {
+        self.fc3.ws.size()[0] / 7
+    }
+
+    /// FC3 and the output standardisation (the same (s, μ) for every hypothesis): [R, 7K].
     fn output(&self, hidden: Tensor) -> Tensor {
         let z = hidden.apply(&self.fc3);
+        let rows = z.size()[0];
         match &self.out_affine {
-            Some((scale, shift)) => z * scale + shift,
+            Some((scale, shift)) => (z.view([rows, -1, 7]) * scale + shift).view([rows, -1]),
             None => z,
         }
     }
@@ -285,7 +309,8 @@ impl ClfNet {
         l2_normalise(&Tensor::cat(&[g.shallow_clone(), c4, s4], 1))
     }
 
-    /// h_ψ(f̃, g̃) of eq. (6): normalised features [R, F] and raw g(θ) [R, 72] → [R, 7].
+    /// h_ψ(f̃, g̃) of eq. (6): normalised features [R, F] and raw g(θ) [R, 72] → [R, 7K],
+    /// every hypothesis ([`select_slot`] takes the network's output from it).
     pub fn head(&self, features: &Tensor, g: &Tensor) -> Tensor {
         let hidden = Tensor::cat(&[features.shallow_clone(), self.joint_features(g)], 1)
             .apply(&self.fc1)
@@ -297,7 +322,7 @@ impl ClfNet {
 
     /// The head for `copies` joint vectors per image, sharing the image features: features
     /// [B, F], g [copies·B, 72] (block i holds the i-th joint vector of every image) →
-    /// [copies·B, 7]. Identical to `head(features.repeat([copies, 1]), g)`, but the image part
+    /// [copies·B, 7K]. Identical to `head(features.repeat([copies, 1]), g)`, but the image part
     /// of FC1 is computed once per image: FC1(f ⊕ g) = W_f f + W_g g + b.
     pub fn head_shared(&self, features: &Tensor, g: &Tensor, copies: i64) -> Tensor {
         let f_dim = self.feature_dim;
@@ -316,10 +341,29 @@ impl ClfNet {
         self.output(hidden)
     }
 
-    /// Full forward pass: images [B, 3, N, N] and g(θ) [B, 72] → [B, 7].
+    /// Full forward pass: images [B, 3, N, N] and g(θ) [B, 72] → [B, 7], the selected
+    /// hypothesis ([`select_slot`]).
     pub fn forward(&self, images: &Tensor, g: &Tensor, train: bool) -> Tensor {
-        self.head(&self.features(images, train), g)
+        select_slot(&self.head(&self.features(images, train), g))
     }
+}
+
+/// The network's output from its hypotheses [R, 7K] ([`ModelConfig::slots`]): per row, the
+/// 7 outputs of the hypothesis of least V̂ (the first on a tie, as ONNX's `ArgMin`), [R, 7].
+/// With K = 1 the input itself.
+pub fn select_slot(out: &Tensor) -> Tensor {
+    let rows = out.size()[0];
+    let k = out.size()[1] / 7;
+    if k == 1 {
+        return out.shallow_clone();
+    }
+    let r = out.view([rows, k, 7]);
+    let index = r
+        .select(2, 0)
+        .argmin(1, true)
+        .view([rows, 1, 1])
+        .expand([rows, 1, 7], false);
+    r.gather(1, &index, false).view([rows, 7])
 }
 
 fn l2_normalise(x: &Tensor) -> Tensor {

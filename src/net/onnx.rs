@@ -12,7 +12,9 @@
 //! - output `out` [1, 7]: V̂ then ∂V̂ on the checkpoint's value target, as `forward` returns.
 //!
 //! The trunk's features are L2-normalised in the graph (ReduceL2, Max with 1e-12, Div), and
-//! the output standardisation is a Mul and an Add. Models with CoordConv channels, a feature
+//! the output standardisation is a Mul and an Add. With K > 1 hypotheses
+//! ([`ModelConfig::slots`]) FC3's [1, 7K] is reshaped to [K, 7], standardised, and the row of
+//! least V̂ gathered (MatMul with e₀, ArgMin, Gather): `out` is still [1, 7]. Models with CoordConv channels, a feature
 //! batch norm or a pooling grid other than 1 are refused.
 
 use std::collections::HashMap;
@@ -22,7 +24,7 @@ use tch::{Kind, Tensor};
 
 use super::onnx_proto::{
     attr_f, attr_i, attr_ints, value_info, GraphProto, ModelProto, NodeProto, OperatorSetIdProto,
-    TensorProto, FLOAT,
+    TensorProto, FLOAT, INT64,
 };
 use super::{stage_channels, ModelConfig};
 use crate::{Error, Result};
@@ -97,12 +99,30 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
     let h = g.node("Relu", &[&h], vec![]);
     let h = g.gemm("head.fc2", &h)?;
     let h = g.node("Relu", &[&h], vec![]);
-    let z = g.gemm("head.fc3", &h)?;
+    let mut z = g.gemm("head.fc3", &h)?;
+    if cfg.slots > 1 {
+        // The K hypotheses as rows [K, 7] (the batch is 1), standardised like one.
+        let shape = g.constant_i64("slots_shape", vec![2], &[cfg.slots, 7]);
+        z = g.node("Reshape", &[&z, &shape], vec![]);
+    }
     if cfg.standardised_outputs {
         let s = g.weight("head.out_scale")?;
         let m = g.weight("head.out_shift")?;
         let scaled = g.node("Mul", &[&z, &s], vec![]);
-        g.node("Add", &[&scaled, &m], vec![]);
+        z = g.node("Add", &[&scaled, &m], vec![]);
+    }
+    if cfg.slots > 1 {
+        // `select_slot`: the row of least V̂ (ArgMin takes the first on a tie, as torch).
+        let mut first = vec![0f32; 7];
+        first[0] = 1.0;
+        let e0 = g.constant("slots_value", vec![7, 1], first);
+        let v = g.node("MatMul", &[&z, &e0], vec![]);
+        let k = g.node(
+            "ArgMin",
+            &[&v],
+            vec![attr_i("axis", 0), attr_i("keepdims", 0)],
+        );
+        g.node("Gather", &[&z, &k], vec![attr_i("axis", 0)]);
     }
     // The last node's output is the graph's.
     g.nodes.last_mut().expect("nodes").output = vec!["out".into()];
@@ -149,6 +169,16 @@ impl Graph<'_> {
         let shape = t.size();
         let v = Vec::<f32>::try_from(t.flatten(0, -1)).map_err(|e| Error::Torch(e.to_string()))?;
         Ok((v, shape))
+    }
+
+    fn constant_i64(&mut self, name: &str, dims: Vec<i64>, values: &[i64]) -> String {
+        self.inits.push(TensorProto {
+            dims,
+            data_type: INT64,
+            name: name.into(),
+            raw_data: values.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        });
+        name.into()
     }
 
     fn constant(&mut self, name: &str, dims: Vec<i64>, values: Vec<f32>) -> String {

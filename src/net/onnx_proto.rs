@@ -129,6 +129,8 @@ pub struct Dimension {
 
 /// `TensorProto.DataType.FLOAT`.
 pub const FLOAT: i32 = 1;
+/// `TensorProto.DataType.INT64`.
+pub const INT64: i32 = 7;
 
 /// A float tensor input or output of fixed shape.
 pub fn value_info(name: &str, shape: &[i64]) -> ValueInfoProto {

@@ -15,7 +15,7 @@ use crate::checkpoint::{
     EpochMetrics, EvalMetrics, Schedule, TrainConfig, TrainState, CHECKPOINT_FORMAT,
 };
 use crate::dataset::Dataset;
-use crate::net::{clf_loss, ClfNet, LossWeights};
+use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
 use crate::render::ViewKind;
 use crate::robot::RobotModel;
 use crate::{Error, Result};
@@ -435,7 +435,14 @@ fn start_or_resume(
 /// architecture, input size or view by name.
 fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset) -> Result<()> {
     let meta = CheckpointMeta::for_weights(path)?;
-    let mismatch = if meta.model != cfg.model {
+    // One hypothesis may start K: every hypothesis begins as the init's head.
+    let slots_from_one = meta.model.slots == 1
+        && cfg.model.slots > 1
+        && ModelConfig {
+            slots: cfg.model.slots,
+            ..meta.model.clone()
+        } == cfg.model;
+    let mismatch = if meta.model != cfg.model && !slots_from_one {
         Some((
             "model",
             "another architecture than the training config's [model]".to_string(),
@@ -462,6 +469,9 @@ fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset
             field: field.into(),
             message: format!("--init: {message}"),
         });
+    }
+    if slots_from_one {
+        return crate::checkpoint::load_weights_tiling_head(vs, path, cfg.model.slots);
     }
     load_weights(vs, path)
 }
