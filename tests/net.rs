@@ -5,7 +5,7 @@ mod common;
 
 use clf::net::{
     clf_loss, joint_descriptors, select_slot, siamese_descriptors, ClfNet, LossWeights,
-    ModelConfig, TrunkPrecision,
+    ModelConfig, SlotLoss, TrunkPrecision,
 };
 use tch::{nn, Device, Kind, Tensor};
 
@@ -443,7 +443,7 @@ fn equal_hypotheses_give_the_one_hypothesis_loss_and_outputs() {
 }
 
 #[test]
-fn the_multiple_choice_data_loss_is_the_mean_of_the_nearest_and_the_selected_error() {
+fn the_multiple_choice_data_losses_are_as_documented() {
     let cfg = small();
     let vs = nn::VarStore::new(Device::Cpu);
     let _net = ClfNet::new(&vs.root(), &cfg);
@@ -459,47 +459,54 @@ fn the_multiple_choice_data_loss_is_the_mean_of_the_nearest_and_the_selected_err
     });
     let chain = common::ur5().chain;
     let (images, thetas, v, dv) = batch(6);
-    let w = LossWeights::new(1.0, 6.0, 0.0, 0.05);
-    let parts = clf_loss(
-        &net,
-        &images,
-        &siamese_descriptors(&chain, &thetas, 0.05),
-        &v,
-        &dv,
-        &w,
-        false,
-    );
-    // The hypotheses at θ, from the head directly, and the loss by hand.
+    let g7 = siamese_descriptors(&chain, &thetas, 0.05);
+    // The hypotheses at θ, from the head directly, and the losses by hand.
     let raw = net.head(
         &net.features(&images, false),
         &joint_descriptors(&chain, &thetas),
     );
     let raw = Vec::<f32>::try_from(raw.flatten(0, -1)).unwrap();
-    let (v, dv) = (
-        Vec::<f32>::try_from(v).unwrap(),
+    let (vl, dvl) = (
+        Vec::<f32>::try_from(&v).unwrap(),
         Vec::<f32>::try_from(dv.flatten(0, -1)).unwrap(),
     );
-    let mut sum = 0.0;
-    let mut chosen_differs = 0;
+    let (mut mean, mut floor) = (0.0, 0.0);
+    let (mut chosen_differs, mut undercut) = (0, 0);
     for i in 0..6 {
         let hyp = |k: usize| &raw[21 * i + 7 * k..21 * i + 7 * k + 7];
         let err = |h: &[f32]| {
-            let e_v = (h[0] - v[i]) as f64;
+            let e_v = (h[0] - vl[i]) as f64;
             let e_dv: f64 = (0..6)
-                .map(|j| ((h[1 + j] - dv[6 * i + j]) as f64).powi(2))
+                .map(|j| ((h[1 + j] - dvl[6 * i + j]) as f64).powi(2))
                 .sum();
             e_v * e_v + 6.0 * e_dv / 6.0
         };
         let chosen = (0..3).fold(0, |best, k| if hyp(k)[0] < hyp(best)[0] { k } else { best });
         let nearest = (0..3).map(|k| err(hyp(k))).fold(f64::INFINITY, f64::min);
         chosen_differs += usize::from(err(hyp(chosen)) > nearest);
-        sum += 0.5 * (err(hyp(chosen)) + nearest);
+        mean += 0.5 * (err(hyp(chosen)) + nearest);
+        let short = (vl[i] as f64 - hyp(chosen)[0] as f64).max(0.0);
+        undercut += usize::from(short > 0.0);
+        floor += nearest + short * short;
     }
-    let want = sum / 6.0;
-    let got = parts.data.double_value(&[]);
-    assert!((got - want).abs() < 1e-4 * want, "{got} vs {want}");
+    for (slot_loss, want) in [
+        (SlotLoss::Mean, mean / 6.0),
+        (SlotLoss::NearestFloor, floor / 6.0),
+    ] {
+        let w = LossWeights {
+            slot_loss,
+            ..LossWeights::new(1.0, 6.0, 0.0, 0.05)
+        };
+        let got = clf_loss(&net, &images, &g7, &v, &dv, &w, false)
+            .data
+            .double_value(&[]);
+        assert!(
+            (got - want).abs() < 1e-4 * want,
+            "{slot_loss:?}: {got} vs {want}"
+        );
+    }
     assert!(
-        chosen_differs > 0,
-        "the test needs a sample whose selected hypothesis is not the nearest"
+        chosen_differs > 0 && undercut > 0,
+        "the test needs a sample whose selected hypothesis is not the nearest and one below its label"
     );
 }

@@ -31,6 +31,9 @@ pub struct LossConfig {
     /// Its V_η scale.
     #[serde(default = "crate::net::default_near_goal_scale")]
     pub near_goal_scale: f64,
+    /// ℓ_D of a network of several hypotheses ([`crate::net::SlotLoss`]; `model.slots`).
+    #[serde(default)]
+    pub slot_loss: crate::net::SlotLoss,
 }
 
 /// Which value label V̂ learns.

@@ -23,6 +23,27 @@ pub struct LossWeights {
     pub near_goal_weight: f64,
     #[serde(default = "default_near_goal_scale")]
     pub near_goal_scale: f64,
+    /// How ℓ_D weighs K > 1 hypotheses ([`multiple_choice_loss`]).
+    #[serde(default)]
+    pub slot_loss: SlotLoss,
+}
+
+/// ℓ_D of a network of K > 1 hypotheses ([`super::ModelConfig::slots`]), per sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SlotLoss {
+    /// The mean of the nearest hypothesis's error and the selected one's (the one of least
+    /// V̂). The selected hypothesis is then pulled toward every label, its own cube's and the
+    /// other's, so where two cubes are equally likely it settles at ⅔ of one and ⅓ of the
+    /// other instead of committing (probe 29m). The default, as checkpoints without the field
+    /// were trained.
+    #[default]
+    Mean,
+    /// The nearest hypothesis's error, plus α times the selected hypothesis's V̂ shortfall
+    /// below the label, squared (one-sided: it only stops a hypothesis that follows no label
+    /// from undercutting the others). Each hypothesis's gradient then learns only from the
+    /// labels it is nearest.
+    NearestFloor,
 }
 
 /// V_η scale of the near-goal emphasis (0.1 ≈ the tool 7 cm from the goal, or 13° of yaw).
@@ -40,6 +61,7 @@ impl LossWeights {
             delta_theta,
             near_goal_weight: 0.0,
             near_goal_scale: default_near_goal_scale(),
+            slot_loss: SlotLoss::default(),
         }
     }
 
@@ -135,12 +157,12 @@ pub fn clf_loss(
 }
 
 /// [`clf_loss`] for K > 1 hypotheses, `out` [7, B, K, 7] (block 0 at θ, blocks 1..6 at the
-/// Siamese perturbations). ℓ_D per sample is the mean of two errors of eq. (8)'s form: that of
-/// the hypothesis nearest the label (multiple choice learning: where the image leaves the
-/// nearer cube open, one hypothesis can follow each cube's labels instead of one regressing
-/// their mean), and that of the hypothesis the network outputs, the one of least V̂ (so a
-/// hypothesis that follows no label cannot undercut the others). ℓ_C (eq. 9) holds for
-/// every hypothesis, each against its own finite differences.
+/// Siamese perturbations). ℓ_D per sample is built from errors of eq. (8)'s form: that of the
+/// hypothesis nearest the label (multiple choice learning: where the image leaves the nearer
+/// cube open, one hypothesis can follow each cube's labels instead of one regressing their
+/// mean), and a term on the hypothesis the network outputs, the one of least V̂, so that a
+/// hypothesis that follows no label cannot undercut the others ([`SlotLoss`]). ℓ_C (eq. 9)
+/// holds for every hypothesis, each against its own finite differences.
 pub fn multiple_choice_loss(
     net: &ClfNet,
     out: &Tensor,
@@ -162,7 +184,14 @@ pub fn multiple_choice_loss(
     let per_slot = e_v * w.alpha + e_dv * w.beta;
     let chosen = v_hat.argmin(1, true).detach();
     let nearest = per_slot.min_dim(1, false).0;
-    let per_sample = (per_slot.gather(1, &chosen, false).squeeze_dim(1) + nearest) * 0.5;
+    let per_sample = match w.slot_loss {
+        SlotLoss::Mean => (per_slot.gather(1, &chosen, false).squeeze_dim(1) + nearest) * 0.5,
+        SlotLoss::NearestFloor => {
+            let selected = v_hat.gather(1, &chosen, false).squeeze_dim(1);
+            let short = ((value - selected) / &s_v).relu().square();
+            nearest + short * w.alpha
+        }
+    };
     let data = w.weighted_mean(per_sample, value);
     // Finite differences per hypothesis, [6, B, K], against ∂V̂ laid out the same way.
     let v_pert = out.narrow(0, 1, 6).select(3, 0);

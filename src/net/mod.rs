@@ -8,7 +8,7 @@ mod onnx_proto;
 pub mod preprocess;
 mod resnet;
 
-pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights};
+pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights, SlotLoss};
 pub use model::{
     joint_descriptor_f32, joint_descriptors, select_slot, siamese_descriptors, ClfNet, ModelConfig,
     TrunkPrecision, IMAGE_MEAN, IMAGE_STD,

@@ -341,6 +341,7 @@ fn loss_weights(cfg: &TrainConfig, view: ViewKind, siamese: bool) -> LossWeights
     LossWeights {
         near_goal_weight: cfg.loss.near_goal_weight,
         near_goal_scale: cfg.loss.near_goal_scale,
+        slot_loss: cfg.loss.slot_loss,
         ..LossWeights::new(cfg.loss.alpha, cfg.loss.beta, gamma, cfg.loss.delta_theta)
     }
 }
