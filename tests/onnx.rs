@@ -82,20 +82,37 @@ fn joint_features_match_the_networks_own() {
     }
 }
 
+/// An untrained network of every part the graph models: standardised outputs, the harmonics,
+/// `slots` hypotheses.
+fn graph_cfg(slots: i64) -> ModelConfig {
+    ModelConfig {
+        width: 0.25,
+        hidden: [64, 32],
+        standardised_outputs: true,
+        tool_yaw_harmonics: true,
+        slots,
+        ..Default::default()
+    }
+}
+
+/// [`graph_cfg`]'s network from seed 7, with output statistics far from (0, 1).
+fn graph_net(vs: &nn::VarStore, cfg: &ModelConfig) -> ClfNet {
+    let net = ClfNet::new_seeded(&vs.root(), cfg, 7);
+    net.set_label_stats(
+        &[0.5, 0.1, -0.1, 0.2, 0.0, 0.3, -0.2],
+        &[2.0, 0.5, 0.5, 1.0, 1.0, 0.7, 0.9],
+    );
+    net
+}
+
 #[test]
 fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
     runtime();
     // An untrained network with non-trivial batch-norm statistics, standardised outputs and
     // the harmonics: every part of the graph.
-    let cfg = ModelConfig {
-        width: 0.25,
-        hidden: [64, 32],
-        standardised_outputs: true,
-        tool_yaw_harmonics: true,
-        ..Default::default()
-    };
+    let cfg = graph_cfg(1);
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = ClfNet::new_seeded(&vs.root(), &cfg, 7);
+    let net = graph_net(&vs, &cfg);
     tch::no_grad(|| {
         for (name, t) in vs.variables() {
             if name.ends_with("running_mean") {
@@ -108,10 +125,6 @@ fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
             }
         }
     });
-    net.set_label_stats(
-        &[0.5, 0.1, -0.1, 0.2, 0.0, 0.3, -0.2],
-        &[2.0, 0.5, 0.5, 1.0, 1.0, 0.7, 0.9],
-    );
     let n = 96;
     let onnx = clf::net::onnx::export(&vs.variables(), &cfg, n).unwrap();
     let ort = clf::infer::OrtNet::new(&onnx, n, 74, 1).unwrap();
@@ -142,23 +155,12 @@ fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
 #[test]
 fn with_several_hypotheses_the_graph_outputs_the_one_of_least_value() {
     runtime();
-    let cfg = ModelConfig {
-        width: 0.25,
-        hidden: [64, 32],
-        standardised_outputs: true,
-        tool_yaw_harmonics: true,
-        slots: 3,
-        ..Default::default()
-    };
+    let cfg = graph_cfg(3);
     let n = 64;
     let chain = clf::robot::RobotModel::ur5().chain;
     for winner in 0..3i64 {
         let vs = nn::VarStore::new(Device::Cpu);
-        let net = ClfNet::new_seeded(&vs.root(), &cfg, 7);
-        net.set_label_stats(
-            &[0.5, 0.1, -0.1, 0.2, 0.0, 0.3, -0.2],
-            &[2.0, 0.5, 0.5, 1.0, 1.0, 0.7, 0.9],
-        );
+        let net = graph_net(&vs, &cfg);
         // Hypothesis `winner`'s V̂ lowered well below the others'.
         tch::no_grad(|| {
             let b = &vs.variables()["head.fc3.bias"];
