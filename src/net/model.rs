@@ -95,6 +95,19 @@ impl ModelConfig {
     pub fn joint_features_len(&self) -> usize {
         JOINT_DESCRIPTOR_LEN + if self.tool_yaw_harmonics { 2 } else { 0 }
     }
+
+    /// Whether this is `init` with its one hypothesis made K > 1 and nothing else changed:
+    /// the one change a fine-tune may make to its `--init`'s architecture (every hypothesis
+    /// then begins as the init's head).
+    pub fn splits_one_hypothesis_of(&self, init: &ModelConfig) -> bool {
+        init.slots == 1
+            && self.slots > 1
+            && *self
+                == ModelConfig {
+                    slots: self.slots,
+                    ..init.clone()
+                }
+    }
 }
 
 /// The precision of the trunk's training-mode passes (`train.precision`).

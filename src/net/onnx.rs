@@ -99,31 +99,7 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
     let h = g.node("Relu", &[&h], vec![]);
     let h = g.gemm("head.fc2", &h)?;
     let h = g.node("Relu", &[&h], vec![]);
-    let mut z = g.gemm("head.fc3", &h)?;
-    if cfg.slots > 1 {
-        // The K hypotheses as rows [K, 7] (the batch is 1), standardised like one.
-        let shape = g.constant_i64("slots_shape", vec![2], &[cfg.slots, 7]);
-        z = g.node("Reshape", &[&z, &shape], vec![]);
-    }
-    if cfg.standardised_outputs {
-        let s = g.weight("head.out_scale")?;
-        let m = g.weight("head.out_shift")?;
-        let scaled = g.node("Mul", &[&z, &s], vec![]);
-        z = g.node("Add", &[&scaled, &m], vec![]);
-    }
-    if cfg.slots > 1 {
-        // `select_slot`: the row of least V̂ (ArgMin takes the first on a tie, as torch).
-        let mut first = vec![0f32; 7];
-        first[0] = 1.0;
-        let e0 = g.constant("slots_value", vec![7, 1], first);
-        let v = g.node("MatMul", &[&z, &e0], vec![]);
-        let k = g.node(
-            "ArgMin",
-            &[&v],
-            vec![attr_i("axis", 0), attr_i("keepdims", 0)],
-        );
-        g.node("Gather", &[&z, &k], vec![attr_i("axis", 0)]);
-    }
+    g.output_head(cfg, &h)?;
     // The last node's output is the graph's.
     g.nodes.last_mut().expect("nodes").output = vec!["out".into()];
     let n = n as i64;
@@ -155,6 +131,37 @@ struct Graph<'a> {
 }
 
 impl Graph<'_> {
+    /// FC3 on the hidden layer `h`, the output standardisation and, with K > 1 hypotheses,
+    /// the selection of the one of least V̂; the last node is the output.
+    fn output_head(&mut self, cfg: &ModelConfig, h: &str) -> Result<()> {
+        let mut z = self.gemm("head.fc3", h)?;
+        if cfg.slots > 1 {
+            // The K hypotheses as rows [K, 7] (the batch is 1), standardised like one.
+            let shape = self.constant_i64("slots_shape", vec![2], &[cfg.slots, 7]);
+            z = self.node("Reshape", &[&z, &shape], vec![]);
+        }
+        if cfg.standardised_outputs {
+            let s = self.weight("head.out_scale")?;
+            let m = self.weight("head.out_shift")?;
+            let scaled = self.node("Mul", &[&z, &s], vec![]);
+            z = self.node("Add", &[&scaled, &m], vec![]);
+        }
+        if cfg.slots > 1 {
+            // `select_slot`: the row of least V̂ (ArgMin takes the first on a tie, as torch).
+            let mut first = vec![0f32; 7];
+            first[0] = 1.0;
+            let e0 = self.constant("slots_value", vec![7, 1], first);
+            let v = self.node("MatMul", &[&z, &e0], vec![]);
+            let k = self.node(
+                "ArgMin",
+                &[&v],
+                vec![attr_i("axis", 0), attr_i("keepdims", 0)],
+            );
+            self.node("Gather", &[&z, &k], vec![attr_i("axis", 0)]);
+        }
+        Ok(())
+    }
+
     /// A weight of the network as f32 values and its shape.
     fn values(&self, name: &str) -> Result<(Vec<f32>, Vec<i64>)> {
         let t = self.vars.get(name).ok_or_else(|| Error::InvalidSetting {

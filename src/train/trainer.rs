@@ -15,7 +15,7 @@ use crate::checkpoint::{
     EpochMetrics, EvalMetrics, Schedule, TrainConfig, TrainState, CHECKPOINT_FORMAT,
 };
 use crate::dataset::Dataset;
-use crate::net::{clf_loss, ClfNet, LossWeights, ModelConfig};
+use crate::net::{clf_loss, ClfNet, LossWeights};
 use crate::render::ViewKind;
 use crate::robot::RobotModel;
 use crate::{Error, Result};
@@ -436,13 +436,7 @@ fn start_or_resume(
 /// architecture, input size or view by name.
 fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset) -> Result<()> {
     let meta = CheckpointMeta::for_weights(path)?;
-    // One hypothesis may start K: every hypothesis begins as the init's head.
-    let slots_from_one = meta.model.slots == 1
-        && cfg.model.slots > 1
-        && ModelConfig {
-            slots: cfg.model.slots,
-            ..meta.model.clone()
-        } == cfg.model;
+    let slots_from_one = cfg.model.splits_one_hypothesis_of(&meta.model);
     let mismatch = if meta.model != cfg.model && !slots_from_one {
         Some((
             "model",
