@@ -28,7 +28,18 @@ fn copy_named(
     missing: &str,
     shape_hint: &str,
 ) -> Result<usize> {
-    let file = read_named(path)?;
+    copy_tensors(vs, &read_named(path)?, path, wanted, missing, shape_hint)
+}
+
+/// [`copy_named`] from tensors already read from `path`.
+fn copy_tensors(
+    vs: &mut nn::VarStore,
+    file: &HashMap<String, Tensor>,
+    path: &Path,
+    wanted: impl Fn(&str) -> bool,
+    missing: &str,
+    shape_hint: &str,
+) -> Result<usize> {
     let mut copied = 0;
     for (name, mut var) in vs.variables() {
         if !wanted(&name) {
@@ -73,40 +84,24 @@ pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
 /// other tensor as [`load_weights`] loads it. The hypotheses then start equal; the
 /// multiple-choice loss parts them (the first of equal hypotheses takes a sample's error).
 pub fn load_weights_tiling_head(vs: &mut nn::VarStore, path: &Path, slots: i64) -> Result<()> {
-    let fc3 = |n: &str| n == "head.fc3.weight" || n == "head.fc3.bias";
-    copy_named(
-        vs,
-        path,
-        |n| !fc3(n),
-        "missing: the checkpoint is of another architecture",
-        "another architecture",
-    )?;
-    let file = read_named(path)?;
-    for (name, mut var) in vs.variables().into_iter().filter(|(n, _)| fc3(n)) {
-        let src = file.get(&name).ok_or_else(|| Error::InvalidFile {
-            path: path.into(),
-            field: name.clone(),
-            message: "missing: the checkpoint is of another architecture".into(),
-        })?;
-        let reps: Vec<i64> = (0..src.dim())
-            .map(|d| if d == 0 { slots } else { 1 })
-            .collect();
-        let tiled = src.repeat(reps.as_slice());
-        if tiled.size() != var.size() {
-            return Err(Error::InvalidFile {
-                path: path.into(),
-                field: name,
-                message: format!(
-                    "shape {:?} repeated {slots} times is {:?}, the model has {:?}",
-                    src.size(),
-                    tiled.size(),
-                    var.size()
-                ),
-            });
+    let mut file = read_named(path)?;
+    for name in ["head.fc3.weight", "head.fc3.bias"] {
+        if let Some(t) = file.get_mut(name) {
+            let reps: Vec<i64> = (0..t.dim())
+                .map(|d| if d == 0 { slots } else { 1 })
+                .collect();
+            *t = t.repeat(reps.as_slice());
         }
-        tch::no_grad(|| var.copy_(&tiled.to_device(var.device()).to_kind(var.kind())));
     }
-    Ok(())
+    copy_tensors(
+        vs,
+        &file,
+        path,
+        |_| true,
+        "missing: the checkpoint is of another architecture",
+        &format!("FC3 repeated {slots} times; another architecture"),
+    )
+    .map(|_| ())
 }
 
 /// Loads torchvision-named trunk weights (e.g. ImageNet ResNet18 converted to safetensors or
