@@ -239,11 +239,18 @@ fn fk_and_jacobians_equal_the_plain_matrix_product_on_every_path() {
         "<origin xyz=\"-0.425 0 0\" rpy=\"0 0 0\"/>",
         "<origin xyz=\"-0.425 0 0\" rpy=\"0 1.5707963267948966 0\"/>",
     );
+    // A fourth: that general elbow origin with every axis still z, so the body Jacobian walks
+    // back from the tool through a general origin.
+    let general_z = shipped_with(
+        "<origin xyz=\"-0.425 0 0\" rpy=\"0 0 0\"/>",
+        "<origin xyz=\"-0.425 0.01 0.02\" rpy=\"0.3 -0.2 0.1\"/>",
+    );
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     for model in [
         RobotModel::ur5(),
         RobotModel::from_urdf_str(&edited, "edited.urdf").unwrap(),
         RobotModel::from_urdf_str(&permuted, "permuted.urdf").unwrap(),
+        RobotModel::from_urdf_str(&general_z, "general_z.urdf").unwrap(),
     ] {
         for _ in 0..500 {
             let theta = JointAngles::from_fn(|_, _| rng.random_range(-7.0..7.0));

@@ -54,7 +54,20 @@ impl Chain {
     /// Body-frame Jacobian J(θ) of {H} as the paper's section II-C uses it:
     /// (Ω, V)ᵀ = J(θ) θ̇ with Ω and V the angular and translational velocity of X_H expressed
     /// in the tool frame, i.e. X_H⁻¹ Ẋ_H = (J θ̇)^∧.
+    ///
+    /// A chain whose joints all turn about their z axes (every UR) walks back from the tool
+    /// instead ([`Chain::body_walk_back`]); any other takes the base-frame columns and turns
+    /// them into the tool frame.
     pub fn jacobian_body(&self, theta: &JointAngles) -> Matrix6<f64> {
+        if self.joints.iter().all(|j| j.axis_is_z) {
+            let sin_cos = sin_cos6(&std::array::from_fn(|i| theta[i]));
+            let steps = self.joints.each_ref().map(|j| j.step);
+            return if steps == UR_STEPS {
+                self.body_walk_back(sin_cos, UR_STEPS)
+            } else {
+                self.body_walk_back(sin_cos, steps)
+            };
+        }
         let (columns, tool) = self.base_columns(theta);
         let mut jac = Matrix6::zeros();
         for (i, (a, v)) in columns.iter().enumerate() {
@@ -92,6 +105,33 @@ impl Chain {
             (axes[i], cross(&axes[i], &r))
         });
         (columns, tool)
+    }
+}
+
+impl Chain {
+    /// The body Jacobian by a walk from the tool back to the base, for a chain whose axes are
+    /// all z. With Y_i = X_i⁻¹ X_H (joint frame i to the tool: Y_5 = flange · tool, constant,
+    /// and Y_(i−1) = origin_i Rz(θ_i) Y_i), joint i's axis in the tool frame is
+    /// R_Yᵀ e_z, the third row of R_Y, and the tool origin's velocity
+    /// R_Hᵀ (a_i × (p_H − o_i)) = R_Yᵀ (e_z × p_Y) = p_Y,x · row 1 − p_Y,y · row 0: no pose in
+    /// the base frame and no rotation of the columns, and joint 0's step is never taken.
+    #[inline(always)]
+    fn body_walk_back(
+        &self,
+        (sin, cos): ([f64; 6], [f64; 6]),
+        steps: [StepKind; 6],
+    ) -> Matrix6<f64> {
+        let mut y = Frame::of(&self.flange_in_joint6).times(&Frame::of(&self.tool_in_flange));
+        let mut jac = Matrix6::zeros();
+        macro_rules! joint {
+            ($($i:literal)*) => {$(
+                y.put_body_column(&mut jac, $i);
+                y = y.step_back(&self.joints[$i], steps[$i], sin[$i], cos[$i]);
+            )*};
+        }
+        joint!(5 4 3 2 1);
+        y.put_body_column(&mut jac, 0);
+        jac
     }
 }
 
@@ -289,6 +329,61 @@ impl Frame {
         let n: [[f64; 3]; 3] =
             std::array::from_fn(|k| self.column(axes.axis[k]).map(|v| v * axes.sign[k]));
         self.step_z(j, n, s, c)
+    }
+}
+
+impl Frame {
+    /// Column `i` of the body Jacobian from this frame, Y_i = X_i⁻¹ X_H: the third row of
+    /// R_Y (the axis) above p_Y,x · row 1 − p_Y,y · row 0 (the tool origin's velocity).
+    #[inline(always)]
+    fn put_body_column(&self, jac: &mut Matrix6<f64>, i: usize) {
+        for k in 0..3 {
+            // Entry k of R_Y's rows 0, 1 and 2: column k of R_Y.
+            let col = self.c[k];
+            jac[(k, i)] = col[2];
+            jac[(k + 3, i)] = self.p[0] * col[1] - self.p[1] * col[0];
+        }
+    }
+
+    /// origin · Rz(q) · Y for joint `j` (its axis z) at sin q = `s`, cos q = `c`, with Y this
+    /// frame: the step of [`Frame::step`] taken from the left. Each column and the origin are
+    /// turned by Rz(q), then by the origin's rotation (for the four named kinds a choice of
+    /// entries and signs fixed at compile time), and the origin's translation is added.
+    #[inline(always)]
+    fn step_back(&self, j: &ChainJoint, kind: StepKind, s: f64, c: f64) -> Frame {
+        let by: fn(&[f64; 3]) -> [f64; 3] = match kind {
+            StepKind::Identity => |v| *v,
+            StepKind::RxHalfPi => |v| [v[0], -v[2], v[1]],
+            StepKind::RxMinusHalfPi => |v| [v[0], v[2], -v[1]],
+            StepKind::RzPi => |v| [-v[0], -v[1], v[2]],
+            StepKind::Axes(_) | StepKind::General => return self.step_back_any(j, s, c),
+        };
+        self.step_back_by(j, s, c, by)
+    }
+
+    /// [`Frame::step_back`] with the origin's rotation as `by`.
+    #[inline(always)]
+    fn step_back_by(
+        &self,
+        j: &ChainJoint,
+        s: f64,
+        c: f64,
+        by: impl Fn(&[f64; 3]) -> [f64; 3],
+    ) -> Frame {
+        let turn = |v: &[f64; 3]| by(&[c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]);
+        let t = j.origin().translation.vector;
+        let p = turn(&self.p);
+        Frame {
+            c: [turn(&self.c[0]), turn(&self.c[1]), turn(&self.c[2])],
+            p: [p[0] + t[0], p[1] + t[1], p[2] + t[2]],
+        }
+    }
+
+    /// [`Frame::step_back`] for any other origin: its rotation's product.
+    #[inline(never)]
+    fn step_back_any(&self, j: &ChainJoint, s: f64, c: f64) -> Frame {
+        let origin = Frame::of(j.origin());
+        self.step_back_by(j, s, c, |v| origin.rotate(v))
     }
 }
 
