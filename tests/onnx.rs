@@ -109,8 +109,18 @@ fn graph_net(vs: &nn::VarStore, cfg: &ModelConfig) -> ClfNet {
 fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
     runtime();
     // An untrained network with non-trivial batch-norm statistics, standardised outputs and
-    // the harmonics: every part of the graph.
-    let cfg = graph_cfg(1);
+    // the harmonics: every part of the graph; with and without CoordConv's channels.
+    for coord_channels in [false, true] {
+        let cfg = ModelConfig {
+            coord_channels,
+            ..graph_cfg(1)
+        };
+        graph_matches_the_network(&cfg);
+    }
+}
+
+fn graph_matches_the_network(cfg: &ModelConfig) {
+    let cfg = cfg.clone();
     let vs = nn::VarStore::new(Device::Cpu);
     let net = graph_net(&vs, &cfg);
     tch::no_grad(|| {
@@ -238,7 +248,7 @@ fn export_refuses_what_the_graph_does_not_model() {
     let cfg = ModelConfig {
         width: 0.125,
         hidden: [16, 8],
-        coord_channels: true,
+        feature_bn: true,
         ..Default::default()
     };
     let vs = nn::VarStore::new(Device::Cpu);
@@ -247,7 +257,7 @@ fn export_refuses_what_the_graph_does_not_model() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("model.coord_channels") && e.contains("only false"),
+        e.contains("model.feature_bn") && e.contains("only false"),
         "{e}"
     );
 }

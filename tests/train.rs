@@ -514,6 +514,57 @@ fn init_starts_a_fine_tune_from_a_checkpoints_weights_and_refuses_another_archit
 }
 
 #[test]
+fn init_adds_coordinate_channels_at_zero_weight_and_refuses_to_drop_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 160);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    assert!(!cfg.model.coord_channels);
+    let a = train(&cfg, &opts(&data, &dir.path().join("a"), 1)).unwrap();
+    // At a negligible rate, conv1's image channels stay the source's and its two coordinate
+    // channels stay zero: the network begins as the source.
+    let mut coords = cfg.clone();
+    coords.train.lr = 1e-12;
+    coords.model.coord_channels = true;
+    let b = train(
+        &coords,
+        &TrainOptions {
+            init: Some(a.best.clone()),
+            ..opts(&data, &dir.path().join("b"), 1)
+        },
+    )
+    .unwrap();
+    let named = |p: &Path| clf::checkpoint::read_named(p).unwrap();
+    let (src, dst) = (named(&a.best), named(&b.best));
+    let (s, d) = (&src["conv1.weight"], &dst["conv1.weight"]);
+    assert_eq!((s.size()[1], d.size()[1]), (3, 5));
+    let gap = |x: Tensor| x.abs().max().double_value(&[]);
+    assert!(gap(d.narrow(1, 0, 3) - s) < 1e-6);
+    assert!(gap(d.narrow(1, 3, 2)) < 1e-9);
+    for (name, t) in &src {
+        if name != "conv1.weight" && name.ends_with("weight") {
+            assert!(gap(&dst[name] - t) < 1e-6, "{name}");
+        }
+    }
+    let meta = clf::checkpoint::CheckpointMeta::for_weights(&b.best).unwrap();
+    assert!(meta.model.coord_channels);
+    // The other way (dropping them), or with another change beside them: refused by name.
+    let mut wide_coords = coords.clone();
+    wide_coords.model.hidden = [32, 16];
+    for (c, init, out) in [(&cfg, &b.best, "c"), (&wide_coords, &a.best, "d")] {
+        let e = train(
+            c,
+            &TrainOptions {
+                init: Some(init.clone()),
+                ..opts(&data, &dir.path().join(out), 1)
+            },
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("--init") && e.contains("model"), "{e}");
+    }
+}
+
+#[test]
 fn weight_averaging_takes_the_mean_of_fine_tunes_of_one_checkpoint_and_refuses_others() {
     let dir = tempfile::tempdir().unwrap();
     let data = dataset(dir.path(), 160);

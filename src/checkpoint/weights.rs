@@ -104,6 +104,34 @@ pub fn load_weights_tiling_head(vs: &mut nn::VarStore, path: &Path, slots: i64) 
     .map(|_| ())
 }
 
+/// [`load_weights`] of a checkpoint without [`crate::net::ModelConfig::coord_channels`] into
+/// a network with them: `conv1`'s weights gain the two coordinate channels at zero (after
+/// the image's three, as the trunk appends them), so the network computes the checkpoint's
+/// function until training moves them.
+pub fn load_weights_adding_coordinates(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
+    let mut file = read_named(path)?;
+    if let Some(t) = file.get_mut("conv1.weight") {
+        let mut shape = t.size();
+        shape[1] = 2;
+        *t = Tensor::cat(
+            &[
+                t.shallow_clone(),
+                Tensor::zeros(&shape, (t.kind(), t.device())),
+            ],
+            1,
+        );
+    }
+    copy_tensors(
+        vs,
+        &file,
+        path,
+        |_| true,
+        "missing: the checkpoint is of another architecture",
+        "conv1 given two coordinate channels; another architecture",
+    )
+    .map(|_| ())
+}
+
 /// Loads torchvision-named trunk weights (e.g. ImageNet ResNet18 converted to safetensors or
 /// .ot); the regressor keeps its initialisation. Returns how many tensors were loaded.
 pub fn load_pretrained_trunk(vs: &mut nn::VarStore, path: &Path) -> Result<usize> {

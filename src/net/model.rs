@@ -108,6 +108,19 @@ impl ModelConfig {
                     ..init.clone()
                 }
     }
+
+    /// Whether this is `init` with [`ModelConfig::coord_channels`] turned on and nothing else
+    /// changed: the other change a fine-tune may make to its `--init`'s architecture (`conv1`'s
+    /// two new input channels then begin at zero weight, so the network begins as the init's).
+    pub fn gains_coordinates_of(&self, init: &ModelConfig) -> bool {
+        !init.coord_channels
+            && self.coord_channels
+            && *self
+                == ModelConfig {
+                    coord_channels: true,
+                    ..init.clone()
+                }
+    }
 }
 
 /// The precision of the trunk's training-mode passes (`train.precision`).

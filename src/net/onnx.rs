@@ -14,8 +14,9 @@
 //! The trunk's features are L2-normalised in the graph (ReduceL2, Max with 1e-12, Div), and
 //! the output standardisation is a Mul and an Add. With K > 1 hypotheses
 //! ([`ModelConfig::slots`]) FC3's [1, 7K] is reshaped to [K, 7], standardised, and the row of
-//! least V̂ gathered (MatMul with e₀, ArgMin, Gather): `out` is still [1, 7]. Models with CoordConv channels, a feature
-//! batch norm or a pooling grid other than 1 are refused.
+//! least V̂ gathered (MatMul with e₀, ArgMin, Gather): `out` is still [1, 7]. CoordConv's two
+//! channels ([`ModelConfig::coord_channels`]) are a constant joined to the image before `conv1`.
+//! Models with a feature batch norm or a pooling grid other than 1 are refused.
 
 use std::collections::HashMap;
 
@@ -40,12 +41,6 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
         field: field.into(),
         message: message.into(),
     };
-    if cfg.coord_channels {
-        return Err(refuse(
-            "model.coord_channels",
-            "CoordConv channels are not exported (only false)",
-        ));
-    }
     if cfg.feature_bn {
         return Err(refuse(
             "model.feature_bn",
@@ -65,7 +60,14 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
     };
     let joints = cfg.joint_features_len() as i64;
     let [c1, c2, c3, c4] = stage_channels(cfg.width);
-    let x = g.conv_bn("conv1", "bn1", "image", 2, 3)?;
+    let image = if cfg.coord_channels {
+        // CoordConv's two channels (`resnet18_trunk`), a constant after the image's three.
+        let coords = g.constant("coords", vec![1, 2, n as i64, n as i64], coordinates(n));
+        g.node("Concat", &["image", &coords], vec![attr_i("axis", 1)])
+    } else {
+        "image".into()
+    };
+    let x = g.conv_bn("conv1", "bn1", &image, 2, 3)?;
     let x = g.node("Relu", &[&x], vec![]);
     let mut x = g.node(
         "MaxPool",
@@ -121,6 +123,22 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
         }],
     };
     Ok(model.encode_to_vec())
+}
+
+/// The coordinate channels of an N × N image, planar: each pixel's column, then its row, as
+/// torch's `linspace(−1, 1, N)` gives them (its two halves counted from either end).
+fn coordinates(n: usize) -> Vec<f32> {
+    let step = 2.0 / (n.max(2) - 1) as f32;
+    let at = |i: usize| {
+        if i < n / 2 {
+            -1.0 + step * i as f32
+        } else {
+            1.0 - step * (n - 1 - i) as f32
+        }
+    };
+    let x = (0..n * n).map(|k| at(k % n));
+    let y = (0..n * n).map(|k| at(k / n));
+    x.chain(y).collect()
 }
 
 /// The graph under construction.

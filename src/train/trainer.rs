@@ -433,11 +433,12 @@ fn start_or_resume(
 }
 
 /// Loads a fine-tune's starting weights (`--init`), refusing a checkpoint of another
-/// architecture, input size or view by name.
+/// architecture (but one hypothesis split, or coordinate channels added), input size or view.
 fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset) -> Result<()> {
     let meta = CheckpointMeta::for_weights(path)?;
     let slots_from_one = cfg.model.splits_one_hypothesis_of(&meta.model);
-    let mismatch = if meta.model != cfg.model && !slots_from_one {
+    let gains_coords = cfg.model.gains_coordinates_of(&meta.model);
+    let mismatch = if meta.model != cfg.model && !slots_from_one && !gains_coords {
         Some((
             "model",
             "another architecture than the training config's [model]".to_string(),
@@ -465,10 +466,11 @@ fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset
             message: format!("--init: {message}"),
         });
     }
-    if slots_from_one {
-        return crate::checkpoint::load_weights_tiling_head(vs, path, cfg.model.slots);
+    match (slots_from_one, gains_coords) {
+        (true, _) => crate::checkpoint::load_weights_tiling_head(vs, path, cfg.model.slots),
+        (_, true) => crate::checkpoint::load_weights_adding_coordinates(vs, path),
+        _ => load_weights(vs, path),
     }
-    load_weights(vs, path)
 }
 
 /// What every training epoch of a run shares.
