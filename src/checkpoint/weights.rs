@@ -84,24 +84,16 @@ pub fn load_weights(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
 /// other tensor as [`load_weights`] loads it. The hypotheses then start equal; the
 /// multiple-choice loss parts them (the first of equal hypotheses takes a sample's error).
 pub fn load_weights_tiling_head(vs: &mut nn::VarStore, path: &Path, slots: i64) -> Result<()> {
-    let mut file = read_named(path)?;
-    for name in ["head.fc3.weight", "head.fc3.bias"] {
-        if let Some(t) = file.get_mut(name) {
-            let reps: Vec<i64> = (0..t.dim())
-                .map(|d| if d == 0 { slots } else { 1 })
-                .collect();
-            *t = t.repeat(reps.as_slice());
+    load_adapted(vs, path, &format!("FC3 repeated {slots} times"), |file| {
+        for name in ["head.fc3.weight", "head.fc3.bias"] {
+            if let Some(t) = file.get_mut(name) {
+                let reps: Vec<i64> = (0..t.dim())
+                    .map(|d| if d == 0 { slots } else { 1 })
+                    .collect();
+                *t = t.repeat(reps.as_slice());
+            }
         }
-    }
-    copy_tensors(
-        vs,
-        &file,
-        path,
-        |_| true,
-        "missing: the checkpoint is of another architecture",
-        &format!("FC3 repeated {slots} times; another architecture"),
-    )
-    .map(|_| ())
+    })
 }
 
 /// [`load_weights`] of a checkpoint without [`crate::net::ModelConfig::coord_channels`] into
@@ -109,25 +101,33 @@ pub fn load_weights_tiling_head(vs: &mut nn::VarStore, path: &Path, slots: i64) 
 /// the image's three, as the trunk appends them), so the network computes the checkpoint's
 /// function until training moves them.
 pub fn load_weights_adding_coordinates(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
+    load_adapted(vs, path, "conv1 given two coordinate channels", |file| {
+        if let Some(t) = file.get_mut("conv1.weight") {
+            let mut shape = t.size();
+            shape[1] = 2;
+            let zeros = Tensor::zeros(&shape, (t.kind(), t.device()));
+            *t = Tensor::cat(&[t.shallow_clone(), zeros], 1);
+        }
+    })
+}
+
+/// A checkpoint's tensors, changed by `adapt` (described as `change` in a shape error), copied
+/// into `vs` as [`load_weights`] copies them.
+fn load_adapted(
+    vs: &mut nn::VarStore,
+    path: &Path,
+    change: &str,
+    adapt: impl FnOnce(&mut HashMap<String, Tensor>),
+) -> Result<()> {
     let mut file = read_named(path)?;
-    if let Some(t) = file.get_mut("conv1.weight") {
-        let mut shape = t.size();
-        shape[1] = 2;
-        *t = Tensor::cat(
-            &[
-                t.shallow_clone(),
-                Tensor::zeros(&shape, (t.kind(), t.device())),
-            ],
-            1,
-        );
-    }
+    adapt(&mut file);
     copy_tensors(
         vs,
         &file,
         path,
         |_| true,
         "missing: the checkpoint is of another architecture",
-        "conv1 given two coordinate channels; another architecture",
+        &format!("{change}; another architecture"),
     )
     .map(|_| ())
 }
