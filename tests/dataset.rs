@@ -477,6 +477,30 @@ fn close_pairs_put_a_second_cube_beside_the_first_and_are_absent_from_the_paper_
     // Bad values are refused by name.
     let e = cpu_config_error("close_pair_fraction = 1.5");
     assert!(e.contains("close_pair_fraction"), "{e}");
+    // Along the camera's depth axis: the same scenes' pairs, now within ±15° of the optical
+    // axis's heading on the table (x, as configs/cpu.toml's camera looks back along −x),
+    // both ways, and the same number of cubes.
+    assert!(!json.contains("depth_deg"));
+    cfg.dataset.close_pair_depth_deg = 15.0;
+    let (n2, m2, aligned) = near(&cfg);
+    assert_eq!((n2, m2), (m1, m1));
+    let heading = cfg.camera.heading_deg.to_radians();
+    let mut ways = [0, 0];
+    for c in &aligned {
+        let (dx, dy) = (
+            c[1].position_xy[0] - c[0].position_xy[0],
+            c[1].position_xy[1] - c[0].position_xy[1],
+        );
+        let along = (dx * heading.cos() + dy * heading.sin()) / dx.hypot(dy);
+        assert!(along.abs() >= 15f64.to_radians().cos() - 1e-9, "{dx}, {dy}");
+        ways[(along > 0.0) as usize] += 1;
+    }
+    assert!(ways[0] > m2 / 4 && ways[1] > m2 / 4, "{ways:?}");
+    let e = cpu_config_error("close_pair_depth_deg = 91.0");
+    assert!(
+        e.contains("close_pair_depth_deg") && e.contains("[0, 90]"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -115,6 +115,15 @@ pub struct DatasetSection {
     )]
     #[serde(with = "crate::io::exact")]
     pub close_pair_radius: [f64; 2],
+    /// When > 0, a close pair's second cube lies along the camera's depth axis on the table
+    /// (the optical axis's heading, toward or away from the camera, either way at even odds),
+    /// turned from it by an angle uniform within ± this (degrees, at most 90): pairs where one
+    /// cube is behind the other as the camera sees them, the scenes of the local network's
+    /// stops short of the nearer cube (reports/cpu/reality-gap/probes/README.md, "Where the
+    /// local network stops"). 0 (the default; left out of the file and of the config hash): a
+    /// uniform direction.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub close_pair_depth_deg: f64,
     /// Fraction of the poses whose target cube has another cube within
     /// `close_pair_radius[1]` that are drawn around a point uniform on the segment between
     /// the two cubes instead of around the target ([`super::sampling::draw_pose`]): samples
@@ -346,6 +355,12 @@ impl DatasetSection {
             ));
         }
         fraction("dataset.close_pair_fraction", d.close_pair_fraction)?;
+        if !(0.0..=90.0).contains(&d.close_pair_depth_deg) {
+            return Err((
+                "dataset.close_pair_depth_deg".into(),
+                format!("{} is outside [0, 90] degrees", d.close_pair_depth_deg),
+            ));
+        }
         fraction("dataset.between_fraction", d.between_fraction)?;
         d.check_added_states()?;
         let [r0, r1] = d.close_pair_radius;

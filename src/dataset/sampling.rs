@@ -87,7 +87,11 @@ pub fn scenario(cfg: &DatasetConfig, view: ViewKind, s: u64) -> Scenario {
     let lighting = cfg.dataset.lighting[rng.random_range(0..cfg.dataset.lighting.len())];
     let d = &cfg.dataset;
     if cubes.len() >= 2 && d.close_pair_fraction > 0.0 && rng.random_bool(d.close_pair_fraction) {
-        move_next_to_first(&cfg.world, &mut cubes, d.close_pair_radius, &mut rng);
+        let depth = (d.close_pair_depth_deg > 0.0).then(|| {
+            let spread = d.close_pair_depth_deg.to_radians();
+            (cfg.camera.heading_deg.to_radians(), spread)
+        });
+        move_next_to_first(&cfg.world, &mut cubes, d.close_pair_radius, depth, &mut rng);
     }
     Scenario {
         index: s,
@@ -97,18 +101,26 @@ pub fn scenario(cfg: &DatasetConfig, view: ViewKind, s: u64) -> Scenario {
 }
 
 /// Moves `cubes[1]` to a centre distance uniform in `radius` (m) from `cubes[0]`, in a
-/// uniform direction, inside the workspace and overlapping no other cube; left where it was
-/// if 100 draws find no such place.
+/// uniform direction or, with `depth` = (heading, spread) (rad), along the heading either way
+/// turned by at most the spread, inside the workspace and overlapping no other cube; left
+/// where it was if 100 draws find no such place.
 pub fn move_next_to_first(
     world: &crate::scene::WorldConfig,
     cubes: &mut [Cube],
     radius: [f64; 2],
+    depth: Option<(f64, f64)>,
     rng: &mut impl Rng,
 ) {
     let inside = |v: f64, r: [f64; 2]| (r[0]..=r[1]).contains(&v);
     for _ in 0..100 {
         let d = rng.random_range(radius[0]..=radius[1]);
-        let a = rng.random_range(0.0..TAU);
+        let a = match depth {
+            None => rng.random_range(0.0..TAU),
+            Some((heading, spread)) => {
+                let away = if rng.random_bool(0.5) { 0.0 } else { PI };
+                heading + away + rng.random_range(-spread..=spread)
+            }
+        };
         let c = Cube {
             position_xy: [
                 cubes[0].position_xy[0] + d * a.cos(),
