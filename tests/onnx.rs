@@ -119,10 +119,10 @@ fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
     }
 }
 
+/// The graph of an untrained network of `cfg` against libtorch's forward on three images.
 fn graph_matches_the_network(cfg: &ModelConfig) {
-    let cfg = cfg.clone();
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = graph_net(&vs, &cfg);
+    let net = graph_net(&vs, cfg);
     tch::no_grad(|| {
         for (name, t) in vs.variables() {
             if name.ends_with("running_mean") {
@@ -136,7 +136,7 @@ fn graph_matches_the_network(cfg: &ModelConfig) {
         }
     });
     let n = 96;
-    let onnx = clf::net::onnx::export(&vs.variables(), &cfg, n).unwrap();
+    let onnx = clf::net::onnx::export(&vs.variables(), cfg, n).unwrap();
     let ort = clf::infer::OrtNet::new(&onnx, n, 74, 1).unwrap();
     let chain = clf::robot::RobotModel::ur5().chain;
     for seed in 0..3 {
