@@ -71,7 +71,7 @@ def pybullet_figures():
     target = [eye[0] - math.cos(pitch), 0.0, eye[2] - math.sin(pitch)]
     view = p.computeViewMatrix(eye, target, [0, 0, 1])
     out = {"version": p.getAPIVersion()}
-    for w, h, key in ((224, 224, "render_224"), (1280, 768, "render_raw")):
+    for w, h, key in ((224, 224, "render_224"), (448, 448, "render_448"), (1280, 768, "render_raw")):
         proj = p.computeProjectionMatrixFOV(45.0, w / h, 0.05, 5.0)
         fn = lambda: p.getCameraImage(w, h, view, proj, renderer=p.ER_TINY_RENDERER)
         out[key] = {"ns": per_call_ns(fn, min_s=1.0)}

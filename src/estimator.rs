@@ -104,6 +104,15 @@ impl ClfEstimator {
         self.center_crop
     }
 
+    /// The pixels of its N × N view that [`Self::infer`] reads, `[x0, y0, x1, y1)`: the
+    /// centre crop's source rectangle, or the whole view without one.
+    pub fn view_region(&self) -> [usize; 4] {
+        self.crop_taps.as_ref().map_or(
+            [0, 0, self.input_size, self.input_size],
+            crate::net::CenterCrop::source_rect,
+        )
+    }
+
     /// Sets the centre crop fraction and builds its taps for `input_size`.
     pub fn set_center_crop(&mut self, fraction: Option<f64>) {
         self.center_crop = fraction;

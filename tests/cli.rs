@@ -687,6 +687,20 @@ fn thresholds_and_train_set_refuse_bad_input_by_name() {
         ],
         "2019 is Table II's seed",
     );
+    // A sim config that states view sizes other than the checkpoints' is refused by field.
+    let sim = format!("{root}/configs/sim.toml");
+    fails_with(
+        &[
+            "thresholds",
+            "--global",
+            &g,
+            "--local",
+            &l,
+            "--sim-config",
+            &sim,
+        ],
+        "the sim config's views.size is 224",
+    );
     // The shipped thresholds belong to the shipped Siamese pair, not to the vanilla one.
     let vg = format!("{root}/models/cpu/global-vanilla.safetensors");
     let vl = format!("{root}/models/cpu/local-vanilla.safetensors");

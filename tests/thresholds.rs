@@ -21,6 +21,7 @@ fn options(global: &std::path::Path, local: &std::path::Path, seed: u64) -> Cali
         episodes: 3,
         seed,
         sim: SimConfig::default(),
+        sim_views_binding: false,
         period: 1.0 / 35.0,
         stride: 8,
         goal_band: 0.02,

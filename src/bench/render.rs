@@ -45,7 +45,9 @@ impl RenderBenchInputs {
 /// `views.global = "workspace"`, `global_bands = 2`; two crops drawn instead of one), and the
 /// global and local views with the reality-gap surfaces on (`*_surfaces`: `shadows=1`,
 /// `texture=0.3`, `specular=0.4`, drawn from seed 1), what the shadow masks and the per-pixel
-/// plane pass cost.
+/// plane pass cost, and the global view drawn as a plain renderer draws one
+/// (`render_global_plain`: one sample per pixel, no sensor noise), the work PyBullet's
+/// TinyRenderer does for a 224 × 224 image (scripts/bench-peers).
 pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
     let inputs = RenderBenchInputs::default();
     let state = inputs.state();
@@ -53,6 +55,15 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
     config.views.global = crate::render::GlobalFrame::Workspace;
     config.views.global_bands = 2;
     let bands = SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
+    let mut config = renderer.config.clone();
+    config.views.supersample = 1;
+    let single = SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
+    let mut plain = inputs.appearance;
+    plain.noise_amplitude = 0.0;
+    let plain_state = SceneState {
+        appearance: &plain,
+        ..state
+    };
     let mut rough = inputs.appearance;
     rough.surface = Surface::drawn(1.0, 0.3, 0.4, 1);
     let surfaces = SceneState {
@@ -63,6 +74,7 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
         ("render_raw", renderer, View::Raw, &state),
         ("render_global", renderer, View::Global, &state),
         ("render_global_bands", &bands, View::Global, &state),
+        ("render_global_plain", &single, View::Global, &plain_state),
         ("render_local", renderer, View::Local, &state),
         ("render_global_surfaces", renderer, View::Global, &surfaces),
         ("render_local_surfaces", renderer, View::Local, &surfaces),

@@ -138,6 +138,11 @@ pub struct ThresholdsArgs {
     /// tolerances are the floor of the calibrated ones.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// A simulation config (camera, world, views: the local crop the network was trained
+    /// with), as Table II's `--sim-config`; its view sizes, if it states them, must match the
+    /// checkpoints'.
+    #[arg(long)]
+    pub sim_config: Option<PathBuf>,
     /// Where to write (default: beside the local checkpoint).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -335,6 +340,7 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         goal_band,
         rest_s,
         config,
+        sim_config,
         out,
     } = args;
     anyhow::ensure!(episodes >= 3, "--episodes {episodes}: at least 3");
@@ -355,7 +361,8 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         local: local.clone(),
         episodes,
         seed,
-        sim: clf::render::SimConfig::default(),
+        sim: super::load_sim(&sim_config)?,
+        sim_views_binding: super::views_binding(&sim_config)?,
         period,
         stride,
         goal_band,

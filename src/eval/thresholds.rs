@@ -57,6 +57,8 @@ pub struct CalibrateOptions {
     pub episodes: usize,
     pub seed: u64,
     pub sim: SimConfig,
+    /// `sim` states its view sizes: they must then match the checkpoints'.
+    pub sim_views_binding: bool,
     /// Control period of the descent (s).
     pub period: f64,
     /// Query the networks every `stride`-th state of the descent.
@@ -94,7 +96,13 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
     }
     let model = RobotModel::ur5();
     let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?;
-    let mut policy = NetworkPolicy::load(&opts.global, &opts.local, &model, &opts.sim, false)?;
+    let mut policy = NetworkPolicy::load(
+        &opts.global,
+        &opts.local,
+        &model,
+        &opts.sim,
+        opts.sim_views_binding,
+    )?;
     let opening = GripperGeometry::from_model(&model)?.max_opening;
     let params = ClfParams::default();
     let descent = DescentOptions {

@@ -65,6 +65,18 @@ impl CenterCrop {
         }
     }
 
+    /// The source pixels the crop reads, `[x0, y0, x1, y1)`: every tap of every output pixel
+    /// (a tap of weight 0 included), so a view whose pixels agree there gives the same crop.
+    pub fn source_rect(&self) -> [usize; 4] {
+        let span = |taps: &[(usize, usize, f32)]| {
+            let lo = taps.iter().map(|t| t.0.min(t.1)).min().unwrap_or(0);
+            let hi = taps.iter().map(|t| t.0.max(t.1) + 1).max().unwrap_or(0);
+            (lo, hi)
+        };
+        let ((x0, x1), (y0, y1)) = (span(&self.cols), span(&self.rows));
+        [x0, y0, x1, y1]
+    }
+
     /// `src` (N × N RGB8, row-major) → `out`, as `center_view(src, n, crop_fraction, out)`.
     pub fn apply(&self, src: &[u8], out: &mut [u8]) {
         let mut rows = RowBlends::new(self.n);

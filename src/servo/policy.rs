@@ -375,14 +375,16 @@ impl ServoPolicy for NetworkPolicy {
         };
         let t0 = Instant::now();
         let blur_from = obs.seen.and_then(|s| s.blur_from);
+        // Only the part of the view the network reads is drawn (the same input to it).
+        let region = Some(policy.view_region());
         let image = match (obs.frame, blur_from) {
             (Some(frame), _) => self.views_of_frame(network, frame, obs.theta)?,
-            (None, Some(from)) => {
+            (None, exposure) => {
+                let exposure = exposure.as_ref().map(|from| (from, BLUR_SAMPLES));
                 renderer
-                    .render_blurred(&state, view, obs.theta, &from, BLUR_SAMPLES)
+                    .render_view(&state, view, obs.theta, exposure, region)
                     .image
             }
-            (None, None) => renderer.render_placed(&state, view, obs.theta).image,
         };
         let t1 = Instant::now();
         let estimate = policy.infer(&image, obs.theta).map_err(|e| match e {

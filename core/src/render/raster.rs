@@ -45,6 +45,8 @@ pub struct Framebuffer {
     pub color: Vec<u8>,
     pub inv_depth: Vec<f32>,
     pub ids: Vec<u16>,
+    /// The pixels drawn, `[x0, y0, x1, y1)` (the whole image unless [`Self::set_clip`]).
+    clip: [usize; 4],
 }
 
 #[derive(Clone, Copy)]
@@ -62,7 +64,17 @@ impl Framebuffer {
             color: background.repeat(width * height),
             inv_depth: vec![0.0; width * height],
             ids: vec![0; width * height],
+            clip: [0, 0, width, height],
         }
+    }
+
+    /// Draws only the pixels in `[x0, y0, x1, y1)` (clamped to the image) from now on; the
+    /// rest keep the background. Each pixel drawn gets the same arithmetic, so the same
+    /// bytes, as without the clip: the rows are independent, and a row's running
+    /// barycentrics are still summed from where the triangle's span starts.
+    pub fn set_clip(&mut self, [x0, y0, x1, y1]: [usize; 4]) {
+        let (x1, y1) = (x1.min(self.width), y1.min(self.height));
+        self.clip = [x0.min(x1), y0.min(y1), x1, y1];
     }
 
     /// The colour buffer as an image and the id buffer (moves, no copy).
@@ -191,9 +203,10 @@ impl Framebuffer {
         // Pixels whose centres (x + 0.5, y + 0.5) may be covered.
         let x0 = ceil(min_x - 0.5).max(0.0) as i64;
         let x1 = (floor(max_x - 0.5) as i64).min(self.width as i64 - 1);
-        let y0 = ceil(min_y - 0.5).max(0.0) as i64;
-        let y1 = (floor(max_y - 0.5) as i64).min(self.height as i64 - 1);
-        if x0 > x1 || y0 > y1 {
+        let [cx0, cy0, cx1, cy1] = self.clip.map(|c| c as i64);
+        let y0 = (ceil(min_y - 0.5).max(0.0) as i64).max(cy0);
+        let y1 = (floor(max_y - 0.5) as i64).min(cy1 - 1);
+        if x0 > x1 || y0 > y1 || cx0.max(x0) > x1.min(cx1 - 1) {
             return;
         }
         // Barycentric weights are affine in (x, y): b_i = a_i x + b_i y + c_i (normalised).
@@ -217,23 +230,33 @@ impl Framebuffer {
                 continue;
             };
             let row = y as usize * self.width;
+            // The clip's columns: drawn from `start`; the running sums still start at `lo`.
+            let (start, mut hi) = (lo.max(cx0 as usize), hi.min(cx1 as usize - 1));
+            if start > hi {
+                continue;
+            }
             // The pixels at the span's end that already hold something nearer than the
             // triangle can be anywhere on it would fail the depth test: the span stops before
             // them, and a span of such pixels only is not visited. (Its start stays, so the
-            // running barycentrics are summed from the same pixel.)
-            let mut hi = hi;
-            if hi - lo + 1 >= OCCLUSION_MIN_SPAN {
+            // running barycentrics are summed from the same pixel; the bound holds from `lo`.)
+            if hi - start + 1 >= OCCLUSION_MIN_SPAN {
                 let nearest = row_inv_z_bound(b0, db, w, lo, hi);
-                match last_below(&self.inv_depth[row + lo..=row + hi], nearest) {
-                    Some(k) => hi = lo + k,
+                match last_below(&self.inv_depth[row + start..=row + hi], nearest) {
+                    Some(k) => hi = start + k,
                     None => continue,
                 }
             }
+            let xf = lo as f32;
+            let mut b = [b0[0] + db[0] * xf, b0[1] + db[1] * xf, b0[2] + db[2] * xf];
+            for _ in lo..start {
+                b[0] += db[0];
+                b[1] += db[1];
+                b[2] += db[2];
+            }
+            let lo = start;
             let depth = &mut self.inv_depth[row + lo..=row + hi];
             let idrow = &mut self.ids[row + lo..=row + hi];
             let color = &mut self.color[3 * (row + lo)..3 * (row + hi + 1)];
-            let xf = lo as f32;
-            let mut b = [b0[0] + db[0] * xf, b0[1] + db[1] * xf, b0[2] + db[2] * xf];
             for ((d, pid), rgb) in depth
                 .iter_mut()
                 .zip(idrow.iter_mut())

@@ -190,8 +190,22 @@ impl SceneRenderer {
     /// Draws the scene into a framebuffer seen by `camera` (no noise), then the surface
     /// effects of the appearance, if any ([`super::surface`]).
     pub fn draw(&self, state: &SceneState, camera: &Camera) -> Framebuffer {
+        self.draw_clipped(state, camera, None)
+    }
+
+    /// [`Self::draw`] of the pixels in `clip` (`[x0, y0, x1, y1)`) only: those are the same
+    /// bytes as in the whole drawing ([`Framebuffer::set_clip`]), the rest the background.
+    pub fn draw_clipped(
+        &self,
+        state: &SceneState,
+        camera: &Camera,
+        clip: Option<[usize; 4]>,
+    ) -> Framebuffer {
         let a = state.appearance;
         let mut fb = Framebuffer::new(camera.width, camera.height, a.background);
+        if let Some(c) = clip {
+            fb.set_clip(c);
+        }
         let gloss = [a.surface.specular, a.surface.shininess];
         // Front to back (robot, cubes, distractors, table, floor), so the depth test rejects
         // hidden pixels before they are shaded.
@@ -294,7 +308,35 @@ impl SceneRenderer {
     /// projected through the calibrated camera) while the scene shows `state.theta`: what a
     /// real frame is when it shows the arm at another time or the encoders are off.
     pub fn render_placed(&self, state: &SceneState, view: View, place: &JointAngles) -> Rendered {
-        let mut r = self.render_clean(state, view, place, &[]);
+        self.render_view(state, view, place, None, None)
+    }
+
+    /// The view as [`Self::render_placed`] (or, with `exposure = (from, samples)`,
+    /// [`Self::render_blurred`]), with only the view's pixels in `region` (`[x0, y0, x1, y1)`)
+    /// drawn where it can: those are the bytes of the whole view, the rest the background
+    /// (then the sensor and noise, as always, over the whole image). What a network that
+    /// reads a centre crop of its view needs: it sees the same input. Views through a
+    /// distorting lens, `from_raw` views and views the sensor JPEG-compresses (its 8 × 8
+    /// blocks mix pixels across the region's border) are drawn whole.
+    pub fn render_view(
+        &self,
+        state: &SceneState,
+        view: View,
+        place: &JointAngles,
+        exposure: Option<(&JointAngles, usize)>,
+        region: Option<[usize; 4]>,
+    ) -> Rendered {
+        let poses: Vec<JointAngles> = match exposure {
+            None => Vec::new(),
+            Some((from, samples)) => {
+                let k = samples.max(2);
+                (0..k)
+                    .map(|i| from + (state.theta - from) * (i as f64 / (k - 1) as f64))
+                    .collect()
+            }
+        };
+        let region = region.filter(|_| state.appearance.sensor.jpeg_quality.is_none());
+        let mut r = self.render_clean(state, view, place, &poses, region);
         self.finish(&mut r.image, state.appearance);
         r
     }
@@ -310,13 +352,7 @@ impl SceneRenderer {
         from: &JointAngles,
         samples: usize,
     ) -> Rendered {
-        let k = samples.max(2);
-        let poses: Vec<JointAngles> = (0..k)
-            .map(|i| from + (state.theta - from) * (i as f64 / (k - 1) as f64))
-            .collect();
-        let mut r = self.render_clean(state, view, place, &poses);
-        self.finish(&mut r.image, state.appearance);
-        r
+        self.render_view(state, view, place, Some((from, samples)), None)
     }
 
     /// The sensor's gains, then the noise, then the JPEG round trip.
@@ -327,13 +363,14 @@ impl SceneRenderer {
     }
 
     /// One view before the sensor: drawn through the actual camera and lens, the mean over
-    /// the arm at `poses` (empty: at `state.theta`).
+    /// the arm at `poses` (empty: at `state.theta`), only `region` of it where it can.
     fn render_clean(
         &self,
         state: &SceneState,
         view: View,
         place: &JointAngles,
         poses: &[JointAngles],
+        region: Option<[usize; 4]>,
     ) -> Rendered {
         let cam = self.actual_camera(state.appearance);
         let v = &self.config.views;
@@ -341,29 +378,33 @@ impl SceneRenderer {
         let crop_origin = || self.local_crop_origin(place).unwrap_or([0, 0]);
         let whole = [0.0, 0.0, cam.width as f64, cam.height as f64];
         // The raw-frame rectangle to draw, at what size, and how its image becomes the view.
-        let (rect, size, post) = match (view, v.mode) {
-            (View::Raw, _) => (whole, [cam.width, cam.height], Post::None),
+        // The region in the drawn image's pixels (a direct view is drawn at s× its size).
+        let scaled = |k: usize| region.map(|r| r.map(|x| k * x));
+        let (rect, size, post, clip) = match (view, v.mode) {
+            (View::Raw, _) => (whole, [cam.width, cam.height], Post::None, region),
             (View::Global, ViewMode::Direct) => {
-                return self.render_global_direct(state, &cam, poses)
+                return self.render_global_direct(state, &cam, poses, region)
             }
             (View::Local, ViewMode::Direct) => {
                 let o = crop_origin().map(|x| x as f64);
                 let side = v.local_crop as f64;
                 let post = Post::MaskDownsample(o, side / (s * n) as f64);
-                ([o[0], o[1], side, side], [s * n, s * n], post)
+                ([o[0], o[1], side, side], [s * n, s * n], post, scaled(s))
             }
             (View::Global, ViewMode::FromRaw) => (
                 whole,
                 [cam.width, cam.height],
                 Post::ResizeArea(v.global_n()),
+                None,
             ),
             (View::Local, ViewMode::FromRaw) => (
                 whole,
                 [cam.width, cam.height],
                 Post::CropUpscale(crop_origin()),
+                None,
             ),
         };
-        let (mut image, ids, camera) = self.draw_rect(state, &cam, rect, size, poses);
+        let (mut image, ids, camera) = self.draw_rect(state, &cam, rect, size, poses, clip);
         let ids_width = camera.width;
         image = match post {
             Post::None => image,
@@ -386,7 +427,8 @@ impl SceneRenderer {
     /// `size` pixels: through the cropped pinhole, or, with lens distortion, by drawing the
     /// pinhole region the distorted rectangle sees and resampling it through the lens
     /// (bilinear; `ids` and `camera` are then the pinhole region's). With `poses`, the
-    /// mean of the arm drawn at each ([`Self::draw_exposed`]).
+    /// mean of the arm drawn at each ([`Self::draw_exposed`]). Through the pinhole, only the
+    /// output pixels in `clip` are drawn ([`Self::draw_clipped`]); through a lens, all.
     fn draw_rect(
         &self,
         state: &SceneState,
@@ -394,11 +436,12 @@ impl SceneRenderer {
         [u0, v0, w, h]: [f64; 4],
         [ow, oh]: [usize; 2],
         poses: &[JointAngles],
+        clip: Option<[usize; 4]>,
     ) -> (RgbImage, Vec<u16>, Camera) {
         let lens = state.appearance.lens;
         if lens.k1 == 0.0 {
             let c = cam.crop(u0, v0, w, h, ow, oh);
-            let (img, ids) = self.draw_exposed(state, &c, poses);
+            let (img, ids) = self.draw_exposed(state, &c, poses, clip);
             return (img, ids, c);
         }
         // Where the rectangle's pixels look in the pinhole image: with one radial term the
@@ -426,7 +469,7 @@ impl SceneRenderer {
             ((oh as f64 * ph / h).ceil() as usize).clamp(1, 4 * oh),
         );
         let c = cam.crop(lo[0], lo[1], pw, ph, sw, sh);
-        let (pinhole, ids) = self.draw_exposed(state, &c, poses);
+        let (pinhole, ids) = self.draw_exposed(state, &c, poses, None);
         let (ax, ay) = (sw as f64 / pw, sh as f64 / ph);
         // The map from output pixel to pinhole-image coordinates, exact on a grid every
         // `WARP_GRID` pixels and bilinear between (the lens is smooth: < 0.01 px error).
@@ -466,15 +509,16 @@ impl SceneRenderer {
         state: &SceneState,
         camera: &Camera,
         poses: &[JointAngles],
+        clip: Option<[usize; 4]>,
     ) -> (RgbImage, Vec<u16>) {
         if poses.is_empty() {
-            return self.draw(state, camera).into_parts();
+            return self.draw_clipped(state, camera, clip).into_parts();
         }
         let mut sum: Vec<u32> = Vec::new();
         let mut last = None;
         for theta in poses {
             let sub = SceneState { theta, ..*state };
-            let (img, ids) = self.draw(&sub, camera).into_parts();
+            let (img, ids) = self.draw_clipped(&sub, camera, clip).into_parts();
             if sum.is_empty() {
                 sum = vec![0; img.data.len()];
             }
@@ -493,12 +537,14 @@ impl SceneRenderer {
 
     /// The direct global view: each band drawn through the actual camera cropped to its
     /// rectangle at s× its rows, box-filtered, stacked. `ids` are the bands' id buffers
-    /// stacked the same way; `camera` is the first band's.
+    /// stacked the same way; `camera` is the first band's. With `region` (view pixels), each
+    /// band draws only its part of it.
     fn render_global_direct(
         &self,
         state: &SceneState,
         cam: &Camera,
         poses: &[JointAngles],
+        region: Option<[usize; 4]>,
     ) -> Rendered {
         let (s, n) = (self.config.views.supersample, self.config.views.global_n());
         let mut ids = Vec::new();
@@ -509,7 +555,12 @@ impl SceneRenderer {
             .map(|b| {
                 let rect = b.rect.map(|x| x as f64);
                 let size = [s * n, s * (b.rows[1] - b.rows[0])];
-                let (img, band_ids, c) = self.draw_rect(state, cam, rect, size, poses);
+                // The region's rows that fall in this band, in the band's drawn pixels.
+                let clip = region.map(|[x0, y0, x1, y1]| {
+                    let rows = |y: usize| s * (y.clamp(b.rows[0], b.rows[1]) - b.rows[0]);
+                    [s * x0, rows(y0), s * x1, rows(y1)]
+                });
+                let (img, band_ids, c) = self.draw_rect(state, cam, rect, size, poses, clip);
                 ids.extend(band_ids);
                 first.get_or_insert(c);
                 img.downsample_box(s)
