@@ -674,33 +674,22 @@ fn thresholds_and_train_set_refuse_bad_input_by_name() {
     let root = env!("CARGO_MANIFEST_DIR");
     let g = format!("{root}/models/cpu/global-siamese.safetensors");
     let l = format!("{root}/models/cpu/local-siamese.safetensors");
-    // Table II's seed is never used for calibration.
-    fails_with(
-        &[
-            "thresholds",
-            "--global",
-            &g,
-            "--local",
-            &l,
-            "--seed",
-            "2019",
-        ],
-        "2019 is Table II's seed",
-    );
-    // A sim config that states view sizes other than the checkpoints' is refused by field.
     let sim = format!("{root}/configs/sim.toml");
-    fails_with(
-        &[
-            "thresholds",
-            "--global",
-            &g,
-            "--local",
-            &l,
+    for (flag, value, needle) in [
+        // Table II's seed is never used for calibration.
+        ("--seed", "2019", "2019 is Table II's seed"),
+        // A sim config that states view sizes other than the checkpoints' is refused by field.
+        (
             "--sim-config",
-            &sim,
-        ],
-        "the sim config's views.size is 224",
-    );
+            sim.as_str(),
+            "the sim config's views.size is 224",
+        ),
+    ] {
+        fails_with(
+            &["thresholds", "--global", &g, "--local", &l, flag, value],
+            needle,
+        );
+    }
     // The shipped thresholds belong to the shipped Siamese pair, not to the vanilla one.
     let vg = format!("{root}/models/cpu/global-vanilla.safetensors");
     let vl = format!("{root}/models/cpu/local-vanilla.safetensors");
