@@ -829,10 +829,25 @@ fn interrupted_servo(dir: &std::path::Path, args: &[&str]) -> std::path::PathBuf
 fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
     let dir = tempfile::tempdir().unwrap();
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/scenes/low-start.toml");
+    // What is tested is the interrupt, not the step deadline (tests/hardware.rs tests that):
+    // with the default 100 ms a step that the test binary's other processes delay (seen twice
+    // on a busy 2-core machine) stops the run before the signal comes. 0.3 s and a 3 Hz
+    // watchdog keep the deadline inside the watchdog's period, as the config requires.
+    let config = dir.path().join("slow-deadline.toml");
+    std::fs::write(&config, "[safety]\ndeadline_s = 0.3\nwatchdog_hz = 3.0\n").unwrap();
     let out = interrupted_servo(
         dir.path(),
         &[
-            "--robot", "fake", "--camera", "sim", "--policy", "oracle", "--scene", scene,
+            "--robot",
+            "fake",
+            "--camera",
+            "sim",
+            "--policy",
+            "oracle",
+            "--scene",
+            scene,
+            "--config",
+            config.to_str().unwrap(),
         ],
     );
     // The fake's own account: clf ended its program (no watchdog trip), and the fingertips

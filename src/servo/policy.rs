@@ -185,20 +185,21 @@ impl NetworkPolicy {
                     std::io::Error::new(std::io::ErrorKind::NotFound, "checkpoint not found"),
                 ));
             }
-            let policy = ClfEstimator::load(path)?;
-            if policy.view != Some(want) {
+            // The metadata first: a wrong view or size is refused before the network loads.
+            let meta = crate::checkpoint::CheckpointMeta::for_weights(path)?;
+            if meta.view != want {
                 return Err(Error::InvalidFile {
                     path: path.to_path_buf(),
                     field: "view".into(),
                     message: format!(
                         "checkpoint was trained on {} views; --{want} takes a network trained on {want} views",
-                        policy.view.map_or("unknown".to_string(), |v| format!("{v:?}").to_lowercase()),
+                        format!("{:?}", meta.view).to_lowercase(),
                         want = format!("{want:?}").to_lowercase()
                     ),
                 });
             }
             let asked = sim.views.size_of(want);
-            if bound && asked != policy.input_size {
+            if bound && asked != meta.input_size {
                 let key = match (want, sim.views.global_size) {
                     (ViewKind::Global, Some(_)) => "views.global_size",
                     _ => "views.size",
@@ -208,10 +209,11 @@ impl NetworkPolicy {
                     field: "input_size".into(),
                     message: format!(
                         "checkpoint was trained on {0} x {0} images but the sim config's {key} is {asked}",
-                        policy.input_size
+                        meta.input_size
                     ),
                 });
             }
+            let policy = ClfEstimator::load(path)?;
             // This renderer draws only `want`'s view, at the checkpoint's size.
             let mut cfg = sim.clone();
             cfg.views.size = policy.input_size;
