@@ -2,7 +2,7 @@
 //! `cargo run --release --example render_region -- ROUNDS` (the CPU recipe's views).
 use clf::bench::RenderBenchInputs;
 use clf::net::CenterCrop;
-use clf::render::{GlobalFrame, SceneRenderer, SimConfig, View, ViewKind};
+use clf::render::{SceneRenderer, View, ViewKind};
 use std::time::Instant;
 
 fn main() {
@@ -11,9 +11,9 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(9);
-    let mut sim = SimConfig::default();
-    (sim.views.size, sim.views.global_size) = (160, Some(192));
-    (sim.views.global, sim.views.global_bands) = (GlobalFrame::Workspace, 2);
+    let sim = clf::dataset::DatasetConfig::from_file("configs/cpu.toml")
+        .expect("run from the repository root")
+        .sim();
     let r = SceneRenderer::new(clf::robot::RobotModel::ur5(), sim.clone()).unwrap();
     let inputs = RenderBenchInputs::default();
     let s = inputs.state();

@@ -3,6 +3,7 @@
 
 mod common;
 
+use clf::dataset::DatasetConfig;
 use clf::estimator::ClfEstimator;
 use clf::net::CenterCrop;
 use clf::render::{
@@ -16,13 +17,13 @@ fn demo_cubes() -> Vec<clf::clf::Cube> {
     SceneSpec::from_file(path).unwrap().cubes()
 }
 
-/// The CPU recipe's views: the global one in two workspace bands at 192 px, local 160 px.
+/// The CPU recipe's set-up (configs/cpu.toml): the global view in two workspace bands at
+/// 192 px, the local one at 160 px.
 fn cpu_views() -> SimConfig {
-    let mut sim = SimConfig::default();
-    sim.views.size = 160;
-    sim.views.global_size = Some(192);
-    sim.views.global = GlobalFrame::Workspace;
-    sim.views.global_bands = 2;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml");
+    let sim = DatasetConfig::from_file(path).unwrap().sim();
+    assert_eq!((sim.views.global_n(), sim.views.size), (192, 160));
+    assert_eq!(sim.views.global, GlobalFrame::Workspace);
     sim
 }
 

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::clf::ClfParams;
 use crate::render::ViewKind;
-use crate::render::{CameraConfig, ViewConfig};
+use crate::render::{CameraConfig, SimConfig, ViewConfig};
 use crate::scene::{Lighting, WorldConfig};
 use crate::{Error, Result};
 
@@ -229,6 +229,15 @@ impl Default for ClfSection {
 }
 
 impl DatasetConfig {
+    /// The simulated set-up the dataset is drawn in: its world, camera and views.
+    pub fn sim(&self) -> SimConfig {
+        SimConfig {
+            world: self.world.clone(),
+            camera: self.camera.clone(),
+            views: self.views.clone(),
+        }
+    }
+
     /// Reads and validates a config file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();

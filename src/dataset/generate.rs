@@ -19,7 +19,7 @@ use super::visits::Visits;
 use crate::clf::{grasp_goals, ClfParams, Labeller};
 use crate::io::sha256_hex;
 use crate::render::ViewKind;
-use crate::render::{Appearance, SceneRenderer, SceneState, SimConfig, View};
+use crate::render::{Appearance, SceneRenderer, SceneState, View};
 use crate::robot::{RobotModel, UrGeometry};
 use crate::scene::Lighting;
 use crate::{Error, Result};
@@ -72,12 +72,7 @@ impl SampleContext {
             ClfParams { eta: cfg.clf.eta },
             cfg.dataset.symmetric_goals,
         );
-        let sim = SimConfig {
-            world: cfg.world.clone(),
-            camera: cfg.camera.clone(),
-            views: cfg.views.clone(),
-        };
-        let renderer = SceneRenderer::new(model, sim)?;
+        let renderer = SceneRenderer::new(model, cfg.sim())?;
         let shift = crate::servo::ShiftSpec::parse(&cfg.dataset.shift, "dataset.shift")?;
         let visits = if cfg.dataset.visit_fraction > 0.0 {
             let root = Path::new(&cfg.dataset.visits);
