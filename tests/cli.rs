@@ -284,6 +284,7 @@ fn bench_json_names_every_hot_path() {
         "render_local",
         "render_global_surfaces",
         "render_local_surfaces",
+        "render_local_raw_pixels",
     ] {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
     }

@@ -334,7 +334,12 @@ fn a_missed_deadline_stops_the_arm_with_the_reason() {
 fn non_finite_estimates_and_joint_limits_ahead_stop_the_arm() {
     let _one_at_a_time = common::real_time();
     let rig = Rig::new();
-    let cfg = ServoConfig::default();
+    // The stops under test are the estimate's and the joint limit's, not the deadline's
+    // (tested above): a 0.3 s deadline inside a 3 Hz watchdog keeps a step the scheduler
+    // delays on a busy machine from stopping the run first.
+    let mut cfg = ServoConfig::default();
+    cfg.safety.deadline_s = 0.3;
+    cfg.safety.watchdog_hz = 3.0;
     // NaN on the 4th estimate.
     let (mut robot, mut cam) = sim_rig_parts(&rig, rig.scene.start_theta().unwrap());
     let mut push = Push {

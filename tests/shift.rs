@@ -1,7 +1,8 @@
 //! The reality-gap shifts (`--shift`): the spec's parsing and errors, the per-trial draws,
 //! the lens model against its inverse and against the rendered image, the arm's lag against
 //! the analytic first-order response, latency and encoder offsets seen through a recording
-//! policy, distractors placed apart from the cubes and drawn, the sensor's gains and JPEG.
+//! policy, distractors placed apart from the cubes and drawn, the sensor's gains and JPEG,
+//! and the local view cut from the camera's own pixels.
 
 use std::path::Path;
 
@@ -20,6 +21,9 @@ use nalgebra::{Point3, Vector6};
 fn realistic_and_custom_specs_parse_and_print_back() {
     let r = ShiftSpec::parse("realistic", "--shift").unwrap();
     assert_eq!(r, ShiftSpec::realistic());
+    let usb = ShiftSpec::parse("realistic,raw_pixels=1", "x").unwrap();
+    assert!(usb.raw_pixels && !r.raw_pixels);
+    assert_eq!(ShiftSpec::parse(&usb.to_string(), "x").unwrap(), usb);
     assert_eq!(ShiftSpec::parse(&r.to_string(), "x").unwrap(), r);
     let c = ShiftSpec::parse("camera_mm=8, camera_deg=0.8,latency_ms=50,jpeg=70", "x").unwrap();
     assert_eq!(
@@ -53,6 +57,13 @@ fn bad_specs_are_refused_naming_the_flag_key_value_and_what_is_allowed() {
         e.contains("shadows: 1.5 is outside the allowed range [0, 1]"),
         "{e}"
     );
+    let e = err("raw_pixels=2");
+    assert!(
+        e.contains("raw_pixels: 2 is outside the allowed range [0, 1]"),
+        "{e}"
+    );
+    let e = err("raw_pixels=0.5");
+    assert!(e.contains("raw_pixels: 0.5 is not a whole number"), "{e}");
     let e = err("jpeg=85.5");
     assert!(e.contains("jpeg: 85.5 is not a whole number"), "{e}");
     let e = err("noise=loud");
@@ -411,4 +422,98 @@ fn exposure_gains_scale_the_values_and_jpeg_costs_detail_with_quality() {
     let (q95, q10) = (q(95), q(10));
     assert!(q95 > 0.0 && q95 < 2.0, "{q95}");
     assert!(q10 > 2.0 * q95, "{q10} vs {q95}");
+}
+
+/// `view` of `theta` under `look` with one cube before the arm.
+fn one_cube_view(
+    r: &SceneRenderer,
+    view: View,
+    theta: &JointAngles,
+    look: &Appearance,
+) -> clf::render::RgbImage {
+    let cubes = [Cube {
+        position_xy: [0.45, 0.1],
+        yaw: 0.3,
+        edge: 0.05,
+    }];
+    let state = SceneState {
+        theta,
+        cubes: &cubes,
+        gripper_opening: 0.07,
+        appearance: look,
+        distractors: &[],
+    };
+    r.render(&state, view).image
+}
+
+#[test]
+fn raw_pixels_cut_the_local_view_from_an_antialiased_raw_frame_as_the_hardware_path_does() {
+    let sim = clf::dataset::DatasetConfig::from_file(Path::new("configs/cpu.toml"))
+        .unwrap()
+        .sim();
+    let r = SceneRenderer::new(RobotModel::ur5(), sim.clone()).unwrap();
+    // The same camera with twice the pixels each way: its raw frame, box-filtered 2 × 2, is
+    // the anti-aliased raw frame drawn independently of the crop's projection.
+    let mut fine = sim.clone();
+    fine.camera.width *= 2;
+    fine.camera.height *= 2;
+    let fine = SceneRenderer::new(RobotModel::ur5(), fine).unwrap();
+    let mut look = Appearance::preset(Lighting::Day);
+    look.noise_amplitude = 0.0;
+    let mut pixels = look;
+    pixels.sensor.raw_pixels = true;
+    // The tool in the middle of the frame, and far to one side (its crop half outside).
+    for theta in [
+        JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3),
+        JointAngles::new(1.3, -1.2, 1.2, -1.6, -1.5, 0.3),
+    ] {
+        let [ox, oy] = r.local_crop_origin(&theta).unwrap();
+        let raw = one_cube_view(&fine, View::Raw, &theta, &look).downsample_box(2);
+        let want = raw.crop_upscale(ox, oy, sim.views.local_crop, sim.views.size);
+        let got = one_cube_view(&r, View::Local, &theta, &pixels);
+        let direct = one_cube_view(&r, View::Local, &theta, &look);
+        let (d_got, d_direct) = (got.mean_abs_diff(&want), direct.mean_abs_diff(&want));
+        // Equal but for a rounding at a few edges (the crop's projection is its own).
+        assert!(d_got < 0.01, "raw pixels against the raw frame: {d_got}");
+        // The direct view is sharper than the camera's pixels: measurably different.
+        assert!(d_direct > 5.0 * d_got.max(0.01), "{d_direct} vs {d_got}");
+    }
+}
+
+#[test]
+fn raw_pixels_put_the_sensor_noise_on_the_cameras_pixels() {
+    let sim = clf::dataset::DatasetConfig::from_file(Path::new("configs/cpu.toml"))
+        .unwrap()
+        .sim();
+    let r = SceneRenderer::new(RobotModel::ur5(), sim).unwrap();
+    let theta = JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3);
+    // The correlation of the noise of horizontally adjacent view pixels.
+    let neighbours = |raw_pixels: bool| {
+        let mut clean = Appearance::preset(Lighting::Day);
+        clean.noise_amplitude = 0.0;
+        clean.sensor.raw_pixels = raw_pixels;
+        let mut noisy = clean;
+        noisy.noise_amplitude = 8.0;
+        let (a, b) = (
+            one_cube_view(&r, View::Local, &theta, &clean),
+            one_cube_view(&r, View::Local, &theta, &noisy),
+        );
+        let e: Vec<f64> = a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(x, y)| *y as f64 - *x as f64)
+            .collect();
+        let (mut xy, mut xx) = (0.0, 0.0);
+        for row in e.chunks_exact(3 * a.width) {
+            for k in 0..row.len() - 3 {
+                xy += row[k] * row[k + 3];
+                xx += row[k] * row[k];
+            }
+        }
+        xy / xx
+    };
+    let (direct, pixels) = (neighbours(false), neighbours(true));
+    assert!(direct.abs() < 0.1, "direct view: {direct}");
+    assert!(pixels > 0.3, "raw pixels: {pixels}");
 }

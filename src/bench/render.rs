@@ -47,7 +47,8 @@ impl RenderBenchInputs {
 /// `texture=0.3`, `specular=0.4`, drawn from seed 1), what the shadow masks and the per-pixel
 /// plane pass cost, and the global view drawn as a plain renderer draws one
 /// (`render_global_plain`: one sample per pixel, no sensor noise), the work PyBullet's
-/// TinyRenderer does for a 224 × 224 image (scripts/bench-peers).
+/// TinyRenderer does for a 224 × 224 image (scripts/bench-peers), and the local view cut from
+/// the camera's own pixels (`render_local_raw_pixels`, `--shift raw_pixels=1`).
 pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
     let inputs = RenderBenchInputs::default();
     let state = inputs.state();
@@ -70,12 +71,19 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
         appearance: &rough,
         ..state
     };
+    let mut camera = inputs.appearance;
+    camera.sensor.raw_pixels = true;
+    let pixels = SceneState {
+        appearance: &camera,
+        ..state
+    };
     [
         ("render_raw", renderer, View::Raw, &state),
         ("render_global", renderer, View::Global, &state),
         ("render_global_bands", &bands, View::Global, &state),
         ("render_global_plain", &single, View::Global, &plain_state),
         ("render_local", renderer, View::Local, &state),
+        ("render_local_raw_pixels", renderer, View::Local, &pixels),
         ("render_global_surfaces", renderer, View::Global, &surfaces),
         ("render_local_surfaces", renderer, View::Local, &surfaces),
     ]

@@ -86,8 +86,8 @@ pub struct ServoArgs {
     /// Simulation only: shift the world away from the one the networks were trained in:
     /// `realistic`, or `key=value,…` (camera_mm, camera_deg, focal_pct, principal_px,
     /// distortion_k1, latency_ms, lag_ms, jitter_ms, noise, blur, jpeg, exposure,
-    /// white_balance, light, distractors, encoder_deg, cube_mm; docs/reality-gap.md), drawn
-    /// from --noise-seed.
+    /// white_balance, light, distractors, encoder_deg, cube_mm, shadows, texture, specular,
+    /// raw_pixels; docs/reality-gap.md), drawn from --noise-seed.
     #[arg(long, conflicts_with = "robot")]
     pub shift: Option<String>,
     /// libtorch's intra-op threads for the networks (default: 1 with --robot, libtorch's own,

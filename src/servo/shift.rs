@@ -80,10 +80,14 @@ pub struct ShiftSpec {
     pub texture: f64,
     /// Specular highlights of this strength (0..1), exponent drawn per trial in [8, 64].
     pub specular: f64,
+    /// The local view cut from the camera's own pixels (`raw_pixels=1`), as the hardware path
+    /// cuts it from a frame: the sensor, JPEG included, at the raw frame's resolution, then
+    /// the crop upscaled ([`crate::render::Sensor::raw_pixels`]).
+    pub raw_pixels: bool,
 }
 
 /// The keys of a SPEC, their field and the unit they are read in (for errors and `Display`).
-const KEYS: [(&str, &str); 20] = [
+const KEYS: [(&str, &str); 21] = [
     ("camera_mm", "mm"),
     ("camera_deg", "°"),
     ("focal_pct", "%"),
@@ -104,6 +108,7 @@ const KEYS: [(&str, &str); 20] = [
     ("shadows", "fraction of the direct light"),
     ("texture", "contrast"),
     ("specular", "strength"),
+    ("raw_pixels", "0 or 1"),
 ];
 
 /// The largest magnitude each key accepts (beyond it the scene leaves the camera's view or
@@ -126,7 +131,7 @@ fn max_of(key: &str) -> f64 {
         "distractors" => 8.0,
         "encoder_deg" => 5.0,
         "cube_mm" => 20.0,
-        "shadows" | "texture" | "specular" => 1.0,
+        "shadows" | "texture" | "specular" | "raw_pixels" => 1.0,
         _ => 0.0,
     }
 }
@@ -141,7 +146,8 @@ impl ShiftSpec {
     /// each level's source): camera 5 mm / 0.5° off, focal 1 %, principal point 4 px,
     /// k1 −0.05, 60 ms camera latency, 30 ms arm lag, 3 ms jitter, noise +3, 10 ms exposure,
     /// JPEG 85, ±0.3 EV, white balance ±5 %, light 30° off, 2 distractors, encoders ±0.02°,
-    /// cubes ±1 mm.
+    /// cubes ±1 mm. The later families (surfaces, `raw_pixels`) stay out of it, so its
+    /// reported tables stay comparable: `realistic,raw_pixels=1` adds the camera's pixels.
     pub fn realistic() -> Self {
         ShiftSpec {
             camera_mm: 5.0,
@@ -164,6 +170,7 @@ impl ShiftSpec {
             shadows: 0.0,
             texture: 0.0,
             specular: 0.0,
+            raw_pixels: false,
         }
     }
 
@@ -226,7 +233,7 @@ impl ShiftSpec {
             };
             spec.set(
                 key,
-                if matches!(key, "jpeg" | "distractors") {
+                if matches!(key, "jpeg" | "distractors" | "raw_pixels") {
                     count(v)?
                 } else {
                     v
@@ -258,12 +265,13 @@ impl ShiftSpec {
             "shadows" => self.shadows = v,
             "texture" => self.texture = v,
             "specular" => self.specular = v,
+            "raw_pixels" => self.raw_pixels = v != 0.0,
             _ => unreachable!("keys are checked against KEYS"),
         }
     }
 
     /// Each key's value, in [`KEYS`] order.
-    pub fn values(&self) -> [f64; 20] {
+    pub fn values(&self) -> [f64; 21] {
         [
             self.camera_mm,
             self.camera_deg,
@@ -285,6 +293,7 @@ impl ShiftSpec {
             self.shadows,
             self.texture,
             self.specular,
+            self.raw_pixels as u8 as f64,
         ]
     }
 }
@@ -411,6 +420,7 @@ impl TrialShift {
         a.lens = self.lens;
         a.sensor.gain = self.gain;
         a.sensor.jpeg_quality = (self.spec.jpeg > 0).then_some(self.spec.jpeg);
+        a.sensor.raw_pixels = self.spec.raw_pixels;
         a.noise_amplitude += self.spec.noise as f32;
         a.light.towards_light = (self.light * a.light.towards_light).normalize();
         a.surface = self.surface;

@@ -10,6 +10,7 @@ mod scene_renderer;
 mod sensor;
 mod surface;
 mod views;
+mod world;
 
 pub use appearance::{add_noise, Appearance, CUBE_COLOUR};
 pub use camera::{Camera, CameraConfig};

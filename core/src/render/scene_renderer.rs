@@ -13,9 +13,10 @@ use super::raster::{Framebuffer, Material};
 use super::sensor::bilinear_rgb;
 use super::surface;
 use super::views::{global_bands, global_view_of_frame, GlobalBand, SimConfig, View, ViewMode};
+use super::world::{distractor_mesh, robot_parts, scale_mesh, world_meshes, RobotPart};
 use crate::clf::Cube;
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
-use crate::scene::{Distractor, DistractorShape, WorldConfig};
+use crate::scene::Distractor;
 use crate::se3::Pose;
 use crate::Result;
 
@@ -54,12 +55,6 @@ pub struct Rendered {
     pub ids_width: usize,
     /// The camera that produced the image (before supersampling).
     pub camera: Camera,
-}
-
-struct RobotPart {
-    attachment: usize,
-    mesh: Mesh,
-    albedo: [f32; 3],
 }
 
 /// Renders scenes for one robot, world and camera.
@@ -335,6 +330,12 @@ impl SceneRenderer {
                     .collect()
             }
         };
+        if view == View::Local
+            && state.appearance.sensor.raw_pixels
+            && self.config.views.mode == ViewMode::Direct
+        {
+            return self.render_local_pixels(state, place, &poses);
+        }
         let region = region.filter(|_| state.appearance.sensor.jpeg_quality.is_none());
         let mut r = self.render_clean(state, view, place, &poses, region);
         self.finish(&mut r.image, state.appearance);
@@ -353,6 +354,42 @@ impl SceneRenderer {
         samples: usize,
     ) -> Rendered {
         self.render_view(state, view, place, Some((from, samples)), None)
+    }
+
+    /// The local view from the sensor's pixels ([`super::Sensor::raw_pixels`]): the raw
+    /// pixels around the crop drawn (s × s samples each, box-filtered), with the one pixel
+    /// beyond it each side that the upscale reads, out to the frame's 16-pixel grid so the JPEG's blocks fall where a camera's do; blackened beyond the
+    /// frame; the sensor applied; then the crop upscaled to the view by
+    /// [`RgbImage::crop_upscale`], as `NetworkPolicy` makes the view of a camera frame.
+    fn render_local_pixels(
+        &self,
+        state: &SceneState,
+        place: &JointAngles,
+        poses: &[JointAngles],
+    ) -> Rendered {
+        let cam = self.actual_camera(state.appearance);
+        let v = &self.config.views;
+        let [ox, oy] = self.local_crop_origin(place).unwrap_or([0, 0]);
+        // The bilinear upscale reads one pixel beyond the crop on each side.
+        let grid = |a: i64| a.div_euclid(16) * 16;
+        let side = v.local_crop as i64;
+        let (x0, y0) = (grid(ox - 1), grid(oy - 1));
+        let (x1, y1) = (grid(ox + side + 16), grid(oy + side + 16));
+        let (w, h) = ((x1 - x0) as usize, (y1 - y0) as usize);
+        let s = v.supersample;
+        let rect = [x0, y0, w as i64, h as i64].map(|x| x as f64);
+        let (drawn, ids, camera) = self.draw_rect(state, &cam, rect, [s * w, s * h], poses, None);
+        let mut pixels = drawn.downsample_box(s);
+        let origin = [x0 as f64, y0 as f64];
+        self.finish(&mut pixels, state.appearance);
+        mask_outside_raw(&mut pixels, origin, 1.0, cam.width, cam.height);
+        let image = pixels.crop_upscale(ox - x0, oy - y0, v.local_crop, v.size);
+        Rendered {
+            image,
+            ids,
+            ids_width: camera.width,
+            camera,
+        }
     }
 
     /// The sensor's gains, then the noise, then the JPEG round trip.
@@ -576,67 +613,7 @@ impl SceneRenderer {
 }
 
 /// Spacing (output pixels) of the exact nodes of a lens warp ([`SceneRenderer::render`]).
-/// The robot's visuals, each attached to its link's frame.
-fn robot_parts(model: &RobotModel) -> Vec<RobotPart> {
-    let mut parts = Vec::new();
-    for vis in &model.visuals {
-        let Some(attachment) = model.attachments.iter().position(|a| a.link == vis.link) else {
-            continue;
-        };
-        let Some(mesh) = Mesh::from_geometry(&vis.geometry) else {
-            continue;
-        };
-        parts.push(RobotPart {
-            attachment,
-            mesh: mesh.transformed(&vis.origin),
-            albedo: [vis.rgba[0] as f32, vis.rgba[1] as f32, vis.rgba[2] as f32],
-        });
-    }
-    parts
-}
-
-/// The floor and the table with its four legs (base frame; the table top at z = 0).
-fn world_meshes(w: &WorldConfig) -> (Mesh, Mesh) {
-    let floor_z = -w.table_height;
-    let floor =
-        Mesh::cuboid([12.0, 12.0, 0.02]).transformed(&Pose::translation(0.5, 0.0, floor_z - 0.01));
-    let mut table = Mesh::cuboid([
-        (w.table_x[1] - w.table_x[0]) as f32,
-        (w.table_y[1] - w.table_y[0]) as f32,
-        w.table_thickness as f32,
-    ])
-    .transformed(&Pose::translation(
-        0.5 * (w.table_x[0] + w.table_x[1]),
-        0.5 * (w.table_y[0] + w.table_y[1]),
-        -0.5 * w.table_thickness,
-    ));
-    let leg_h = w.table_height - w.table_thickness;
-    for x in [w.table_x[0] + 0.05, w.table_x[1] - 0.05] {
-        for y in [w.table_y[0] + 0.05, w.table_y[1] - 0.05] {
-            table.append(
-                &Mesh::cuboid([0.05, 0.05, leg_h as f32]).transformed(&Pose::translation(
-                    x,
-                    y,
-                    -w.table_thickness - 0.5 * leg_h,
-                )),
-            );
-        }
-    }
-    (floor, table)
-}
-
 const WARP_GRID: usize = 8;
-
-/// The mesh of a distractor in its own frame (centred, its base at −height/2) and its height.
-fn distractor_mesh(d: &Distractor) -> (Mesh, f64) {
-    match d.shape {
-        DistractorShape::Box([x, y, z]) => (Mesh::cuboid([x as f32, y as f32, z as f32]), z),
-        DistractorShape::Cylinder { radius, height } => (
-            Mesh::cylinder(radius as f32, height as f32, super::ROUND_SEGMENTS),
-            height,
-        ),
-    }
-}
 
 /// What turns a drawn image into a view.
 enum Post {
@@ -644,15 +621,6 @@ enum Post {
     MaskDownsample([f64; 2], f64),
     ResizeArea(usize),
     CropUpscale([i64; 2]),
-}
-
-/// The unit cube scaled to edge `e`.
-fn scale_mesh(m: &Mesh, e: f32) -> Mesh {
-    Mesh {
-        positions: m.positions.iter().map(|p| p * e).collect(),
-        normals: m.normals.clone(),
-        triangles: m.triangles.clone(),
-    }
 }
 
 /// Blackens the pixels of a cropped view that fall outside the raw frame, so a direct local

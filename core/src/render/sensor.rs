@@ -83,6 +83,13 @@ pub struct Sensor {
     /// JPEG quality 1–100 of a compress–decompress round trip, at the view's resolution;
     /// `None`: uncompressed.
     pub jpeg_quality: Option<u8>,
+    /// The local view cut from the sensor's own pixels, as the hardware path cuts it from a
+    /// camera frame: the crop drawn at the raw frame's resolution (each raw pixel the mean of
+    /// its samples, as a sensor integrates over its area), the gains, noise and JPEG applied
+    /// there (on the frame's 16 × 16 grid), then upscaled bilinearly to the view. `false`: the
+    /// simulation's direct view, drawn at the view's resolution (above the raw frame's where
+    /// the view has more pixels than its crop).
+    pub raw_pixels: bool,
 }
 
 impl Default for Sensor {
@@ -90,6 +97,7 @@ impl Default for Sensor {
         Sensor {
             gain: [1.0; 3],
             jpeg_quality: None,
+            raw_pixels: false,
         }
     }
 }
