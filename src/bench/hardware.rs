@@ -43,8 +43,15 @@ pub fn run_hardware(round: Duration) -> crate::Result<Vec<BenchResult>> {
             gflop: None,
         })
     };
-    // Views from a raw frame (the CPU config's 128 px views, an untrained quarter-width net).
+    // Views cut from a raw frame as the hardware path cuts them, in the shipped networks' set-up
+    // (configs/cpu.toml: the global view in two workspace bands at 192 px, the local view at
+    // 160 px; an untrained quarter-width net).
     let model = RobotModel::ur5();
+    let shipped = crate::dataset::DatasetConfig::from_toml_str(
+        include_str!("../../configs/cpu.toml"),
+        std::path::Path::new("configs/cpu.toml (built in)"),
+    )?
+    .sim();
     let scene = SceneSpec::from_toml_str(
         include_str!("../../configs/scenes/demo.toml"),
         std::path::Path::new("configs/scenes/demo.toml (built in)"),
@@ -68,11 +75,11 @@ pub fn run_hardware(round: Duration) -> crate::Result<Vec<BenchResult>> {
         hidden: [2048, 1024],
         ..Default::default()
     };
-    let policy = NetworkPolicy::untrained(&model, &net, 128, tch::Device::Cpu)?
+    let policy = NetworkPolicy::untrained_in(&model, &net, &shipped, tch::Device::Cpu)?
         .with_frame_camera(calibration.clone());
     for (name, n) in [
-        ("views_of_frame_global_128", Network::Global),
-        ("views_of_frame_local_128", Network::Local),
+        ("views_of_frame_global", Network::Global),
+        ("views_of_frame_local", Network::Local),
     ] {
         let ns = time_ns(round, |_| {
             black_box(policy.views_of_frame(n, &raw, &theta).ok());

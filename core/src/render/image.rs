@@ -127,59 +127,57 @@ impl RgbImage {
     /// Area-averaging resize to `w × h` (each output pixel is the mean of the input area it
     /// covers): the "whole raw frame resized to N × N" of the global view.
     pub fn resize_area(&self, w: usize, h: usize) -> RgbImage {
-        let sx = self.width as f64 / w as f64;
-        let sy = self.height as f64 / h as f64;
-        let weights = |n_out: usize, scale: f64, n_in: usize| -> Vec<Vec<(usize, f64)>> {
-            (0..n_out)
-                .map(|o| {
-                    let (a, b) = (o as f64 * scale, (o as f64 + 1.0) * scale);
-                    let mut v = Vec::new();
-                    let mut i = a.floor() as usize;
-                    while (i as f64) < b && i < n_in {
-                        let lo = a.max(i as f64);
-                        let hi = b.min(i as f64 + 1.0);
-                        if hi > lo {
-                            v.push((i, (hi - lo) / scale));
-                        }
-                        i += 1;
-                    }
-                    v
-                })
-                .collect()
-        };
-        let wx = weights(w, sx, self.width);
-        let wy = weights(h, sy, self.height);
-        // Horizontal pass into f32, then vertical.
-        let mut tmp = vec![0f32; w * self.height * 3];
-        for y in 0..self.height {
-            for (x, ws) in wx.iter().enumerate() {
+        self.resize_area_of([0, 0, self.width, self.height], w, h)
+    }
+
+    /// [`Self::resize_area`] of the rectangle `[x0, y0, rw, rh]` (inside the image), as of its
+    /// crop, without the copy. Separable: each input row's horizontal means in f32, then the
+    /// vertical means of those in f64, each sum taken over its taps in order.
+    pub fn resize_area_of(&self, [x0, y0, rw, rh]: [usize; 4], w: usize, h: usize) -> RgbImage {
+        assert!(
+            x0 + rw <= self.width && y0 + rh <= self.height,
+            "rectangle inside the image"
+        );
+        let (wx, wy) = (area_taps(w, rw), area_taps(h, rh));
+        // The columns' taps in one array: column x's are taps[ends[x - 1]..ends[x]].
+        let taps: Vec<(usize, f64)> = wx.iter().flatten().map(|&(i, g)| (3 * i, g)).collect();
+        let ends: Vec<usize> = wx
+            .iter()
+            .scan(0, |end, ws| {
+                *end += ws.len();
+                Some(*end)
+            })
+            .collect();
+        let mut tmp = vec![0f32; w * rh * 3];
+        for (y, line) in tmp.chunks_exact_mut(3 * w).enumerate() {
+            let at = 3 * ((y0 + y) * self.width + x0);
+            let src = &self.data[at..at + 3 * rw];
+            let mut start = 0;
+            for (px, &end) in line.chunks_exact_mut(3).zip(&ends) {
                 let mut acc = [0f64; 3];
-                for &(i, wgt) in ws {
-                    let p = 3 * (y * self.width + i);
+                for &(i, wgt) in &taps[start..end] {
+                    let s = &src[i..i + 3];
                     for c in 0..3 {
-                        acc[c] += wgt * self.data[p + c] as f64;
+                        acc[c] += wgt * s[c] as f64;
                     }
                 }
-                let o = 3 * (y * w + x);
+                start = end;
                 for c in 0..3 {
-                    tmp[o + c] = acc[c] as f32;
+                    px[c] = acc[c] as f32;
                 }
             }
         }
         let mut out = RgbImage::new(w, h);
-        for (y, ws) in wy.iter().enumerate() {
-            for x in 0..w {
-                let mut acc = [0f64; 3];
-                for &(i, wgt) in ws {
-                    let p = 3 * (i * w + x);
-                    for c in 0..3 {
-                        acc[c] += wgt * tmp[p + c] as f64;
-                    }
+        let mut acc = vec![0f64; 3 * w];
+        for (row, ws) in out.data.chunks_exact_mut(3 * w).zip(&wy) {
+            acc.fill(0.0);
+            for &(i, wgt) in ws {
+                for (a, &t) in acc.iter_mut().zip(&tmp[3 * i * w..3 * (i + 1) * w]) {
+                    *a += wgt * t as f64;
                 }
-                let o = 3 * (y * w + x);
-                for c in 0..3 {
-                    out.data[o + c] = acc[c].round().clamp(0.0, 255.0) as u8;
-                }
+            }
+            for (o, a) in row.iter_mut().zip(&acc) {
+                *o = round(*a) as u8; // saturating: the clamp to 0..=255
             }
         }
         out
@@ -187,32 +185,56 @@ impl RgbImage {
 
     /// Crops the `size × size` square whose top-left pixel is (`x0`, `y0`) (may extend past
     /// the border: those pixels are black) and upscales it bilinearly to `n × n`: the
-    /// paper's local view.
+    /// paper's local view. Each output pixel is (1 − t_y) h₀ + t_y h₁, h = (1 − t_x) a + t_x b
+    /// the horizontal blend of a source row, in f64; the taps are computed once per column
+    /// and row, and a source row's blends once for the output rows that read it (the same
+    /// operations in the same order as blending each pixel's four samples: the same bytes).
     pub fn crop_upscale(&self, x0: i64, y0: i64, size: usize, n: usize) -> RgbImage {
         let mut out = RgbImage::new(n, n);
         let scale = size as f64 / n as f64;
-        let sample = |x: i64, y: i64, c: usize| -> f64 {
-            if x < 0 || y < 0 || x >= self.width as i64 || y >= self.height as i64 {
-                0.0
-            } else {
-                self.data[3 * (y as usize * self.width + x as usize) + c] as f64
+        // Pixel centres: output centre o maps to input coordinate (o + 0.5) · scale − 0.5.
+        let taps = |origin: i64| -> Vec<(i64, f64)> {
+            (0..n)
+                .map(|o| {
+                    let f = (o as f64 + 0.5) * scale - 0.5;
+                    (origin + f.floor() as i64, f - f.floor())
+                })
+                .collect()
+        };
+        let (cols, rows) = (taps(x0), taps(y0));
+        let (w, h) = (self.width as i64, self.height as i64);
+        // The horizontal blends of source row `y` (black outside the image), 3n values.
+        let blend = |y: i64, line: &mut [f64]| {
+            let src = (0..h).contains(&y).then(|| {
+                let at = 3 * y as usize * self.width;
+                &self.data[at..at + 3 * self.width]
+            });
+            for (px, &(x, tx)) in line.chunks_exact_mut(3).zip(&cols) {
+                for c in 0..3 {
+                    let sample = |x: i64| match src {
+                        Some(row) if (0..w).contains(&x) => row[3 * x as usize + c] as f64,
+                        _ => 0.0,
+                    };
+                    px[c] = (1.0 - tx) * sample(x) + tx * sample(x + 1);
+                }
             }
         };
-        for oy in 0..n {
-            // Pixel centres: output centre maps to input coordinate (o + 0.5) · scale − 0.5.
-            let fy = (oy as f64 + 0.5) * scale - 0.5;
-            let (y, ty) = (fy.floor(), fy - fy.floor());
-            for ox in 0..n {
-                let fx = (ox as f64 + 0.5) * scale - 0.5;
-                let (x, tx) = (fx.floor(), fx - fx.floor());
-                let (xi, yi) = (x0 + x as i64, y0 + y as i64);
-                for c in 0..3 {
-                    let v = (1.0 - ty)
-                        * ((1.0 - tx) * sample(xi, yi, c) + tx * sample(xi + 1, yi, c))
-                        + ty * ((1.0 - tx) * sample(xi, yi + 1, c)
-                            + tx * sample(xi + 1, yi + 1, c));
-                    out.data[3 * (oy * n + ox) + c] = v.round().clamp(0.0, 255.0) as u8;
+        let (mut upper, mut lower) = (vec![0f64; 3 * n], vec![0f64; 3 * n]);
+        let mut held = None;
+        for (oy, &(y, ty)) in rows.iter().enumerate() {
+            if held != Some(y) {
+                if held == Some(y - 1) {
+                    std::mem::swap(&mut upper, &mut lower);
+                } else {
+                    blend(y, &mut upper);
                 }
+                blend(y + 1, &mut lower);
+                held = Some(y);
+            }
+            let row = &mut out.data[3 * oy * n..3 * (oy + 1) * n];
+            for ((o, a), b) in row.iter_mut().zip(&upper).zip(&lower) {
+                let v = (1.0 - ty) * a + ty * b;
+                *o = round(v) as u8; // saturating: the clamp to 0..=255
             }
         }
         out
@@ -229,6 +251,43 @@ impl RgbImage {
             .sum();
         s as f64 / self.data.len() as f64
     }
+}
+
+/// `v.round()` (half away from zero) without the call into libm that x86-64's baseline
+/// instruction set needs: truncation, then the exact remainder decides (|v| < 2⁵², else `v`,
+/// which is then an integer; NaN passes through as 0, which a cast to u8 gives anyway).
+#[inline(always)]
+fn round(v: f64) -> f64 {
+    if v.abs() < 4_503_599_627_370_496.0 {
+        let t = v as i64 as f64;
+        let d = v - t;
+        // Selected, not branched on: d is as likely either side of ±0.5.
+        t + ((d >= 0.5) as i8 - (d <= -0.5) as i8) as f64
+    } else {
+        v
+    }
+}
+
+/// The input pixels each of `n_out` outputs covers when `n_in` pixels are resized to them,
+/// with the fraction of the output each covers.
+fn area_taps(n_out: usize, n_in: usize) -> Vec<Vec<(usize, f64)>> {
+    let scale = n_in as f64 / n_out as f64;
+    (0..n_out)
+        .map(|o| {
+            let (a, b) = (o as f64 * scale, (o as f64 + 1.0) * scale);
+            let mut v = Vec::new();
+            let mut i = a.floor() as usize;
+            while (i as f64) < b && i < n_in {
+                let lo = a.max(i as f64);
+                let hi = b.min(i as f64 + 1.0);
+                if hi > lo {
+                    v.push((i, (hi - lo) / scale));
+                }
+                i += 1;
+            }
+            v
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -261,5 +320,167 @@ mod tests {
                 );
             }
         }
+    }
+    /// A deterministic image of `w × h` with every byte value.
+    fn noise_image(w: usize, h: usize, seed: u32) -> RgbImage {
+        let mut x = seed | 1;
+        let data = (0..3 * w * h)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 17;
+                x ^= x << 5;
+                (x >> 24) as u8
+            })
+            .collect();
+        RgbImage {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
+    #[test]
+    fn the_crop_upscale_is_each_pixels_bilinear_blend_of_its_four_samples() {
+        // Each output pixel blended from its own four samples (black outside), as the
+        // definition reads: the row-by-row form must give the same bytes.
+        let direct = |img: &RgbImage, x0: i64, y0: i64, size: usize, n: usize| {
+            let scale = size as f64 / n as f64;
+            let sample = |x: i64, y: i64, c: usize| {
+                if x < 0 || y < 0 || x >= img.width as i64 || y >= img.height as i64 {
+                    0.0
+                } else {
+                    img.data[3 * (y as usize * img.width + x as usize) + c] as f64
+                }
+            };
+            let mut out = RgbImage::new(n, n);
+            for oy in 0..n {
+                let fy = (oy as f64 + 0.5) * scale - 0.5;
+                let (y, ty) = (y0 + fy.floor() as i64, fy - fy.floor());
+                for ox in 0..n {
+                    let fx = (ox as f64 + 0.5) * scale - 0.5;
+                    let (x, tx) = (x0 + fx.floor() as i64, fx - fx.floor());
+                    for c in 0..3 {
+                        let v = (1.0 - ty)
+                            * ((1.0 - tx) * sample(x, y, c) + tx * sample(x + 1, y, c))
+                            + ty * ((1.0 - tx) * sample(x, y + 1, c)
+                                + tx * sample(x + 1, y + 1, c));
+                        out.data[3 * (oy * n + ox) + c] = v.round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+            out
+        };
+        let img = noise_image(97, 61, 7);
+        for (x0, y0, size, n) in [
+            (10, 5, 40, 50),
+            (-7, -3, 30, 64),
+            (80, 50, 30, 37),
+            (0, 0, 61, 61),
+            (20, 10, 40, 23),
+            (-50, 70, 20, 16),
+        ] {
+            assert_eq!(
+                img.crop_upscale(x0, y0, size, n),
+                direct(&img, x0, y0, size, n),
+                "crop at ({x0}, {y0}), {size} -> {n}"
+            );
+        }
+    }
+    #[test]
+    fn the_area_resize_is_the_two_pass_mean_and_a_rectangle_resizes_as_its_crop() {
+        // The two passes as first written: every output's taps, the horizontal means kept in
+        // f32, then the vertical means in f64.
+        let two_pass = |img: &RgbImage, w: usize, h: usize| {
+            let (wx, wy) = (area_taps(w, img.width), area_taps(h, img.height));
+            let mut tmp = vec![0f32; w * img.height * 3];
+            for y in 0..img.height {
+                for (x, ws) in wx.iter().enumerate() {
+                    for c in 0..3 {
+                        let mut acc = 0f64;
+                        for &(i, wgt) in ws {
+                            acc += wgt * img.data[3 * (y * img.width + i) + c] as f64;
+                        }
+                        tmp[3 * (y * w + x) + c] = acc as f32;
+                    }
+                }
+            }
+            let mut out = RgbImage::new(w, h);
+            for (y, ws) in wy.iter().enumerate() {
+                for x in 0..w {
+                    for c in 0..3 {
+                        let mut acc = 0f64;
+                        for &(i, wgt) in ws {
+                            acc += wgt * tmp[3 * (i * w + x) + c] as f64;
+                        }
+                        out.data[3 * (y * w + x) + c] = acc.round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+            out
+        };
+        let img = noise_image(131, 77, 3);
+        for (w, h) in [(20, 12), (64, 64), (131, 77), (200, 90), (7, 3)] {
+            assert_eq!(img.resize_area(w, h), two_pass(&img, w, h), "{w} x {h}");
+        }
+        for rect in [[10, 5, 60, 40], [0, 0, 131, 77], [70, 30, 61, 47]] {
+            let [x, y, rw, rh] = rect;
+            assert_eq!(
+                img.resize_area_of(rect, 32, 20),
+                img.crop(x, y, rw, rh).resize_area(32, 20),
+                "{rect:?}"
+            );
+        }
+        // A flat image stays flat; each output is the mean of what it covers.
+        let flat = RgbImage {
+            width: 9,
+            height: 6,
+            data: [200, 100, 50].repeat(54),
+        };
+        assert!(flat
+            .resize_area(4, 4)
+            .data
+            .chunks(3)
+            .all(|p| p == [200, 100, 50]));
+    }
+    #[test]
+    fn round_equals_libm_on_every_kind_of_value() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            254.5,
+            255.49999999999997,
+        ];
+        values.extend([
+            0.49999999999999994,
+            -0.49999999999999994,
+            4.5e15,
+            -4.5e15,
+            1e300,
+        ]);
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = f64::from_bits(x);
+            if v.is_finite() {
+                values.push(v);
+                values.push(v.rem_euclid(600.0) - 300.0);
+                values.push((v.rem_euclid(600.0) - 300.0).floor() + 0.5);
+            }
+        }
+        for v in values {
+            let (a, b) = (round(v), v.round());
+            assert_eq!(a, b, "round({v:e})");
+        }
+        assert_eq!(
+            round(f64::NAN).clamp(0.0, 255.0) as u8,
+            f64::NAN.round() as u8
+        );
     }
 }

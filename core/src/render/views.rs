@@ -186,11 +186,7 @@ pub fn global_view_of_frame(frame: &RgbImage, bands: &[GlobalBand], n: usize) ->
     let parts = bands.iter().map(|b| {
         let [u0, v0, w, h] = b.rect.map(|x| x as usize);
         let rows = b.rows[1] - b.rows[0];
-        if [u0, v0, w, h] == [0, 0, frame.width, frame.height] {
-            frame.resize_area(n, rows)
-        } else {
-            frame.crop(u0, v0, w, h).resize_area(n, rows)
-        }
+        frame.resize_area_of([u0, v0, w, h], n, rows)
     });
     RgbImage::stack_rows(parts, n)
 }
