@@ -24,4 +24,7 @@ q=runs/probe29r p=reports/cpu/reality-gap/probes
 out=$r/seed8-crop96-zeta-rawpixels; [[ -f $out/table2.json ]] || $clf eval --table2 --seed 8 --trials 300 --siamese-global $G \
   --siamese-local $q/crop96-f16.safetensors --thresholds $q/crop96-zeta-control.thresholds.json --sim-config $p/crop96.toml \
   --shift raw_pixels=1 --out $out --force > $out.log 2>&1
+out=$r/seed5-crop96-zeta-realistic-rawpixels; [[ -f $out/table2.json ]] || $clf eval --table2 --seed 5 --trials 60 --siamese-global $G \
+  --siamese-local $q/crop96-f16.safetensors --thresholds $q/crop96-zeta-control.thresholds.json --sim-config $p/crop96.toml \
+  --shift realistic,raw_pixels=1 --out $out --force > $out.log 2>&1
 echo PROBE29T DONE
