@@ -395,23 +395,11 @@ fn the_tool_over_a_distractor_is_told_from_the_tool_over_a_cube() {
 fn exposure_gains_scale_the_values_and_jpeg_costs_detail_with_quality() {
     let r = SceneRenderer::ur5_default().unwrap();
     let theta = JointAngles::from(clf::HOME_THETA);
-    let cubes = [Cube {
-        position_xy: [0.45, 0.1],
-        yaw: 0.3,
-        edge: 0.05,
-    }];
     let view = |f: &dyn Fn(&mut Appearance)| {
         let mut look = Appearance::preset(Lighting::Night);
         look.noise_amplitude = 0.0;
         f(&mut look);
-        let state = SceneState {
-            theta: &theta,
-            cubes: &cubes,
-            gripper_opening: 0.07,
-            appearance: &look,
-            distractors: &[],
-        };
-        r.render(&state, View::Local).image
+        one_cube_view(&r, View::Local, &theta, &look)
     };
     let base = view(&|_| {});
     let bright = view(&|a| a.sensor.gain = [2.0; 3]);

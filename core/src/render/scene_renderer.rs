@@ -358,9 +358,10 @@ impl SceneRenderer {
 
     /// The local view from the sensor's pixels ([`super::Sensor::raw_pixels`]): the raw
     /// pixels around the crop drawn (s × s samples each, box-filtered), with the one pixel
-    /// beyond it each side that the upscale reads, out to the frame's 16-pixel grid so the JPEG's blocks fall where a camera's do; blackened beyond the
-    /// frame; the sensor applied; then the crop upscaled to the view by
-    /// [`RgbImage::crop_upscale`], as `NetworkPolicy` makes the view of a camera frame.
+    /// beyond it each side that the upscale reads, out to the frame's 16-pixel grid so the
+    /// JPEG's blocks fall where a camera's do; the sensor applied; blackened beyond the
+    /// frame; then the crop upscaled to the view by [`RgbImage::crop_upscale`], as
+    /// `NetworkPolicy` makes the view of a camera frame.
     fn render_local_pixels(
         &self,
         state: &SceneState,
