@@ -85,6 +85,8 @@ fn the_oracle_grasps_every_trial_of_a_shortened_protocol() {
     let opts = Table2Options {
         siamese: None,
         vanilla: None,
+        siamese_fine: None,
+        vanilla_fine: None,
         trials: 12,
         lighting: vec![Lighting::Day, Lighting::Night],
         seed: 2019,
@@ -152,6 +154,8 @@ fn table2_refuses_a_bad_protocol_and_missing_checkpoints() {
     let base = Table2Options {
         siamese: None,
         vanilla: None,
+        siamese_fine: None,
+        vanilla_fine: None,
         trials: 10,
         lighting: vec![Lighting::Day],
         seed: 1,
@@ -194,6 +198,8 @@ fn table2_with_networks_compares_them_and_keeps_failed_trials_for_replay() {
     let t = table2(&Table2Options {
         siamese: Some(siamese),
         vanilla: Some(vanilla),
+        siamese_fine: None,
+        vanilla_fine: None,
         trials: 3,
         lighting: vec![Lighting::Day],
         seed: 5,
@@ -330,6 +336,8 @@ fn robustness_opts(out: &Path) -> clf::eval::RobustnessOptions {
         base: Table2Options {
             siamese: None,
             vanilla: None,
+            siamese_fine: None,
+            vanilla_fine: None,
             trials: 3,
             lighting: vec![Lighting::Day],
             seed: 11,

@@ -718,6 +718,7 @@ fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
             policy: clf::servo::PolicyChoice::Network {
                 global: global.to_path_buf(),
                 local: local.to_path_buf(),
+                fine: None,
             },
             scene: clf::servo::SceneChoice::File(scene_path.clone()),
             random_start: false,

@@ -14,6 +14,8 @@ fn options(out: &std::path::Path, seed: u64) -> Table2Options {
     Table2Options {
         siamese: None,
         vanilla: None,
+        siamese_fine: None,
+        vanilla_fine: None,
         trials: 6,
         lighting: vec![Lighting::Day, Lighting::Night],
         seed,

@@ -59,6 +59,18 @@ pub struct EvalArgs {
     pub vanilla_global: Option<PathBuf>,
     #[arg(long, requires = "vanilla_global")]
     pub vanilla_local: Option<PathBuf>,
+    /// Table II: a fine local stage for the Siamese pair: a local network on a tighter crop
+    /// (`--fine-crop`) that takes the local estimate below its calibrated ζ
+    /// (docs/servo.md "The fine local stage").
+    #[arg(long, requires_all = ["siamese_local", "fine_crop"])]
+    pub siamese_fine: Option<PathBuf>,
+    /// Table II: the same for the vanilla pair.
+    #[arg(long, requires_all = ["vanilla_local", "fine_crop"])]
+    pub vanilla_fine: Option<PathBuf>,
+    /// Table II: the side (raw pixels) of the fine stages' crop, as their training data's
+    /// `views.local_crop`; their calibration is `<fine stem>.thresholds.json`.
+    #[arg(long, value_name = "PX")]
+    pub fine_crop: Option<usize>,
     /// Table II: number of trials per condition (a multiple of 3; default 60).
     #[arg(long)]
     pub trials: Option<usize>,
@@ -279,9 +291,19 @@ fn table2_options(args: &EvalArgs, flag: &str) -> Result<clf::eval::Table2Option
         args.trials.unwrap_or(60)
     };
     let pair = |g: &Option<PathBuf>, l: &Option<PathBuf>| g.clone().zip(l.clone());
+    let fine = |f: &Option<PathBuf>, g: &Option<PathBuf>, flag: &str| -> Result<_> {
+        match (f, g, args.fine_crop) {
+            (Some(f), Some(g), Some(crop)) => {
+                Ok(Some(clf::servo::FineSpec::resolve(f, crop, g, flag)?))
+            }
+            _ => Ok(None),
+        }
+    };
     Ok(clf::eval::Table2Options {
         siamese: pair(&args.siamese_global, &args.siamese_local),
         vanilla: pair(&args.vanilla_global, &args.vanilla_local),
+        siamese_fine: fine(&args.siamese_fine, &args.siamese_global, "--siamese-fine")?,
+        vanilla_fine: fine(&args.vanilla_fine, &args.vanilla_global, "--vanilla-fine")?,
         trials,
         lighting: args.lighting.iter().copied().map(Into::into).collect(),
         seed: args.seed,

@@ -52,6 +52,15 @@ pub struct ServoArgs {
     /// Local network checkpoint.
     #[arg(long)]
     pub local: Option<PathBuf>,
+    /// A fine local stage: a local network on a tighter crop (`--fine-crop`) that takes the
+    /// local estimate below its calibrated ζ, `<fine stem>.thresholds.json`
+    /// (docs/servo.md "The fine local stage").
+    #[arg(long, requires_all = ["local", "fine_crop"])]
+    pub fine: Option<PathBuf>,
+    /// The side (raw pixels) of the fine stage's crop, as its training data's
+    /// `views.local_crop`.
+    #[arg(long, value_name = "PX", requires = "fine")]
+    pub fine_crop: Option<usize>,
     /// Scene file (TOML, may hold [[events]]).
     #[arg(long, conflicts_with = "scene_seed")]
     pub scene: Option<PathBuf>,
@@ -128,11 +137,20 @@ pub fn run(args: ServoArgs) -> Result<()> {
     }
     let mut cfg = servo_config(&args)?;
     let policy = policy_choice(&args)?;
-    if let clf::servo::PolicyChoice::Network { global, local } = &policy {
+    if let clf::servo::PolicyChoice::Network {
+        global,
+        local,
+        fine,
+    } = &policy
+    {
         let choice = threshold_choice(&args.thresholds);
         let (c, line) = clf::servo::resolve_thresholds(&choice, &cfg, global, local)?;
         eprintln!("clf servo: {line}");
         cfg = c;
+        if let Some(fine) = fine {
+            eprintln!("clf servo: {}", fine.describe());
+            cfg = fine.apply(&cfg);
+        }
     }
     let scene = match (&args.scene, args.scene_seed) {
         (Some(p), _) => clf::servo::SceneChoice::File(p.clone()),
@@ -239,6 +257,12 @@ fn policy_choice(args: &ServoArgs) -> Result<clf::servo::PolicyChoice> {
             local: local
                 .clone()
                 .context("--policy network needs --local CHECKPOINT")?,
+            fine: match (&args.fine, args.fine_crop, global) {
+                (Some(f), Some(crop), Some(g)) => {
+                    Some(clf::servo::FineSpec::resolve(f, crop, g, "--fine")?)
+                }
+                _ => None,
+            },
         },
     })
 }

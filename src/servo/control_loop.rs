@@ -283,7 +283,8 @@ impl Run<'_, '_> {
             Continue(sent) => sent,
             Break(ending) => return Ok(Some(ending)),
         };
-        self.record(t, &state.theta, now, &est, &sent, io.observer);
+        let fine = io.policy.fine_active();
+        self.record(t, &state.theta, now, (&est, fine), &sent, io.observer);
         if self.spec.actuation.dry_run {
             return Ok(None);
         }
@@ -431,7 +432,7 @@ impl Run<'_, '_> {
         t: f64,
         theta: &JointAngles,
         (cubes, ids): &(Vec<Cube>, Vec<usize>),
-        est: &Estimates,
+        (est, fine): (&Estimates, bool),
         sent: &Sent,
         observer: &mut dyn Observer,
     ) {
@@ -458,6 +459,7 @@ impl Run<'_, '_> {
             value_true_eta: truth.as_ref().map_or(f64::NAN, |e| e.value_weighted),
             mu: mu(active.value),
             network: self.swap.active(),
+            fine,
             blend: est.blend.map(|b| b.1),
             goal: truth.as_ref().map_or(0, |e| e.goal),
             cube: truth.as_ref().map_or(0, |e| ids[goals[e.goal].cube]),

@@ -293,10 +293,18 @@ fn hardware_policy(
             }
             Box::new(OraclePolicy::ur5())
         }
-        PolicyChoice::Network { global, local } => Box::new(
-            NetworkPolicy::load(global, local, model, &opts.sim, false)?
-                .with_frame_camera(calibration.clone()),
-        ),
+        PolicyChoice::Network {
+            global,
+            local,
+            fine,
+        } => {
+            let policy = NetworkPolicy::load(global, local, model, &opts.sim, false)?;
+            let policy = match fine {
+                Some(spec) => policy.with_fine(spec, model, &opts.sim, false)?,
+                None => policy,
+            };
+            Box::new(policy.with_frame_camera(calibration.clone()))
+        }
     })
 }
 

@@ -139,6 +139,7 @@ pub(super) fn estimate_step(
             &format!("hot swap to {:?} at V̂ = {:.4}", s.to, s.value),
         );
         switches.push(s);
+        policy.on_switch(s.to);
         match s.to {
             Network::Local if local.is_none() => {
                 local = Some(policy.estimate(Network::Local, obs)?)

@@ -10,6 +10,7 @@ mod config;
 mod control_loop;
 mod episode;
 mod fake_arm;
+mod fine;
 mod grasp;
 mod hardware;
 mod hotswap;
@@ -31,6 +32,7 @@ pub use config::{
 };
 pub use episode::{run_episode, EpisodeSetup};
 pub use fake_arm::FakeReport;
+pub use fine::{staged_estimate, FineSpec, FineSwitch};
 pub use grasp::{check_grasp, fingertip_height, GraspCheck, GripperGeometry};
 pub use hardware::{run_hardware, CameraChoice, HardwareOptions, RobotChoice};
 pub use hotswap::{HotSwap, Network, Switch};

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Vector6;
 
+use super::fine::{staged_estimate, FineSpec, FineSwitch};
 use super::hotswap::Network;
 use super::world_view::Seen;
 use crate::checkpoint::ValueTarget;
@@ -60,6 +61,13 @@ pub trait ServoPolicy {
     }
     /// Forgets the timings so far (after a warm-up).
     fn reset_timing(&mut self) {}
+    /// The hot swap handed control to `to` (and, with `Global`, an episode starts): a policy
+    /// with stages of its own below the swap starts them afresh.
+    fn on_switch(&mut self, _to: Network) {}
+    /// `true` while a fine local stage gives the local estimate ([`super::fine`]).
+    fn fine_active(&self) -> bool {
+        false
+    }
 }
 
 /// One untimed estimate of each network at `obs`, before the clock starts: libtorch
@@ -74,6 +82,7 @@ pub(super) fn warm_up_at(policy: &mut dyn ServoPolicy, obs: &Observation) -> Res
         }
     }
     policy.reset_timing();
+    policy.on_switch(Network::Global);
     Ok(())
 }
 
@@ -153,6 +162,62 @@ fn set_global_view(
     }
 }
 
+/// Loads one checkpoint trained on `want`'s views and makes its renderer at its input size.
+/// Errors when the checkpoint is missing, was trained on the other view, or, when `bound`,
+/// at another size than `sim` asks for.
+fn open_network(
+    path: &Path,
+    want: ViewKind,
+    model: &RobotModel,
+    sim: &SimConfig,
+    bound: bool,
+) -> Result<(ClfEstimator, SceneRenderer)> {
+    if !path.exists() {
+        return Err(Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "checkpoint not found"),
+        ));
+    }
+    // The metadata first: a wrong view or size is refused before the network loads.
+    let meta = crate::checkpoint::CheckpointMeta::for_weights(path)?;
+    if meta.view != want {
+        return Err(Error::InvalidFile {
+                path: path.to_path_buf(),
+                field: "view".into(),
+                message: format!(
+                    "checkpoint was trained on {} views; --{want} takes a network trained on {want} views",
+                    format!("{:?}", meta.view).to_lowercase(),
+                    want = format!("{want:?}").to_lowercase()
+                ),
+            });
+    }
+    let asked = sim.views.size_of(want);
+    if bound && asked != meta.input_size {
+        let key = match (want, sim.views.global_size) {
+            (ViewKind::Global, Some(_)) => "views.global_size",
+            _ => "views.size",
+        };
+        return Err(Error::InvalidFile {
+            path: path.to_path_buf(),
+            field: "input_size".into(),
+            message: format!(
+                "checkpoint was trained on {0} x {0} images but the sim config's {key} is {asked}",
+                meta.input_size
+            ),
+        });
+    }
+    let policy = ClfEstimator::load(path)?;
+    // This renderer draws only `want`'s view, at the checkpoint's size.
+    let mut cfg = sim.clone();
+    cfg.views.size = policy.input_size;
+    cfg.views.global_size = None;
+    if want == ViewKind::Global {
+        set_global_view(&mut cfg, policy.global_view, bound, path)?;
+    }
+    let renderer = SceneRenderer::new(model.clone(), cfg)?;
+    Ok((policy, renderer))
+}
+
 /// Renders averaged over an exposure for motion blur (`--shift blur`).
 const BLUR_SAMPLES: usize = 4;
 
@@ -160,6 +225,8 @@ const BLUR_SAMPLES: usize = 4;
 pub struct NetworkPolicy {
     global: (ClfEstimator, SceneRenderer),
     local: (ClfEstimator, SceneRenderer),
+    /// The fine local stage and its switch ([`super::fine`]), if given.
+    fine: Option<((ClfEstimator, SceneRenderer), FineSwitch)>,
     timing: [PolicyTiming; 2],
     /// The calibrated camera of frames given in the observation.
     frame_camera: Option<Calibration>,
@@ -178,55 +245,10 @@ impl NetworkPolicy {
         sim: &SimConfig,
         bound: bool,
     ) -> Result<Self> {
-        let open = |path: &Path, want: ViewKind| -> Result<(ClfEstimator, SceneRenderer)> {
-            if !path.exists() {
-                return Err(Error::io(
-                    path,
-                    std::io::Error::new(std::io::ErrorKind::NotFound, "checkpoint not found"),
-                ));
-            }
-            // The metadata first: a wrong view or size is refused before the network loads.
-            let meta = crate::checkpoint::CheckpointMeta::for_weights(path)?;
-            if meta.view != want {
-                return Err(Error::InvalidFile {
-                    path: path.to_path_buf(),
-                    field: "view".into(),
-                    message: format!(
-                        "checkpoint was trained on {} views; --{want} takes a network trained on {want} views",
-                        format!("{:?}", meta.view).to_lowercase(),
-                        want = format!("{want:?}").to_lowercase()
-                    ),
-                });
-            }
-            let asked = sim.views.size_of(want);
-            if bound && asked != meta.input_size {
-                let key = match (want, sim.views.global_size) {
-                    (ViewKind::Global, Some(_)) => "views.global_size",
-                    _ => "views.size",
-                };
-                return Err(Error::InvalidFile {
-                    path: path.to_path_buf(),
-                    field: "input_size".into(),
-                    message: format!(
-                        "checkpoint was trained on {0} x {0} images but the sim config's {key} is {asked}",
-                        meta.input_size
-                    ),
-                });
-            }
-            let policy = ClfEstimator::load(path)?;
-            // This renderer draws only `want`'s view, at the checkpoint's size.
-            let mut cfg = sim.clone();
-            cfg.views.size = policy.input_size;
-            cfg.views.global_size = None;
-            if want == ViewKind::Global {
-                set_global_view(&mut cfg, policy.global_view, bound, path)?;
-            }
-            let renderer = SceneRenderer::new(model.clone(), cfg)?;
-            Ok((policy, renderer))
-        };
         Ok(NetworkPolicy {
-            global: open(global, ViewKind::Global)?,
-            local: open(local, ViewKind::Local)?,
+            global: open_network(global, ViewKind::Global, model, sim, bound)?,
+            local: open_network(local, ViewKind::Local, model, sim, bound)?,
+            fine: None,
             timing: [PolicyTiming::default(); 2],
             frame_camera: None,
         })
@@ -240,6 +262,7 @@ impl NetworkPolicy {
         NetworkPolicy {
             global,
             local,
+            fine: None,
             timing: [PolicyTiming::default(); 2],
             frame_camera: None,
         }
@@ -280,10 +303,71 @@ impl NetworkPolicy {
         ))
     }
 
+    /// Adds the fine local stage of `spec` ([`super::fine`]): its network, with a renderer
+    /// whose local crop is the spec's, takes the local estimate below ζ_f.
+    pub fn with_fine(
+        mut self,
+        spec: &FineSpec,
+        model: &RobotModel,
+        sim: &SimConfig,
+        bound: bool,
+    ) -> Result<Self> {
+        let mut cfg = sim.clone();
+        cfg.views.local_crop = spec.crop;
+        let part = open_network(&spec.checkpoint, ViewKind::Local, model, &cfg, bound)?;
+        self.fine = Some((part, FineSwitch::new(spec.zeta, spec.rho)));
+        Ok(self)
+    }
+
     /// Cut views from observed frames of this calibrated camera (instead of rendering).
     pub fn with_frame_camera(mut self, calibration: Calibration) -> Self {
         self.frame_camera = Some(calibration);
         self
+    }
+
+    /// One network's estimate at `obs` from its view (cut from the observation's frame, or
+    /// rendered: only the part of the view the network reads, the same input to it), with
+    /// the time spent rendering and inferring.
+    fn estimate_of(
+        &self,
+        part: &(ClfEstimator, SceneRenderer),
+        network: Network,
+        obs: &Observation,
+    ) -> Result<(Estimate, Duration, Duration)> {
+        let (policy, renderer) = part;
+        let view = match network {
+            Network::Global => View::Global,
+            Network::Local => View::Local,
+        };
+        let state = SceneState {
+            theta: obs.seen.map_or(obs.theta, |s| &s.theta),
+            cubes: obs.seen.map_or(obs.cubes, |s| &s.cubes),
+            gripper_opening: obs.gripper_opening,
+            appearance: obs.appearance,
+            distractors: obs.seen.map_or(&[], |s| &s.distractors),
+        };
+        let t0 = Instant::now();
+        let blur_from = obs.seen.and_then(|s| s.blur_from);
+        let region = Some(policy.view_region());
+        let image = match (obs.frame, blur_from) {
+            (Some(frame), _) => self.view_of_frame(part, network, frame, obs.theta)?,
+            (None, exposure) => {
+                let exposure = exposure.as_ref().map(|from| (from, BLUR_SAMPLES));
+                renderer
+                    .render_view(&state, view, obs.theta, exposure, region)
+                    .image
+            }
+        };
+        let t1 = Instant::now();
+        let estimate = policy.infer(&image, obs.theta).map_err(|e| match e {
+            Error::NonFinite { .. } => Error::NonFinite {
+                context: format!("{network:?} network output at t = {:.3} s", obs.t),
+                field: "V̂ or ∂V̂".into(),
+                value: f64::NAN,
+            },
+            e => e,
+        })?;
+        Ok((estimate, t1 - t0, t1.elapsed()))
     }
 
     /// The paper's views of a raw frame: global = the whole frame resized to N × N (or the
@@ -299,10 +383,21 @@ impl NetworkPolicy {
         frame: &RgbImage,
         theta: &JointAngles,
     ) -> Result<RgbImage> {
-        let (policy, renderer) = match network {
+        let part = match network {
             Network::Global => &self.global,
             Network::Local => &self.local,
         };
+        self.view_of_frame(part, network, frame, theta)
+    }
+
+    /// [`NetworkPolicy::views_of_frame`] for one of the networks (`part`).
+    fn view_of_frame(
+        &self,
+        (policy, renderer): &(ClfEstimator, SceneRenderer),
+        network: Network,
+        frame: &RgbImage,
+        theta: &JointAngles,
+    ) -> Result<RgbImage> {
         let n = policy.input_size;
         let cal = self
             .frame_camera
@@ -364,44 +459,43 @@ impl ServoPolicy for NetworkPolicy {
     }
 
     fn estimate(&mut self, network: Network, obs: &Observation) -> Result<Estimate> {
-        let (k, (policy, renderer), view) = match network {
-            Network::Global => (0, &self.global, View::Global),
-            Network::Local => (1, &self.local, View::Local),
+        let spent = std::cell::Cell::new((Duration::ZERO, Duration::ZERO, 0));
+        let run = |part: &(ClfEstimator, SceneRenderer)| {
+            let (e, render, infer) = self.estimate_of(part, network, obs)?;
+            let (r, i, n) = spent.get();
+            spent.set((r + render, i + infer, n + 1));
+            Ok(e)
         };
-        let state = SceneState {
-            theta: obs.seen.map_or(obs.theta, |s| &s.theta),
-            cubes: obs.seen.map_or(obs.cubes, |s| &s.cubes),
-            gripper_opening: obs.gripper_opening,
-            appearance: obs.appearance,
-            distractors: obs.seen.map_or(&[], |s| &s.distractors),
-        };
-        let t0 = Instant::now();
-        let blur_from = obs.seen.and_then(|s| s.blur_from);
-        // Only the part of the view the network reads is drawn (the same input to it).
-        let region = Some(policy.view_region());
-        let image = match (obs.frame, blur_from) {
-            (Some(frame), _) => self.views_of_frame(network, frame, obs.theta)?,
-            (None, exposure) => {
-                let exposure = exposure.as_ref().map(|from| (from, BLUR_SAMPLES));
-                renderer
-                    .render_view(&state, view, obs.theta, exposure, region)
-                    .image
+        let estimate = match (network, &self.fine) {
+            (Network::Global, _) => run(&self.global)?,
+            (Network::Local, None) => run(&self.local)?,
+            (Network::Local, Some((fine, switch))) => {
+                let mut switch = *switch;
+                let e = staged_estimate(&mut switch, || run(&self.local), || run(fine))?;
+                self.fine.as_mut().expect("a fine stage").1 = switch;
+                e
             }
         };
-        let t1 = Instant::now();
-        let estimate = policy.infer(&image, obs.theta).map_err(|e| match e {
-            Error::NonFinite { .. } => Error::NonFinite {
-                context: format!("{network:?} network output at t = {:.3} s", obs.t),
-                field: "V̂ or ∂V̂".into(),
-                value: f64::NAN,
-            },
-            e => e,
-        })?;
+        let (render, infer, calls) = spent.get();
+        let k = match network {
+            Network::Global => 0,
+            Network::Local => 1,
+        };
         let timing = &mut self.timing[k];
-        timing.render += t1 - t0;
-        timing.infer += t1.elapsed();
-        timing.calls += 1;
+        timing.render += render;
+        timing.infer += infer;
+        timing.calls += calls;
         Ok(estimate)
+    }
+
+    fn on_switch(&mut self, _to: Network) {
+        if let Some((_, switch)) = &mut self.fine {
+            switch.active = false;
+        }
+    }
+
+    fn fine_active(&self) -> bool {
+        self.fine.as_ref().is_some_and(|(_, s)| s.active)
     }
 
     fn timing(&self) -> Option<[PolicyTiming; 2]> {

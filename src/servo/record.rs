@@ -60,6 +60,9 @@ pub struct TraceRow {
     /// μ = min(1/V̂, 1) (eq. 3).
     pub mu: f64,
     pub network: Network,
+    /// The fine local stage gave the local estimate (docs/servo.md "The fine local stage").
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fine: bool,
     /// Weight of the new network's command during a hand-over.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub blend: Option<f64>,

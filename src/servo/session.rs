@@ -25,7 +25,13 @@ use crate::{Error, Result};
 #[derive(Debug, Clone)]
 pub enum PolicyChoice {
     Oracle,
-    Network { global: PathBuf, local: PathBuf },
+    /// The two networks of section III-D, and the fine local stage below the local one
+    /// ([`super::fine`]) if given.
+    Network {
+        global: PathBuf,
+        local: PathBuf,
+        fine: Option<super::fine::FineSpec>,
+    },
 }
 
 /// Where the scene comes from.
@@ -106,11 +112,17 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
     scene.start_theta = Some(start.into());
     let mut policy: Box<dyn ServoPolicy> = match &opts.policy {
         PolicyChoice::Oracle => Box::new(OraclePolicy::ur5()),
-        PolicyChoice::Network { global, local } => {
+        PolicyChoice::Network {
+            global,
+            local,
+            fine,
+        } => {
             let bound = opts.sim_views_binding;
-            Box::new(NetworkPolicy::load(
-                global, local, &model, &opts.sim, bound,
-            )?)
+            let policy = NetworkPolicy::load(global, local, &model, &opts.sim, bound)?;
+            Box::new(match fine {
+                Some(spec) => policy.with_fine(spec, &model, &opts.sim, bound)?,
+                None => policy,
+            })
         }
     };
     let appearance = Appearance::preset_seeded(scene.lighting.unwrap_or_default(), opts.seed);

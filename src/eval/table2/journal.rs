@@ -44,9 +44,13 @@ pub(super) fn protocol_key(opts: &Table2Options, set: &MethodSet) -> Result<Stri
         opts.seed, opts.trials, opts.lighting, opts.starts, opts.shift, set.configs, opts.sim
     );
     for (_, kind) in &set.methods {
-        if let MethodKind::Network(g, l) = kind {
+        if let MethodKind::Network(g, l, fine) = kind {
             for p in [g, l] {
                 text += &format!("|{}", crate::io::file_sha256(p)?);
+            }
+            if let Some(f) = fine {
+                let sha = crate::io::file_sha256(&f.checkpoint)?;
+                text += &format!("|fine {sha} {} {} {}", f.crop, f.zeta, f.rho);
             }
         }
     }

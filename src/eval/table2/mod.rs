@@ -22,9 +22,9 @@ use crate::render::{Appearance, RgbImage, SceneRenderer, SimConfig};
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{CubeSpec, Lighting, SceneSpec};
 use crate::servo::{
-    random_start_in, resolve_thresholds, run_episode, write_episode, EpisodeSetup, NetworkPolicy,
-    OraclePolicy, Outcome, ServoConfig, ServoPolicy, ShiftSpec, StartDistribution, ThresholdChoice,
-    TrialShift,
+    random_start_in, resolve_thresholds, run_episode, write_episode, EpisodeSetup, FineSpec,
+    NetworkPolicy, OraclePolicy, Outcome, ServoConfig, ServoPolicy, ShiftSpec, StartDistribution,
+    ThresholdChoice, TrialShift,
 };
 use crate::{Error, Result};
 
@@ -48,6 +48,10 @@ pub struct Table2Options {
     pub siamese: Option<(PathBuf, PathBuf)>,
     /// (global, local) checkpoints trained without it (γ = 0).
     pub vanilla: Option<(PathBuf, PathBuf)>,
+    /// A fine local stage for each pair ([`crate::servo::FineSpec`]); `None`: the paper's
+    /// one local network.
+    pub siamese_fine: Option<FineSpec>,
+    pub vanilla_fine: Option<FineSpec>,
     /// Number of trials; a multiple of 3 (a third each with 1, 2, 3 cubes).
     pub trials: usize,
     pub lighting: Vec<Lighting>,
@@ -317,7 +321,7 @@ pub struct Table2 {
 
 enum MethodKind {
     Oracle,
-    Network(PathBuf, PathBuf),
+    Network(PathBuf, PathBuf, Option<FineSpec>),
 }
 
 /// Runs the protocol and writes table2.json, table2.md, table2.png and the failures' traces.

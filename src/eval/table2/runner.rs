@@ -46,24 +46,47 @@ pub(super) fn method_set(opts: &Table2Options, model: &RobotModel) -> Result<Met
         thresholds: Vec::new(),
         models: Vec::new(),
     };
-    for (name, pair) in [("Siam.", &opts.siamese), ("Vanilla", &opts.vanilla)] {
+    let pairs = [
+        ("Siam.", &opts.siamese, &opts.siamese_fine),
+        ("Vanilla", &opts.vanilla, &opts.vanilla_fine),
+    ];
+    for (name, pair, fine) in pairs {
         if let Some((g, l)) = pair {
-            NetworkPolicy::load(g, l, model, &opts.sim, opts.sim_views_binding)?;
-            let (cfg, line) = resolve_thresholds(&opts.thresholds, &opts.config, g, l)?;
+            let kind = MethodKind::Network(g.clone(), l.clone(), fine.clone());
+            network_policy(&kind, model, opts)?;
+            let (mut cfg, mut line) = resolve_thresholds(&opts.thresholds, &opts.config, g, l)?;
+            let mut local = l.display().to_string();
+            if let Some(fine) = fine {
+                cfg = fine.apply(&cfg);
+                line = format!("{line}; {}", fine.describe());
+                local = format!("{local} + fine {}", fine.checkpoint.display());
+            }
             set.configs.push(cfg);
             set.thresholds.push((name.to_string(), line));
-            set.methods
-                .push((name.into(), MethodKind::Network(g.clone(), l.clone())));
-            set.models.push((
-                name.into(),
-                g.display().to_string(),
-                l.display().to_string(),
-            ));
+            set.methods.push((name.into(), kind));
+            set.models
+                .push((name.into(), g.display().to_string(), local));
         }
     }
     set.methods.push(("Oracle".into(), MethodKind::Oracle));
     set.configs.push(opts.config.clone());
     Ok(set)
+}
+
+/// The network policy of a method (with its fine stage, if any).
+fn network_policy(
+    kind: &MethodKind,
+    model: &RobotModel,
+    opts: &Table2Options,
+) -> Result<NetworkPolicy> {
+    let MethodKind::Network(g, l, fine) = kind else {
+        unreachable!("the oracle has no networks")
+    };
+    let policy = NetworkPolicy::load(g, l, model, &opts.sim, opts.sim_views_binding)?;
+    match fine {
+        Some(spec) => policy.with_fine(spec, model, &opts.sim, opts.sim_views_binding),
+        None => Ok(policy),
+    }
 }
 
 /// Runs every job not `done` on `opts.threads` workers (each with its own renderer and
@@ -174,13 +197,7 @@ fn run_job(
     if policies[m].is_none() {
         policies[m] = Some(match &set.methods[m].1 {
             MethodKind::Oracle => Box::new(OraclePolicy::ur5()),
-            MethodKind::Network(g, l) => Box::new(NetworkPolicy::load(
-                g,
-                l,
-                model,
-                &opts.sim,
-                opts.sim_views_binding,
-            )?),
+            kind @ MethodKind::Network(..) => Box::new(network_policy(kind, model, opts)?),
         });
     }
     let policy = policies[m].as_mut().expect("just made");
