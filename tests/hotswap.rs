@@ -21,6 +21,7 @@ fn hysteresis_switches_exactly_as_scripted() {
         blend_s: 0.0,
         enabled: true,
         monitor_every: 0,
+        stall_s: 0.0,
     });
     // V̂ of the active network at t = 0, 1, 2, …
     let script = [
@@ -63,6 +64,7 @@ fn blend_weights_rise_linearly_over_the_hand_over() {
         blend_s: 0.2,
         enabled: true,
         monitor_every: 0,
+        stall_s: 0.0,
     });
     assert!(swap.blend(0.0).is_none());
     swap.update(1.0, 0.05).unwrap();
@@ -70,6 +72,51 @@ fn blend_weights_rise_linearly_over_the_hand_over() {
     assert_eq!(from, Network::Global);
     assert!((w - 0.25).abs() < 1e-12);
     assert!(swap.blend(1.21).is_none());
+}
+
+#[test]
+fn a_stalled_global_network_hands_over_only_to_a_local_network_that_sees_a_cube() {
+    let mut swap = HotSwap::new(&HotSwapConfig {
+        zeta: 0.3,
+        rho: 0.02,
+        blend_s: 0.0,
+        enabled: true,
+        monitor_every: 0,
+        stall_s: 2.0,
+    });
+    // The global V̂ falls to 0.5 by t = 1 and then sits there, above ζ, lowering its minimum
+    // by less than 5 % (0.48 > 0.95 · 0.5).
+    let global = |t: f64| if t <= 1.0 { 2.0 - 1.5 * t } else { 0.48 };
+    let mut asked = Vec::new();
+    for k in 0..=60 {
+        let t = k as f64 / 10.0;
+        assert!(swap.update(t, global(t)).is_none(), "t = {t}: above ζ");
+        if swap.global_stalled(t, global(t)) {
+            asked.push(k);
+            // The first time the local network does not see a cube (V̂ ≥ ζ), the second it does.
+            let local = if asked.len() == 1 { 0.31 } else { 0.12 };
+            if let Some(s) = swap.take_over_stalled(t, local) {
+                assert!(s.on_stall && s.to == Network::Local && s.value == 0.12);
+                break;
+            }
+        }
+    }
+    // Stalled 2 s after its last 5 % fall (t = 0.9: 0.65, then 0.5 at 1.0 is < 0.95 · 0.65),
+    // so asked at t = 3.0; refused, asked again 2 s later.
+    assert_eq!(asked, vec![30, 50]);
+    assert_eq!(swap.active(), Network::Local);
+    // Under the local network it is never "stalled"; back on the global one, afresh.
+    assert!(!swap.global_stalled(9.0, 0.48));
+    swap.update(9.0, 0.5).unwrap();
+    assert!(!swap.global_stalled(9.1, 0.48));
+    assert!(!swap.global_stalled(10.9, 0.48));
+    assert!(swap.global_stalled(11.1, 0.48));
+    // Off at stall_s = 0 (the paper's rule alone).
+    let mut off = HotSwap::new(&HotSwapConfig {
+        stall_s: 0.0,
+        ..HotSwapConfig::default()
+    });
+    assert!((0..100).all(|k| !off.global_stalled(k as f64, 0.48)));
 }
 
 /// The oracle, counting its calls per network and step time; the local network's V̂ raised

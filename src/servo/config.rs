@@ -85,6 +85,11 @@ pub struct HotSwapConfig {
     /// runs again on the step that hands control back, so no value changes what the arm
     /// does; 1 is the paper's both-networks-in-parallel, at twice the inference per step.
     pub monitor_every: usize,
+    /// A global network that has not lowered its V̂ by 5 % of its lowest value for this
+    /// long (s) asks the local one, which takes over if its V̂ < ζ (it sees a cube); 0: the
+    /// paper's rule alone (docs/servo.md "A stalled global network"). 2 s, four monitor
+    /// windows, since probe 29w (validation seeds 8 and 5: 3 trials gained, none lost).
+    pub stall_s: f64,
 }
 
 impl Default for HotSwapConfig {
@@ -101,6 +106,7 @@ impl Default for HotSwapConfig {
             blend_s: 0.2,
             enabled: true,
             monitor_every: 0,
+            stall_s: 2.0,
         }
     }
 }
@@ -415,6 +421,7 @@ impl ServoConfig {
             ("control.reaction_s", c.reaction_s),
             ("hotswap.rho", h.rho),
             ("hotswap.blend_s", h.blend_s),
+            ("hotswap.stall_s", h.stall_s),
             ("termination.rest_converge_s", t.rest_converge_s),
             ("termination.diverge_margin", t.diverge_margin),
             ("termination.diverge_relative", t.diverge_relative),

@@ -22,9 +22,15 @@ pub struct Switch {
     /// Simulated time (s).
     pub t: f64,
     pub to: Network,
-    /// The V̂ that triggered it.
+    /// The V̂ that triggered it (the local network's on a stalled global one).
     pub value: f64,
+    /// The global network had stalled ([`HotSwapConfig::stall_s`]).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub on_stall: bool,
 }
+
+/// A stalled global network has not lowered its V̂ below this fraction of its lowest.
+pub const STALL_PROGRESS: f64 = 0.95;
 
 /// The switching rule. Start on the global network; switch to the local network when the
 /// global V̂ < ζ; stay local while the local V̂ ≤ ζ + ρ, back to global above it (the paper's
@@ -38,8 +44,13 @@ pub struct HotSwap {
     pub enabled: bool,
     /// [`HotSwapConfig::monitor_every`].
     pub monitor_every: usize,
+    /// [`HotSwapConfig::stall_s`].
+    pub stall_s: f64,
     active: Network,
     last_switch: Option<Switch>,
+    /// The global network's lowest V̂ since it took control, and when it last fell below
+    /// [`STALL_PROGRESS`] of the one before (s).
+    global_best: (f64, f64),
 }
 
 impl HotSwap {
@@ -50,9 +61,44 @@ impl HotSwap {
             blend_s: cfg.blend_s,
             enabled: cfg.enabled,
             monitor_every: cfg.monitor_every,
+            stall_s: cfg.stall_s,
             active: Network::Global,
             last_switch: None,
+            global_best: (f64::INFINITY, 0.0),
         }
+    }
+
+    /// Feeds the driving global network's V̂ at `t`: `true` when it has not fallen below
+    /// [`STALL_PROGRESS`] of its lowest for `stall_s` (off at 0, and under the local network).
+    pub fn global_stalled(&mut self, t: f64, value_global: f64) -> bool {
+        if !self.enabled || self.stall_s <= 0.0 || self.active != Network::Global {
+            return false;
+        }
+        let (best, since) = &mut self.global_best;
+        if value_global < STALL_PROGRESS * *best {
+            (*best, *since) = (value_global, t);
+            return false;
+        }
+        t - *since >= self.stall_s
+    }
+
+    /// On a stalled global network, the local network's V̂ at `t`: it takes over if that is
+    /// below ζ (the calibration puts ζ below the local V̂ of a cube outside its crop);
+    /// otherwise the global network keeps control and is asked again after `stall_s`.
+    pub fn take_over_stalled(&mut self, t: f64, value_local: f64) -> Option<Switch> {
+        if value_local >= self.zeta {
+            self.global_best.1 = t;
+            return None;
+        }
+        self.active = Network::Local;
+        let s = Switch {
+            t,
+            to: Network::Local,
+            value: value_local,
+            on_stall: true,
+        };
+        self.last_switch = Some(s);
+        Some(s)
     }
 
     /// The network in control.
@@ -71,10 +117,14 @@ impl HotSwap {
             _ => return None,
         };
         self.active = to;
+        if to == Network::Global {
+            self.global_best = (f64::INFINITY, t);
+        }
         let s = Switch {
             t,
             to,
             value: value_active,
+            on_stall: false,
         };
         self.last_switch = Some(s);
         Some(s)
@@ -129,6 +179,25 @@ pub(super) fn estimate_step(
     } else {
         None
     };
+    if let Some(g) = global.filter(|g| swap.global_stalled(obs.t, g.value)) {
+        let l = match local {
+            Some(l) => l,
+            None => policy.estimate(Network::Local, obs)?,
+        };
+        local = Some(l);
+        if let Some(s) = swap.take_over_stalled(obs.t, l.value) {
+            observer.note(
+                obs.t,
+                &format!(
+                    "hot swap to Local on a stalled global network (V̂ = {:.4}): local V̂ = {:.4} < ζ",
+                    g.value, s.value
+                ),
+            );
+            switches.push(s);
+            policy.on_switch(s.to);
+            local = Some(policy.estimate(Network::Local, obs)?);
+        }
+    }
     let signal = match swap.active() {
         Network::Local => local.expect("the local network ran").value,
         Network::Global => global.expect("the global network ran").value,
