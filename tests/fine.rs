@@ -163,3 +163,62 @@ fn a_fine_stage_without_its_calibration_is_refused_by_name() {
         .to_string();
     assert!(e.contains("--fine-crop") && e.contains('4'), "{e}");
 }
+
+#[test]
+fn on_hardware_the_fine_view_is_cut_from_the_frame_at_the_fine_crop() {
+    use clf::hw::calib::Calibration;
+    let model = RobotModel::ur5();
+    let sim = cpu_views();
+    let cubes = SceneSpec::from_file(root().join("configs/scenes/demo.toml"))
+        .unwrap()
+        .cubes();
+    let app = Appearance::preset_seeded(Lighting::Night, 5);
+    let theta = JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3);
+    let r = SceneRenderer::new(model.clone(), sim.clone()).unwrap();
+    let state = SceneState {
+        theta: &theta,
+        cubes: &cubes,
+        gripper_opening: 0.04,
+        appearance: &app,
+        distractors: &[],
+    };
+    let frame = r.render(&state, View::Raw).image;
+    let obs = Observation {
+        t: 0.0,
+        theta: &theta,
+        cubes: &cubes,
+        appearance: &app,
+        gripper_opening: 0.04,
+        frame: Some(&frame),
+        seen: None,
+    };
+    let mut p = NetworkPolicy::load(&shipped("global"), &shipped("local"), &model, &sim, false)
+        .unwrap()
+        .with_fine(&fine_spec(1e9), &model, &sim, false)
+        .unwrap()
+        .with_frame_camera(Calibration::pinhole(r.camera));
+    let e = p.estimate(Network::Local, &obs).unwrap();
+    assert!(p.fine_active());
+    // By hand: the 96 px square around the projected tool point, upscaled to 160 px.
+    let uv = r.camera.project(&nalgebra::Point3::from(
+        model.chain.tool_in_base(&theta).translation.vector,
+    ));
+    let [u, v] = uv.unwrap();
+    let view = frame.crop_upscale(
+        (u - 48.0).round() as i64,
+        (v - 48.0).round() as i64,
+        96,
+        160,
+    );
+    let net = ClfEstimator::load(&shipped("local")).unwrap();
+    let want = net.infer(&view, &theta).unwrap();
+    assert_eq!(e.value.to_bits(), want.value.to_bits());
+    // And not the paper's 130 px crop.
+    let coarse = frame.crop_upscale(
+        (u - 65.0).round() as i64,
+        (v - 65.0).round() as i64,
+        130,
+        160,
+    );
+    assert_ne!(e.value, net.infer(&coarse, &theta).unwrap().value);
+}
