@@ -30,12 +30,11 @@ fn cpu_views() -> SimConfig {
 fn fine_spec(zeta: f64) -> FineSpec {
     let local = shipped("local");
     let file = root().join("models/cpu/local-siamese.thresholds.json");
-    let thresholds = Thresholds::for_checkpoints(&file, &shipped("global"), &local).unwrap();
+    let mut thresholds = Thresholds::for_checkpoints(&file, &shipped("global"), &local).unwrap();
+    (thresholds.zeta, thresholds.rho) = (zeta, 0.02);
     FineSpec {
         checkpoint: local,
         crop: 96,
-        zeta,
-        rho: 0.02,
         thresholds: Box::new(thresholds),
         thresholds_file: file,
     }
@@ -51,31 +50,54 @@ fn direct(crop: usize, state: &SceneState, theta: &JointAngles) -> clf::estimato
     net.infer(&view, theta).unwrap()
 }
 
+/// The demo scene's cubes under `look`, with the arm at one pose near them.
+struct Demo {
+    cubes: Vec<clf::clf::Cube>,
+    app: Appearance,
+    theta: JointAngles,
+}
+
+impl Demo {
+    fn new(look: Appearance) -> Self {
+        Demo {
+            cubes: SceneSpec::from_file(root().join("configs/scenes/demo.toml"))
+                .unwrap()
+                .cubes(),
+            app: look,
+            theta: JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3),
+        }
+    }
+
+    fn state(&self) -> SceneState<'_> {
+        SceneState {
+            theta: &self.theta,
+            cubes: &self.cubes,
+            gripper_opening: 0.04,
+            appearance: &self.app,
+            distractors: &[],
+        }
+    }
+
+    /// The observation at t = 0, with a camera frame or without (the policy renders).
+    fn obs<'a>(&'a self, frame: Option<&'a clf::render::RgbImage>) -> Observation<'a> {
+        Observation {
+            t: 0.0,
+            theta: &self.theta,
+            cubes: &self.cubes,
+            appearance: &self.app,
+            gripper_opening: 0.04,
+            frame,
+            seen: None,
+        }
+    }
+}
+
 #[test]
 fn below_zeta_f_the_local_estimate_is_the_fine_networks_from_its_own_crop() {
     let model = RobotModel::ur5();
     let sim = cpu_views();
-    let cubes = SceneSpec::from_file(root().join("configs/scenes/demo.toml"))
-        .unwrap()
-        .cubes();
-    let app = Appearance::preset_seeded(Lighting::Day, 3);
-    let theta = JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3);
-    let state = SceneState {
-        theta: &theta,
-        cubes: &cubes,
-        gripper_opening: 0.04,
-        appearance: &app,
-        distractors: &[],
-    };
-    let obs = Observation {
-        t: 0.0,
-        theta: &theta,
-        cubes: &cubes,
-        appearance: &app,
-        gripper_opening: 0.04,
-        frame: None,
-        seen: None,
-    };
+    let demo = Demo::new(Appearance::preset_seeded(Lighting::Day, 3));
+    let (state, obs, theta) = (demo.state(), demo.obs(None), demo.theta);
     let (coarse, fine) = (direct(130, &state, &theta), direct(96, &state, &theta));
     assert_ne!(coarse.value, fine.value, "the two crops give one estimate");
     let load = || NetworkPolicy::load(&shipped("global"), &shipped("local"), &model, &sim, false);
@@ -169,29 +191,11 @@ fn on_hardware_the_fine_view_is_cut_from_the_frame_at_the_fine_crop() {
     use clf::hw::calib::Calibration;
     let model = RobotModel::ur5();
     let sim = cpu_views();
-    let cubes = SceneSpec::from_file(root().join("configs/scenes/demo.toml"))
-        .unwrap()
-        .cubes();
-    let app = Appearance::preset_seeded(Lighting::Night, 5);
-    let theta = JointAngles::new(0.2, -1.4, 1.5, -1.7, -1.5, 0.3);
+    let demo = Demo::new(Appearance::preset_seeded(Lighting::Night, 5));
+    let theta = demo.theta;
     let r = SceneRenderer::new(model.clone(), sim.clone()).unwrap();
-    let state = SceneState {
-        theta: &theta,
-        cubes: &cubes,
-        gripper_opening: 0.04,
-        appearance: &app,
-        distractors: &[],
-    };
-    let frame = r.render(&state, View::Raw).image;
-    let obs = Observation {
-        t: 0.0,
-        theta: &theta,
-        cubes: &cubes,
-        appearance: &app,
-        gripper_opening: 0.04,
-        frame: Some(&frame),
-        seen: None,
-    };
+    let frame = r.render(&demo.state(), View::Raw).image;
+    let obs = demo.obs(Some(&frame));
     let mut p = NetworkPolicy::load(&shipped("global"), &shipped("local"), &model, &sim, false)
         .unwrap()
         .with_fine(&fine_spec(1e9), &model, &sim, false)

@@ -25,11 +25,9 @@ pub struct FineSpec {
     pub checkpoint: PathBuf,
     /// `views.local_crop` of the fine network's training data (raw pixels).
     pub crop: usize,
-    /// ζ_f: the local V̂ below which the fine network takes the estimate.
-    pub zeta: f64,
-    /// ρ_f: the fine network keeps it while its V̂ ≤ ζ_f + ρ_f.
-    pub rho: f64,
-    /// The fine calibration's termination values (convergence value, settle, rest rule).
+    /// The fine calibration: its ζ is ζ_f (the local V̂ below which the fine network takes
+    /// the estimate), its ρ is ρ_f (the fine network keeps it while its V̂ ≤ ζ_f + ρ_f), and
+    /// its termination values (convergence value, settle, rest rule) are the loop's.
     pub thresholds: Box<Thresholds>,
     /// The file the calibration came from.
     pub thresholds_file: PathBuf,
@@ -71,8 +69,6 @@ impl FineSpec {
         Ok(FineSpec {
             checkpoint: checkpoint.to_path_buf(),
             crop,
-            zeta: t.zeta,
-            rho: t.rho,
             thresholds: Box::new(t),
             thresholds_file: file,
         })
@@ -93,8 +89,8 @@ impl FineSpec {
             "fine local stage {} ({} px crop): ζ_f = {:.3}, ρ_f = {:.3}, converge_value = {:.3} from {}",
             self.checkpoint.display(),
             self.crop,
-            self.zeta,
-            self.rho,
+            self.thresholds.zeta,
+            self.thresholds.rho,
             self.thresholds.converge_value,
             self.thresholds_file.display()
         )
@@ -111,6 +107,11 @@ pub struct FineSwitch {
 }
 
 impl FineSwitch {
+    /// The switch of a fine stage, on the coarse network.
+    pub fn of(spec: &FineSpec) -> Self {
+        Self::new(spec.thresholds.zeta, spec.thresholds.rho)
+    }
+
     pub fn new(zeta: f64, rho: f64) -> Self {
         FineSwitch {
             zeta,

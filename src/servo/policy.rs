@@ -315,7 +315,7 @@ impl NetworkPolicy {
         let mut cfg = sim.clone();
         cfg.views.local_crop = spec.crop;
         let part = open_network(&spec.checkpoint, ViewKind::Local, model, &cfg, bound)?;
-        self.fine = Some((part, FineSwitch::new(spec.zeta, spec.rho)));
+        self.fine = Some((part, FineSwitch::of(spec)));
         Ok(self)
     }
 

@@ -50,7 +50,8 @@ pub(super) fn protocol_key(opts: &Table2Options, set: &MethodSet) -> Result<Stri
             }
             if let Some(f) = fine {
                 let sha = crate::io::file_sha256(&f.checkpoint)?;
-                text += &format!("|fine {sha} {} {} {}", f.crop, f.zeta, f.rho);
+                let t = &f.thresholds;
+                text += &format!("|fine {sha} {} {} {}", f.crop, t.zeta, t.rho);
             }
         }
     }
