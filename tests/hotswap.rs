@@ -22,6 +22,7 @@ fn hysteresis_switches_exactly_as_scripted() {
         enabled: true,
         monitor_every: 0,
         stall_s: 0.0,
+        dwell_s: 0.0,
     });
     // V̂ of the active network at t = 0, 1, 2, …
     let script = [
@@ -57,6 +58,47 @@ fn hysteresis_switches_exactly_as_scripted() {
 }
 
 #[test]
+fn no_switch_follows_another_within_the_dwell_time() {
+    let cfg = HotSwapConfig {
+        zeta: 0.3,
+        rho: 0.02,
+        blend_s: 0.2,
+        enabled: true,
+        monitor_every: 0,
+        stall_s: 0.0,
+        dwell_s: 0.5,
+    };
+    // Chattering: the global V̂ just under ζ, the local one just over ζ + ρ, each step (0.1 s).
+    let run = |cfg: &HotSwapConfig| {
+        let mut swap = HotSwap::new(cfg);
+        let mut switches = Vec::new();
+        for k in 0..20 {
+            let v = match swap.active() {
+                Network::Global => 0.29,
+                Network::Local => 0.33,
+            };
+            if let Some(s) = swap.update(k as f64 / 10.0, v) {
+                switches.push((k, s.to));
+            }
+        }
+        switches
+    };
+    // The paper's hysteresis alone: a switch every step.
+    let paper = run(&HotSwapConfig { dwell_s: 0.0, ..cfg.clone() });
+    assert_eq!(paper.len(), 20);
+    // With the dwell, each network keeps control for 0.5 s (5 steps): switches at steps 0, 5,
+    // 10, 15, alternating, starting from the global network.
+    let to = |k: usize| if k % 2 == 0 { Network::Local } else { Network::Global };
+    assert_eq!(run(&cfg), (0..4).map(|i| (5 * i, to(i))).collect::<Vec<_>>());
+    // The first switch is never held back, and the hysteresis still decides after the dwell.
+    let mut swap = HotSwap::new(&cfg);
+    assert!(swap.update(0.0, 0.29).is_some());
+    assert!(swap.update(0.49, 0.9).is_none());
+    assert!(swap.update(0.5, 0.32).is_none(), "0.32 <= zeta + rho: local stays");
+    assert_eq!(swap.update(0.6, 0.33).map(|s| s.to), Some(Network::Global));
+}
+
+#[test]
 fn blend_weights_rise_linearly_over_the_hand_over() {
     let mut swap = HotSwap::new(&HotSwapConfig {
         zeta: 0.1,
@@ -65,6 +107,7 @@ fn blend_weights_rise_linearly_over_the_hand_over() {
         enabled: true,
         monitor_every: 0,
         stall_s: 0.0,
+        dwell_s: 0.0,
     });
     assert!(swap.blend(0.0).is_none());
     swap.update(1.0, 0.05).unwrap();
@@ -83,6 +126,7 @@ fn a_stalled_global_network_hands_over_only_to_a_local_network_that_sees_a_cube(
         enabled: true,
         monitor_every: 0,
         stall_s: 2.0,
+        dwell_s: 0.0,
     });
     // The global V̂ falls to 0.5 by t = 1 and then sits there, above ζ, lowering its minimum
     // by less than 5 % (0.48 > 0.95 · 0.5).

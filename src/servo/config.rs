@@ -90,6 +90,10 @@ pub struct HotSwapConfig {
     /// paper's rule alone (docs/servo.md "A stalled global network"). 2 s, four monitor
     /// windows, since probe 29w (validation seeds 8 and 5: 3 trials gained, none lost).
     pub stall_s: f64,
+    /// After a switch, no other for this long (s): a dwell time against chattering, where the
+    /// global V̂ says the cube is near and the local one that it is not, so each hands control
+    /// back at once; 0: the paper's hysteresis alone (docs/servo.md "Dwell time").
+    pub dwell_s: f64,
 }
 
 impl Default for HotSwapConfig {
@@ -107,6 +111,7 @@ impl Default for HotSwapConfig {
             enabled: true,
             monitor_every: 0,
             stall_s: 2.0,
+            dwell_s: 0.0,
         }
     }
 }
@@ -422,6 +427,7 @@ impl ServoConfig {
             ("hotswap.rho", h.rho),
             ("hotswap.blend_s", h.blend_s),
             ("hotswap.stall_s", h.stall_s),
+            ("hotswap.dwell_s", h.dwell_s),
             ("termination.rest_converge_s", t.rest_converge_s),
             ("termination.diverge_margin", t.diverge_margin),
             ("termination.diverge_relative", t.diverge_relative),

@@ -46,6 +46,8 @@ pub struct HotSwap {
     pub monitor_every: usize,
     /// [`HotSwapConfig::stall_s`].
     pub stall_s: f64,
+    /// [`HotSwapConfig::dwell_s`].
+    pub dwell_s: f64,
     active: Network,
     last_switch: Option<Switch>,
     /// The global network's lowest V̂ since it took control, and when it last fell below
@@ -62,6 +64,7 @@ impl HotSwap {
             enabled: cfg.enabled,
             monitor_every: cfg.monitor_every,
             stall_s: cfg.stall_s,
+            dwell_s: cfg.dwell_s,
             active: Network::Global,
             last_switch: None,
             global_best: (f64::INFINITY, 0.0),
@@ -101,14 +104,20 @@ impl HotSwap {
         Some(s)
     }
 
+    /// `t` is within `dwell_s` of the last switch.
+    fn dwelling(&self, t: f64) -> bool {
+        self.last_switch.is_some_and(|s| t - s.t < self.dwell_s)
+    }
+
     /// The network in control.
     pub fn active(&self) -> Network {
         self.active
     }
 
-    /// Feeds the active network's V̂ at time `t`; returns the switch it causes, if any.
+    /// Feeds the active network's V̂ at time `t`; returns the switch it causes, if any. Within
+    /// `dwell_s` of the last switch there is none, whatever V̂ says.
     pub fn update(&mut self, t: f64, value_active: f64) -> Option<Switch> {
-        if !self.enabled {
+        if !self.enabled || self.dwelling(t) {
             return None;
         }
         let to = match self.active {
