@@ -656,6 +656,7 @@ fn bad_servo_configs_and_scene_events_are_refused_naming_the_field() {
     };
     assert!(err("[hotswap]\nzeta = -1.0\n").contains("hotswap.zeta"));
     assert!(err("[hotswap]\nstall_s = -2.0\n").contains("hotswap.stall_s"));
+    assert!(err("[hotswap]\ndwell_s = -0.5\n").contains("hotswap.dwell_s"));
     assert!(err("[control]\nperiod_s = 0.0\n").contains("control.period_s"));
     assert!(err("[control]\nperiod_s = \"fast\"\n").contains("s.toml"));
     assert!(err("[control]\nvelocity_scale = 2.0\n").contains("velocity_scale"));
