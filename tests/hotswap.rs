@@ -84,17 +84,32 @@ fn no_switch_follows_another_within_the_dwell_time() {
         switches
     };
     // The paper's hysteresis alone: a switch every step.
-    let paper = run(&HotSwapConfig { dwell_s: 0.0, ..cfg.clone() });
+    let paper = run(&HotSwapConfig {
+        dwell_s: 0.0,
+        ..cfg.clone()
+    });
     assert_eq!(paper.len(), 20);
     // With the dwell, each network keeps control for 0.5 s (5 steps): switches at steps 0, 5,
     // 10, 15, alternating, starting from the global network.
-    let to = |k: usize| if k % 2 == 0 { Network::Local } else { Network::Global };
-    assert_eq!(run(&cfg), (0..4).map(|i| (5 * i, to(i))).collect::<Vec<_>>());
+    let to = |k: usize| {
+        if k % 2 == 0 {
+            Network::Local
+        } else {
+            Network::Global
+        }
+    };
+    assert_eq!(
+        run(&cfg),
+        (0..4).map(|i| (5 * i, to(i))).collect::<Vec<_>>()
+    );
     // The first switch is never held back, and the hysteresis still decides after the dwell.
     let mut swap = HotSwap::new(&cfg);
     assert!(swap.update(0.0, 0.29).is_some());
     assert!(swap.update(0.49, 0.9).is_none());
-    assert!(swap.update(0.5, 0.32).is_none(), "0.32 <= zeta + rho: local stays");
+    assert!(
+        swap.update(0.5, 0.32).is_none(),
+        "0.32 <= zeta + rho: local stays"
+    );
     assert_eq!(swap.update(0.6, 0.33).map(|s| s.to), Some(Network::Global));
 }
 
