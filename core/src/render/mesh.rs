@@ -206,6 +206,49 @@ impl Mesh {
         })
     }
 
+    /// The same triangles over the distinct vertices they use: vertices equal bit for bit
+    /// in position and normal become one, and vertices no triangle uses are dropped (a
+    /// tessellated cylinder repeats each side vertex in two segments and the cap's centre in
+    /// every one). Every triangle keeps its corners' values and its place, so whatever is
+    /// drawn from the mesh is the same bytes; only the per-vertex work shrinks.
+    pub fn compact(&self) -> Mesh {
+        let bits = |v: &Vector3<f32>| [v.x, v.y, v.z].map(f32::to_bits);
+        let mut index = std::collections::HashMap::new();
+        let mut out = Mesh::default();
+        let mut remap = |i: u32, out: &mut Mesh| -> u32 {
+            let (p, n) = (self.positions[i as usize], self.normals[i as usize]);
+            *index
+                .entry((bits(&p), bits(&n)))
+                .or_insert_with(|| out.vertex(p, n))
+        };
+        for t in &self.triangles {
+            let tri = t.map(|i| remap(i, &mut out));
+            out.triangles.push(tri);
+        }
+        out
+    }
+
+    /// A ball holding every vertex: the centre of the vertices' bounding box and the largest
+    /// distance from it (m, the mesh's frame; f64, rounded up).
+    pub fn bounding_ball(&self) -> (Vector3<f64>, f64) {
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for p in &self.positions {
+            let p = p.cast::<f64>();
+            lo = lo.inf(&p);
+            hi = hi.sup(&p);
+        }
+        let centre = 0.5 * (lo + hi);
+        let radius = self
+            .positions
+            .iter()
+            .map(|p| (p.cast::<f64>() - centre).norm())
+            .fold(0.0, f64::max);
+        (centre, radius * (1.0 + 1e-9))
+    }
+
     /// The same mesh with every vertex moved by a rigid transform.
     pub fn transformed(&self, pose: &crate::se3::Pose) -> Mesh {
         let r = pose.rotation.matrix().cast::<f32>();
@@ -215,5 +258,73 @@ impl Mesh {
             normals: self.normals.iter().map(|n| r * n).collect(),
             triangles: self.triangles.clone(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compact_keeps_every_triangle_corner_and_drops_repeats_and_unused_vertices() {
+        let capsule = Mesh::capsule(0.04, 0.2, ROUND_SEGMENTS);
+        for m in [
+            Mesh::cylinder(0.06, 0.12, ROUND_SEGMENTS),
+            capsule,
+            Mesh::cuboid([0.1, 0.2, 0.3]),
+        ] {
+            let c = m.compact();
+            assert_eq!(c.triangles.len(), m.triangles.len());
+            let corner = |m: &Mesh, t: usize, k: usize| {
+                let i = m.triangles[t][k] as usize;
+                (m.positions[i], m.normals[i])
+            };
+            for t in 0..m.triangles.len() {
+                for k in 0..3 {
+                    let (a, b) = (corner(&m, t, k), corner(&c, t, k));
+                    assert!(a
+                        .0
+                        .iter()
+                        .chain(a.1.iter())
+                        .zip(b.0.iter().chain(b.1.iter()))
+                        .all(|(x, y)| x.to_bits() == y.to_bits()));
+                }
+            }
+            // Every vertex is used, and no two are equal bit for bit.
+            let mut used = vec![false; c.positions.len()];
+            c.triangles
+                .iter()
+                .flatten()
+                .for_each(|&i| used[i as usize] = true);
+            assert!(used.iter().all(|&u| u));
+            let keys: std::collections::HashSet<_> = (0..c.positions.len())
+                .map(|i| {
+                    (
+                        c.positions[i].map(f32::to_bits),
+                        c.normals[i].map(f32::to_bits),
+                    )
+                })
+                .collect();
+            assert_eq!(keys.len(), c.positions.len());
+        }
+        // A tessellated cylinder repeats its side and rim vertices: 240 become 102.
+        let cyl = Mesh::cylinder(0.06, 0.12, ROUND_SEGMENTS);
+        assert_eq!(
+            (cyl.positions.len(), cyl.compact().positions.len()),
+            (240, 102)
+        );
+    }
+
+    #[test]
+    fn the_bounding_ball_holds_every_vertex() {
+        let m = Mesh::capsule(0.04, 0.2, ROUND_SEGMENTS)
+            .transformed(&crate::se3::Pose::translation(0.3, -0.2, 0.1));
+        let (c, r) = m.bounding_ball();
+        assert!(m
+            .positions
+            .iter()
+            .all(|p| (p.cast::<f64>() - c).norm() <= r));
+        // The capsule's ball: centre (0.3, −0.2, 0.1), radius the half length plus the radius.
+        assert!((c - Vector3::new(0.3, -0.2, 0.1)).norm() < 1e-6 && (r - 0.14).abs() < 1e-6);
     }
 }

@@ -96,6 +96,38 @@ impl Framebuffer {
         }
     }
 
+    /// Whether a ball of `radius` (m) about `centre` (base frame) lies wholly outside what
+    /// this framebuffer draws through `camera`: behind the near plane, or beyond one side of
+    /// the pyramid through the clip rectangle widened by [`CULL_MARGIN_PX`]. Every point of
+    /// such a ball, and so every triangle inside it and every polygon the near-plane clip cuts
+    /// from one, projects outside the clip, so drawing it writes nothing: skipping it leaves
+    /// every byte as it was. The margin covers the f32 rounding of the raster's projections.
+    pub fn ball_outside(
+        &self,
+        camera: &Camera,
+        centre: &nalgebra::Point3<f64>,
+        radius: f64,
+    ) -> bool {
+        let c = camera.camera_in_base.inverse() * centre;
+        let r = radius * (1.0 + 1e-6) + 1e-6;
+        if c.z + r < NEAR as f64 {
+            return true;
+        }
+        let [x0, y0, x1, y1] = self.clip.map(|v| v as f64);
+        let m = CULL_MARGIN_PX;
+        // Inside the side through pixel column (row) e: f·x − (e − c₀)·z ≥ 0 (left, top) or
+        // ≤ 0 (right, bottom) for z > 0; the ball is beyond it if its centre's signed distance
+        // to that plane through the optical centre is more than r on the outside.
+        let beyond = |f: f64, p: f64, z: f64, e: f64, c0: f64, outside_sign: f64| {
+            let a = e - c0;
+            outside_sign * (f * p - a * z) > r * (f * f + a * a).sqrt()
+        };
+        beyond(camera.fx, c.x, c.z, x0 - m, camera.cx, -1.0)
+            || beyond(camera.fx, c.x, c.z, x1 + m, camera.cx, 1.0)
+            || beyond(camera.fy, c.y, c.z, y0 - m, camera.cy, -1.0)
+            || beyond(camera.fy, c.y, c.z, y1 + m, camera.cy, 1.0)
+    }
+
     /// Draws `mesh` placed at `mesh_in_base`, seen by `camera` (matte: Lambert + ambient).
     pub fn draw_mesh(
         &mut self,
@@ -285,6 +317,9 @@ impl Framebuffer {
     }
 }
 
+/// Pixels by which [`Framebuffer::ball_outside`] widens the clip rectangle.
+pub const CULL_MARGIN_PX: f64 = 2.0;
+
 /// Spans shorter than this are drawn without the occlusion test of [`row_inv_z_bound`]: the
 /// test would cost more than the pixels.
 const OCCLUSION_MIN_SPAN: usize = 16;
@@ -403,6 +438,55 @@ fn clip_near(v: &[ClipVertex; 3]) -> Vec<ClipVertex> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ball_culled_as_outside_the_clip_draws_nothing_there_and_balls_in_view_are_kept() {
+        use crate::render::{Camera, CameraConfig, Mesh};
+        use nalgebra::{Point3, Vector3};
+        let camera = Camera::from_config(&CameraConfig::default());
+        let light = Light {
+            towards_light: Vector3::new(0.3, 0.2, 0.9).normalize(),
+            diffuse: 0.7,
+            ambient: 0.3,
+            tint: [1.0; 3],
+        };
+        let material = Material {
+            albedo: [0.8, 0.2, 0.2],
+            id: 7,
+            cull_back_faces: false,
+        };
+        let sphere = Mesh::sphere(0.05, 12);
+        let (centre, radius) = sphere.bounding_ball();
+        let clip = [500, 300, 700, 450];
+        let (mut culled, mut kept) = (0, 0);
+        // A grid of ball positions over and around the workspace, some behind the camera.
+        for i in 0..21 {
+            for j in 0..21 {
+                for z in [-0.3, 0.0, 0.4, 2.0] {
+                    let at = Pose::translation(-1.0 + 0.15 * i as f64, -1.5 + 0.15 * j as f64, z);
+                    let mut fb = Framebuffer::new(camera.width, camera.height, [0; 3]);
+                    fb.set_clip(clip);
+                    let ball_centre = at * Point3::from(centre);
+                    let outside = fb.ball_outside(&camera, &ball_centre, radius);
+                    fb.draw_mesh(&camera, &sphere, &at, &material, &light);
+                    let drawn = fb.ids.iter().any(|&id| id == 7);
+                    if outside {
+                        culled += 1;
+                        assert!(!drawn, "culled ball at {:?} drew pixels", at.translation);
+                    } else if drawn {
+                        kept += 1;
+                    }
+                    // Never culled when its centre projects into the clip.
+                    if let Some([u, v]) = camera.project(&ball_centre) {
+                        let inside = (500.0..700.0).contains(&u) && (300.0..450.0).contains(&v);
+                        assert!(!(inside && outside), "{u} {v}");
+                    }
+                }
+            }
+        }
+        // Most of the grid lies outside the 200 × 150 px clip; some of it draws there.
+        assert!(culled > 1000 && kept > 10, "culled {culled}, kept {kept}");
+    }
 
     #[test]
     fn floor_and_ceil_equal_libm_on_every_kind_of_value() {

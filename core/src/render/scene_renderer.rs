@@ -78,8 +78,13 @@ impl SceneRenderer {
             config.world.validate(&ur, "sim config [world]")?;
         }
         config.views.validate()?;
-        let parts = robot_parts(&model);
+        let mut parts = robot_parts(&model);
+        for p in &mut parts {
+            p.mesh = p.mesh.compact();
+            p.ball = p.mesh.bounding_ball();
+        }
         let (floor, table) = world_meshes(&config.world);
+        let (floor, table) = (floor.compact(), table.compact());
         let gripper_attachments = model
             .attachments
             .iter()
@@ -88,7 +93,7 @@ impl SceneRenderer {
         let camera = Camera::from_config(&config.camera);
         Ok(SceneRenderer {
             model,
-            cube: Mesh::cuboid([1.0, 1.0, 1.0]),
+            cube: Mesh::cuboid([1.0, 1.0, 1.0]).compact(),
             camera,
             config,
             parts,
@@ -205,7 +210,15 @@ impl SceneRenderer {
         // Front to back (robot, cubes, distractors, table, floor), so the depth test rejects
         // hidden pixels before they are shaded.
         let objects = self.objects(state);
-        for (mesh, pose, material) in &objects {
+        for (k, (mesh, pose, material)) in objects.iter().enumerate() {
+            // A part of the arm wholly outside the view draws nothing ([`Framebuffer::ball_outside`]);
+            // it still casts its shadow below.
+            if let Some(p) = self.parts.get(k) {
+                let (c, r) = p.ball;
+                if fb.ball_outside(camera, &(pose * nalgebra::Point3::from(c)), r) {
+                    continue;
+                }
+            }
             fb.draw_mesh_glossy(camera, mesh, pose, material, &a.light, gloss);
         }
         if !a.surface.is_plain() {

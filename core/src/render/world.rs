@@ -11,6 +11,8 @@ pub(super) struct RobotPart {
     pub attachment: usize,
     pub mesh: Mesh,
     pub albedo: [f32; 3],
+    /// A ball holding the mesh ([`Mesh::bounding_ball`]: centre, radius; the mesh's frame).
+    pub ball: (nalgebra::Vector3<f64>, f64),
 }
 
 /// The robot's visuals, each attached to its link's frame.
@@ -23,9 +25,11 @@ pub(super) fn robot_parts(model: &RobotModel) -> Vec<RobotPart> {
         let Some(mesh) = Mesh::from_geometry(&vis.geometry) else {
             continue;
         };
+        let mesh = mesh.transformed(&vis.origin);
         parts.push(RobotPart {
             attachment,
-            mesh: mesh.transformed(&vis.origin),
+            ball: mesh.bounding_ball(),
+            mesh,
             albedo: [vis.rgba[0] as f32, vis.rgba[1] as f32, vis.rgba[2] as f32],
         });
     }
