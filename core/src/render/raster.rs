@@ -469,7 +469,7 @@ mod tests {
                     let ball_centre = at * Point3::from(centre);
                     let outside = fb.ball_outside(&camera, &ball_centre, radius);
                     fb.draw_mesh(&camera, &sphere, &at, &material, &light);
-                    let drawn = fb.ids.iter().any(|&id| id == 7);
+                    let drawn = fb.ids.contains(&7);
                     if outside {
                         culled += 1;
                         assert!(!drawn, "culled ball at {:?} drew pixels", at.translation);
