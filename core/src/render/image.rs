@@ -17,6 +17,31 @@ pub struct RgbImage {
 }
 
 impl RgbImage {
+    /// Blackens the pixels of this crop of a `raw_w` × `raw_h` frame that fall outside the
+    /// frame, so a direct local view matches cropping a raw frame that ends at its border.
+    /// Crop pixel (x, y) is centred at raw (u0 + (x + 0.5) · scale, v0 + (y + 0.5) · scale),
+    /// `origin` = (u0, v0), `scale` > 0.
+    pub fn mask_outside_frame(&mut self, origin: [f64; 2], scale: f64, raw_w: usize, raw_h: usize) {
+        let w = self.width;
+        // The test is separable: which columns and which rows sample inside the raw frame.
+        // Along a row u rises with x, so the inside columns are one run [lo, hi): only the
+        // columns outside it are cleared.
+        let inside = |o: f64, i: usize, size: usize| {
+            let u = o + (i as f64 + 0.5) * scale;
+            u >= 0.0 && u < size as f64
+        };
+        let lo = (0..w).find(|&x| inside(origin[0], x, raw_w)).unwrap_or(w);
+        let hi = (lo..w).find(|&x| !inside(origin[0], x, raw_w)).unwrap_or(w);
+        for (y, row) in self.data.chunks_exact_mut(3 * w).enumerate() {
+            if !inside(origin[1], y, raw_h) {
+                row.fill(0);
+                continue;
+            }
+            row[..3 * lo].fill(0);
+            row[3 * hi..].fill(0);
+        }
+    }
+
     /// A black image.
     pub fn new(width: usize, height: usize) -> Self {
         RgbImage {
@@ -293,6 +318,43 @@ fn area_taps(n_out: usize, n_in: usize) -> Vec<Vec<(usize, f64)>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn masking_outside_the_raw_frame_clears_exactly_the_pixels_whose_centres_fall_outside() {
+        let (w, h, raw) = (40, 30, [100, 80]);
+        for (origin, scale) in [
+            ([10.0, 10.0], 1.0),
+            ([-7.3, 2.0], 0.8),
+            ([85.5, -12.25], 0.5),
+            ([-300.0, 0.0], 1.0),
+            ([20.0, 70.0], 1.3),
+        ] {
+            let mut img = RgbImage {
+                width: w,
+                height: h,
+                data: (0..w * h * 3).map(|i| (i % 251) as u8 + 1).collect(),
+            };
+            let before = img.data.clone();
+            img.mask_outside_frame(origin, scale, raw[0], raw[1]);
+            for y in 0..h {
+                for x in 0..w {
+                    let (u, v) = (
+                        origin[0] + (x as f64 + 0.5) * scale,
+                        origin[1] + (y as f64 + 0.5) * scale,
+                    );
+                    let inside =
+                        (0.0..raw[0] as f64).contains(&u) && (0.0..raw[1] as f64).contains(&v);
+                    let i = 3 * (y * w + x);
+                    let want = if inside {
+                        &before[i..i + 3]
+                    } else {
+                        &[0, 0, 0][..]
+                    };
+                    assert_eq!(&img.data[i..i + 3], want, "{origin:?} x {x} y {y}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn box_downsampling_is_the_rounded_mean_of_each_block() {

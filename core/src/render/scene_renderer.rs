@@ -211,8 +211,8 @@ impl SceneRenderer {
         // hidden pixels before they are shaded.
         let objects = self.objects(state);
         for (k, (mesh, pose, material)) in objects.iter().enumerate() {
-            // A part of the arm wholly outside the view draws nothing ([`Framebuffer::ball_outside`]);
-            // it still casts its shadow below.
+            // A part of the arm wholly outside the view draws nothing
+            // ([`Framebuffer::ball_outside`]); it still casts its shadow below.
             if let Some(p) = self.parts.get(k) {
                 let (c, r) = p.ball;
                 if fb.ball_outside(camera, &(pose * nalgebra::Point3::from(c)), r) {
@@ -396,7 +396,7 @@ impl SceneRenderer {
         let mut pixels = drawn.downsample_box(s);
         let origin = [x0 as f64, y0 as f64];
         self.finish(&mut pixels, state.appearance);
-        mask_outside_raw(&mut pixels, origin, 1.0, cam.width, cam.height);
+        pixels.mask_outside_frame(origin, 1.0, cam.width, cam.height);
         let image = pixels.crop_upscale(ox - x0, oy - y0, v.local_crop, v.size);
         Rendered {
             image,
@@ -460,7 +460,7 @@ impl SceneRenderer {
         image = match post {
             Post::None => image,
             Post::MaskDownsample(origin, scale) => {
-                mask_outside_raw(&mut image, origin, scale, cam.width, cam.height);
+                image.mask_outside_frame(origin, scale, cam.width, cam.height);
                 image.downsample_box(s)
             }
             Post::ResizeArea(n) => global_view_of_frame(&image, &self.global_bands(), n),
@@ -635,26 +635,4 @@ enum Post {
     MaskDownsample([f64; 2], f64),
     ResizeArea(usize),
     CropUpscale([i64; 2]),
-}
-
-/// Blackens the pixels of a cropped view that fall outside the raw frame, so a direct local
-/// view matches cropping a raw frame that ends at its border. Crop pixel x covers raw
-/// u = u0 + (x + 0.5) · scale at its centre.
-fn mask_outside_raw(img: &mut RgbImage, origin: [f64; 2], scale: f64, raw_w: usize, raw_h: usize) {
-    let w = img.width;
-    // The test is separable: which columns and which rows sample inside the raw frame.
-    let inside = |o: f64, i: usize, size: usize| {
-        let u = o + (i as f64 + 0.5) * scale;
-        u >= 0.0 && u < size as f64
-    };
-    let columns: Vec<bool> = (0..w).map(|x| inside(origin[0], x, raw_w)).collect();
-    for (y, row) in img.data.chunks_exact_mut(3 * w).enumerate() {
-        if !inside(origin[1], y, raw_h) {
-            row.fill(0);
-            continue;
-        }
-        for (px, _) in row.chunks_exact_mut(3).zip(&columns).filter(|(_, &c)| !c) {
-            px.fill(0);
-        }
-    }
 }
