@@ -510,3 +510,36 @@ fn the_multiple_choice_data_losses_are_as_documented() {
         "the test needs a sample whose selected hypothesis is not the nearest and one below its label"
     );
 }
+
+#[test]
+fn attention_pooling_at_zero_logits_is_the_average_pool_and_otherwise_weighs_the_locations() {
+    let cfg = small();
+    let att = ModelConfig {
+        attention_pool: true,
+        ..small()
+    };
+    let (va, vb) = (
+        nn::VarStore::new(Device::Cpu),
+        nn::VarStore::new(Device::Cpu),
+    );
+    let (plain, pooled) = (
+        ClfNet::new_seeded(&va.root(), &cfg, 3),
+        ClfNet::new_seeded(&vb.root(), &att, 3),
+    );
+    // The same weights but the pooling's own (built at zero, drawing nothing).
+    let w = vb.variables();
+    assert!(w["attn_pool.weight"].abs().max().double_value(&[]) == 0.0);
+    for (name, t) in va.variables() {
+        assert!(t.equal(&w[&name]), "{name}");
+    }
+    let x = Tensor::randn([2, 3, 96, 96], (Kind::Float, Device::Cpu));
+    let gap = |a: &Tensor, b: &Tensor| (a - b).abs().max().double_value(&[]);
+    let (fa, fb) = tch::no_grad(|| (plain.features(&x, false), pooled.features(&x, false)));
+    assert!(gap(&fa, &fb) < 1e-6, "{}", gap(&fa, &fb));
+    // Non-zero logits: the features are the softmax-weighted sum over the last map's locations.
+    tch::no_grad(|| {
+        let _ = w["attn_pool.weight"].shallow_clone().normal_(0.0, 1.0);
+    });
+    let fb = tch::no_grad(|| pooled.features(&x, false));
+    assert!(gap(&fa, &fb) > 1e-3);
+}

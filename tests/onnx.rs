@@ -109,10 +109,12 @@ fn graph_net(vs: &nn::VarStore, cfg: &ModelConfig) -> ClfNet {
 fn the_onnx_graph_computes_the_network_on_onnx_runtime() {
     runtime();
     // An untrained network with non-trivial batch-norm statistics, standardised outputs and
-    // the harmonics: every part of the graph; with and without CoordConv's channels.
-    for coord_channels in [false, true] {
+    // the harmonics: every part of the graph; with and without CoordConv's channels, and
+    // with attention pooling (its logits made non-zero, so the weights are not uniform).
+    for (coord_channels, attention_pool) in [(false, false), (true, false), (false, true)] {
         let cfg = ModelConfig {
             coord_channels,
+            attention_pool,
             ..graph_cfg(1)
         };
         graph_matches_the_network(&cfg);
@@ -132,6 +134,8 @@ fn graph_matches_the_network(cfg: &ModelConfig) {
                 || name.ends_with("bn2.weight")
             {
                 t.shallow_clone().copy_(&(Tensor::rand_like(&t) + 0.5));
+            } else if name.starts_with("attn_pool") {
+                t.shallow_clone().copy_(&(Tensor::randn_like(&t) * 2.0));
             }
         }
     });

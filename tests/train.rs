@@ -565,6 +565,39 @@ fn init_adds_coordinate_channels_at_zero_weight_and_refuses_to_drop_them() {
 }
 
 #[test]
+fn init_adds_attention_pooling_at_zero_logits() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 160);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let a = train(&cfg, &opts(&data, &dir.path().join("a"), 1)).unwrap();
+    let mut att = cfg.clone();
+    att.train.lr = 1e-12;
+    att.model.attention_pool = true;
+    let o = TrainOptions {
+        init: Some(a.best.clone()),
+        ..opts(&data, &dir.path().join("b"), 1)
+    };
+    let b = train(&att, &o).unwrap();
+    let (src, dst) = (
+        clf::checkpoint::read_named(&a.best).unwrap(),
+        clf::checkpoint::read_named(&b.best).unwrap(),
+    );
+    let gap = |x: Tensor| x.abs().max().double_value(&[]);
+    assert!(gap(dst["attn_pool.weight"].shallow_clone()) < 1e-9);
+    assert!(gap(&dst["conv1.weight"] - &src["conv1.weight"]) < 1e-6);
+    assert!(
+        clf::checkpoint::CheckpointMeta::for_weights(&b.best)
+            .unwrap()
+            .model
+            .attention_pool
+    );
+    // With a pooling grid it is refused by name.
+    att.model.pool_grid = 2;
+    let e = att.validate(Path::new("t.toml")).unwrap_err().to_string();
+    assert!(e.contains("model.attention_pool"), "{e}");
+}
+
+#[test]
 fn weight_averaging_takes_the_mean_of_fine_tunes_of_one_checkpoint_and_refuses_others() {
     let dir = tempfile::tempdir().unwrap();
     let data = dataset(dir.path(), 160);

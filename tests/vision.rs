@@ -256,6 +256,7 @@ fn standardised_outputs_are_scaled_and_shifted_labels_and_survive_a_checkpoint()
         feature_bn: false,
         tool_yaw_harmonics: false,
         slots: 1,
+        attention_pool: false,
     };
     let plain = ModelConfig {
         standardised_outputs: false,

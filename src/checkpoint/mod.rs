@@ -19,8 +19,9 @@ pub use recipe::{
     AugmentConfig, LossConfig, OptimConfig, Schedule, TrainConfig, ValueTarget, SQRT_TARGET_FLOOR,
 };
 pub use weights::{
-    export_checkpoint, git_commit, load_pretrained_trunk, load_weights,
-    load_weights_adding_coordinates, load_weights_tiling_head, read_named, write_named_checkpoint,
+    export_checkpoint, git_commit, load_init_weights, load_pretrained_trunk, load_weights,
+    load_weights_adding_attention_pool, load_weights_adding_coordinates, load_weights_tiling_head,
+    read_named, write_named_checkpoint,
 };
 
 use crate::net::{LossWeights, ModelConfig};

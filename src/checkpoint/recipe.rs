@@ -262,6 +262,15 @@ impl TrainConfig {
                 format!("{} is not in 1..=8", self.model.pool_grid),
             ));
         }
+        if self.model.attention_pool && self.model.pool_grid != 1 {
+            return Err((
+                "model.attention_pool",
+                format!(
+                    "pools the whole map: pool_grid must be 1, not {}",
+                    self.model.pool_grid
+                ),
+            ));
+        }
         if !(1..=8).contains(&self.model.slots) {
             return Err((
                 "model.slots",

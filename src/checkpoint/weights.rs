@@ -111,6 +111,42 @@ pub fn load_weights_adding_coordinates(vs: &mut nn::VarStore, path: &Path) -> Re
     })
 }
 
+/// A fine-tune's `--init` weights into `vs`, adapted by the architecture change the config
+/// makes to the checkpoint's, if any ([`crate::net::ModelConfig::init_change`]).
+pub fn load_init_weights(
+    vs: &mut nn::VarStore,
+    path: &Path,
+    change: Option<crate::net::InitChange>,
+    slots: i64,
+) -> Result<()> {
+    use crate::net::InitChange;
+    match change {
+        Some(InitChange::SplitHypothesis) => load_weights_tiling_head(vs, path, slots),
+        Some(InitChange::AddCoordinates) => load_weights_adding_coordinates(vs, path),
+        Some(InitChange::AddAttentionPool) => load_weights_adding_attention_pool(vs, path),
+        None => load_weights(vs, path),
+    }
+}
+
+/// [`load_weights`] of a checkpoint without attention pooling into a network with it: the
+/// pooling's 1 × 1 convolution (`attn_pool`, [`crate::net::ModelConfig::attention_pool`])
+/// starts at zero, uniform weights, so the network begins as the checkpoint's.
+pub fn load_weights_adding_attention_pool(vs: &mut nn::VarStore, path: &Path) -> Result<()> {
+    let channels = vs
+        .variables()
+        .get("attn_pool.weight")
+        .map(|w| w.size()[1])
+        .unwrap_or(0);
+    load_adapted(vs, path, "attention pooling added", |file| {
+        let opts = (tch::Kind::Float, tch::Device::Cpu);
+        file.insert(
+            "attn_pool.weight".into(),
+            Tensor::zeros([1, channels, 1, 1], opts),
+        );
+        file.insert("attn_pool.bias".into(), Tensor::zeros([1], opts));
+    })
+}
+
 /// A checkpoint's tensors, changed by `adapt` (described as `change` in a shape error), copied
 /// into `vs` as [`load_weights`] copies them.
 fn load_adapted(

@@ -10,8 +10,8 @@ mod resnet;
 
 pub use loss::{clf_loss, default_near_goal_scale, LossParts, LossWeights, SlotLoss};
 pub use model::{
-    joint_descriptor_f32, joint_descriptors, select_slot, siamese_descriptors, ClfNet, ModelConfig,
-    TrunkPrecision, IMAGE_MEAN, IMAGE_STD,
+    joint_descriptor_f32, joint_descriptors, select_slot, siamese_descriptors, ClfNet, InitChange,
+    ModelConfig, TrunkPrecision, IMAGE_MEAN, IMAGE_STD,
 };
 pub use preprocess::{center_view, CenterCrop, Normaliser};
 pub use resnet::{resnet18_trunk, stage_channels};

@@ -67,6 +67,14 @@ pub struct ModelConfig {
     /// one hypothesis.
     #[serde(default = "one")]
     pub slots: i64,
+    /// Pool the trunk's last map with learned weights instead of their mean: softmax over the
+    /// map's locations of one logit each, a 1 × 1 convolution of the map (`attn_pool`;
+    /// [`super::resnet18_trunk`]). Global average pooling hands the head the sum of what every
+    /// location saw, two cubes' features together; the weights can take one cube's. With
+    /// `pool_grid = 1` only. Zero weights are the average pool, which is how `--init` from a
+    /// checkpoint without it begins. Off in the paper.
+    #[serde(default)]
+    pub attention_pool: bool,
 }
 
 fn one() -> i64 {
@@ -85,6 +93,7 @@ impl Default for ModelConfig {
             feature_bn: false,
             tool_yaw_harmonics: false,
             slots: 1,
+            attention_pool: false,
         }
     }
 }
@@ -96,31 +105,47 @@ impl ModelConfig {
         JOINT_DESCRIPTOR_LEN + if self.tool_yaw_harmonics { 2 } else { 0 }
     }
 
-    /// Whether this is `init` with its one hypothesis made K > 1 and nothing else changed:
-    /// the one change a fine-tune may make to its `--init`'s architecture (every hypothesis
-    /// then begins as the init's head).
-    pub fn splits_one_hypothesis_of(&self, init: &ModelConfig) -> bool {
-        init.slots == 1
+    /// The one change a fine-tune may make to its `--init`'s architecture, if this is `init`
+    /// with exactly that change: its one hypothesis made K > 1 (every hypothesis begins as
+    /// the init's head), coordinate channels (`conv1`'s two new input channels begin at zero
+    /// weight) or attention pooling (zero logits: the average pool). Each begins as the init's
+    /// network. `None`: the same architecture, or another one.
+    pub fn init_change(&self, init: &ModelConfig) -> Option<InitChange> {
+        let only = |changed: ModelConfig| *self == changed;
+        if init.slots == 1
             && self.slots > 1
-            && *self
-                == ModelConfig {
-                    slots: self.slots,
-                    ..init.clone()
-                }
+            && only(ModelConfig {
+                slots: self.slots,
+                ..init.clone()
+            })
+        {
+            Some(InitChange::SplitHypothesis)
+        } else if !init.coord_channels
+            && only(ModelConfig {
+                coord_channels: true,
+                ..init.clone()
+            })
+        {
+            Some(InitChange::AddCoordinates)
+        } else if !init.attention_pool
+            && only(ModelConfig {
+                attention_pool: true,
+                ..init.clone()
+            })
+        {
+            Some(InitChange::AddAttentionPool)
+        } else {
+            None
+        }
     }
+}
 
-    /// Whether this is `init` with [`ModelConfig::coord_channels`] turned on and nothing else
-    /// changed: the other change a fine-tune may make to its `--init`'s architecture (`conv1`'s
-    /// two new input channels then begin at zero weight, so the network begins as the init's).
-    pub fn gains_coordinates_of(&self, init: &ModelConfig) -> bool {
-        !init.coord_channels
-            && self.coord_channels
-            && *self
-                == ModelConfig {
-                    coord_channels: true,
-                    ..init.clone()
-                }
-    }
+/// What [`ModelConfig::init_change`] allows a fine-tune to add to its `--init`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InitChange {
+    SplitHypothesis,
+    AddCoordinates,
+    AddAttentionPool,
 }
 
 /// The precision of the trunk's training-mode passes (`train.precision`).
@@ -189,7 +214,13 @@ impl ClfNet {
         let joints = cfg.joint_features_len() as i64;
         let input = feature_dim + joints;
         ClfNet {
-            trunk: resnet18_trunk(root, cfg.width, cfg.pool_grid, cfg.coord_channels),
+            trunk: resnet18_trunk(
+                root,
+                cfg.width,
+                cfg.pool_grid,
+                cfg.coord_channels,
+                cfg.attention_pool,
+            ),
             fc1: nn::linear(&head / "fc1", input, cfg.hidden[0], Default::default()),
             fc2: nn::linear(
                 &head / "fc2",

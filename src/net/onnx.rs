@@ -86,8 +86,12 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
         x = g.block(&format!("{p}.0"), &x, stride, stride != 1 || c_in != c_out)?;
         x = g.block(&format!("{p}.1"), &x, 1, false)?;
     }
-    let x = g.node("GlobalAveragePool", &[&x], vec![]);
-    let f = g.node("Flatten", &[&x], vec![attr_i("axis", 1)]);
+    let f = if cfg.attention_pool {
+        g.attention_pool(&x, c4)?
+    } else {
+        let x = g.node("GlobalAveragePool", &[&x], vec![]);
+        g.node("Flatten", &[&x], vec![attr_i("axis", 1)])
+    };
     let norm = g.node(
         "ReduceL2",
         &[&f],
@@ -291,6 +295,28 @@ impl Graph<'_> {
     }
 
     /// A linear layer y = x Wᵀ + b.
+    /// `resnet18_trunk`'s attention pooling of the last map x [1, C, h, w] → [1, C]: the
+    /// locations' softmax weights of the 1 × 1 convolution `attn_pool`, then Σ weight · x.
+    fn attention_pool(&mut self, x: &str, channels: i64) -> Result<String> {
+        let (w, b) = (
+            self.weight("attn_pool.weight")?,
+            self.weight("attn_pool.bias")?,
+        );
+        let logits = self.node("Conv", &[x, &w, &b], vec![]);
+        let flat = self.constant_i64("attn_flat", vec![3], &[1, 1, -1]);
+        let logits = self.node("Reshape", &[&logits, &flat], vec![]);
+        let weights = self.node("Softmax", &[&logits], vec![attr_i("axis", 2)]);
+        let weights = self.node(
+            "Transpose",
+            &[&weights],
+            vec![attr_ints("perm", &[0, 2, 1])],
+        );
+        let map = self.constant_i64("attn_map", vec![3], &[1, channels, -1]);
+        let map = self.node("Reshape", &[x, &map], vec![]);
+        let pooled = self.node("MatMul", &[&map, &weights], vec![]);
+        Ok(self.node("Flatten", &[&pooled], vec![attr_i("axis", 1)]))
+    }
+
     fn gemm(&mut self, p: &str, x: &str) -> Result<String> {
         let w = self.weight(&format!("{p}.weight"))?;
         let b = self.weight(&format!("{p}.bias"))?;

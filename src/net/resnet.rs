@@ -89,8 +89,16 @@ pub fn stage_channels(width: f64) -> [i64; 4] {
 /// fired, which global pooling leaves the network to encode in its channels. With `coords`,
 /// two channels holding each pixel's x and y in [−1, 1] join the image before `conv1`
 /// (CoordConv, Liu et al. 2018): every filter can then respond to where it is, so even
-/// globally pooled features say where the cube is.
-pub fn resnet18_trunk(p: &nn::Path, width: f64, grid: i64, coords: bool) -> FuncT<'static> {
+/// globally pooled features say where the cube is. With `attention` (and grid 1) the map is
+/// pooled with weights softmax(w · x + b) over its locations (`attn_pool`, a 1 × 1
+/// convolution to one logit a location, built at zero: the average pool).
+pub fn resnet18_trunk(
+    p: &nn::Path,
+    width: f64,
+    grid: i64,
+    coords: bool,
+    attention: bool,
+) -> FuncT<'static> {
     let [c1, c2, c3, c4] = stage_channels(width);
     let conv1 = conv2d(p / "conv1", if coords { 5 } else { 3 }, c1, 7, 3, 2);
     let bn1 = nn::batch_norm2d(p / "bn1", c1, Default::default());
@@ -98,23 +106,40 @@ pub fn resnet18_trunk(p: &nn::Path, width: f64, grid: i64, coords: bool) -> Func
     let layer2 = basic_layer(p / "layer2", c1, c2, 2);
     let layer3 = basic_layer(p / "layer3", c2, c3, 2);
     let layer4 = basic_layer(p / "layer4", c3, c4, 2);
+    let zero = nn::ConvConfig {
+        ws_init: nn::Init::Const(0.0),
+        bs_init: nn::Init::Const(0.0),
+        ..Default::default()
+    };
+    let attn = attention.then(|| nn::conv2d(p / "attn_pool", c4, 1, 1, zero));
     nn::func_t(move |xs, train| {
         let xs = if coords {
             with_coordinates(xs)
         } else {
             xs.shallow_clone()
         };
-        xs.apply(&conv1)
+        let xs = xs
+            .apply(&conv1)
             .apply_t(&bn1, train)
             .relu()
             .max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false)
             .apply_t(&layer1, train)
             .apply_t(&layer2, train)
             .apply_t(&layer3, train)
-            .apply_t(&layer4, train)
-            .adaptive_avg_pool2d([grid, grid])
-            .flatten(1, -1)
+            .apply_t(&layer4, train);
+        match &attn {
+            Some(attn) => attention_pool(&xs, attn),
+            None => xs.adaptive_avg_pool2d([grid, grid]).flatten(1, -1),
+        }
     })
+}
+
+/// [B, C, H, W] → [B, C]: the sum over locations of x weighted by softmax(attn(x)).
+fn attention_pool(xs: &tch::Tensor, attn: &nn::Conv2D) -> tch::Tensor {
+    let weights = xs.apply(attn).flatten(2, -1).softmax(-1, xs.kind()); // [B, 1, HW]
+    xs.flatten(2, -1)
+        .matmul(&weights.transpose(1, 2))
+        .flatten(1, -1)
 }
 
 /// [B, C, H, W] → [B, C + 2, H, W]: the pixel's x (column) and y (row) in [−1, 1] appended.

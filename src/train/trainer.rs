@@ -433,12 +433,11 @@ fn start_or_resume(
 }
 
 /// Loads a fine-tune's starting weights (`--init`), refusing a checkpoint of another
-/// architecture (but one hypothesis split, or coordinate channels added), input size or view.
+/// architecture (but the changes of [`crate::net::ModelConfig::init_change`]), input size or view.
 fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset) -> Result<()> {
     let meta = CheckpointMeta::for_weights(path)?;
-    let slots_from_one = cfg.model.splits_one_hypothesis_of(&meta.model);
-    let gains_coords = cfg.model.gains_coordinates_of(&meta.model);
-    let mismatch = if meta.model != cfg.model && !slots_from_one && !gains_coords {
+    let change = cfg.model.init_change(&meta.model);
+    let mismatch = if meta.model != cfg.model && change.is_none() {
         Some((
             "model",
             "another architecture than the training config's [model]".to_string(),
@@ -466,11 +465,7 @@ fn load_init(vs: &mut nn::VarStore, path: &Path, cfg: &TrainConfig, ds: &Dataset
             message: format!("--init: {message}"),
         });
     }
-    match (slots_from_one, gains_coords) {
-        (true, _) => crate::checkpoint::load_weights_tiling_head(vs, path, cfg.model.slots),
-        (_, true) => crate::checkpoint::load_weights_adding_coordinates(vs, path),
-        _ => load_weights(vs, path),
-    }
+    crate::checkpoint::load_init_weights(vs, path, change, cfg.model.slots)
 }
 
 /// What every training epoch of a run shares.
