@@ -294,7 +294,6 @@ impl Graph<'_> {
         Ok(self.node("Relu", &[&sum], vec![]))
     }
 
-    /// A linear layer y = x Wᵀ + b.
     /// `resnet18_trunk`'s attention pooling of the last map x [1, C, h, w] → [1, C]: the
     /// locations' softmax weights of the 1 × 1 convolution `attn_pool`, then Σ weight · x.
     fn attention_pool(&mut self, x: &str, channels: i64) -> Result<String> {
@@ -317,6 +316,7 @@ impl Graph<'_> {
         Ok(self.node("Flatten", &[&pooled], vec![attr_i("axis", 1)]))
     }
 
+    /// A linear layer y = x Wᵀ + b.
     fn gemm(&mut self, p: &str, x: &str) -> Result<String> {
         let w = self.weight(&format!("{p}.weight"))?;
         let b = self.weight(&format!("{p}.bias"))?;

@@ -93,15 +93,20 @@ impl HotSwap {
             self.global_best.1 = t;
             return None;
         }
-        self.active = Network::Local;
+        Some(self.switch_to(t, Network::Local, value_local, true))
+    }
+
+    /// Hands control to `to` at `t` and records the switch (`value`: the V̂ that caused it).
+    fn switch_to(&mut self, t: f64, to: Network, value: f64, on_stall: bool) -> Switch {
+        self.active = to;
         let s = Switch {
             t,
-            to: Network::Local,
-            value: value_local,
-            on_stall: true,
+            to,
+            value,
+            on_stall,
         };
         self.last_switch = Some(s);
-        Some(s)
+        s
     }
 
     /// `t` is within `dwell_s` of the last switch.
@@ -125,18 +130,10 @@ impl HotSwap {
             Network::Local if value_active > self.zeta + self.rho => Network::Global,
             _ => return None,
         };
-        self.active = to;
         if to == Network::Global {
             self.global_best = (f64::INFINITY, t);
         }
-        let s = Switch {
-            t,
-            to,
-            value: value_active,
-            on_stall: false,
-        };
-        self.last_switch = Some(s);
-        Some(s)
+        Some(self.switch_to(t, to, value_active, false))
     }
 
     /// During a hand-over, the network being left and the weight w ∈ (0, 1) of the new

@@ -78,11 +78,7 @@ impl SceneRenderer {
             config.world.validate(&ur, "sim config [world]")?;
         }
         config.views.validate()?;
-        let mut parts = robot_parts(&model);
-        for p in &mut parts {
-            p.mesh = p.mesh.compact();
-            p.ball = p.mesh.bounding_ball();
-        }
+        let parts = robot_parts(&model);
         let (floor, table) = world_meshes(&config.world);
         let (floor, table) = (floor.compact(), table.compact());
         let gripper_attachments = model

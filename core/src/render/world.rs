@@ -25,7 +25,8 @@ pub(super) fn robot_parts(model: &RobotModel) -> Vec<RobotPart> {
         let Some(mesh) = Mesh::from_geometry(&vis.geometry) else {
             continue;
         };
-        let mesh = mesh.transformed(&vis.origin);
+        // Compacted once here: the same triangles over fewer vertices ([`Mesh::compact`]).
+        let mesh = mesh.transformed(&vis.origin).compact();
         parts.push(RobotPart {
             attachment,
             ball: mesh.bounding_ball(),
