@@ -8,6 +8,7 @@ mod mesh;
 mod raster;
 mod scene_renderer;
 mod sensor;
+mod span;
 mod surface;
 mod views;
 mod world;

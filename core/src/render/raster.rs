@@ -10,6 +10,7 @@ use nalgebra::Vector3;
 use super::camera::Camera;
 use super::image::RgbImage;
 use super::mesh::Mesh;
+use super::span::{draw_span, Paint, Row};
 use crate::se3::Pose;
 
 /// Near clipping distance along the optical axis (m).
@@ -250,9 +251,7 @@ impl Framebuffer {
         };
         let l = [coef(&s[1], &s[2]), coef(&s[2], &s[0]), coef(&s[0], &s[1])];
         let w = [s[0][2], s[1][2], s[2][2]];
-        let sh = [v[0].shade, v[1].shade, v[2].shade];
-        let flat = sh[0] == sh[1] && sh[1] == sh[2];
-        let flat_rgb = [sh[0].x, sh[0].y, sh[0].z].map(|x| x.clamp(0.0, 255.0) as u8);
+        let paint = Paint::new(w, [v[0].shade, v[1].shade, v[2].shade], id);
         let db = l.map(|(ex, _, _)| ex);
         for y in y0..=y1 {
             let py = y as f32 + 0.5;
@@ -285,34 +284,13 @@ impl Framebuffer {
                 b[1] += db[1];
                 b[2] += db[2];
             }
-            let lo = start;
-            let depth = &mut self.inv_depth[row + lo..=row + hi];
-            let idrow = &mut self.ids[row + lo..=row + hi];
-            let color = &mut self.color[3 * (row + lo)..3 * (row + hi + 1)];
-            for ((d, pid), rgb) in depth
-                .iter_mut()
-                .zip(idrow.iter_mut())
-                .zip(color.chunks_exact_mut(3))
-            {
-                if b[0] >= 0.0 && b[1] >= 0.0 && b[2] >= 0.0 {
-                    let inv_z = b[0] * w[0] + b[1] * w[1] + b[2] * w[2];
-                    if inv_z > *d {
-                        *d = inv_z;
-                        *pid = id;
-                        if flat {
-                            rgb.copy_from_slice(&flat_rgb);
-                        } else {
-                            let c = sh[0] * b[0] + sh[1] * b[1] + sh[2] * b[2];
-                            rgb[0] = c.x.clamp(0.0, 255.0) as u8;
-                            rgb[1] = c.y.clamp(0.0, 255.0) as u8;
-                            rgb[2] = c.z.clamp(0.0, 255.0) as u8;
-                        }
-                    }
-                }
-                b[0] += db[0];
-                b[1] += db[1];
-                b[2] += db[2];
-            }
+            let (a, e) = (row + start, row + hi + 1);
+            let pixels = Row {
+                depth: &mut self.inv_depth[a..e],
+                ids: &mut self.ids[a..e],
+                color: &mut self.color[3 * a..3 * e],
+            };
+            draw_span(b, db, &paint, pixels);
         }
     }
 }
@@ -347,10 +325,13 @@ fn row_inv_z_bound(b0: [f32; 3], db: [f32; 3], w: [f32; 3], lo: usize, hi: usize
 }
 
 /// The index of the last entry of `d` below `bound`, if any: eight entries at a time from the
-/// end, so a run of entries at or above it costs a compare per lane.
+/// end, so a run of entries at or above it costs a compare per lane. An f32 is below the f64
+/// `bound` exactly when it is below the least f32 at or above `bound` ([`f32_at_or_above`]), so
+/// the lanes compare in f32.
 #[inline]
 fn last_below(d: &[f32], bound: f64) -> Option<usize> {
-    let below = |x: f32| (x as f64) < bound;
+    let c = f32_at_or_above(bound);
+    let below = |x: f32| x < c;
     let tail = d.len() % 8;
     if let Some(k) = d[d.len() - tail..].iter().rposition(|&x| below(x)) {
         return Some(d.len() - tail + k);
@@ -361,6 +342,24 @@ fn last_below(d: &[f32], bound: f64) -> Option<usize> {
         }
     }
     None
+}
+
+/// The least f32 at or above `v` (+∞ above the largest f32, NaN for NaN).
+fn f32_at_or_above(v: f64) -> f32 {
+    let f = v as f32;
+    if (f as f64) >= v || f.is_nan() {
+        return f;
+    }
+    // f < v: the next f32 up (f is finite here, or −∞ below the least f32).
+    if f == f32::NEG_INFINITY {
+        f32::MIN
+    } else if f == 0.0 {
+        f32::from_bits(1)
+    } else if f > 0.0 {
+        f32::from_bits(f.to_bits() + 1)
+    } else {
+        f32::from_bits(f.to_bits() - 1)
+    }
 }
 
 /// The pixel columns of a row in [x0, x1] that may be inside the triangle, from the three
@@ -532,6 +531,52 @@ mod tests {
                 assert_eq!(last_below(&d, 1.0 + 1e-9), (len > 0).then(|| len - 1));
             }
         }
+    }
+
+    /// An f32 is below an f64 exactly when it is below the f32 bound, on values within a few
+    /// f32 steps of each other, both signs, zeros, subnormals and the ends of the range.
+    #[test]
+    fn the_f32_bound_orders_f32s_as_the_f64_bound_does() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let specials = [
+            0.0,
+            -0.0,
+            1e-45,
+            -1e-45,
+            1e-39,
+            f64::MAX,
+            -f64::MAX,
+            f64::INFINITY,
+        ];
+        let mut bounds: Vec<f64> = specials.to_vec();
+        bounds.push(f32::MAX as f64 * (1.0 + 1e-12));
+        bounds.push(f32::MIN as f64 * (1.0 + 1e-12));
+        for _ in 0..20_000 {
+            let v: f64 = rng.random_range(-4.0..4.0) * 10f64.powi(rng.random_range(-3..4));
+            bounds.push(v);
+            bounds.push(v as f32 as f64);
+        }
+        for &v in &bounds {
+            let c = f32_at_or_above(v);
+            assert!(c as f64 >= v, "{v}: {c}");
+            let f = v as f32;
+            for k in -3i32..=3 {
+                for x in [f, c, -f, f32::MIN, f32::MAX, 0.0, -0.0] {
+                    let x = if x.is_finite() && x != 0.0 {
+                        f32::from_bits((x.to_bits() as i64 + k as i64).max(0) as u32)
+                    } else {
+                        x
+                    };
+                    assert_eq!(
+                        (x as f64) < v,
+                        x < c,
+                        "x {x:e}, bound {v:e}, f32 bound {c:e}"
+                    );
+                }
+            }
+        }
+        assert!(f32_at_or_above(f64::NAN).is_nan());
     }
 
     #[test]
