@@ -26,12 +26,6 @@ fn main() -> clf::Result<()> {
     let nf = n as f64;
     let side = (nf * fraction).clamp(1.0, nf);
     let o = 0.5 * (nf - side);
-    let neutral = Colour {
-        bright: 1.0,
-        contrast: 1.0,
-        sat: 1.0,
-        hue: 0.0,
-    };
     let offsets = [
         (0.0, 0.0),
         (-delta, -delta),
@@ -64,7 +58,7 @@ fn main() -> clf::Result<()> {
                     n,
                     [o + dx, o + dy, side],
                     0.0,
-                    &neutral,
+                    &Colour::NEUTRAL,
                     &mut crop,
                 );
                 let c = RgbImage {

@@ -11,13 +11,7 @@ pub fn center_view(src: &[u8], n: usize, crop_fraction: f64, out: &mut [u8]) {
     let nf = n as f64;
     let c = (nf * crop_fraction).clamp(1.0, nf);
     let o = 0.5 * (nf - c);
-    let neutral = Colour {
-        bright: 1.0,
-        contrast: 1.0,
-        sat: 1.0,
-        hue: 0.0,
-    };
-    warp(src, n, [o, o, c], 0.0, &neutral, out);
+    warp(src, n, [o, o, c], 0.0, &Colour::NEUTRAL, out);
 }
 
 /// [`center_view`] as a table of bilinear taps, built once for a network's N and crop: with
@@ -206,6 +200,16 @@ pub struct Colour {
     pub sat: f32,
     /// Hue rotation (rad).
     pub hue: f64,
+}
+
+impl Colour {
+    /// No colour change.
+    pub const NEUTRAL: Colour = Colour {
+        bright: 1.0,
+        contrast: 1.0,
+        sat: 1.0,
+        hue: 0.0,
+    };
 }
 
 /// One bilinear warp (the square `crop` = [x0, y0, side] of the source, rotated by `a` rad,
