@@ -243,6 +243,7 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    #[derive(Clone)]
     struct Buffers {
         depth: Vec<f32>,
         ids: Vec<u16>,
@@ -275,8 +276,9 @@ mod tests {
     }
 
     /// Random spans that enter and leave the triangle (some barycentrics cross zero along the
-    /// row), over pixels empty, nearer, farther and tied, along an edge, flat and Gouraud, of every length from 0 to 40: the quads and the pixel loop
-    /// write the same bytes (1/z compared by bits).
+    /// row), over pixels empty, nearer, farther and tied, along an edge, flat and Gouraud, of
+    /// every length from 0 to 40: the quads and the pixel loop write the same bytes (1/z
+    /// compared by bits).
     #[test]
     fn draw_span_writes_the_bytes_of_the_pixel_loop() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -306,11 +308,7 @@ mod tests {
                 }
                 (0..3).for_each(|i| c[i] += db[i]);
             }
-            let mut r = Buffers {
-                depth: a.depth.clone(),
-                ids: a.ids.clone(),
-                color: a.color.clone(),
-            };
+            let mut r = a.clone();
             let before = r.ids.clone();
             draw_span(b, db, &paint, a.row());
             draw_pixels(b, db, &paint, r.row());
