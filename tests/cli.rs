@@ -798,9 +798,15 @@ fn every_subcommand_that_takes_a_checkpoint_names_one_without_its_json() {
 /// (the loop is running by then: its first trace row is written only at the end, so wait on
 /// time), and checks what every interrupted run must show: exit 130, outcome "stopped" for
 /// "interrupted", a trace. Returns the run folder (inside `dir`).
-fn interrupted_servo(dir: &std::path::Path, args: &[&str]) -> std::path::PathBuf {
+/// `clf servo ARGS` interrupted by SIGINT `after` its handler is in place: the run must end
+/// as stopped, written, with exit 130.
+fn interrupted_servo(
+    dir: &std::path::Path,
+    args: &[&str],
+    after: std::time::Duration,
+) -> std::path::PathBuf {
     let out = dir.join("run");
-    let child = Command::new(env!("CARGO_BIN_EXE_clf"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_clf"))
         .arg("servo")
         .args(args)
         .args(["--timeout", "60", "--no-animation", "--out"])
@@ -809,15 +815,33 @@ fn interrupted_servo(dir: &std::path::Path, args: &[&str]) -> std::path::PathBuf
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(2500));
+    // The signal goes `after` clf says its handler is in place (its first line), not after a
+    // fixed sleep from the start: a busy machine can take longer than any sleep to start the
+    // binary, and the default action of SIGINT would then end it unanswered. The loop looks
+    // for the request at the top of every step, the first included, so however early it
+    // comes the run stops at a step and writes itself.
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(child.stderr.take().unwrap()));
+    let mut stderr = String::new();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        stderr += &line;
+        stderr.push('\n');
+        if line.contains("Ctrl-C stops the run") {
+            break;
+        }
+    }
+    std::thread::sleep(after);
     let sent = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
         .unwrap();
     assert!(sent.success());
-    let o = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    for line in lines {
+        stderr += &line.unwrap();
+        stderr.push('\n');
+    }
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{stderr}");
     let s: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["outcome"], "stopped", "{s}");
@@ -850,6 +874,9 @@ fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
             "--config",
             config.to_str().unwrap(),
         ],
+        // The fake arm follows in real time: half a second after the handler, it is moving
+        // down from the low start (several seconds to the grasp), so the stop is mid-motion.
+        std::time::Duration::from_millis(500),
     );
     // The fake's own account: clf ended its program (no watchdog trip), and the fingertips
     // stayed above the table at every controller cycle.
@@ -868,9 +895,9 @@ fn sigint_on_the_robot_path_stops_the_arm_and_writes_the_run_as_stopped() {
 
 #[test]
 fn sigint_in_simulation_writes_the_run_as_stopped() {
-    // The shipped networks from a high start: a few seconds of network steps on a CPU (the
-    // oracle alone is done in well under a second), so the run is going when the signal
-    // comes.
+    // The shipped networks from a high start. Simulated time runs as fast as the machine, so
+    // the signal comes as soon as the handler is in place: the run stops at its first steps,
+    // however fast or busy the machine.
     let dir = tempfile::tempdir().unwrap();
     let m = concat!(env!("CARGO_MANIFEST_DIR"), "/models/cpu/");
     let (g, l) = (
@@ -889,6 +916,7 @@ fn sigint_in_simulation_writes_the_run_as_stopped() {
             "--local",
             &l,
         ],
+        std::time::Duration::ZERO,
     );
 }
 
@@ -1075,5 +1103,100 @@ fn missing_inputs_are_named_as_missing() {
     fails_with(
         &["kin", "ik", "--pose", projective],
         "last row: [0.0, 0.0, 0.0, 2.0] must be [0, 0, 0, 1]",
+    );
+}
+
+#[test]
+fn a_table2_trial_replays_step_for_step_under_servo_trial() {
+    // Table II draws each trial's camera noise and shift from (its seed, the trial's index);
+    // `clf servo --trial SEED/INDEX` draws the same, so the trial's scene run alone repeats
+    // it. The oracle feels the timing and kinematic families (encoder offsets, period jitter,
+    // arm lag), so a different draw moves its steps and pose error (without --trial, trial 2
+    // below takes 92 steps instead of 94).
+    let dir = tempfile::tempdir().unwrap();
+    let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
+    let shift = "encoder_deg=1,jitter_ms=5,lag_ms=30";
+    let table = d("t2");
+    let base = [
+        "--trials",
+        "3",
+        "--seed",
+        "5",
+        "--lighting",
+        "day",
+        "--shift",
+        shift,
+    ];
+    let mut args = vec!["eval", "--table2", "--out", &table];
+    args.extend(base);
+    assert!(clf(&args).status.success());
+    let t: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("t2/table2.json")).unwrap())
+            .unwrap();
+    let results = t["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["method"] == "Oracle" && m["lighting"] == "day")
+        .unwrap()["results"]
+        .clone();
+    for k in 0..3 {
+        let (scene, out, index) = (d(&format!("s{k}.toml")), d(&format!("r{k}")), k.to_string());
+        let s = [
+            "scene",
+            "trial",
+            "--seed",
+            "5",
+            "--index",
+            &index,
+            "--trials",
+            "3",
+            "--lighting",
+            "day",
+            "--out",
+            &scene,
+        ];
+        assert!(clf(&s).status.success());
+        let trial = format!("5/{k}");
+        let v = ok_json(&[
+            "servo",
+            "--sim",
+            "--policy",
+            "oracle",
+            "--scene",
+            &scene,
+            "--period",
+            "0.02857142857142857",
+            "--shift",
+            shift,
+            "--trial",
+            &trial,
+            "--no-animation",
+            "--out",
+            &out,
+        ]);
+        let r = &results[k];
+        assert_eq!(r["trial"], k);
+        assert_eq!(v["steps"], r["steps"], "trial {k}");
+        assert_eq!(v["outcome"], r["outcome"], "trial {k}");
+        assert_eq!(
+            v["pose_error"]["x_cm"], r["pose_error"]["x_cm"],
+            "trial {k}"
+        );
+    }
+    fails_with(
+        &[
+            "servo",
+            "--sim",
+            "--policy",
+            "oracle",
+            "--scene",
+            &d("s0.toml"),
+            "--trial",
+            "5",
+            "--out",
+            &d("bad"),
+        ],
+        "--trial: '5' is not SEED/INDEX",
     );
 }

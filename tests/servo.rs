@@ -730,6 +730,7 @@ fn the_network_policy_runs_the_loop_and_bad_checkpoints_are_refused() {
             sim,
             sim_views_binding: binding,
             shift: clf::servo::ShiftSpec::none(),
+            shift_draw: (0, 0),
             out: dir.path().join("servo"),
             animate: true,
             progress: false,

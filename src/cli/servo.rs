@@ -92,11 +92,17 @@ pub struct ServoArgs {
     /// Seed of the camera noise (and of the random start).
     #[arg(long, default_value_t = 0)]
     pub noise_seed: u64,
+    /// Draw the camera noise and the --shift as trial INDEX of `clf eval --table2 --seed
+    /// SEED` draws them (`SEED/INDEX`): with that trial's scene (its `failures/*/scene.toml`,
+    /// or `clf scene trial`) and Table II's period, 0.02857142857142857, the trial replays
+    /// step for step.
+    #[arg(long, value_name = "SEED/INDEX", conflicts_with_all = ["noise_seed", "robot"])]
+    pub trial: Option<String>,
     /// Simulation only: shift the world away from the one the networks were trained in:
     /// `realistic`, or `key=value,…` (camera_mm, camera_deg, focal_pct, principal_px,
     /// distortion_k1, latency_ms, lag_ms, jitter_ms, noise, blur, jpeg, exposure,
     /// white_balance, light, distractors, encoder_deg, cube_mm, shadows, texture, specular,
-    /// raw_pixels; docs/reality-gap.md), drawn from --noise-seed.
+    /// raw_pixels; docs/reality-gap.md), drawn from --noise-seed (or as --trial draws it).
     #[arg(long, conflicts_with = "robot")]
     pub shift: Option<String>,
     /// libtorch's intra-op threads for the networks (default: 1 with --robot, libtorch's own,
@@ -123,6 +129,10 @@ pub enum PolicyArg {
     Oracle,
 }
 
+/// What `clf servo` prints once its SIGINT / SIGTERM handler is installed.
+pub const INTERRUPT_HINT: &str =
+    "clf servo: Ctrl-C stops the run at its next step (the arm held, the run written)";
+
 pub fn run(args: ServoArgs) -> Result<()> {
     super::claim_run_folder(&args.out, &super::SERVO_RUN_FILES, args.force)?;
     let shift = match &args.shift {
@@ -130,8 +140,10 @@ pub fn run(args: ServoArgs) -> Result<()> {
         None => clf::servo::ShiftSpec::none(),
     };
     // Ctrl-C / SIGTERM end the run at its next step: the arm stopped, trace and summary
-    // written (outcome "stopped"), exit non-zero.
+    // written (outcome "stopped"), exit non-zero. The line below is printed once the handler
+    // is in place, so a signal after it is always answered (tests wait for it).
     clf::interrupt::install()?;
+    eprintln!("{INTERRUPT_HINT}");
     if let Some(n) = args.threads.or(args.robot.is_some().then_some(1)) {
         tch::set_num_threads(n);
     }
@@ -152,6 +164,13 @@ pub fn run(args: ServoArgs) -> Result<()> {
             cfg = fine.apply(&cfg);
         }
     }
+    let (noise_seed, shift_draw) = match &args.trial {
+        Some(t) => {
+            let (seed, index) = parse_trial(t)?;
+            (clf::eval::trial_noise_seed(seed, index), (seed, index))
+        }
+        None => (args.noise_seed, (args.noise_seed, 0)),
+    };
     let scene = match (&args.scene, args.scene_seed) {
         (Some(p), _) => clf::servo::SceneChoice::File(p.clone()),
         (None, Some(s)) => clf::servo::SceneChoice::Seed(s),
@@ -163,11 +182,12 @@ pub fn run(args: ServoArgs) -> Result<()> {
         scene,
         random_start: args.random_start,
         lighting: args.lighting.map(Into::into),
-        seed: args.noise_seed,
+        seed: noise_seed,
         config: cfg,
         sim: load_sim(&args.sim_config)?,
         sim_views_binding: views_binding(&args.sim_config)?,
         shift,
+        shift_draw,
         out: args.out.clone(),
         animate: !args.no_animation,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
@@ -273,4 +293,16 @@ fn exit_if_interrupted() {
         eprintln!("clf servo: interrupted; the arm was stopped and the run's outputs written");
         std::process::exit(130);
     }
+}
+
+/// `--trial SEED/INDEX`.
+fn parse_trial(s: &str) -> Result<(u64, usize)> {
+    let parsed = s
+        .split_once('/')
+        .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+    parsed.ok_or_else(|| {
+        anyhow::anyhow!(
+            "--trial: '{s}' is not SEED/INDEX (two non-negative integers, e.g. 2019/34: trial 34 of `clf eval --table2 --seed 2019`)"
+        )
+    })
 }

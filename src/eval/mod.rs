@@ -16,9 +16,9 @@ pub use robustness::{
 pub use stats::{binomial_sd, mean_sd, sign_test, welch_t_test, wilson_interval, TTest};
 pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
 pub use table2::{
-    over_distractor, table2, table2_figure, table2_markdown, trial_setup, trial_setup_with,
-    Comparison, MethodResult, PoseErrorStats, StopCounts, Table2, Table2Options, TrialResult,
-    TrialSpec, JOURNAL,
+    over_distractor, table2, table2_figure, table2_markdown, trial_noise_seed, trial_setup,
+    trial_setup_with, Comparison, MethodResult, PoseErrorStats, StopCounts, Table2, Table2Options,
+    TrialResult, TrialSpec, JOURNAL,
 };
 pub use thresholds::{
     calibrate_thresholds, cube_in_local_crop, local_stall_before_goal, window_excursions,

@@ -61,9 +61,11 @@ pub struct ServoOptions {
     /// `true` when `sim` came from a file: its `views.size` must then match the checkpoints;
     /// otherwise the views follow the checkpoints' input sizes.
     pub sim_views_binding: bool,
-    /// The world against the one the networks were trained in (`--shift`), drawn from
-    /// `seed` as trial 0.
+    /// The world against the one the networks were trained in (`--shift`).
     pub shift: ShiftSpec,
+    /// Which draw of `shift`: (seed, trial index) of [`TrialShift::draw`]; `(seed, 0)` for a
+    /// run of its own, Table II's (its seed, the trial) to replay one of its trials.
+    pub shift_draw: (u64, usize),
     pub out: PathBuf,
     pub animate: bool,
     /// Show the live terminal line.
@@ -129,8 +131,8 @@ pub fn run_servo(opts: &ServoOptions) -> Result<(Episode, OutputFiles)> {
     let shift = (!opts.shift.is_none()).then(|| {
         TrialShift::draw(
             &opts.shift,
-            opts.seed,
-            0,
+            opts.shift_draw.0,
+            opts.shift_draw.1,
             opts.config.safety.max_acceleration,
         )
     });

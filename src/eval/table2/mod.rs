@@ -97,9 +97,15 @@ impl TrialSpec {
     pub fn under(&self, lighting: Lighting, seed: u64) -> (SceneSpec, Appearance) {
         let mut scene = self.scene.clone();
         scene.lighting = Some(lighting);
-        let look = Appearance::preset_seeded(lighting, seed ^ ((self.index as u64) << 8));
+        let look = Appearance::preset_seeded(lighting, trial_noise_seed(seed, self.index));
         (scene, look)
     }
+}
+
+/// The camera-noise seed of trial `index` of the protocol of `seed` (`clf servo --trial
+/// SEED/INDEX` draws the same).
+pub fn trial_noise_seed(seed: u64, index: usize) -> u64 {
+    seed ^ ((index as u64) << 8)
 }
 
 /// The scene and start pose of trial `index` of `trials` for `seed`, with the paper's starts.

@@ -270,7 +270,7 @@ fn lighting_name(l: Lighting) -> &'static str {
 }
 
 /// Runs one trial; a trial that does not grasp keeps its trace, plot and scene under
-/// `failures/` for replay with `clf servo --scene`.
+/// `failures/` for replay with `clf servo --scene … --trial SEED/INDEX`.
 fn run_trial(
     spec: &TrialSpec,
     lighting: Lighting,
