@@ -222,7 +222,14 @@ def loop_table(d, med):
         need = sum(("value_global" in r) * (r["network"] == "global" or r.get("blend") is not None) * best["global"]
                    + (r.get("value_local") is not None) * best["local"] for r in reach) / len(reach)
         s = json.loads((run / "summary.json").read_text())
-        runs.setdefault((scene, cfg), []).append((step_ms, need, s["outcome"], len(reach)))
+        # The simulated camera's share: each network's mean view-drawing time per call (the
+        # summary's timing) times the calls the trace shows it made, per step. On hardware the
+        # frame comes from the camera, so the step less this is what the loop costs there.
+        t = s.get("timing") or {}
+        drawn = sum(("value_global" in r) * t.get("global_render_ms", 0.0)
+                    + (r.get("value_local") is not None) * t.get("local_render_ms", 0.0)
+                    for r in reach) / len(reach)
+        runs.setdefault((scene, cfg), []).append((step_ms, need, s["outcome"], len(reach), drawn))
     names = {"torch-every1": "libtorch, both networks every step after the swap (as before)",
              "torch": "libtorch, the global network off after the swap",
              "onnxruntime": "ONNX Runtime, the global network off after the swap (now)"}
@@ -232,17 +239,25 @@ def loop_table(d, med):
            "the median over the rounds. The last column divides the loop's mean step by the time the "
            "fastest engine above (2 threads) needs for the network passes those steps require "
            "(the global pass before the swap and in the hand-over, the local one after it): what the "
-           "loop costs beyond inference, rendering the views included.", "",
-           "| scene | networks | outcome | steps | mean step (ms) | rate (Hz) | mean step / fastest network passes |",
-           "| --- | --- | --- | --- | --- | --- | --- |"]
+           "loop costs beyond inference, rendering the views included. The column before it is the "
+           "simulated camera's share of a step (the views drawn, from the run's own timing), and the "
+           "last one divides the step less that share by the same passes: the loop's cost beyond "
+           "inference where the frame comes from a camera, as on hardware.", "",
+           "| scene | networks | outcome | steps | mean step (ms) | rate (Hz) | mean step / fastest network passes "
+           "| views drawn (ms a step) | (mean step − views) / fastest passes |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (scene, cfg), v in sorted(runs.items(), key=lambda kv: (kv[0][0], list(names).index(kv[0][1]))):
         step = float(np.median([x[0] for x in v]))
         need = float(np.median([x[1] for x in v]))
         outcomes = "/".join(sorted({x[2] for x in v}))
         steps = int(np.median([x[3] for x in v]))
-        out.append(f"| {scene} | {names[cfg]} | {outcomes} | {steps} | {step:.2f} | {1e3 / step:.0f} | {step / need:.2f}× |")
+        drawn = float(np.median([x[4] for x in v]))
+        beyond = float(np.median([(x[0] - x[4]) / x[1] for x in v]))
+        out.append(f"| {scene} | {names[cfg]} | {outcomes} | {steps} | {step:.2f} | {1e3 / step:.0f} "
+                   f"| {step / need:.2f}× | {drawn:.2f} | {beyond:.2f}× |")
         data.append({"scene": scene, "config": cfg, "outcomes": outcomes, "steps": steps,
-                     "mean_step_ms": step, "rate_hz": 1e3 / step, "vs_fastest_passes": step / need})
+                     "mean_step_ms": step, "rate_hz": 1e3 / step, "vs_fastest_passes": step / need,
+                     "views_drawn_ms": drawn, "without_views_vs_fastest_passes": beyond})
     return out, data
 
 
