@@ -70,31 +70,65 @@ pub fn runtime_library() -> Option<PathBuf> {
 
 /// Loads ONNX Runtime once per process; the error says which library and why.
 pub fn runtime() -> std::result::Result<(), String> {
-    environment().map(|_| ())
+    environment(tch::get_num_threads().max(1) as usize).map(|_| ())
 }
 
-fn environment() -> std::result::Result<&'static ort::environment::Environment, String> {
-    static ENV: OnceLock<std::result::Result<ort::environment::Environment, String>> =
-        OnceLock::new();
-    ENV.get_or_init(|| {
-        let path = runtime_library().ok_or(
-            "no ONNX Runtime library: run scripts/setup (it installs the onnxruntime wheel) or set CLF_ONNXRUNTIME to a libonnxruntime.so",
-        )?;
-        if !path.is_file() {
-            return Err(format!(
-                "{}: no such file (CLF_ONNXRUNTIME or the wheel scripts/setup installs)",
-                path.display()
-            ));
-        }
-        ort::init_from(&path)
-            .map_err(|e| format!("{}: {e}", path.display()))?
-            .with_name("clf")
-            .with_telemetry(false)
-            .build()
-            .map_err(|e| format!("{}: {e}", path.display()))
-    })
-    .as_ref()
-    .map_err(Clone::clone)
+/// The size of the intra-op thread pool the process's sessions share (`None` until ONNX
+/// Runtime has loaded, or when it does not): sessions of that many threads use it.
+pub fn shared_pool_threads() -> Option<usize> {
+    RUNTIME.get()?.as_ref().ok().map(|r| r.pool_threads)
+}
+
+static RUNTIME: OnceLock<std::result::Result<Runtime, String>> = OnceLock::new();
+
+/// The process's ONNX Runtime: its environment, and the size of the intra-op thread pool it
+/// shares among its sessions.
+struct Runtime {
+    env: ort::environment::Environment,
+    pool_threads: usize,
+}
+
+/// The runtime, made on the first call with a shared (global) intra-op pool of `threads`.
+///
+/// Why one pool: each session with a pool of its own keeps its worker threads spinning for a
+/// while after a run, waiting for more work. In the servo loop two sessions run one after the
+/// other on the same step during the hot swap's blend, so the idle one's spinning workers take
+/// the cores the other's run needs: on 2 cores such a step took 6–8 ms against 1.5 ms for the
+/// two passes (docs/speed.md "One thread pool for both networks"). Sessions that ask for as
+/// many threads as the pool has share it; the others get a pool of their own, as before.
+fn environment(threads: usize) -> std::result::Result<&'static Runtime, String> {
+    RUNTIME
+        .get_or_init(|| {
+            let path = runtime_library().ok_or(
+                "no ONNX Runtime library: run scripts/setup (it installs the onnxruntime wheel) or set CLF_ONNXRUNTIME to a libonnxruntime.so",
+            )?;
+            if !path.is_file() {
+                return Err(format!(
+                    "{}: no such file (CLF_ONNXRUNTIME or the wheel scripts/setup installs)",
+                    path.display()
+                ));
+            }
+            let fail = |e: ort::Error| format!("{}: {e}", path.display());
+            // The library is loaded here; the pool's options are made by it, so after.
+            let builder = ort::init_from(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let pool = ort::environment::GlobalThreadPoolOptions::default()
+                .with_intra_threads(threads)
+                .and_then(|o| o.with_inter_threads(1))
+                .and_then(|o| o.with_spin_control(true))
+                .map_err(fail)?;
+            let env = builder
+                .with_name("clf")
+                .with_telemetry(false)
+                .with_global_thread_pool(pool)
+                .build()
+                .map_err(fail)?;
+            Ok(Runtime {
+                env,
+                pool_threads: threads,
+            })
+        })
+        .as_ref()
+        .map_err(Clone::clone)
 }
 
 /// A network's ONNX graph in an ONNX Runtime session, for batch-one inference.
@@ -106,20 +140,24 @@ pub struct OrtNet {
 
 impl OrtNet {
     /// A session for `onnx` (`net::onnx::export` of an N × N network with `joints` joint
-    /// features), with all graph optimisations and `threads` intra-op threads.
+    /// features), with all graph optimisations and `threads` intra-op threads: the process's
+    /// shared pool when it has that many, else a pool of the session's own.
     pub fn new(onnx: &[u8], n: usize, joints: usize, threads: usize) -> Result<Self> {
-        let env = environment().map_err(Error::OnnxRuntime)?;
+        let threads = threads.max(1);
+        let rt = environment(threads).map_err(Error::OnnxRuntime)?;
         let err = |e: ort::Error| Error::OnnxRuntime(e.to_string());
-        let session = Session::builder(env)
+        let mut builder = Session::builder(&rt.env)
             .map_err(err)?
             .with_optimization_level(ort::session::builder::GraphOptimizationLevel::Level3)
-            .map_err(|e| err(e.into()))?
-            .with_intra_threads(threads.max(1))
-            .map_err(|e| err(e.into()))?
-            .with_inter_threads(1)
-            .map_err(|e| err(e.into()))?
-            .commit_from_memory(onnx)
-            .map_err(err)?;
+            .map_err(|e| err(e.into()))?;
+        if threads != rt.pool_threads {
+            builder = builder
+                .with_independent_thread_pool()
+                .and_then(|b| b.with_intra_threads(threads))
+                .and_then(|b| b.with_inter_threads(1))
+                .map_err(|e| err(e.into()))?;
+        }
+        let session = builder.commit_from_memory(onnx).map_err(err)?;
         Ok(OrtNet {
             session: Mutex::new(session),
             n,

@@ -167,6 +167,62 @@ fn graph_matches_the_network(cfg: &ModelConfig) {
 }
 
 #[test]
+fn sessions_on_the_shared_pool_and_on_pools_of_their_own_compute_the_same() {
+    // Sessions asking for the shared pool's thread count run on it (the servo's two
+    // networks); others get a pool of their own. Two sessions on the shared pool, run at once
+    // from two threads as Table II's workers do, and sessions of other thread counts must
+    // give the same outputs as each other, call after call.
+    runtime();
+    let cfg = graph_cfg(1);
+    let vs = nn::VarStore::new(Device::Cpu);
+    let _net = graph_net(&vs, &cfg);
+    let n = 96;
+    let onnx = clf::net::onnx::export(&vs.variables(), &cfg, n).unwrap();
+    let pool = clf::infer::shared_pool_threads().expect("the runtime has loaded");
+    let net = |threads| clf::infer::OrtNet::new(&onnx, n, 74, threads).unwrap();
+    let (a, b) = (net(pool), net(pool));
+    let own: Vec<_> = [pool + 1, pool + 2].into_iter().map(net).collect();
+    let inputs: Vec<(Vec<f32>, Vec<f32>)> = (0..4)
+        .map(|seed| {
+            let img = random_image(n, 40 + seed);
+            let x = ClfNet::prepare_images(
+                &Tensor::from_slice(&img).view([1, n as i64, n as i64, 3]),
+                Device::Cpu,
+            );
+            let planar = Vec::<f32>::try_from(x.contiguous().flatten(0, -1)).unwrap();
+            let theta = [0.2 * seed as f32, -1.1, 1.3, -1.4, -1.6, 0.3];
+            let g = clf::net::joint_descriptor_f32(&clf::robot::RobotModel::ur5().chain, &theta);
+            (planar, clf::net::onnx::joint_features(&g, true))
+        })
+        .collect();
+    let want: Vec<[f32; 7]> = inputs.iter().map(|(x, g)| a.run(x, g).unwrap()).collect();
+    let each = |s: &clf::infer::OrtNet| -> Vec<[f32; 7]> {
+        (0..5)
+            .flat_map(|_| inputs.iter().map(|(x, g)| s.run(x, g).unwrap()))
+            .collect()
+    };
+    let (got_a, got_b) = std::thread::scope(|sc| {
+        let ta = sc.spawn(|| each(&a));
+        let tb = sc.spawn(|| each(&b));
+        (ta.join().unwrap(), tb.join().unwrap())
+    });
+    let want5: Vec<[f32; 7]> = (0..5).flat_map(|_| want.iter().copied()).collect();
+    assert_eq!(got_a, want5, "the shared pool, run beside another session");
+    assert_eq!(got_b, want5, "a second session on the shared pool");
+    for (k, s) in own.iter().enumerate() {
+        for ((x, g), w) in inputs.iter().zip(&want) {
+            let got = s.run(x, g).unwrap();
+            for (u, v) in got.iter().zip(w) {
+                assert!(
+                    (u - v).abs() <= 1e-5 * (1.0 + v.abs()),
+                    "own pool {k}: {got:?} vs {w:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn with_several_hypotheses_the_graph_outputs_the_one_of_least_value() {
     runtime();
     let cfg = graph_cfg(3);
