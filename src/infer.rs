@@ -153,8 +153,10 @@ impl OrtNet {
         if threads != rt.pool_threads {
             builder = builder
                 .with_independent_thread_pool()
-                .and_then(|b| b.with_intra_threads(threads))
-                .and_then(|b| b.with_inter_threads(1))
+                .map_err(|e| err(e.into()))?
+                .with_intra_threads(threads)
+                .map_err(|e| err(e.into()))?
+                .with_inter_threads(1)
                 .map_err(|e| err(e.into()))?;
         }
         let session = builder.commit_from_memory(onnx).map_err(err)?;
