@@ -7,8 +7,9 @@ use std::path::{Path, PathBuf};
 
 use clf::clf::{grasp_goals, ClfParams, Cube, Labeller};
 use clf::dataset::{
-    between_centre, decode_shard, draw_pose, draw_tool_pose, generate, loop_command, merge_slices,
-    sample_motion, scenario, stream_rng, Dataset, DatasetConfig, GenerateOptions, Manifest,
+    between_centre, decode_shard, distractor_centre, draw_pose, draw_tool_pose, generate,
+    loop_command, merge_slices, sample_motion, scenario, scene_distractors, stream_rng, Dataset,
+    DatasetConfig, GenerateOptions, Manifest,
 };
 use clf::render::ViewKind;
 use clf::robot::{JointAngles, UrGeometry};
@@ -568,6 +569,91 @@ fn between_samples_lie_on_the_segment_to_a_close_neighbour_and_are_absent_from_t
     // Bad values are refused by name.
     let e = cpu_config_error("between_fraction = -0.1");
     assert!(e.contains("between_fraction"), "{e}");
+}
+
+#[test]
+fn distractor_poses_are_drawn_around_a_distractor_as_around_a_cube() {
+    let mut cfg =
+        DatasetConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml")).unwrap();
+    assert_eq!(cfg.dataset.distractor_pose_fraction, 0.0);
+    assert!(!serde_json::to_string(&cfg)
+        .unwrap()
+        .contains("distractor_pose"));
+    cfg.dataset.max_distractors = 2;
+    let scenes: Vec<_> = (0..40)
+        .map(|s| scenario(&cfg, ViewKind::Local, s))
+        .collect();
+    let with: Vec<_> = scenes
+        .iter()
+        .filter(|sc| !scene_distractors(&cfg, ViewKind::Local, sc.index, &sc.cubes).is_empty())
+        .collect();
+    assert!(
+        with.len() >= 10,
+        "{} of 40 scenes with distractors",
+        with.len()
+    );
+    // Fraction 0: no centre, so draw_pose draws around the cubes as before.
+    assert!(scenes
+        .iter()
+        .all(|sc| distractor_centre(&cfg, ViewKind::Local, sc, 3).is_none()));
+    cfg.dataset.distractor_pose_fraction = 0.5;
+    let model = common::ur5();
+    let ur = UrGeometry::from_chain(&model.chain).unwrap();
+    let s = cfg.sampling(ViewKind::Local).clone();
+    let reach = s.r_max.max(3.0 * s.sigma).max(4.0 * s.goal_sigma);
+    let (mut drawn, mut tried, mut nearer) = (0, 0, 0);
+    for sc in &with {
+        let ds = scene_distractors(&cfg, ViewKind::Local, sc.index, &sc.cubes);
+        for i in 0..20 {
+            let sample = sc.index * 1000 + i;
+            tried += 1;
+            let Some(c) = distractor_centre(&cfg, ViewKind::Local, sc, sample) else {
+                continue;
+            };
+            drawn += 1;
+            // A distractor's footprint and yaw, the cube's edge (its height).
+            assert!(
+                ds.iter()
+                    .any(|d| d.position_xy == c.position_xy && d.yaw == c.yaw),
+                "{c:?} is no distractor of {ds:?}"
+            );
+            assert_eq!(c.edge, sc.cubes[0].edge);
+            // draw_pose puts the tool within the local sampling's reach of it, and mostly
+            // nearer to it than to any cube.
+            let p = draw_pose(&cfg, ViewKind::Local, &model.chain, &ur, sc, sample, 0)
+                .unwrap()
+                .tool_in_base
+                .translation;
+            let d = |q: [f64; 2]| (p.x - q[0]).hypot(p.y - q[1]);
+            let to_cube = sc
+                .cubes
+                .iter()
+                .map(|k| d(k.position_xy))
+                .fold(f64::MAX, f64::min);
+            assert!(
+                d(c.position_xy) <= reach,
+                "tool {p:?}, distractor {c:?}, reach {reach}"
+            );
+            nearer += usize::from(d(c.position_xy) < to_cube);
+        }
+    }
+    let share = drawn as f64 / tried as f64;
+    assert!((share - 0.5).abs() < 0.1, "{drawn} of {tried}");
+    assert!(
+        nearer * 10 >= drawn * 8,
+        "{nearer} of {drawn} nearer the distractor"
+    );
+    // A scene without distractors draws none, whatever the fraction.
+    let bare = scenes
+        .iter()
+        .find(|sc| scene_distractors(&cfg, ViewKind::Local, sc.index, &sc.cubes).is_empty())
+        .unwrap();
+    assert!((0..50).all(|i| distractor_centre(&cfg, ViewKind::Local, bare, i).is_none()));
+    // Refused: a fraction out of [0, 1], and a fraction without distractors to draw around.
+    let e = cpu_config_error("distractor_pose_fraction = 1.5");
+    assert!(e.contains("distractor_pose_fraction"), "{e}");
+    let e = cpu_config_error("distractor_pose_fraction = 0.2");
+    assert!(e.contains("max_distractors is 0"), "{e}");
 }
 
 /// The error of configs/cpu.toml with `line` added to its [dataset] section.

@@ -132,6 +132,16 @@ pub struct DatasetSection {
     /// (and of the config hash) when 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub between_fraction: f64,
+    /// Fraction of the poses of scenes with distractors (`max_distractors`) drawn around one
+    /// of them (uniform) as if it were the target cube: its footprint's centre and yaw at the
+    /// cube's height, through the view's pose sampling (goal poses included), so the tool is
+    /// above an object that is no goal, about to grasp it ([`super::sampling::draw_pose`]).
+    /// The labels are eq. (5) over the cubes, as always: samples that teach the local
+    /// network a distractor under the tool is not a goal (the stops over a distractor in
+    /// reports/cpu/reality-gap/analysis.md). Drawn from a stream of its own; 0 (the paper;
+    /// left out of the file and of the config hash): none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub distractor_pose_fraction: f64,
     /// A folder of servo episodes (each a folder with `scene.toml` and `trace.jsonl`, at any
     /// depth: what `clf servo --sim --out` and `clf eval --table2`'s `failures/` write) whose
     /// visited states become a fraction `visit_fraction` of the poses, each drawn uniformly
@@ -371,6 +381,19 @@ impl DatasetSection {
             ));
         }
         fraction("dataset.between_fraction", d.between_fraction)?;
+        fraction(
+            "dataset.distractor_pose_fraction",
+            d.distractor_pose_fraction,
+        )?;
+        if d.distractor_pose_fraction > 0.0 && d.max_distractors == 0 {
+            return Err((
+                "dataset.distractor_pose_fraction".into(),
+                format!(
+                    "is {} while dataset.max_distractors is 0: there is no distractor to draw                      poses around (set max_distractors, e.g. 2, or the fraction to 0)",
+                    d.distractor_pose_fraction
+                ),
+            ));
+        }
         d.check_added_states()?;
         let [r0, r1] = d.close_pair_radius;
         if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {

@@ -54,6 +54,7 @@ const DISTRACTOR_STREAM: u64 = 4;
 const SHIFT_STREAM: u64 = 5;
 const VISIT_STREAM: u64 = 6;
 const MOTION_STREAM: u64 = 7;
+const DECOY_STREAM: u64 = 8;
 
 /// The distractors of scene `s` ([`super::config::DatasetSection::max_distractors`]): a
 /// count uniform in 0..=max and their placement, from the seed, the view and `s` alone, so
@@ -264,6 +265,40 @@ pub fn draw_goal_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose
     Pose::from_parts(Translation3::from(p), r)
 }
 
+/// With probability `dataset.distractor_pose_fraction` in a scene with distractors, one of
+/// them (uniform) as a cube to draw sample `sample_index`'s pose around: its footprint's
+/// centre and yaw, the scene's cube edge (so the cube's height). From a stream of its own:
+/// datasets without the fraction draw as before.
+pub fn distractor_centre(
+    cfg: &DatasetConfig,
+    view: ViewKind,
+    scene: &Scenario,
+    sample_index: u64,
+) -> Option<Cube> {
+    let fraction = cfg.dataset.distractor_pose_fraction;
+    if fraction <= 0.0 {
+        return None;
+    }
+    let distractors = scene_distractors(cfg, view, scene.index, &scene.cubes);
+    if distractors.is_empty() {
+        return None;
+    }
+    let mut rng = stream_rng(
+        cfg.dataset.seed,
+        DECOY_STREAM | view_tag(view),
+        sample_index,
+    );
+    if !rng.random_bool(fraction) {
+        return None;
+    }
+    let d = distractors[rng.random_range(0..distractors.len())];
+    Some(Cube {
+        position_xy: d.position_xy,
+        yaw: d.yaw,
+        ..scene.cubes[0]
+    })
+}
+
 /// What sample poses are drawn around: the target cube, or, with probability
 /// `dataset.between_fraction` when another cube lies within `close_pair_radius[1]` of it, a
 /// cube-shaped point uniform on the segment from the target to its nearest such neighbour.
@@ -325,6 +360,7 @@ pub fn draw_pose(
     let mut rng = stream_rng(cfg.dataset.seed, POSE_STREAM | view_tag(view), sample_index);
     let home = JointAngles::from(crate::HOME_THETA);
     let centre = between_centre(cfg, scene, target_cube, &mut rng);
+    let centre = distractor_centre(cfg, view, scene, sample_index).unwrap_or(centre);
     for rejected in 0..10_000u32 {
         let tool_in_base = draw_tool_pose(cfg.sampling(view), &centre, &mut rng);
         let Some(theta) = ur.solve_tool(&tool_in_base).nearest(&home) else {
