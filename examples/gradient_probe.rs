@@ -47,6 +47,7 @@ fn main() -> anyhow::Result<()> {
         center_crop: cfg.augment.enabled.then_some(cfg.augment.crop_fraction),
         delta_theta: delta,
         value_target: clf::checkpoint::ValueTarget::VEta,
+        value_cap: 0.0,
         verify_checksums: false,
         permute_images: None,
     };

@@ -42,6 +42,7 @@ fn main() {
         center_crop: None,
         delta_theta: 0.05,
         value_target: clf::checkpoint::ValueTarget::VEta,
+        value_cap: 0.0,
         verify_checksums: epoch == 0,
         permute_images: None,
     };

@@ -867,3 +867,73 @@ fn a_folder_holding_only_a_best_checkpoint_is_not_overwritten() {
     }
     assert_eq!(std::fs::read(run.join("best.safetensors")).unwrap(), before);
 }
+
+#[test]
+fn a_value_cap_trains_far_samples_toward_it_and_leaves_evaluation_its_true_labels() {
+    use clf::checkpoint::cap_labels;
+    use clf::train::{spawn_loader, LoaderSpec, Split};
+    // The labels of min(V_η, cap): above it V_η = cap, V scaled with it, ∂ = 0.
+    let g = [1.0, -2.0, 3.0, -4.0, 5.0, -6.0];
+    assert_eq!(cap_labels(2.0, 4.0, g, 1.0), (0.5, 1.0, [0.0; 6]));
+    assert_eq!(cap_labels(0.2, 0.4, g, 1.0), (0.2, 0.4, g));
+    assert_eq!(cap_labels(2.0, 4.0, g, 0.0), (2.0, 4.0, g));
+    // The loader applies it to the batches it is given it for, the training ones.
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 128);
+    let cfg = TrainConfig::from_file(TINY_TRAIN).unwrap();
+    let values = |cap: f32| -> Vec<(f32, f32)> {
+        let spec = LoaderSpec {
+            dataset: clf::dataset::Dataset::open(&data).unwrap(),
+            chain: common::ur5().chain,
+            split: Split::Eval,
+            batch_size: 16,
+            eval_fraction: 1.0,
+            seed: 0,
+            epoch: 0,
+            augment: None,
+            center_crop: None,
+            delta_theta: 0.05,
+            value_target: ValueTarget::VEta,
+            value_cap: cap,
+            verify_checksums: false,
+            permute_images: None,
+        };
+        let (rx, handle) = spawn_loader(spec, 2);
+        let mut out = Vec::new();
+        for b in rx {
+            let b = b.unwrap();
+            let v = Vec::<f32>::try_from(&b.value).unwrap();
+            let g =
+                Vec::<f32>::try_from(b.gradient.abs().sum_dim_intlist(1, false, tch::Kind::Float))
+                    .unwrap();
+            out.extend(v.into_iter().zip(g));
+        }
+        handle.join().unwrap();
+        out
+    };
+    let (plain, capped) = (values(0.0), values(0.5));
+    assert_eq!(plain.len(), capped.len());
+    let above = plain.iter().filter(|(v, _)| *v > 0.5).count();
+    assert!(
+        above > 10 && above < plain.len(),
+        "{above} of {} above the cap",
+        plain.len()
+    );
+    for (&(v, g), &(vc, gc)) in plain.iter().zip(&capped) {
+        if v > 0.5 {
+            assert_eq!((vc, gc), (0.5, 0.0));
+        } else {
+            assert_eq!((vc, gc), (v, g));
+        }
+    }
+    // Written only when set; refused below zero, by name.
+    assert!(!serde_json::to_string(&cfg.loss)
+        .unwrap()
+        .contains("value_cap"));
+    let e = TrainConfig::from_file_with(TINY_TRAIN, &["loss.value_cap=-1".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("loss.value_cap"), "{e}");
+    let c = TrainConfig::from_file_with(TINY_TRAIN, &["loss.value_cap=1.0".into()]).unwrap();
+    assert_eq!(c.loss.value_cap, 1.0);
+}

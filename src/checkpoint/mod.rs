@@ -16,7 +16,8 @@ use serde::{Deserialize, Serialize};
 
 pub use metrics::{AuxMetrics, EpochMetrics, EvalMetrics, SubsetMetrics};
 pub use recipe::{
-    AugmentConfig, LossConfig, OptimConfig, Schedule, TrainConfig, ValueTarget, SQRT_TARGET_FLOOR,
+    cap_labels, AugmentConfig, LossConfig, OptimConfig, Schedule, TrainConfig, ValueTarget,
+    SQRT_TARGET_FLOOR,
 };
 pub use weights::{
     export_checkpoint, git_commit, load_init_weights, load_pretrained_trunk, load_weights,

@@ -34,6 +34,29 @@ pub struct LossConfig {
     /// ℓ_D of a network of several hypotheses ([`crate::net::SlotLoss`]; `model.slots`).
     #[serde(default)]
     pub slot_loss: crate::net::SlotLoss,
+    /// Training samples whose V_η exceeds this are trained toward V_η = this and ∂V_η = 0
+    /// (the labels of min(V_η, cap), [`cap_labels`]); evaluation and Table I keep the true
+    /// labels. What the servo reads of a local network is whether V̂ is below ζ (the hand-over)
+    /// and its value and gradient near the goals; far from them it needs only V̂ above ζ + ρ.
+    /// A cap well above ζ keeps a few samples with very large labels (poses about a
+    /// distractor, `dataset.distractor_pose_fraction`) from taking the loss. 0 (the default;
+    /// left out of the file): none.
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub value_cap: f64,
+}
+
+fn is_zero_f64(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// The labels (V, V_η, ∂) of min(V_η, `cap`): above the cap, V_η = cap, V scaled with it and
+/// ∂ = 0; at or below it (or with `cap` 0), unchanged.
+pub fn cap_labels(v: f32, v_eta: f32, gradient: [f32; 6], cap: f32) -> (f32, f32, [f32; 6]) {
+    if cap > 0.0 && v_eta > cap {
+        (v * cap / v_eta, cap, [0.0; 6])
+    } else {
+        (v, v_eta, gradient)
+    }
 }
 
 /// Which value label V̂ learns.
@@ -336,6 +359,12 @@ impl TrainConfig {
             return Err((
                 "loss.delta_theta",
                 format!("{} rad is not in (0, 1)", l.delta_theta),
+            ));
+        }
+        if !(l.value_cap >= 0.0 && l.value_cap.is_finite()) {
+            return Err((
+                "loss.value_cap",
+                format!("{} must be a V_η >= 0 (0: no cap)", l.value_cap),
             ));
         }
         if !(l.near_goal_scale > 0.0 && l.near_goal_scale.is_finite()) {

@@ -125,6 +125,9 @@ pub struct LoaderSpec {
     pub delta_theta: f64,
     /// Which (value, gradient) labels the batches carry ([`ValueTarget::labels`]).
     pub value_target: ValueTarget,
+    /// `loss.value_cap` for training batches ([`crate::checkpoint::cap_labels`]); 0 for
+    /// evaluation, which keeps the true labels.
+    pub value_cap: f32,
     /// Check each shard's SHA-256 (the trainer does in its first epoch and evaluation only).
     pub verify_checksums: bool,
     /// The vision diagnostic of Table I: when set, every sample is paired with the image of
@@ -249,9 +252,13 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
                     _ => src.to_vec(),
                 },
             };
-            let (value, gradient) =
-                spec.value_target
-                    .labels(d.value[i], d.value_weighted[i], d.gradient(i));
+            let (v, v_eta, g) = crate::checkpoint::cap_labels(
+                d.value[i],
+                d.value_weighted[i],
+                d.gradient(i),
+                spec.value_cap,
+            );
+            let (value, gradient) = spec.value_target.labels(v, v_eta, g);
             // The goal's cube (slots of absent cubes are skipped, as in the labels).
             let (cubes, goal) = (d.cubes(i), d.cube[i].max(0) as usize);
             let (cube, near) = match cubes.get(goal) {

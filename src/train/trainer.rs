@@ -84,6 +84,7 @@ pub fn evaluate(
         center_crop: cfg.augment.enabled.then_some(cfg.augment.crop_fraction),
         delta_theta: w.delta_theta,
         value_target: cfg.loss.value_target,
+        value_cap: 0.0,
         verify_checksums: false,
         permute_images: pass.permute_images,
     };
@@ -536,6 +537,7 @@ impl EpochRun<'_> {
             center_crop: None,
             delta_theta: self.weights.delta_theta,
             value_target: cfg.loss.value_target,
+            value_cap: cfg.loss.value_cap as f32,
             // The first epoch of a run checks every shard; later passes trust it.
             verify_checksums: epoch == self.first_epoch,
             permute_images: None,
