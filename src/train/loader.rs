@@ -11,7 +11,7 @@ use tch::Tensor;
 use super::augment::augment;
 use crate::checkpoint::AugmentConfig;
 use crate::checkpoint::ValueTarget;
-use crate::dataset::{stream_rng, Dataset};
+use crate::dataset::{stream_rng, Dataset, ShardData};
 use crate::net::center_view;
 use crate::net::siamese_descriptors;
 use crate::render::ViewKind;
@@ -171,6 +171,18 @@ pub fn spawn(spec: LoaderSpec, prefetch: usize) -> (Receiver<Result<Batch>>, Joi
     (rx, handle)
 }
 
+/// Sample `i`'s (value, gradient) labels as the batches carry them: capped by
+/// `spec.value_cap`, then in `spec.value_target`'s terms.
+fn sample_labels(spec: &LoaderSpec, d: &ShardData, i: usize) -> (f32, [f32; 6]) {
+    let (v, v_eta, g) = crate::checkpoint::cap_labels(
+        d.value[i],
+        d.value_weighted[i],
+        d.gradient(i),
+        spec.value_cap,
+    );
+    spec.value_target.labels(v, v_eta, g)
+}
+
 fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Option<()> {
     let ds = &spec.dataset;
     let mut rng = stream_rng(spec.seed, 7, spec.epoch);
@@ -252,13 +264,7 @@ fn produce(spec: &LoaderSpec, mut emit: impl FnMut(Result<Batch>) -> bool) -> Op
                     _ => src.to_vec(),
                 },
             };
-            let (v, v_eta, g) = crate::checkpoint::cap_labels(
-                d.value[i],
-                d.value_weighted[i],
-                d.gradient(i),
-                spec.value_cap,
-            );
-            let (value, gradient) = spec.value_target.labels(v, v_eta, g);
+            let (value, gradient) = sample_labels(spec, &d, i);
             // The goal's cube (slots of absent cubes are skipped, as in the labels).
             let (cubes, goal) = (d.cubes(i), d.cube[i].max(0) as usize);
             let (cube, near) = match cubes.get(goal) {
