@@ -108,20 +108,20 @@ fn environment(threads: usize) -> std::result::Result<&'static Runtime, String> 
                     path.display()
                 ));
             }
-            let fail = |e: ort::Error| format!("{}: {e}", path.display());
+            let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
             // The library is loaded here; the pool's options are made by it, so after.
-            let builder = ort::init_from(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let builder = ort::init_from(&path).map_err(|e| fail(&e))?;
             let pool = ort::environment::GlobalThreadPoolOptions::default()
                 .with_intra_threads(threads)
                 .and_then(|o| o.with_inter_threads(1))
                 .and_then(|o| o.with_spin_control(true))
-                .map_err(fail)?;
+                .map_err(|e| fail(&e))?;
             let env = builder
                 .with_name("clf")
                 .with_telemetry(false)
                 .with_global_thread_pool(pool)
                 .build()
-                .map_err(fail)?;
+                .map_err(|e| fail(&e))?;
             Ok(Runtime {
                 env,
                 pool_threads: threads,
