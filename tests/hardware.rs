@@ -20,8 +20,9 @@ use clf::render::{Appearance, Camera, CameraConfig, SceneRenderer, SimConfig};
 use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{Lighting, SceneSpec, WorldConfig};
 use clf::servo::{
-    limit_acceleration, run_episode, run_robot, Episode, EpisodeSetup, Network, Observation,
-    OraclePolicy, Outcome, Period, RobotRun, ServoConfig, ServoPolicy,
+    check_grasp, limit_acceleration, run_episode, run_robot, Episode, EpisodeSetup,
+    GripperGeometry, Network, Observation, OraclePolicy, Outcome, Period, RobotRun, ServoConfig,
+    ServoPolicy,
 };
 use nalgebra::{Rotation3, Translation3, Vector3, Vector6};
 use proptest::prelude::*;
@@ -151,30 +152,38 @@ fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simula
             e.summary.reason
         );
         assert_eq!(e.summary.goal, pure.summary.goal);
-        let pe = e.summary.pose_error.unwrap();
-        assert!(pe.x_cm.hypot(pe.y_cm).hypot(pe.z_cm) < 0.5, "{pe:?}");
-        assert!(pe.yaw_deg.abs() < 1.0, "{pe:?}");
     }
+    let pe = on_sim.summary.pose_error.unwrap();
+    assert!(pe.x_cm.hypot(pe.y_cm).hypot(pe.z_cm) < 0.5, "{pe:?}");
+    assert!(pe.yaw_deg.abs() < 1.0, "{pe:?}");
     assert_eq!(pure.summary.outcome, Outcome::Grasped);
-    // Same final pose as the pure simulation within 2 mm and 0.5°; the fake (real time,
-    // speedj ramps) within 1 mm of the simulated arm (0.50 mm was seen on a loaded machine:
-    // when the settle test fires depends on the steps' wall-clock lengths).
+    // The simulated arm, on a fixed 8 ms clock, ends within 2 mm and 0.5° of the pure
+    // simulation (0.72 mm and 0.22° on every run). The fake runs in real time: when the settle
+    // test fires after V̂ falls below the convergence value depends on the steps' wall-clock
+    // lengths (steps that miss a cycle span two), so its final pose is held to what the loop
+    // itself defines, converged on the same goal, and to the simulation's grasp criterion on
+    // the cube the pure simulation grasped, not to a distance from the simulated arm or the
+    // goal (0.1–0.85 mm from the arm on an idle machine, 1.2 mm on a loaded CI one, and past
+    // the 5 mm above from the goal under two busy processes: a bound on the host's timing).
     let p = final_tool(&rig.model, &pure);
-    for (e, tol_mm) in [(&on_sim, 2.0), (&on_fake, 2.0)] {
-        let d = p.inv_mul(&final_tool(&rig.model, e));
-        assert!(
-            d.translation.vector.norm() * 1e3 < tol_mm,
-            "{:?}",
-            d.translation
-        );
-        assert!(clf::se3::rotation_angle(&d.rotation).to_degrees() < 0.5);
+    let geometry = GripperGeometry::from_model(&rig.model).unwrap();
+    let check = |tool: &clf::se3::Pose, cube: &clf::clf::Cube| {
+        let t = &cfg.termination;
+        check_grasp(&geometry, &cfg.grasp, t.max_table_penetration, tool, cube)
+    };
+    let cubes = rig.cubes();
+    let target = cubes.iter().find(|c| check(&p, c).success).unwrap();
+    for e in [&on_sim, &on_fake] {
+        let g = check(&final_tool(&rig.model, e), target);
+        assert!(g.success, "{:?}", g.reasons);
     }
-    let d = final_tool(&rig.model, &on_sim).inv_mul(&final_tool(&rig.model, &on_fake));
+    let d = p.inv_mul(&final_tool(&rig.model, &on_sim));
     assert!(
-        d.translation.vector.norm() * 1e3 < 1.0,
+        d.translation.vector.norm() * 1e3 < 2.0,
         "{:?}",
         d.translation
     );
+    assert!(clf::se3::rotation_angle(&d.rotation).to_degrees() < 0.5);
     // The loop's clock is the controller's: every step spans a whole number (≥ 1) of its
     // 8 ms cycles, however long the step took on the wall clock (a step that misses a cycle
     // on a shared CI machine spans two; no step is timed by the host).
@@ -186,7 +195,10 @@ fn the_loop_on_the_fake_controller_converges_as_the_simulated_arm_and_the_simula
         );
     }
     assert!(fake.state().qd.iter().all(|v| v.abs() < 1e-3));
-    assert!(on_fake.trace.len() > 100);
+    // The approach lasted seconds of the controller's clock (4.5 s on an idle machine), however
+    // many steps the host fitted into them.
+    let span = on_fake.trace.last().unwrap().t - on_fake.trace[0].t;
+    assert!(span > 2.0, "{span} s");
 }
 
 proptest! {
@@ -805,8 +817,6 @@ fn an_interrupt_stops_the_fake_arm_by_clf_before_the_watchdog_and_keeps_the_run(
     // At rest when the run returns: clf held the arm (speedj to zero) before anything else.
     assert!(fake.state().qd.iter().all(|v| v.abs() < 1e-3));
     drop(ur);
-    // The client's exit ends the program within a few controller cycles.
-    std::thread::sleep(std::time::Duration::from_millis(100));
     assert_eq!(e.summary.outcome, Outcome::Stopped, "{}", e.summary.reason);
     assert!(
         e.summary.reason.contains("interrupted"),
@@ -816,8 +826,15 @@ fn an_interrupt_stops_the_fake_arm_by_clf_before_the_watchdog_and_keeps_the_run(
     assert!(e.summary.error, "an interrupted run exits non-zero");
     assert!(e.trace.len() > 5 && e.summary.sim_time_s < 5.0);
     // clf stopped the arm and ended its program itself; the watchdog never had to.
+    // The client's exit ends the program within a few controller cycles (waited for, not slept
+    // for: a loaded machine can hold the fake's thread past a fixed sleep).
+    let exited = |log: &[String]| log.iter().any(|l| l.contains("program exited"));
+    assert!(
+        common::wait_until(Duration::from_secs(5), || exited(&fake.log())),
+        "{:#?}",
+        fake.log()
+    );
     let log = fake.log();
-    assert!(log.iter().any(|l| l.contains("program exited")), "{log:#?}");
     assert!(
         !log.iter().any(|l| l.contains("RTDE input watchdog")),
         "{log:#?}"

@@ -3,8 +3,10 @@
 //! here wrote, against the fake; clf's URScript program and its emulation; the watchdog
 //! stopping the arm when the client hangs or is killed.
 
+mod common;
+
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use clf::hw::fake::{FakeController, Series};
 use clf::hw::rtde::protocol::{
@@ -24,26 +26,7 @@ fn fake(series: Series) -> FakeController {
     FakeController::start_on_free_loopback(series, HOME).unwrap()
 }
 
-fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    f()
-}
-
 // ---- codec ----
-
-/// Tests that run against the clock take turns: on a 2-core machine, two of them at once
-/// (each rendering, decoding or integrating in real time) can starve each other past the
-/// 100 ms step deadline and the controller's 5 Hz watchdog, which is what those tests check.
-fn real_time() -> std::sync::MutexGuard<'static, ()> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 #[test]
 fn known_bytes_of_the_protocol_version_request_and_a_data_package() {
@@ -240,7 +223,7 @@ fn variable_types_follow_the_rtde_guide() {
 
 #[test]
 fn the_client_negotiates_and_streams_at_the_controller_rate_and_below() {
-    let _one_at_a_time = real_time();
+    let _one_at_a_time = common::real_time();
     for (series, major, rate) in [(Series::Cb3, 3, 125.0), (Series::ESeries, 5, 500.0)] {
         let f = fake(series);
         let host = f.host().to_string();
@@ -327,7 +310,7 @@ fn unknown_variables_and_inputs_in_use_are_refused_by_name() {
     );
     // Released when the first client goes away.
     drop(a);
-    assert!(wait_until(Duration::from_secs(2), || b
+    assert!(common::wait_until(Duration::from_secs(2), || b
         .setup_inputs(&["input_double_register_24"])
         .is_ok()));
 }
@@ -433,7 +416,7 @@ print(json.dumps(out))
 
 #[test]
 fn ur_rtde_writes_input_registers_and_the_speed_slider_that_the_fake_reads_back() {
-    let _one_at_a_time = real_time();
+    let _one_at_a_time = common::real_time();
     let f = fake(Series::Cb3);
     let host = f.host().to_string();
     let script = r#"
@@ -500,7 +483,7 @@ fn the_speedj_program_parses_back_and_nothing_else_is_run() {
         t,
     )
     .unwrap();
-    assert!(wait_until(t, || f.scripts().len() == 1));
+    assert!(common::wait_until(t, || f.scripts().len() == 1));
     let s = &f.scripts()[0];
     assert_eq!((s.port, s.emulated), (30001, false));
     assert!(!f.program_running());
@@ -509,7 +492,7 @@ fn the_speedj_program_parses_back_and_nothing_else_is_run() {
 
 #[test]
 fn commanded_velocities_move_the_fake_arm_and_stop_brings_it_to_rest() {
-    let _one_at_a_time = real_time();
+    let _one_at_a_time = common::real_time();
     let f = fake(Series::Cb3);
     let mut robot = UrRobot::connect(&UrOptions::new(&f.host().to_string())).unwrap();
     assert!(f.program_running());
@@ -533,12 +516,12 @@ fn commanded_velocities_move_the_fake_arm_and_stop_brings_it_to_rest() {
         .unwrap_err();
     assert!(err.to_string().contains("non-finite"));
     drop(robot);
-    assert!(wait_until(Duration::from_secs(1), || !f.program_running()));
+    assert!(common::wait_until(Duration::from_secs(1), || !f.program_running()));
 }
 
 #[test]
 fn the_watchdog_stops_the_arm_when_the_client_stops_writing() {
-    let _one_at_a_time = real_time();
+    let _one_at_a_time = common::real_time();
     let f = fake(Series::Cb3);
     let mut robot = UrRobot::connect(&UrOptions::new(&f.host().to_string())).unwrap();
     let s0 = robot.read_state().unwrap();
@@ -552,7 +535,10 @@ fn the_watchdog_stops_the_arm_when_the_client_stops_writing() {
     assert!(f.state().qd[0] > 0.29);
     // The client hangs: connected, but writes nothing. 5 Hz watchdog → stopped within
     // 0.2 s, then 0.3 rad/s decelerates at 4 rad/s² in 0.075 s.
-    assert!(wait_until(Duration::from_secs(5), || f.state().qd[0].abs() < 1e-9));
+    assert!(common::wait_until(Duration::from_secs(5), || f.state().qd
+        [0]
+    .abs()
+        < 1e-9));
     assert!(!f.program_running());
     watchdog_tripped_after_its_period(&f.log(), 5.0);
     let err = robot.read_state().unwrap_err().to_string();
@@ -561,7 +547,7 @@ fn the_watchdog_stops_the_arm_when_the_client_stops_writing() {
 
 #[test]
 fn the_watchdog_stops_the_arm_when_the_client_process_is_killed() {
-    let _one_at_a_time = real_time();
+    let _one_at_a_time = common::real_time();
     let f = fake(Series::Cb3);
     let mut child = Command::new(env!("CARGO_BIN_EXE_clf"))
         .args(["ur", "jog", "--host", &f.host().to_string(), "--joint", "2"])
@@ -571,13 +557,16 @@ fn the_watchdog_stops_the_arm_when_the_client_process_is_killed() {
         .spawn()
         .unwrap();
     assert!(
-        wait_until(Duration::from_secs(20), || f.state().qd[1] > 0.19),
+        common::wait_until(Duration::from_secs(20), || f.state().qd[1] > 0.19),
         "the jog never moved the arm: {:?}",
         f.log()
     );
     child.kill().unwrap(); // SIGKILL: no chance to send a stop
     child.wait().unwrap();
-    assert!(wait_until(Duration::from_secs(5), || f.state().qd[1].abs() < 1e-9));
+    assert!(common::wait_until(Duration::from_secs(5), || f.state().qd
+        [1]
+    .abs()
+        < 1e-9));
     watchdog_tripped_after_its_period(&f.log(), 5.0);
 }
 
@@ -598,7 +587,7 @@ fn a_dry_run_uploads_nothing_and_refuses_motion() {
 
 #[test]
 fn clf_ur_fake_serves_in_the_foreground_until_stopped() {
-    let _one_at_a_time = real_time();
+    let _one_at_a_time = common::real_time();
     // An address of its own, high in 127/8, away from the in-process fakes (which count up).
     let host = (200..=250u8)
         .map(|k| format!("127.0.0.{k}"))
@@ -634,17 +623,14 @@ fn clf_ur_fake_serves_in_the_foreground_until_stopped() {
     assert_eq!(d.robot_mode().unwrap(), "RUNNING");
     child.kill().unwrap();
     child.wait().unwrap();
-    assert!(wait_until(Duration::from_secs(2), || RtdeClient::connect(
-        &host,
-        RTDE_PORT,
-        Duration::from_millis(200)
-    )
-    .is_err()));
+    assert!(common::wait_until(Duration::from_secs(2), || {
+        RtdeClient::connect(&host, RTDE_PORT, Duration::from_millis(200)).is_err()
+    }));
 }
 
 #[test]
 fn the_probe_measures_the_fake_controller() {
-    let _one_at_a_time = real_time();
+    let _one_at_a_time = common::real_time();
     let f = fake(Series::Cb3);
     let r =
         clf::hw::probe::probe(&UrOptions::new(&f.host().to_string()), 1.0, true, 0.05, 4).unwrap();

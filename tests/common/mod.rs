@@ -147,6 +147,19 @@ pub fn real_time() -> std::sync::MutexGuard<'static, ()> {
     LOCK.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// Polls `f` every 5 ms until it holds or `timeout` has passed (then one last try): for what
+/// another thread does "soon", without a fixed sleep that a loaded machine can outlast.
+pub fn wait_until(timeout: std::time::Duration, mut f: impl FnMut() -> bool) -> bool {
+    let end = std::time::Instant::now() + timeout;
+    while std::time::Instant::now() < end {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    f()
+}
+
 /// Fails with the install hint when ffmpeg (the camera sources' decoder) is missing.
 pub fn ffmpeg_available() {
     assert!(
