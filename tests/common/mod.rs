@@ -2,6 +2,8 @@
 //! independent UR5 forward kinematics written straight from the published DH table.
 #![allow(dead_code)]
 
+pub mod cli;
+
 use clf::robot::{JointAngles, RobotModel};
 use nalgebra::Matrix4;
 use rand::{Rng, SeedableRng};
