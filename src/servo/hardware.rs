@@ -173,7 +173,8 @@ pub fn run_hardware(opts: &ServoOptions, hw: &HardwareOptions) -> Result<Episode
         .and_then(|s| s.start_theta())
         .unwrap_or_else(|| JointAngles::from(crate::HOME_THETA));
     model.chain.check_limits(&start)?;
-    let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?;
+    // Also the simulated camera's (`--camera sim`): the same scene frame after frame.
+    let renderer = SceneRenderer::new(model.clone(), opts.sim.clone())?.keep_static_layers();
     let calibration = match &hw.calib {
         Some(p) => Calibration::from_file(p)?,
         None => Calibration::pinhole(renderer.camera),

@@ -214,7 +214,8 @@ fn open_network(
     if want == ViewKind::Global {
         set_global_view(&mut cfg, policy.global_view, bound, path)?;
     }
-    let renderer = SceneRenderer::new(model.clone(), cfg)?;
+    // The loop draws the same scene step after step: the arm over the kept static layer.
+    let renderer = SceneRenderer::new(model.clone(), cfg)?.keep_static_layers();
     Ok((policy, renderer))
 }
 
@@ -295,7 +296,8 @@ impl NetworkPolicy {
             policy.set_center_crop(Some(180.0 / 224.0));
             let mut cfg = sim.clone();
             (cfg.views.size, cfg.views.global_size) = (n, None);
-            Ok((policy, SceneRenderer::new(model.clone(), cfg)?))
+            let renderer = SceneRenderer::new(model.clone(), cfg)?.keep_static_layers();
+            Ok((policy, renderer))
         };
         Ok(Self::from_parts(
             part(ViewKind::Global)?,

@@ -4,6 +4,7 @@
 mod appearance;
 mod camera;
 mod image;
+mod layer;
 mod mesh;
 mod raster;
 mod scene_renderer;

@@ -48,6 +48,8 @@ pub struct Framebuffer {
     pub ids: Vec<u16>,
     /// The pixels drawn, `[x0, y0, x1, y1)` (the whole image unless [`Self::set_clip`]).
     clip: [usize; 4],
+    /// Ids under this are a pre-drawn layer's ([`Self::draw_over`]); 0: none.
+    layer_below: u16,
 }
 
 #[derive(Clone, Copy)]
@@ -66,7 +68,26 @@ impl Framebuffer {
             inv_depth: vec![0.0; width * height],
             ids: vec![0; width * height],
             clip: [0, 0, width, height],
+            layer_below: 0,
         }
+    }
+
+    /// Puts `layer`'s pixels (the same size; its objects with ids in 1..`below`) inside the
+    /// clip, to draw over: from now on a triangle also takes a layer pixel whose 1/z it ties.
+    /// Drawing objects A over a layer of objects B then writes the bytes that drawing A and
+    /// then B into an empty framebuffer does, where a tie keeps the first drawn (A):
+    /// B's winner at a pixel is the same with or without A before it, and it stays only
+    /// where it is strictly nearer than A's. (Every id of A must be `below` or more.)
+    pub fn draw_over(&mut self, layer: &Framebuffer, below: u16) {
+        assert!(layer.width == self.width && layer.height == self.height);
+        let [x0, y0, x1, y1] = self.clip;
+        for y in y0..y1 {
+            let (a, e) = (y * self.width + x0, y * self.width + x1);
+            self.inv_depth[a..e].copy_from_slice(&layer.inv_depth[a..e]);
+            self.ids[a..e].copy_from_slice(&layer.ids[a..e]);
+            self.color[3 * a..3 * e].copy_from_slice(&layer.color[3 * a..3 * e]);
+        }
+        self.layer_below = below;
     }
 
     /// Draws only the pixels in `[x0, y0, x1, y1)` (clamped to the image) from now on; the
@@ -270,7 +291,8 @@ impl Framebuffer {
             // triangle can be anywhere on it would fail the depth test: the span stops before
             // them, and a span of such pixels only is not visited. (Its start stays, so the
             // running barycentrics are summed from the same pixel; the bound holds from `lo`.)
-            if hi - start + 1 >= OCCLUSION_MIN_SPAN {
+            // (Over a layer the cut is not made: there a tie with the layer is drawn.)
+            if self.layer_below == 0 && hi - start + 1 >= OCCLUSION_MIN_SPAN {
                 let nearest = row_inv_z_bound(b0, db, w, lo, hi);
                 match last_below(&self.inv_depth[row + start..=row + hi], nearest) {
                     Some(k) => hi = start + k,
@@ -290,7 +312,7 @@ impl Framebuffer {
                 ids: &mut self.ids[a..e],
                 color: &mut self.color[3 * a..3 * e],
             };
-            draw_span(b, db, &paint, pixels);
+            draw_span(b, db, &paint, pixels, self.layer_below);
         }
     }
 }

@@ -8,6 +8,7 @@ use nalgebra::{Point3, Translation3, Vector3};
 use super::appearance::{add_noise, Appearance};
 use super::camera::Camera;
 use super::image::RgbImage;
+use super::layer::{LayerKey, StaticLayers};
 use super::mesh::Mesh;
 use super::raster::{Framebuffer, Material};
 use super::sensor::bilinear_rgb;
@@ -68,6 +69,8 @@ pub struct SceneRenderer {
     cube: Mesh,
     /// Which attachments hang below the flange (the gripper).
     gripper_attachments: Vec<bool>,
+    /// The static layers kept between drawings ([`Self::keep_static_layers`]), if any.
+    layers: Option<StaticLayers>,
 }
 
 impl SceneRenderer {
@@ -96,7 +99,22 @@ impl SceneRenderer {
             floor,
             table,
             gripper_attachments,
+            layers: None,
         })
+    }
+
+    /// Keeps each scene's static layer (cubes, distractors, table, floor) once drawn, and draws
+    /// only the arm over it while the camera, scene and light stay the same: the same bytes,
+    /// in less time where the scene is drawn again and again (the servo loop). Not worth it
+    /// where each drawing is of a new scene (datasets): the layer is a drawing of its own.
+    pub fn keep_static_layers(mut self) -> Self {
+        self.layers = Some(StaticLayers::default());
+        self
+    }
+
+    /// How many static layers are kept (0 unless [`Self::keep_static_layers`]).
+    pub fn static_layers_kept(&self) -> usize {
+        self.layers.as_ref().map_or(0, |l| l.len())
     }
 
     /// The shipped UR5 in the default world.
@@ -202,20 +220,29 @@ impl SceneRenderer {
         if let Some(c) = clip {
             fb.set_clip(c);
         }
-        let gloss = [a.surface.specular, a.surface.shininess];
+        let gloss = gloss_of(a);
+        let layer = self.static_layer(state, camera);
+        if let Some(l) = &layer {
+            fb.draw_over(l, ids::ROBOT);
+        }
         // Front to back (robot, cubes, distractors, table, floor), so the depth test rejects
         // hidden pixels before they are shaded.
-        let objects = self.objects(state);
-        for (k, (mesh, pose, material)) in objects.iter().enumerate() {
+        let mut objects = self.arm_objects(state);
+        for (p, (mesh, pose, material)) in self.parts.iter().zip(&objects) {
             // A part of the arm wholly outside the view draws nothing
             // ([`Framebuffer::ball_outside`]); it still casts its shadow below.
-            if let Some(p) = self.parts.get(k) {
-                let (c, r) = p.ball;
-                if fb.ball_outside(camera, &(pose * nalgebra::Point3::from(c)), r) {
-                    continue;
-                }
+            let (c, r) = p.ball;
+            if fb.ball_outside(camera, &(pose * nalgebra::Point3::from(c)), r) {
+                continue;
             }
             fb.draw_mesh_glossy(camera, mesh, pose, material, &a.light, gloss);
+        }
+        if layer.is_some() {
+            return fb;
+        }
+        for (mesh, pose, material) in self.static_objects(state) {
+            fb.draw_mesh_glossy(camera, &mesh, &pose, &material, &a.light, gloss);
+            objects.push((mesh, pose, material));
         }
         if !a.surface.is_plain() {
             self.shade_planes(&mut fb, camera, a, &objects);
@@ -223,22 +250,49 @@ impl SceneRenderer {
         fb
     }
 
-    /// Every mesh of the scene, placed in the base frame, with its material: the arm's
-    /// parts, the cubes, the distractors, the table and the floor, in that order.
-    fn objects<'m>(&'m self, state: &SceneState) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
+    /// The static layer of `state` seen by `camera` ([`StaticLayers::get`]), where layers are
+    /// kept, the view has no surface effects (the arm shades the table there) and every static
+    /// id is under the arm's.
+    fn static_layer(
+        &self,
+        state: &SceneState,
+        camera: &Camera,
+    ) -> Option<std::sync::Arc<Framebuffer>> {
         let a = state.appearance;
-        let opaque = |albedo: [f32; 3], id: u16| Material {
-            albedo,
-            id,
-            cull_back_faces: true,
-        };
-        let mut out = Vec::new();
+        let ids_fit = ids::CUBE as usize + state.cubes.len() <= ids::DISTRACTOR as usize
+            && ids::DISTRACTOR as usize + state.distractors.len() <= ids::ROBOT as usize;
+        let layers = self
+            .layers
+            .as_ref()
+            .filter(|_| a.surface.is_plain() && ids_fit)?;
+        layers.get(LayerKey::new(state, camera), || {
+            let mut fb = Framebuffer::new(camera.width, camera.height, a.background);
+            for (mesh, pose, material) in self.static_objects(state) {
+                fb.draw_mesh_glossy(camera, &mesh, &pose, &material, &a.light, gloss_of(a));
+            }
+            fb
+        })
+    }
+
+    /// The arm's parts placed in the base frame, with their materials, in `self.parts`' order.
+    fn arm_objects<'m>(&'m self, state: &SceneState) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
+        let a = state.appearance;
         let poses = self.link_poses(state.theta, state.gripper_opening);
-        for p in &self.parts {
-            let albedo = [0, 1, 2].map(|k| (p.albedo[k] * a.robot_tint[k]).min(1.0));
-            let m = opaque(albedo, ids::ROBOT + p.attachment as u16);
-            out.push((Cow::Borrowed(&p.mesh), poses[p.attachment], m));
-        }
+        self.parts
+            .iter()
+            .map(|p| {
+                let albedo = [0, 1, 2].map(|k| (p.albedo[k] * a.robot_tint[k]).min(1.0));
+                let m = opaque(albedo, ids::ROBOT + p.attachment as u16);
+                (Cow::Borrowed(&p.mesh), poses[p.attachment], m)
+            })
+            .collect()
+    }
+
+    /// The cubes, the distractors, the table and the floor, placed in the base frame, with
+    /// their materials, in that order.
+    fn static_objects<'m>(&'m self, state: &SceneState) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
+        let a = state.appearance;
+        let mut out = Vec::new();
         for (i, c) in state.cubes.iter().enumerate() {
             let [x, y, z] = c.centre();
             let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), c.yaw);
@@ -620,6 +674,20 @@ impl SceneRenderer {
             camera: first.expect("at least one band"),
         }
     }
+}
+
+/// A closed mesh's material: back faces culled.
+fn opaque(albedo: [f32; 3], id: u16) -> Material {
+    Material {
+        albedo,
+        id,
+        cull_back_faces: true,
+    }
+}
+
+/// The appearance's highlight `[k_s, shininess]`.
+pub(super) fn gloss_of(a: &Appearance) -> [f32; 2] {
+    [a.surface.specular, a.surface.shininess]
 }
 
 /// Spacing (output pixels) of the exact nodes of a lens warp ([`SceneRenderer::render`]).

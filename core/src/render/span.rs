@@ -9,6 +9,12 @@
 //! as in the pixel-by-pixel loop. The coverage tests, 1/z, the depth test and the writes are
 //! the same f32 operations in the same order, so every byte is the one [`draw_pixels`] writes
 //! (the unit tests below compare the two on random spans).
+//!
+//! Over a pre-drawn layer (`below` > 0: pixels whose id is in 1..`below` hold the scene's
+//! static objects, drawn before; [`super::Framebuffer::draw_over`]) a pixel is also taken on a
+//! tie with the layer's 1/z. The layer's objects come after the arm in the renderer's order,
+//! and there a tie keeps what was drawn first, the arm: so the arm drawn over the layer writes
+//! the bytes the whole scene drawn in order does.
 
 use nalgebra::Vector3;
 
@@ -48,29 +54,44 @@ pub(super) struct Row<'a> {
 }
 
 /// Draws a span whose first pixel has the running barycentrics `b`: a covered pixel (every
-/// b_i ≥ 0) whose 1/z = Σ b_i w_i is more than the depth buffer's takes the triangle's 1/z,
+/// b_i ≥ 0) whose 1/z = Σ b_i w_i is more than the depth buffer's (or equal to it, where the
+/// pixel's id is in 1..`below`: a pre-drawn layer's; `below` = 0: no layer) takes the triangle's 1/z,
 /// id and colour; each next pixel's barycentrics are the previous one's plus `db`.
 #[inline]
-pub(super) fn draw_span(b: [f32; 3], db: [f32; 3], paint: &Paint, mut row: Row) {
-    #[cfg(target_arch = "x86_64")]
-    let (b, done) = sse2::draw_quads(b, db, paint, &mut row);
-    #[cfg(not(target_arch = "x86_64"))]
-    let done = 0;
-    draw_pixels(
-        b,
-        db,
-        paint,
-        Row {
-            depth: &mut row.depth[done..],
-            ids: &mut row.ids[done..],
-            color: &mut row.color[3 * done..],
-        },
-    );
+pub(super) fn draw_span(b: [f32; 3], db: [f32; 3], paint: &Paint, row: Row, below: u16) {
+    if below == 0 {
+        span_as::<false>(b, db, paint, row, 0)
+    } else {
+        span_as::<true>(b, db, paint, row, below)
+    }
 }
 
-/// [`draw_span`] one pixel after another.
-#[inline]
-pub(super) fn draw_pixels(mut b: [f32; 3], db: [f32; 3], paint: &Paint, row: Row) {
+#[inline(always)]
+fn span_as<const OVER: bool>(b: [f32; 3], db: [f32; 3], paint: &Paint, mut row: Row, below: u16) {
+    #[cfg(target_arch = "x86_64")]
+    let (b, done) = sse2::draw_quads::<OVER>(b, db, paint, &mut row, below);
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = 0;
+    let rest = Row {
+        depth: &mut row.depth[done..],
+        ids: &mut row.ids[done..],
+        color: &mut row.color[3 * done..],
+    };
+    pixels_as::<OVER>(b, db, paint, rest, below);
+}
+
+/// [`draw_span`] one pixel after another (what the quads are tested against).
+#[cfg(test)]
+pub(super) fn draw_pixels(b: [f32; 3], db: [f32; 3], paint: &Paint, row: Row, below: u16) {
+    if below == 0 {
+        pixels_as::<false>(b, db, paint, row, 0)
+    } else {
+        pixels_as::<true>(b, db, paint, row, below)
+    }
+}
+
+#[inline(always)]
+fn pixels_as<const OVER: bool>(mut b: [f32; 3], db: [f32; 3], paint: &Paint, row: Row, below: u16) {
     let w = paint.w;
     for ((d, pid), rgb) in row
         .depth
@@ -80,7 +101,7 @@ pub(super) fn draw_pixels(mut b: [f32; 3], db: [f32; 3], paint: &Paint, row: Row
     {
         if b[0] >= 0.0 && b[1] >= 0.0 && b[2] >= 0.0 {
             let inv_z = b[0] * w[0] + b[1] * w[1] + b[2] * w[2];
-            if inv_z > *d {
+            if inv_z > *d || (OVER && inv_z >= *d && *pid != 0 && *pid < below) {
                 *d = inv_z;
                 *pid = paint.id;
                 match paint.flat {
@@ -123,11 +144,12 @@ mod sse2 {
     /// Draws the span's first 4·⌊n/4⌋ pixels, four at a time, when it has at least 8 (a
     /// shorter one is left whole to [`super::draw_pixels`]); returns the running barycentrics
     /// of the first pixel not drawn, and how many were.
-    pub(super) fn draw_quads(
+    pub(super) fn draw_quads<const OVER: bool>(
         b: [f32; 3],
         db: [f32; 3],
         paint: &Paint,
         row: &mut Row,
+        below: u16,
     ) -> ([f32; 3], usize) {
         let n = row.depth.len();
         assert!(row.ids.len() == n && row.color.len() == 3 * n);
@@ -153,6 +175,7 @@ mod sse2 {
             let w = paint.w.map(|v| _mm_set1_ps(v));
             let zero = _mm_setzero_ps();
             let id = _mm_set1_epi16(paint.id as i16);
+            let (below, zero_i) = (_mm_set1_epi32(below as i32), _mm_setzero_si128());
             let flat = paint.flat.map(|[r, g, b]| {
                 _mm_loadu_si128(
                     [r, g, b, r, g, b, r, g, b, r, g, b, 0, 0, 0, 0]
@@ -174,7 +197,18 @@ mod sse2 {
                     _mm_mul_ps(x[2], w[2]),
                 );
                 let d = _mm_loadu_ps(depth.add(k));
-                let hit = _mm_and_ps(inside, _mm_cmpgt_ps(inv_z, d));
+                let p = ids.add(k).cast::<__m128i>();
+                let old = _mm_loadl_epi64(p);
+                let mut wins = _mm_cmpgt_ps(inv_z, d);
+                if OVER {
+                    // Ties too where the pixel holds the layer (an id in 1..below).
+                    let id32 = _mm_unpacklo_epi16(old, zero_i);
+                    let layer =
+                        _mm_and_si128(_mm_cmpgt_epi32(id32, zero_i), _mm_cmplt_epi32(id32, below));
+                    let tie = _mm_and_ps(_mm_cmpge_ps(inv_z, d), _mm_castsi128_ps(layer));
+                    wins = _mm_or_ps(wins, tie);
+                }
+                let hit = _mm_and_ps(inside, wins);
                 let bits = _mm_movemask_ps(hit);
                 // A flat triangle's quads are written whatever the test gave (a quad that
                 // failed it writes back what was there): a branch on it was mispredicted at
@@ -183,8 +217,6 @@ mod sse2 {
                     let nearer = _mm_or_ps(_mm_and_ps(hit, inv_z), _mm_andnot_ps(hit, d));
                     _mm_storeu_ps(depth.add(k), nearer);
                     let h16 = _mm_packs_epi32(_mm_castps_si128(hit), _mm_castps_si128(hit));
-                    let p = ids.add(k).cast::<__m128i>();
-                    let old = _mm_loadl_epi64(p);
                     let new = _mm_or_si128(_mm_and_si128(h16, id), _mm_andnot_si128(h16, old));
                     _mm_storel_epi64(p, new);
                     let rgb = color.add(3 * k);
@@ -261,7 +293,8 @@ mod tests {
                         _ => rng.random_range(0.2..5.0),
                     })
                     .collect(),
-                ids: (0..n).map(|_| rng.random()).collect(),
+                // Ids on both sides of the layer's bound of 100 (the robot's first id).
+                ids: (0..n).map(|_| rng.random_range(0..200)).collect(),
                 color: (0..3 * n).map(|_| rng.random()).collect(),
             }
         }
@@ -277,13 +310,14 @@ mod tests {
 
     /// Random spans that enter and leave the triangle (some barycentrics cross zero along the
     /// row), over pixels empty, nearer, farther and tied, along an edge, flat and Gouraud, of
-    /// every length from 0 to 40: the quads and the pixel loop write the same bytes (1/z
-    /// compared by bits).
+    /// every length from 0 to 40, alone and over a layer (every third case: ids under 100 are
+    /// the layer's): the quads and the pixel loop write the same bytes (1/z compared by bits).
     #[test]
     fn draw_span_writes_the_bytes_of_the_pixel_loop() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let mut hits = 0;
-        for case in 0..4000 {
+        let (mut hits, mut layer_ties) = (0, 0);
+        for case in 0..6000 {
+            let below = if case % 3 == 0 { 100 } else { 0 };
             let n = case % 41;
             let mut b: [f32; 3] = std::array::from_fn(|_| rng.random_range(-0.3..1.0));
             let mut db: [f32; 3] = std::array::from_fn(|_| rng.random_range(-0.05..0.05));
@@ -310,15 +344,23 @@ mod tests {
             }
             let mut r = a.clone();
             let before = r.ids.clone();
-            draw_span(b, db, &paint, a.row());
-            draw_pixels(b, db, &paint, r.row());
+            let before_depth = r.depth.clone();
+            draw_span(b, db, &paint, a.row(), below);
+            draw_pixels(b, db, &paint, r.row(), below);
             let bits = |d: &[f32]| d.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&a.depth), bits(&r.depth), "depth, case {case}");
             assert_eq!(a.ids, r.ids, "ids, case {case}");
             assert_eq!(a.color, r.color, "colour, case {case}");
             hits += r.ids.iter().zip(&before).filter(|(x, y)| x != y).count();
+            // Layer pixels taken on a tie (1/z unchanged, id now the triangle's).
+            layer_ties += (0..n)
+                .filter(|&i| below > 0 && before[i] < below && before[i] != paint.id)
+                .filter(|&i| r.ids[i] == paint.id && r.depth[i] == before_depth[i])
+                .count();
         }
-        // The spans did draw (the test would pass vacuously if nothing were ever nearer).
+        // The spans did draw (the test would pass vacuously if nothing were ever nearer), and
+        // over a layer some ties went to the triangle.
         assert!(hits > 10_000, "{hits} pixels drawn");
+        assert!(layer_ties > 100, "{layer_ties} layer pixels taken on a tie");
     }
 }
