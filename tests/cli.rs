@@ -110,6 +110,10 @@ fn bench_json_names_every_hot_path() {
         "render_global_surfaces",
         "render_local_surfaces",
         "render_local_raw_pixels",
+        "render_global_layered",
+        "render_global_bands_layered",
+        "render_global_plain_layered",
+        "render_local_layered",
     ] {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
     }

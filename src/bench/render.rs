@@ -48,17 +48,25 @@ impl RenderBenchInputs {
 /// plane pass cost, and the global view drawn as a plain renderer draws one
 /// (`render_global_plain`: one sample per pixel, no sensor noise), the work PyBullet's
 /// TinyRenderer does for a 224 × 224 image (scripts/bench-peers), and the local view cut from
-/// the camera's own pixels (`render_local_raw_pixels`, `--shift raw_pixels=1`).
+/// the camera's own pixels (`render_local_raw_pixels`, `--shift raw_pixels=1`). `*_layered`:
+/// the same views by a renderer that keeps the scene's static layer and draws the arm over it
+/// (`SceneRenderer::keep_static_layers`, the servo's renderers), what a view costs in the loop
+/// while the camera, the scene and (for the local view) the crop stay put.
 pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult> {
     let inputs = RenderBenchInputs::default();
     let state = inputs.state();
     let mut config = renderer.config.clone();
     config.views.global = crate::render::GlobalFrame::Workspace;
     config.views.global_bands = 2;
-    let bands = SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
+    let renderer_for =
+        |config| SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
+    let bands = renderer_for(config.clone());
+    let bands_layered = renderer_for(config).keep_static_layers();
+    let layered = renderer_for(renderer.config.clone()).keep_static_layers();
     let mut config = renderer.config.clone();
     config.views.supersample = 1;
-    let single = SceneRenderer::new(renderer.model.clone(), config).expect("the same world");
+    let single = renderer_for(config.clone());
+    let single_layered = renderer_for(config).keep_static_layers();
     let mut plain = inputs.appearance;
     plain.noise_amplitude = 0.0;
     let plain_state = SceneState {
@@ -86,6 +94,20 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
         ("render_local_raw_pixels", renderer, View::Local, &pixels),
         ("render_global_surfaces", renderer, View::Global, &surfaces),
         ("render_local_surfaces", renderer, View::Local, &surfaces),
+        ("render_global_layered", &layered, View::Global, &state),
+        (
+            "render_global_bands_layered",
+            &bands_layered,
+            View::Global,
+            &state,
+        ),
+        (
+            "render_global_plain_layered",
+            &single_layered,
+            View::Global,
+            &plain_state,
+        ),
+        ("render_local_layered", &layered, View::Local, &state),
     ]
     .into_iter()
     .map(|(name, r, view, s)| BenchResult {
