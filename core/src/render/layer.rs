@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex};
 
 use super::camera::Camera;
 use super::raster::{Framebuffer, Light};
-use super::scene_renderer::{gloss_of, SceneState};
+use super::scene_renderer::SceneState;
 use crate::clf::Cube;
 use crate::scene::Distractor;
 
@@ -45,7 +45,7 @@ impl LayerKey {
             light: a.light,
             albedos: [a.cube, a.table, a.floor],
             background: a.background,
-            gloss: gloss_of(a),
+            gloss: a.surface.gloss(),
         }
     }
 }

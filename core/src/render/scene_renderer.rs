@@ -14,7 +14,7 @@ use super::raster::{Framebuffer, Material};
 use super::sensor::bilinear_rgb;
 use super::surface;
 use super::views::{global_bands, global_view_of_frame, GlobalBand, SimConfig, View, ViewMode};
-use super::world::{distractor_mesh, robot_parts, scale_mesh, world_meshes, RobotPart};
+use super::world::{distractor_mesh, opaque, robot_parts, scale_mesh, world_meshes, RobotPart};
 use crate::clf::Cube;
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
 use crate::scene::Distractor;
@@ -220,7 +220,7 @@ impl SceneRenderer {
         if let Some(c) = clip {
             fb.set_clip(c);
         }
-        let gloss = gloss_of(a);
+        let gloss = a.surface.gloss();
         let layer = self.static_layer(state, camera);
         if let Some(l) = &layer {
             fb.draw_over(l, ids::ROBOT);
@@ -268,7 +268,7 @@ impl SceneRenderer {
         layers.get(LayerKey::new(state, camera), || {
             let mut fb = Framebuffer::new(camera.width, camera.height, a.background);
             for (mesh, pose, material) in self.static_objects(state) {
-                fb.draw_mesh_glossy(camera, &mesh, &pose, &material, &a.light, gloss_of(a));
+                fb.draw_mesh_glossy(camera, &mesh, &pose, &material, &a.light, a.surface.gloss());
             }
             fb
         })
@@ -674,20 +674,6 @@ impl SceneRenderer {
             camera: first.expect("at least one band"),
         }
     }
-}
-
-/// A closed mesh's material: back faces culled.
-fn opaque(albedo: [f32; 3], id: u16) -> Material {
-    Material {
-        albedo,
-        id,
-        cull_back_faces: true,
-    }
-}
-
-/// The appearance's highlight `[k_s, shininess]`.
-pub(super) fn gloss_of(a: &Appearance) -> [f32; 2] {
-    [a.surface.specular, a.surface.shininess]
 }
 
 /// Spacing (output pixels) of the exact nodes of a lens warp ([`SceneRenderer::render`]).

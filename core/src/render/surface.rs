@@ -70,6 +70,11 @@ pub struct Texture {
 }
 
 impl Surface {
+    /// The highlight `[k_s, shininess]` the rasteriser takes (`draw_mesh_glossy`).
+    pub fn gloss(&self) -> [f32; 2] {
+        [self.specular, self.shininess]
+    }
+
     /// `true` when nothing differs from the plain Lambert scene.
     pub fn is_plain(&self) -> bool {
         self.shadow == 0.0

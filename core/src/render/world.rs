@@ -2,6 +2,7 @@
 //! table with its legs, the floor, the cubes and the distractors (base frame, metres).
 
 use super::mesh::Mesh;
+use super::raster::Material;
 use crate::robot::RobotModel;
 use crate::scene::{Distractor, DistractorShape, WorldConfig};
 use crate::se3::Pose;
@@ -84,5 +85,14 @@ pub(super) fn scale_mesh(m: &Mesh, e: f32) -> Mesh {
         positions: m.positions.iter().map(|p| p * e).collect(),
         normals: m.normals.clone(),
         triangles: m.triangles.clone(),
+    }
+}
+
+/// A closed mesh's material: back faces culled.
+pub(super) fn opaque(albedo: [f32; 3], id: u16) -> Material {
+    Material {
+        albedo,
+        id,
+        cull_back_faces: true,
     }
 }
