@@ -6,8 +6,9 @@
 //! arm moves, so every global view after the first (and every local view whose crop has not
 //! moved) draws the arm alone. A key holds everything the layer's pixels depend on; a scene
 //! event (a cube moved or removed), a new trial's camera or light, or another crop makes a
-//! new key. A layer is drawn at a key's second drawing: the first is drawn whole. Views with surface effects (shadows, textures, highlights: the arm
-//! shades the table there) are never layered.
+//! new key. A layer is drawn at a key's second drawing: the first is drawn whole. Views with
+//! surface effects (shadows, textures, highlights: the arm shades the table there) are never
+//! layered.
 
 use std::sync::{Arc, Mutex};
 

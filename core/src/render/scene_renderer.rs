@@ -240,10 +240,7 @@ impl SceneRenderer {
         if layer.is_some() {
             return fb;
         }
-        for (mesh, pose, material) in self.static_objects(state) {
-            fb.draw_mesh_glossy(camera, &mesh, &pose, &material, &a.light, gloss);
-            objects.push((mesh, pose, material));
-        }
+        objects.extend(self.draw_static_objects(&mut fb, state, camera));
         if !a.surface.is_plain() {
             self.shade_planes(&mut fb, camera, a, &objects);
         }
@@ -267,11 +264,25 @@ impl SceneRenderer {
             .filter(|_| a.surface.is_plain() && ids_fit)?;
         layers.get(LayerKey::new(state, camera), || {
             let mut fb = Framebuffer::new(camera.width, camera.height, a.background);
-            for (mesh, pose, material) in self.static_objects(state) {
-                fb.draw_mesh_glossy(camera, &mesh, &pose, &material, &a.light, a.surface.gloss());
-            }
+            self.draw_static_objects(&mut fb, state, camera);
             fb
         })
+    }
+
+    /// Draws [`Self::static_objects`] into `fb`, in their order, and returns them: the one
+    /// drawing of them that a whole view and a static layer share (their bytes must agree).
+    fn draw_static_objects<'m>(
+        &'m self,
+        fb: &mut Framebuffer,
+        state: &SceneState,
+        camera: &Camera,
+    ) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
+        let a = state.appearance;
+        let objects = self.static_objects(state);
+        for (mesh, pose, material) in &objects {
+            fb.draw_mesh_glossy(camera, mesh, pose, material, &a.light, a.surface.gloss());
+        }
+        objects
     }
 
     /// The arm's parts placed in the base frame, with their materials, in `self.parts`' order.

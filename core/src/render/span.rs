@@ -55,8 +55,9 @@ pub(super) struct Row<'a> {
 
 /// Draws a span whose first pixel has the running barycentrics `b`: a covered pixel (every
 /// b_i ≥ 0) whose 1/z = Σ b_i w_i is more than the depth buffer's (or equal to it, where the
-/// pixel's id is in 1..`below`: a pre-drawn layer's; `below` = 0: no layer) takes the triangle's 1/z,
-/// id and colour; each next pixel's barycentrics are the previous one's plus `db`.
+/// pixel's id is in 1..`below`: a pre-drawn layer's; `below` = 0: no layer) takes the
+/// triangle's 1/z, id and colour; each next pixel's barycentrics are the previous one's plus
+/// `db`.
 #[inline]
 pub(super) fn draw_span(b: [f32; 3], db: [f32; 3], paint: &Paint, row: Row, below: u16) {
     if below == 0 {
