@@ -29,7 +29,15 @@ fn random_image(n: usize, seed: u64) -> Vec<u8> {
 #[test]
 fn the_crop_table_gives_center_views_bytes_and_the_normalised_planar_input() {
     let norm = Normaliser::default();
-    for (n, f, seed) in [(160, 0.95, 1), (192, 0.95, 2), (128, 0.8, 3), (64, 1.0, 4)] {
+    let shipped = 180.0 / 224.0;
+    let cases = [
+        (160, 0.95, 1),
+        (192, 0.95, 2),
+        (128, 0.8, 3),
+        (64, 1.0, 4),
+        (160, shipped, 5),
+    ];
+    for (n, f, seed) in cases {
         let src = random_image(n, seed);
         let mut want = vec![0u8; src.len()];
         center_view(&src, n, f, &mut want);

@@ -80,24 +80,26 @@ impl CenterCrop {
     }
 
     /// The crop straight into the network's normalised planar input [3, N, N] (`norm`'s
-    /// values of the same bytes [`Self::apply`] writes).
+    /// values of the same bytes [`Self::apply`] writes). Plane by plane: a row's vertical
+    /// blends rounded to their bytes four or eight at a time, then the bytes' values looked
+    /// up in `norm`'s table.
     pub fn apply_planar(&self, src: &[u8], norm: &Normaliser, out: &mut [f32]) {
         let n = self.n;
-        let (r, rest) = out.split_at_mut(n * n);
-        let (g, b) = rest.split_at_mut(n * n);
         let mut rows = RowBlends::new(n);
-        let mut bytes = vec![0u8; 3 * n];
+        let mut bytes = vec![0i32; n];
         for y in 0..n {
-            self.row(src, y, &mut rows, &mut bytes);
-            let span = y * n..(y + 1) * n;
-            let planes = r[span.clone()]
-                .iter_mut()
-                .zip(&mut g[span.clone()])
-                .zip(&mut b[span]);
-            for (((r, g), b), px) in planes.zip(bytes.chunks_exact(3)) {
-                *r = norm.lut[0][px[0] as usize];
-                *g = norm.lut[1][px[1] as usize];
-                *b = norm.lut[2][px[2] as usize];
+            let (y0, y1, ty) = self.rows[y];
+            let (h0, h1) = rows.pair(y0, y1, |sy, h| self.blend_row(src, sy, h));
+            let (h0, h1) = (&rows.slots[h0], &rows.slots[h1]);
+            for (k, lut) in norm.lut.iter().enumerate() {
+                let plane = k * n..(k + 1) * n;
+                for ((q, a), b) in bytes.iter_mut().zip(&h0[plane.clone()]).zip(&h1[plane]) {
+                    *q = byte_of((1.0 - ty) * a + ty * b);
+                }
+                let row = &mut out[k * n * n + y * n..k * n * n + (y + 1) * n];
+                for (o, &q) in row.iter_mut().zip(&bytes) {
+                    *o = lut[q as usize & 255];
+                }
             }
         }
     }
@@ -108,24 +110,44 @@ impl CenterCrop {
     /// per-pixel form, so the same bytes. The horizontal blends of the two source rows are
     /// kept in `rows` and reused by the next output row when it reads the same source rows.
     fn row(&self, src: &[u8], y: usize, rows: &mut RowBlends, out: &mut [u8]) {
+        let n = self.n;
         let (y0, y1, ty) = self.rows[y];
         let (h0, h1) = rows.pair(y0, y1, |sy, h| self.blend_row(src, sy, h));
         let (h0, h1) = (&rows.slots[h0], &rows.slots[h1]);
-        for ((o, a), b) in out.iter_mut().zip(h0).zip(h1) {
-            *o = ((1.0 - ty) * a + ty * b + 0.5) as u8;
-        }
-    }
-
-    /// The horizontal blends (1 − t_x) a + t_x b of source row `sy`, 3N values.
-    fn blend_row(&self, src: &[u8], sy: usize, h: &mut [f32]) {
-        let line = &src[3 * sy * self.n..3 * (sy + 1) * self.n];
-        for (px, &(x0, x1, tx)) in h.chunks_exact_mut(3).zip(&self.cols) {
-            let (a, b) = (&line[3 * x0..3 * x0 + 3], &line[3 * x1..3 * x1 + 3]);
-            for k in 0..3 {
-                px[k] = (1.0 - tx) * a[k] as f32 + tx * b[k] as f32;
+        for (i, px) in out.chunks_exact_mut(3).take(n).enumerate() {
+            for (k, o) in px.iter_mut().enumerate() {
+                *o = byte_of((1.0 - ty) * h0[k * n + i] + ty * h1[k * n + i]) as u8;
             }
         }
     }
+
+    /// The horizontal blends (1 − t_x) a + t_x b of source row `sy`, 3N values in planes
+    /// (N red, N green, N blue).
+    fn blend_row(&self, src: &[u8], sy: usize, h: &mut [f32]) {
+        let n = self.n;
+        let line: &[[u8; 3]] = src[3 * sy * n..3 * (sy + 1) * n].as_chunks().0;
+        let (red, rest) = h.split_at_mut(n);
+        let (green, blue) = rest.split_at_mut(n);
+        let planes = red.iter_mut().zip(green.iter_mut()).zip(blue.iter_mut());
+        for (((r, g), b), &(x0, x1, tx)) in planes.zip(&self.cols) {
+            let (p, q, s) = (line[x0], line[x1], 1.0 - tx);
+            *r = s * p[0] as f32 + tx * q[0] as f32;
+            *g = s * p[1] as f32 + tx * q[1] as f32;
+            *b = s * p[2] as f32 + tx * q[2] as f32;
+        }
+    }
+}
+
+/// The byte `(v + 0.5) as u8` of a blend v of bytes. The blend lies in [0, 255] up to
+/// rounding, so `v + 0.5` truncates to 0..=255 and the cast neither saturates nor wraps; the
+/// unchecked conversion (one `cvttps2dq` for four values) is that truncation, where the
+/// checked `as` is a scalar conversion and two branches a value.
+#[inline(always)]
+fn byte_of(v: f32) -> i32 {
+    let r = v + 0.5;
+    debug_assert!((0.0..256.0).contains(&r), "a blend of bytes: {v}");
+    // SAFETY: r is finite and within i32's range (0 ≤ r < 256 above).
+    unsafe { r.to_int_unchecked::<i32>() }
 }
 
 /// The horizontal blends of the last two source rows a crop read (two slots of 3N values).
@@ -171,10 +193,11 @@ pub struct Normaliser {
 
 impl Default for Normaliser {
     fn default() -> Self {
-        let (mean, std) = (super::IMAGE_MEAN, super::IMAGE_STD);
+        let mean = super::IMAGE_MEAN.map(|m| m as f32);
+        let std = super::IMAGE_STD.map(|s| s as f32);
         Normaliser {
             lut: std::array::from_fn(|k| {
-                std::array::from_fn(|b| (b as f32 / 255.0 - mean[k] as f32) / std[k] as f32)
+                std::array::from_fn(|b| (b as f32 / 255.0 - mean[k]) / std[k])
             }),
         }
     }

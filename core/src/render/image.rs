@@ -201,8 +201,8 @@ impl RgbImage {
                     *a += wgt * t as f64;
                 }
             }
-            for (o, a) in row.iter_mut().zip(&acc) {
-                *o = round(*a) as u8; // saturating: the clamp to 0..=255
+            for (o, &a) in row.iter_mut().zip(&acc) {
+                *o = round_blend(a); // a mean of bytes, so within a byte
             }
         }
         out
@@ -228,19 +228,27 @@ impl RgbImage {
         };
         let (cols, rows) = (taps(x0), taps(y0));
         let (w, h) = (self.width as i64, self.height as i64);
+        // The source columns the taps read, lo..hi (the taps are in order, each reads x and
+        // x + 1), and a source row's values there as f64, 0 outside the image.
+        let lo = cols.first().map_or(0, |c| c.0);
+        let hi = cols.last().map_or(0, |c| c.0 + 2);
+        let mut samples = vec![0f64; 3 * (hi - lo) as usize];
         // The horizontal blends of source row `y` (black outside the image), 3n values.
-        let blend = |y: i64, line: &mut [f64]| {
-            let src = (0..h).contains(&y).then(|| {
-                let at = 3 * y as usize * self.width;
-                &self.data[at..at + 3 * self.width]
-            });
+        let mut blend = |y: i64, line: &mut [f64]| {
+            samples.fill(0.0);
+            if (0..h).contains(&y) {
+                let (a, b) = (lo.clamp(0, w), hi.clamp(0, w));
+                let row = &self.data[3 * (y * w + a) as usize..3 * (y * w + b) as usize];
+                let at = 3 * (a - lo) as usize;
+                for (s, &v) in samples[at..at + row.len()].iter_mut().zip(row) {
+                    *s = v as f64;
+                }
+            }
             for (px, &(x, tx)) in line.chunks_exact_mut(3).zip(&cols) {
+                let k = 3 * (x - lo) as usize;
+                let (a, b) = (&samples[k..k + 3], &samples[k + 3..k + 6]);
                 for c in 0..3 {
-                    let sample = |x: i64| match src {
-                        Some(row) if (0..w).contains(&x) => row[3 * x as usize + c] as f64,
-                        _ => 0.0,
-                    };
-                    px[c] = (1.0 - tx) * sample(x) + tx * sample(x + 1);
+                    px[c] = (1.0 - tx) * a[c] + tx * b[c];
                 }
             }
         };
@@ -258,8 +266,7 @@ impl RgbImage {
             }
             let row = &mut out.data[3 * oy * n..3 * (oy + 1) * n];
             for ((o, a), b) in row.iter_mut().zip(&upper).zip(&lower) {
-                let v = (1.0 - ty) * a + ty * b;
-                *o = round(v) as u8; // saturating: the clamp to 0..=255
+                *o = round_blend((1.0 - ty) * a + ty * b);
             }
         }
         out
@@ -278,19 +285,18 @@ impl RgbImage {
     }
 }
 
-/// `v.round()` (half away from zero) without the call into libm that x86-64's baseline
-/// instruction set needs: truncation, then the exact remainder decides (|v| < 2⁵², else `v`,
-/// which is then an integer; NaN passes through as 0, which a cast to u8 gives anyway).
+/// `v.round() as u8` (half away from zero) for a blend v of bytes, 0 ≤ v ≤ 255 up to
+/// rounding, without the call into libm that x86-64's baseline instruction set needs: v's
+/// truncation t is 0..=255, the remainder v − t ≥ 0 is exact, and rounding adds 1 when it is
+/// ≥ 0.5, which v < 255.5 keeps within a byte. With the unchecked conversion (one
+/// `cvttpd2dq` for two values) a row of blends vectorises, where a general rounding and the
+/// saturating cast are scalar and branch per value.
 #[inline(always)]
-fn round(v: f64) -> f64 {
-    if v.abs() < 4_503_599_627_370_496.0 {
-        let t = v as i64 as f64;
-        let d = v - t;
-        // Selected, not branched on: d is as likely either side of ±0.5.
-        t + ((d >= 0.5) as i8 - (d <= -0.5) as i8) as f64
-    } else {
-        v
-    }
+fn round_blend(v: f64) -> u8 {
+    debug_assert!((0.0..255.5).contains(&v), "a blend of bytes: {v}");
+    // SAFETY: v is finite and within i32's range (above).
+    let t = unsafe { v.to_int_unchecked::<i32>() };
+    (t + (v - t as f64 >= 0.5) as i32) as u8
 }
 
 /// The input pixels each of `n_out` outputs covers when `n_in` pixels are resized to them,
@@ -440,6 +446,7 @@ mod tests {
             (0, 0, 61, 61),
             (20, 10, 40, 23),
             (-50, 70, 20, 16),
+            (-20, -40, 130, 160),
         ] {
             assert_eq!(
                 img.crop_upscale(x0, y0, size, n),
@@ -505,44 +512,27 @@ mod tests {
             .all(|p| p == [200, 100, 50]));
     }
     #[test]
-    fn round_equals_libm_on_every_kind_of_value() {
-        let mut values = vec![
-            0.0,
-            -0.0,
-            0.5,
-            -0.5,
-            1.5,
-            -1.5,
-            2.5,
-            254.5,
-            255.49999999999997,
-        ];
-        values.extend([
-            0.49999999999999994,
-            -0.49999999999999994,
-            4.5e15,
-            -4.5e15,
-            1e300,
-        ]);
+    fn a_blend_rounds_to_its_byte_as_libm_rounds_it() {
+        // Every byte, its halves and the f64 values either side of them, and random blends.
+        let mut values = vec![0.0, 0.49999999999999994, 255.0, 255.49999999999997];
+        for k in 0..=255 {
+            let k = k as f64;
+            for v in [k, k + 0.5, k + 0.25, k + 0.75] {
+                values.extend([v, f64::from_bits(v.to_bits() + 1)]);
+                if v > 0.0 {
+                    values.push(f64::from_bits(v.to_bits() - 1));
+                }
+            }
+        }
         let mut x = 0x9e37_79b9_7f4a_7c15u64;
         for _ in 0..100_000 {
             x ^= x << 13;
             x ^= x >> 7;
             x ^= x << 17;
-            let v = f64::from_bits(x);
-            if v.is_finite() {
-                values.push(v);
-                values.push(v.rem_euclid(600.0) - 300.0);
-                values.push((v.rem_euclid(600.0) - 300.0).floor() + 0.5);
-            }
+            values.push((x >> 11) as f64 / (1u64 << 53) as f64 * 255.5);
         }
-        for v in values {
-            let (a, b) = (round(v), v.round());
-            assert_eq!(a, b, "round({v:e})");
+        for v in values.into_iter().filter(|v| *v < 255.5) {
+            assert_eq!(round_blend(v), v.round() as u8, "round_blend({v:e})");
         }
-        assert_eq!(
-            round(f64::NAN).clamp(0.0, 255.0) as u8,
-            f64::NAN.round() as u8
-        );
     }
 }
