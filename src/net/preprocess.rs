@@ -125,12 +125,16 @@ impl CenterCrop {
     /// (N red, N green, N blue).
     fn blend_row(&self, src: &[u8], sy: usize, h: &mut [f32]) {
         let n = self.n;
-        let line: &[[u8; 3]] = src[3 * sy * n..3 * (sy + 1) * n].as_chunks().0;
+        let line = &src[3 * sy * n..3 * (sy + 1) * n];
         let (red, rest) = h.split_at_mut(n);
         let (green, blue) = rest.split_at_mut(n);
         let planes = red.iter_mut().zip(green.iter_mut()).zip(blue.iter_mut());
         for (((r, g), b), &(x0, x1, tx)) in planes.zip(&self.cols) {
-            let (p, q, s) = (line[x0], line[x1], 1.0 - tx);
+            let (p, q, s) = (
+                &line[3 * x0..3 * x0 + 3],
+                &line[3 * x1..3 * x1 + 3],
+                1.0 - tx,
+            );
             *r = s * p[0] as f32 + tx * q[0] as f32;
             *g = s * p[1] as f32 + tx * q[1] as f32;
             *b = s * p[2] as f32 + tx * q[2] as f32;
