@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, FuncT};
 use tch::{Kind, Tensor};
 
-use super::resnet::{resnet18_trunk, stage_channels};
+use super::resnet::{resnet18_trunk, stage_channels, KEYPOINTS};
 use crate::robot::{joint_descriptor, Chain, JointAngles, JOINT_DESCRIPTOR_LEN};
 
 /// Architecture options.
@@ -75,6 +75,13 @@ pub struct ModelConfig {
     /// checkpoint without it begins. Off in the paper.
     #[serde(default)]
     pub attention_pool: bool,
+    /// The features also hold [`super::resnet::KEYPOINTS`] keypoints: where each of as many
+    /// learned maps of the third stage fires (a spatial soft-argmax, its expected column and
+    /// row in the view), appended to the L2-normalised pooled features. Pooling hands the head
+    /// what the map saw, not where; at the local view's 160 px the third stage is 10 × 10.
+    /// Off in the paper; not exported to ONNX.
+    #[serde(default)]
+    pub keypoints: bool,
 }
 
 fn one() -> i64 {
@@ -94,6 +101,7 @@ impl Default for ModelConfig {
             tool_yaw_harmonics: false,
             slots: 1,
             attention_pool: false,
+            keypoints: false,
         }
     }
 }
@@ -191,6 +199,8 @@ pub struct ClfNet {
     /// [`TrunkPrecision`] of training-mode passes ([`ClfNet::set_trunk_precision`]).
     trunk_precision: TrunkPrecision,
     pub feature_dim: i64,
+    /// Of which the pooled features (the rest: keypoints, [`ModelConfig::keypoints`]).
+    pooled_dim: i64,
 }
 
 impl ClfNet {
@@ -209,7 +219,8 @@ impl ClfNet {
     }
 
     fn build(root: &nn::Path, cfg: &ModelConfig) -> Self {
-        let feature_dim = stage_channels(cfg.width)[3] * cfg.pool_grid * cfg.pool_grid;
+        let pooled_dim = stage_channels(cfg.width)[3] * cfg.pool_grid * cfg.pool_grid;
+        let feature_dim = pooled_dim + if cfg.keypoints { 2 * KEYPOINTS } else { 0 };
         let head = root / "head";
         let joints = cfg.joint_features_len() as i64;
         let input = feature_dim + joints;
@@ -220,6 +231,7 @@ impl ClfNet {
                 cfg.pool_grid,
                 cfg.coord_channels,
                 cfg.attention_pool,
+                cfg.keypoints,
             ),
             fc1: nn::linear(&head / "fc1", input, cfg.hidden[0], Default::default()),
             fc2: nn::linear(
@@ -243,7 +255,7 @@ impl ClfNet {
             }),
             feature_bn: cfg
                 .feature_bn
-                .then(|| nn::batch_norm1d(&head / "feature_bn", feature_dim, Default::default())),
+                .then(|| nn::batch_norm1d(&head / "feature_bn", pooled_dim, Default::default())),
             aux: cfg.aux_head.then(|| {
                 (
                     nn::linear(&head / "aux1", feature_dim, 256, Default::default()),
@@ -252,6 +264,7 @@ impl ClfNet {
             }),
             trunk_precision: TrunkPrecision::Fp32,
             feature_dim,
+            pooled_dim,
         }
     }
 
@@ -343,10 +356,17 @@ impl ClfNet {
                 .to_kind(Kind::Float),
             _ => images.apply_t(&self.trunk, train),
         };
-        match &self.feature_bn {
-            Some(bn) => l2_normalise(&f.apply_t(bn, train)),
-            None => l2_normalise(&f),
+        // The pooled features L2-normalised (eq. 6); keypoints, when there are any, after them.
+        let pooled = f.narrow(1, 0, self.pooled_dim);
+        let pooled = match &self.feature_bn {
+            Some(bn) => l2_normalise(&pooled.apply_t(bn, train)),
+            None => l2_normalise(&pooled),
+        };
+        if self.pooled_dim == self.feature_dim {
+            return pooled;
         }
+        let points = f.narrow(1, self.pooled_dim, self.feature_dim - self.pooled_dim);
+        Tensor::cat(&[pooled, points], 1)
     }
 
     /// g̃(θ): the normalised joint descriptor [R, 72] (or [R, 74] with

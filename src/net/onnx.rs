@@ -47,6 +47,12 @@ pub fn export(variables: &HashMap<String, Tensor>, cfg: &ModelConfig, n: usize) 
             "a feature batch norm is not exported (only false)",
         ));
     }
+    if cfg.keypoints {
+        return Err(refuse(
+            "model.keypoints",
+            "the keypoint features are not exported (only false)",
+        ));
+    }
     if cfg.pool_grid != 1 {
         return Err(refuse(
             "model.pool_grid",

@@ -91,13 +91,16 @@ pub fn stage_channels(width: f64) -> [i64; 4] {
 /// (CoordConv, Liu et al. 2018): every filter can then respond to where it is, so even
 /// globally pooled features say where the cube is. With `attention` (and grid 1) the map is
 /// pooled with weights softmax(w · x + b) over its locations (`attn_pool`, a 1 × 1
-/// convolution to one logit a location, built at zero: the average pool).
+/// convolution to one logit a location, built at zero: the average pool). With `keypoints`
+/// ([`KEYPOINTS`] of them) the features also hold where each of K learned maps of the third
+/// stage peaks (`keypoint_features`).
 pub fn resnet18_trunk(
     p: &nn::Path,
     width: f64,
     grid: i64,
     coords: bool,
     attention: bool,
+    keypoints: bool,
 ) -> FuncT<'static> {
     let [c1, c2, c3, c4] = stage_channels(width);
     let conv1 = conv2d(p / "conv1", if coords { 5 } else { 3 }, c1, 7, 3, 2);
@@ -112,6 +115,7 @@ pub fn resnet18_trunk(
         ..Default::default()
     };
     let attn = attention.then(|| nn::conv2d(p / "attn_pool", c4, 1, 1, zero));
+    let kp = keypoints.then(|| nn::conv2d(p / "keypoints", c3, KEYPOINTS, 1, Default::default()));
     nn::func_t(move |xs, train| {
         let xs = if coords {
             with_coordinates(xs)
@@ -125,13 +129,43 @@ pub fn resnet18_trunk(
             .max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false)
             .apply_t(&layer1, train)
             .apply_t(&layer2, train)
-            .apply_t(&layer3, train)
-            .apply_t(&layer4, train);
-        match &attn {
+            .apply_t(&layer3, train);
+        let points = kp.as_ref().map(|kp| keypoint_features(&xs, kp));
+        let xs = xs.apply_t(&layer4, train);
+        let pooled = match &attn {
             Some(attn) => attention_pool(&xs, attn),
             None => xs.adaptive_avg_pool2d([grid, grid]).flatten(1, -1),
+        };
+        match points {
+            Some(points) => tch::Tensor::cat(&[pooled, points], 1),
+            None => pooled,
         }
     })
+}
+
+/// Keypoints of [`resnet18_trunk`]: K maps of the third stage.
+pub const KEYPOINTS: i64 = 32;
+
+/// The spatial soft-argmax of Levine et al. (2016, "End-to-end training of deep visuomotor
+/// policies"): for each of the K maps `kp(x)` (a 1 × 1 convolution of the third stage's map
+/// x [B, C, h, w]) a softmax over its locations and the expected column and row in [−1, 1]
+/// under it: [B, 2K], each pair where that map fires, in the view's own frame. Scaled by
+/// 1 / √(2K) so the block's norm is at most 1, that of the L2-normalised pooled features.
+fn keypoint_features(xs: &tch::Tensor, kp: &nn::Conv2D) -> tch::Tensor {
+    let logits = xs.apply(kp);
+    let (b, k, h, w) = logits.size4().expect("a 4-D map");
+    let p = logits.view([b, k, h * w]).softmax(-1, logits.kind());
+    let opts = (logits.kind(), logits.device());
+    let col = tch::Tensor::linspace(-1.0, 1.0, w, opts)
+        .view([1, w])
+        .expand([h, w], false)
+        .reshape([h * w, 1]);
+    let row = tch::Tensor::linspace(-1.0, 1.0, h, opts)
+        .view([h, 1])
+        .expand([h, w], false)
+        .reshape([h * w, 1]);
+    let at = p.matmul(&tch::Tensor::cat(&[col, row], 1)); // [B, K, 2]
+    at.view([b, 2 * k]) / ((2 * k) as f64).sqrt()
 }
 
 /// [B, C, H, W] → [B, C]: the sum over locations of x weighted by softmax(attn(x)).
