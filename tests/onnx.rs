@@ -328,6 +328,20 @@ fn export_refuses_what_the_graph_does_not_model() {
         e.contains("model.feature_bn") && e.contains("only false"),
         "{e}"
     );
+    let cfg = ModelConfig {
+        keypoints: true,
+        feature_bn: false,
+        ..cfg
+    };
+    let vs = nn::VarStore::new(Device::Cpu);
+    let _net = ClfNet::new(&vs.root(), &cfg);
+    let e = clf::net::onnx::export(&vs.variables(), &cfg, 64)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("model.keypoints") && e.contains("only false"),
+        "{e}"
+    );
 }
 
 fn clf() -> std::process::Command {

@@ -188,3 +188,40 @@ fn with_coordinates(xs: &tch::Tensor) -> tch::Tensor {
         .expand([b, 1, h, w], false);
     tch::Tensor::cat(&[xs.shallow_clone(), x, y], 1)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::{Device, Kind, Tensor};
+
+    #[test]
+    fn a_keypoint_is_where_its_map_peaks() {
+        // One map that is 40 × the input's first channel, which is 1 at row 2, column 7 of a
+        // 4 × 10 map and 0 elsewhere: its softmax is all but one-hot there.
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mut kp = nn::conv2d(vs.root() / "kp", 3, 1, 1, Default::default());
+        tch::no_grad(|| {
+            let w = Tensor::zeros([1, 3, 1, 1], (Kind::Float, Device::Cpu));
+            let _ = w.narrow(1, 0, 1).fill_(40.0);
+            kp.ws.copy_(&w);
+            if let Some(b) = kp.bs.as_mut() {
+                let _ = b.zero_();
+            }
+        });
+        let x = Tensor::zeros([1, 3, 4, 10], (Kind::Float, Device::Cpu));
+        let _ = x.get(0).get(0).get(2).get(7).fill_(1.0);
+        let got = Vec::<f32>::try_from(keypoint_features(&x, &kp).flatten(0, -1)).unwrap();
+        let scale = (2.0f32).sqrt();
+        let (col, row) = (-1.0 + 2.0 * 7.0 / 9.0, -1.0 + 2.0 * 2.0 / 3.0);
+        assert!(
+            (got[0] * scale - col).abs() < 1e-3,
+            "column {} for {col}",
+            got[0] * scale
+        );
+        assert!(
+            (got[1] * scale - row).abs() < 1e-3,
+            "row {} for {row}",
+            got[1] * scale
+        );
+    }
+}
