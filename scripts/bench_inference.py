@@ -241,8 +241,9 @@ def loop_table(d, med):
            "(the global pass before the swap and in the hand-over, the local one after it): what the "
            "loop costs beyond inference, rendering the views included. The column before it is the "
            "simulated camera's share of a step (the views drawn, from the run's own timing), and the "
-           "last one divides the step less that share by the same passes: the loop's cost beyond "
-           "inference where the frame comes from a camera, as on hardware.", "",
+           "last one divides the step less that share by the same passes: the loop's own cost beyond "
+           "inference (on hardware the views are cut from the camera's frame instead, "
+           "`views_of_frame_*` in `clf bench --suite hardware`).", "",
            "| scene | networks | outcome | steps | mean step (ms) | rate (Hz) | mean step / fastest network passes "
            "| views drawn (ms a step) | (mean step − views) / fastest passes |",
            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
