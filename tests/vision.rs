@@ -257,6 +257,7 @@ fn standardised_outputs_are_scaled_and_shifted_labels_and_survive_a_checkpoint()
         tool_yaw_harmonics: false,
         slots: 1,
         attention_pool: false,
+        keypoints: false,
     };
     let plain = ModelConfig {
         standardised_outputs: false,
