@@ -313,35 +313,35 @@ fn the_shipped_networks_estimate_the_same_on_both_engines() {
 
 #[test]
 fn export_refuses_what_the_graph_does_not_model() {
-    let cfg = ModelConfig {
+    let small = ModelConfig {
         width: 0.125,
         hidden: [16, 8],
-        feature_bn: true,
         ..Default::default()
     };
-    let vs = nn::VarStore::new(Device::Cpu);
-    let _net = ClfNet::new(&vs.root(), &cfg);
-    let e = clf::net::onnx::export(&vs.variables(), &cfg, 64)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("model.feature_bn") && e.contains("only false"),
-        "{e}"
-    );
-    let cfg = ModelConfig {
-        keypoints: true,
-        feature_bn: false,
-        ..cfg
-    };
-    let vs = nn::VarStore::new(Device::Cpu);
-    let _net = ClfNet::new(&vs.root(), &cfg);
-    let e = clf::net::onnx::export(&vs.variables(), &cfg, 64)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("model.keypoints") && e.contains("only false"),
-        "{e}"
-    );
+    let refused = [
+        (
+            "model.feature_bn",
+            ModelConfig {
+                feature_bn: true,
+                ..small.clone()
+            },
+        ),
+        (
+            "model.keypoints",
+            ModelConfig {
+                keypoints: true,
+                ..small
+            },
+        ),
+    ];
+    for (field, cfg) in refused {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let _net = ClfNet::new(&vs.root(), &cfg);
+        let e = clf::net::onnx::export(&vs.variables(), &cfg, 64)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(field) && e.contains("only false"), "{e}");
+    }
 }
 
 fn clf() -> std::process::Command {
