@@ -88,9 +88,7 @@ impl CenterCrop {
         let mut rows = RowBlends::new(n);
         let mut bytes = vec![0i32; n];
         for y in 0..n {
-            let (y0, y1, ty) = self.rows[y];
-            let (h0, h1) = rows.pair(y0, y1, |sy, h| self.blend_row(src, sy, h));
-            let (h0, h1) = (&rows.slots[h0], &rows.slots[h1]);
+            let (h0, h1, ty) = self.source_rows(src, y, &mut rows);
             for (k, lut) in norm.lut.iter().enumerate() {
                 let plane = k * n..(k + 1) * n;
                 for ((q, a), b) in bytes.iter_mut().zip(&h0[plane.clone()]).zip(&h1[plane]) {
@@ -111,14 +109,25 @@ impl CenterCrop {
     /// kept in `rows` and reused by the next output row when it reads the same source rows.
     fn row(&self, src: &[u8], y: usize, rows: &mut RowBlends, out: &mut [u8]) {
         let n = self.n;
-        let (y0, y1, ty) = self.rows[y];
-        let (h0, h1) = rows.pair(y0, y1, |sy, h| self.blend_row(src, sy, h));
-        let (h0, h1) = (&rows.slots[h0], &rows.slots[h1]);
+        let (h0, h1, ty) = self.source_rows(src, y, rows);
         for (i, px) in out.chunks_exact_mut(3).take(n).enumerate() {
             for (k, o) in px.iter_mut().enumerate() {
                 *o = byte_of((1.0 - ty) * h0[k * n + i] + ty * h1[k * n + i]) as u8;
             }
         }
+    }
+
+    /// Output row `y`'s two source rows' horizontal blends (from `rows`, blended there if
+    /// not held) and the weight t_y of the second.
+    fn source_rows<'r>(
+        &self,
+        src: &[u8],
+        y: usize,
+        rows: &'r mut RowBlends,
+    ) -> (&'r [f32], &'r [f32], f32) {
+        let (y0, y1, ty) = self.rows[y];
+        let (h0, h1) = rows.pair(y0, y1, |sy, h| self.blend_row(src, sy, h));
+        (&rows.slots[h0], &rows.slots[h1], ty)
     }
 
     /// The horizontal blends (1 − t_x) a + t_x b of source row `sy`, 3N values in planes

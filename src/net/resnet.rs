@@ -155,16 +155,11 @@ fn keypoint_features(xs: &tch::Tensor, kp: &nn::Conv2D) -> tch::Tensor {
     let logits = xs.apply(kp);
     let (b, k, h, w) = logits.size4().expect("a 4-D map");
     let p = logits.view([b, k, h * w]).softmax(-1, logits.kind());
-    let opts = (logits.kind(), logits.device());
-    let col = tch::Tensor::linspace(-1.0, 1.0, w, opts)
-        .view([1, w])
-        .expand([h, w], false)
-        .reshape([h * w, 1]);
-    let row = tch::Tensor::linspace(-1.0, 1.0, h, opts)
-        .view([h, 1])
-        .expand([h, w], false)
-        .reshape([h * w, 1]);
-    let at = p.matmul(&tch::Tensor::cat(&[col, row], 1)); // [B, K, 2]
+    let [col, row] = coordinate_grid(h, w, (logits.kind(), logits.device()));
+    let at = p.matmul(&tch::Tensor::stack(
+        &[col.reshape([h * w]), row.reshape([h * w])],
+        1,
+    )); // [B, K, 2]
     at.view([b, 2 * k]) / ((2 * k) as f64).sqrt()
 }
 
@@ -179,20 +174,45 @@ fn attention_pool(xs: &tch::Tensor, attn: &nn::Conv2D) -> tch::Tensor {
 /// [B, C, H, W] → [B, C + 2, H, W]: the pixel's x (column) and y (row) in [−1, 1] appended.
 fn with_coordinates(xs: &tch::Tensor) -> tch::Tensor {
     let (b, h, w) = (xs.size()[0], xs.size()[2], xs.size()[3]);
-    let opts = (xs.kind(), xs.device());
-    let x = tch::Tensor::linspace(-1.0, 1.0, w, opts)
-        .view([1, 1, 1, w])
-        .expand([b, 1, h, w], false);
-    let y = tch::Tensor::linspace(-1.0, 1.0, h, opts)
-        .view([1, 1, h, 1])
-        .expand([b, 1, h, w], false);
+    let [x, y] = coordinate_grid(h, w, (xs.kind(), xs.device()))
+        .map(|c| c.view([1, 1, h, w]).expand([b, 1, h, w], false));
     tch::Tensor::cat(&[xs.shallow_clone(), x, y], 1)
+}
+
+/// Each location's column and row of an h × w map, in [−1, 1]: two [h, w] tensors.
+fn coordinate_grid(h: i64, w: i64, opts: (tch::Kind, tch::Device)) -> [tch::Tensor; 2] {
+    let col = tch::Tensor::linspace(-1.0, 1.0, w, opts)
+        .view([1, w])
+        .expand([h, w], false);
+    let row = tch::Tensor::linspace(-1.0, 1.0, h, opts)
+        .view([h, 1])
+        .expand([h, w], false);
+    [col, row]
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use tch::{Device, Kind, Tensor};
+
+    #[test]
+    fn coordinate_channels_hold_each_pixels_column_and_row() {
+        let xs = Tensor::zeros([2, 1, 3, 5], (Kind::Float, Device::Cpu));
+        let out = with_coordinates(&xs);
+        assert_eq!(out.size(), [2, 3, 3, 5]);
+        for (b, r, c) in [(0, 0, 0), (1, 2, 4), (1, 1, 3), (0, 2, 1)] {
+            let at = |ch: i64| out.double_value(&[b, ch, r, c]);
+            assert_eq!(at(0), 0.0);
+            assert!(
+                (at(1) - (-1.0 + 2.0 * c as f64 / 4.0)).abs() < 1e-6,
+                "column at {c}"
+            );
+            assert!(
+                (at(2) - (-1.0 + 2.0 * r as f64 / 2.0)).abs() < 1e-6,
+                "row at {r}"
+            );
+        }
+    }
 
     #[test]
     fn a_keypoint_is_where_its_map_peaks() {
