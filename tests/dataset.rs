@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 
 use clf::clf::{grasp_goals, ClfParams, Cube, Labeller};
 use clf::dataset::{
-    between_centre, decode_shard, distractor_centre, draw_pose, draw_tool_pose, generate,
-    loop_command, merge_slices, sample_motion, scenario, scene_distractors, stream_rng, Dataset,
-    DatasetConfig, GenerateOptions, Manifest,
+    between_centre, decode_shard, distractor_centre, draw_far_pose, draw_pose, draw_tool_pose,
+    generate, loop_command, merge_slices, sample_motion, scenario, scene_distractors, stream_rng,
+    Dataset, DatasetConfig, GenerateOptions, Manifest,
 };
 use clf::render::ViewKind;
 use clf::robot::{JointAngles, UrGeometry};
@@ -654,6 +654,98 @@ fn distractor_poses_are_drawn_around_a_distractor_as_around_a_cube() {
     assert!(e.contains("distractor_pose_fraction"), "{e}");
     let e = cpu_config_error("distractor_pose_fraction = 0.2");
     assert!(e.contains("max_distractors is 0"), "{e}");
+}
+
+#[test]
+fn far_poses_lie_low_and_beyond_the_cube_and_leave_the_other_samples_as_they_were() {
+    let cpu = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml");
+    let plain = DatasetConfig::from_file(cpu).unwrap();
+    assert_eq!(plain.global.far_fraction, 0.0);
+    assert!(!serde_json::to_string(&plain).unwrap().contains("far_"));
+    let cfg = DatasetConfig::from_file_with(cpu, &["global.far_fraction=0.3".into()]).unwrap();
+    let cube = Cube {
+        position_xy: [0.45, 0.3],
+        yaw: 0.2,
+        edge: 0.05,
+    };
+    // Each far draw, from its position alone: 10-30 cm from the cube across the table, within
+    // 60° of the direction from the base to the cube, 3-10 cm above the table top, pointing
+    // down; the bounds reached within a few per cent.
+    let mut rng = stream_rng(5, 0, 0);
+    let away = nalgebra::Vector2::new(0.45, 0.3).normalize();
+    let (mut radius, mut height, mut turn) = ([1.0f64, 0.0], [1.0f64, 0.0], 0.0f64);
+    for _ in 0..2000 {
+        let p = draw_far_pose(&cfg.global, &cube, &mut rng);
+        let t = p.translation.vector;
+        let d = nalgebra::Vector2::new(t.x - 0.45, t.y - 0.3);
+        let angle = (d.normalize().dot(&away))
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees();
+        let tool_z = p.rotation * nalgebra::Vector3::z();
+        assert!(tool_z.z < 0.0, "the gripper points up: {tool_z}");
+        radius = [radius[0].min(d.norm()), radius[1].max(d.norm())];
+        height = [height[0].min(t.z), height[1].max(t.z)];
+        turn = turn.max(angle);
+    }
+    assert!(
+        radius[0] >= 0.1 - 1e-12
+            && radius[0] < 0.102
+            && radius[1] <= 0.3 + 1e-12
+            && radius[1] > 0.298,
+        "{radius:?}"
+    );
+    assert!(
+        height[0] >= 0.03 && height[0] < 0.032 && height[1] <= 0.1 && height[1] > 0.098,
+        "{height:?}"
+    );
+    assert!(turn <= 60.0 + 1e-9 && turn > 58.0, "{turn}°");
+    // Through draw_pose: 30 % of a scene's samples far (the tool more than 10 cm from the
+    // cube and low), the rest the very poses of the config without far poses.
+    let model = common::ur5();
+    let ur = UrGeometry::from_chain(&model.chain).unwrap();
+    let scene = clf::dataset::Scenario {
+        index: 0,
+        cubes: vec![cube],
+        lighting: clf::scene::Lighting::Day,
+    };
+    let (mut far, n) = (0, 400u64);
+    for i in 0..n {
+        let with = draw_pose(&cfg, ViewKind::Global, &model.chain, &ur, &scene, i, 0).unwrap();
+        let without = draw_pose(&plain, ViewKind::Global, &model.chain, &ur, &scene, i, 0).unwrap();
+        if with.theta == without.theta {
+            continue;
+        }
+        far += 1;
+        let t = with.tool_in_base.translation.vector;
+        assert!(
+            (t.x - 0.45).hypot(t.y - 0.3) >= 0.1 - 1e-9 && t.z <= 0.1 + 1e-9,
+            "{t}"
+        );
+    }
+    assert!(
+        (far as f64 / n as f64 - 0.3).abs() < 0.06,
+        "{far} of {n} far"
+    );
+    // The local view's sampling is its own: no far poses there.
+    assert!((0..50).all(|i| {
+        draw_pose(&cfg, ViewKind::Local, &model.chain, &ur, &scene, i, 0)
+            .unwrap()
+            .theta
+            == draw_pose(&plain, ViewKind::Local, &model.chain, &ur, &scene, i, 0)
+                .unwrap()
+                .theta
+    }));
+    // Bad values are refused by name.
+    let e = cpu_config_error_after("[global]", "far_fraction = 1.2");
+    assert!(e.contains("global.far_fraction"), "{e}");
+    let e = cpu_config_error_after("[global]", "far_height = [0.1, 0.05]");
+    assert!(
+        e.contains("global.far_height") && e.contains("[0.1, 0.05]"),
+        "{e}"
+    );
+    let e = cpu_config_error_after("[local]", "far_radius = [0.0, 0.2]");
+    assert!(e.contains("local.far_radius"), "{e}");
 }
 
 /// The error of configs/cpu.toml with `line` added to its [dataset] section.

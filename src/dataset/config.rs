@@ -43,6 +43,43 @@ pub struct PoseSampling {
         skip_serializing_if = "is_default_goal_angle_deg"
     )]
     pub goal_angle_deg: f64,
+    /// Fraction of the poses drawn instead low and beyond the target as seen from the base
+    /// ([`super::sampling::draw_far_pose`]): the tool `far_radius` (m) from the cube's centre
+    /// across the table, within 60° of the direction from the base to the cube, `far_height`
+    /// (m) above the table top, tilted as the other poses. Where the arm nears its reach with
+    /// the tool near the table, which the half-spheres about a cube rarely draw (the global
+    /// network's timeouts of probe 29ak). Drawn from a stream of its own; 0 (the paper; left
+    /// out of the file and of the config hash, as are the two ranges at their defaults): none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub far_fraction: f64,
+    #[serde(
+        default = "default_far_radius",
+        skip_serializing_if = "is_default_far_radius"
+    )]
+    pub far_radius: [f64; 2],
+    #[serde(
+        default = "default_far_height",
+        skip_serializing_if = "is_default_far_height"
+    )]
+    pub far_height: [f64; 2],
+}
+
+/// 10–30 cm: where the shipped global network stalls beyond a cube (probe 29ak).
+pub fn default_far_radius() -> [f64; 2] {
+    [0.10, 0.30]
+}
+
+fn is_default_far_radius(x: &[f64; 2]) -> bool {
+    *x == default_far_radius()
+}
+
+/// 3–10 cm above the table top: the tool is 3.2–3.7 cm above it where those stalls end.
+pub fn default_far_height() -> [f64; 2] {
+    [0.03, 0.10]
+}
+
+fn is_default_far_height(x: &[f64; 2]) -> bool {
+    *x == default_far_height()
 }
 
 /// 2 cm: the stalls and failed grasps of the learned servo lie 1–7 cm from the goal.
@@ -389,7 +426,8 @@ impl DatasetSection {
             return Err((
                 "dataset.distractor_pose_fraction".into(),
                 format!(
-                    "is {} while dataset.max_distractors is 0: there is no distractor to draw                      poses around (set max_distractors, e.g. 2, or the fraction to 0)",
+                    "is {} while dataset.max_distractors is 0: there is no distractor to draw \
+                     poses around (set max_distractors, e.g. 2, or the fraction to 0)",
                     d.distractor_pose_fraction
                 ),
             ));
@@ -495,6 +533,15 @@ impl PoseSampling {
                 format!("{name}.yaw_max_deg"),
                 format!("{}° is not in [0, 180]", s.yaw_max_deg),
             ));
+        }
+        fraction(&format!("{name}.far_fraction"), s.far_fraction)?;
+        for (f, [lo, hi]) in [("far_radius", s.far_radius), ("far_height", s.far_height)] {
+            if !(lo > 0.0 && hi >= lo && hi <= 1.0) {
+                return Err((
+                    format!("{name}.{f}"),
+                    format!("[{lo}, {hi}] is not an interval of distances in (0, 1] m"),
+                ));
+            }
         }
         Ok(())
     }

@@ -16,8 +16,8 @@ pub use generate::{
 pub use inspect::{inspect, InspectReport};
 pub use reader::Dataset;
 pub use sampling::{
-    arm_above_table, between_centre, distractor_centre, draw_pose, draw_tool_pose, loop_command,
-    sample_motion, scenario, scene_distractors, stream_rng, PoseDraw, Scenario,
+    arm_above_table, between_centre, distractor_centre, draw_far_pose, draw_pose, draw_tool_pose,
+    loop_command, sample_motion, scenario, scene_distractors, stream_rng, PoseDraw, Scenario,
 };
 pub use shard::{
     decode_shard, encode_shard, read_shard, shard_file_name, write_dataset, Manifest, Sample,

@@ -55,6 +55,7 @@ const SHIFT_STREAM: u64 = 5;
 const VISIT_STREAM: u64 = 6;
 const MOTION_STREAM: u64 = 7;
 const DECOY_STREAM: u64 = 8;
+const FAR_STREAM: u64 = 9;
 
 /// The distractors of scene `s` ([`super::config::DatasetSection::max_distractors`]): a
 /// count uniform in 0..=max and their placement, from the seed, the view and `s` alone, so
@@ -223,7 +224,13 @@ pub fn draw_tool_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose
     let dir = Vector3::new(rho * phi.cos(), rho * phi.sin(), z);
     let c = Vector3::from(cube.centre());
     let p = c + dir * r;
-    let uniform = |max_deg: f64, rng: &mut dyn rand::RngCore| {
+    Pose::from_parts(Translation3::from(p), tilted_down(s, rng))
+}
+
+/// Rz(yaw) Ry(pitch) Rx(roll) · Rx(π): straight down, tilted by angles each uniform within
+/// the sampler's bound.
+fn tilted_down(s: &PoseSampling, rng: &mut impl Rng) -> Rotation3<f64> {
+    let mut uniform = |max_deg: f64| {
         let m = max_deg.to_radians();
         if m > 0.0 {
             rng.random_range(-m..=m)
@@ -231,12 +238,38 @@ pub fn draw_tool_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose
             0.0
         }
     };
-    let roll = uniform(s.roll_max_deg, rng);
-    let pitch = uniform(s.pitch_max_deg, rng);
-    let yaw = uniform(s.yaw_max_deg, rng);
-    let r = Rotation3::from_euler_angles(roll, pitch, yaw)
-        * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
-    Pose::from_parts(Translation3::from(p), r)
+    let roll = uniform(s.roll_max_deg);
+    let pitch = uniform(s.pitch_max_deg);
+    let yaw = uniform(s.yaw_max_deg);
+    Rotation3::from_euler_angles(roll, pitch, yaw)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), PI)
+}
+
+/// How far (rad) a far pose's direction from the cube turns from the base-to-cube direction.
+const FAR_SPREAD: f64 = PI / 3.0;
+
+/// A tool pose low and beyond `cube` as seen from the base (`far_fraction`): its centre a
+/// horizontal distance uniform in `far_radius` (m) from the cube's, in the direction from the
+/// base's z axis to the cube turned by at most 60° either way, at a height uniform in
+/// `far_height` (m) above the table top (z = 0); tilted as [`draw_tool_pose`]'s poses.
+pub fn draw_far_pose(s: &PoseSampling, cube: &Cube, rng: &mut impl Rng) -> Pose {
+    let [x, y] = cube.position_xy;
+    let a = y.atan2(x) + rng.random_range(-FAR_SPREAD..=FAR_SPREAD);
+    let d = rng.random_range(s.far_radius[0]..=s.far_radius[1]);
+    let z = rng.random_range(s.far_height[0]..=s.far_height[1]);
+    let p = Vector3::new(x + d * a.cos(), y + d * a.sin(), z);
+    Pose::from_parts(Translation3::from(p), tilted_down(s, rng))
+}
+
+/// Sample `i`'s RNG for a far pose ([`draw_far_pose`]; its own stream, so datasets without
+/// them are as before), or `None` for the samples outside the view's `far_fraction`.
+fn far_rng(cfg: &DatasetConfig, view: ViewKind, i: u64) -> Option<ChaCha8Rng> {
+    let fraction = cfg.sampling(view).far_fraction;
+    if fraction <= 0.0 {
+        return None;
+    }
+    let mut rng = stream_rng(cfg.dataset.seed, FAR_STREAM | view_tag(view), i);
+    rng.random_bool(fraction).then_some(rng)
 }
 
 /// A tool pose near one of `cube`'s four grasp frames G_k = Rz(yaw + kπ/2) Rx(π) (k uniform;
@@ -344,9 +377,10 @@ pub fn arm_above_table(chain: &Chain, theta: &JointAngles, min_height: f64) -> b
         && f.tool_in_base.translation.z > 0.0
 }
 
-/// Sample `j` of scenario `scene`: draws tool poses around the target cube until one has an
-/// IK solution within the joint limits with the arm above the table; θ is the solution
-/// nearest the home pose. Gives up after 10 000 draws (`None`; the config is unusable).
+/// Sample `j` of scenario `scene`: draws tool poses around the target cube (or, for the
+/// view's `far_fraction` of the samples, beyond it: [`draw_far_pose`]) until one has an IK
+/// solution within the joint limits with the arm above the table; θ is the solution nearest
+/// the home pose. Gives up after 10 000 draws (`None`; the config is unusable).
 pub fn draw_pose(
     cfg: &DatasetConfig,
     view: ViewKind,
@@ -361,8 +395,12 @@ pub fn draw_pose(
     let home = JointAngles::from(crate::HOME_THETA);
     let centre = between_centre(cfg, scene, target_cube, &mut rng);
     let centre = distractor_centre(cfg, view, scene, sample_index).unwrap_or(centre);
+    let mut far = far_rng(cfg, view, sample_index);
     for rejected in 0..10_000u32 {
-        let tool_in_base = draw_tool_pose(cfg.sampling(view), &centre, &mut rng);
+        let tool_in_base = match far.as_mut() {
+            Some(far) => draw_far_pose(cfg.sampling(view), &centre, far),
+            None => draw_tool_pose(cfg.sampling(view), &centre, &mut rng),
+        };
         let Some(theta) = ur.solve_tool(&tool_in_base).nearest(&home) else {
             continue;
         };
