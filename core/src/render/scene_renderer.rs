@@ -1,9 +1,7 @@
 //! Draws the whole simulated scene — floor, table, cubes, the UR5 and its gripper — from the
 //! paper's camera, as the raw frame, the global view and the local view (section III-D).
 
-use std::borrow::Cow;
-
-use nalgebra::{Point3, Translation3, Vector3};
+use nalgebra::{Point3, Translation3};
 
 use super::appearance::{add_noise, Appearance};
 use super::camera::Camera;
@@ -14,12 +12,15 @@ use super::raster::{Framebuffer, Material};
 use super::sensor::bilinear_rgb;
 use super::surface;
 use super::views::{global_bands, global_view_of_frame, GlobalBand, SimConfig, View, ViewMode};
-use super::world::{distractor_mesh, opaque, robot_parts, scale_mesh, world_meshes, RobotPart};
+use super::world::{robot_parts, world_meshes, RobotPart};
 use crate::clf::Cube;
 use crate::robot::{JointAngles, RobotModel, UrGeometry};
 use crate::scene::Distractor;
 use crate::se3::Pose;
 use crate::Result;
+
+mod objects;
+use objects::Placed;
 
 /// Object ids in the id buffer.
 pub mod ids {
@@ -276,57 +277,13 @@ impl SceneRenderer {
         fb: &mut Framebuffer,
         state: &SceneState,
         camera: &Camera,
-    ) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
+    ) -> Vec<Placed<'m>> {
         let a = state.appearance;
         let objects = self.static_objects(state);
         for (mesh, pose, material) in &objects {
             fb.draw_mesh_glossy(camera, mesh, pose, material, &a.light, a.surface.gloss());
         }
         objects
-    }
-
-    /// The arm's parts placed in the base frame, with their materials, in `self.parts`' order.
-    fn arm_objects<'m>(&'m self, state: &SceneState) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
-        let a = state.appearance;
-        let poses = self.link_poses(state.theta, state.gripper_opening);
-        self.parts
-            .iter()
-            .map(|p| {
-                let albedo = [0, 1, 2].map(|k| (p.albedo[k] * a.robot_tint[k]).min(1.0));
-                let m = opaque(albedo, ids::ROBOT + p.attachment as u16);
-                (Cow::Borrowed(&p.mesh), poses[p.attachment], m)
-            })
-            .collect()
-    }
-
-    /// The cubes, the distractors, the table and the floor, placed in the base frame, with
-    /// their materials, in that order.
-    fn static_objects<'m>(&'m self, state: &SceneState) -> Vec<(Cow<'m, Mesh>, Pose, Material)> {
-        let a = state.appearance;
-        let mut out = Vec::new();
-        for (i, c) in state.cubes.iter().enumerate() {
-            let [x, y, z] = c.centre();
-            let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), c.yaw);
-            let pose = Pose::from_parts(Translation3::new(x, y, z), yaw);
-            let scaled = scale_mesh(&self.cube, c.edge as f32);
-            out.push((
-                Cow::Owned(scaled),
-                pose,
-                opaque(a.cube, ids::CUBE + i as u16),
-            ));
-        }
-        for (i, d) in state.distractors.iter().enumerate() {
-            let (mesh, height) = distractor_mesh(d);
-            let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), d.yaw);
-            let [x, y] = d.position_xy;
-            let pose = Pose::from_parts(Translation3::new(x, y, 0.5 * height), yaw);
-            let m = opaque(d.albedo, ids::DISTRACTOR + i as u16);
-            out.push((Cow::Owned(mesh), pose, m));
-        }
-        let id = Pose::identity();
-        out.push((Cow::Borrowed(&self.table), id, opaque(a.table, ids::TABLE)));
-        out.push((Cow::Borrowed(&self.floor), id, opaque(a.floor, ids::FLOOR)));
-        out
     }
 
     /// The table top (z = 0) and the floor re-shaded with the appearance's textures,
@@ -337,7 +294,7 @@ impl SceneRenderer {
         fb: &mut Framebuffer,
         camera: &Camera,
         a: &Appearance,
-        objects: &[(Cow<Mesh>, Pose, Material)],
+        objects: &[Placed],
     ) {
         // The table and the floor are the last two objects; each receives the shadows of
         // everything drawn before it.
