@@ -1,0 +1,116 @@
+//! Where the global network stalls: for every kept timeout of a Table II run under the global
+//! network, at the failure's final θ, the global network's V̂ and ∂V̂ beside the exact cLf's
+//! V_η and ∂V_η (eq. 2 with the metric of eq. 4), and beside the finite difference of the
+//! network's own V̂ over θ with the frame fixed (central, Δθ = `DELTA` rad per joint: what the
+//! Siamese loss ℓ_C, eq. 9, ties ∂V̂ to, and what a loop could compute from the one frame it
+//! has). For each gradient: its cosine with ∂V_η, and the tool velocity the descent
+//! θ̇ = −∂ (eq. 3, μ = 1) gives, toward the target cube across the table and upward (cm/s).
+//!
+//! `cargo run --release --example stall_probe -- GLOBAL LOCAL TABLE2_DIR`
+
+use clf::clf::{evaluate, grasp_goals, ClfParams};
+use clf::render::{Appearance, SimConfig};
+use clf::robot::{JointAngles, RobotModel};
+use clf::scene::SceneSpec;
+use clf::servo::{Network, NetworkPolicy, Observation, Seen, ServoPolicy};
+use nalgebra::{Vector3, Vector6};
+
+/// The finite difference's step (rad), ℓ_C's Δθ.
+const DELTA: f64 = 0.05;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    anyhow::ensure!(
+        args.len() == 4,
+        "usage: stall_probe GLOBAL LOCAL TABLE2_DIR"
+    );
+    let model = RobotModel::ur5();
+    let sim = SimConfig::default();
+    let mut policy = NetworkPolicy::load(args[1].as_ref(), args[2].as_ref(), &model, &sim, false)?;
+    let dir = std::path::Path::new(&args[3]);
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("table2.json"))?)?;
+    let seed = table["seed"].as_u64().unwrap_or(0);
+    let mut failures: Vec<_> = std::fs::read_dir(dir.join("failures"))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("siam-"))
+        })
+        .filter(|p| {
+            std::fs::read_to_string(p.join("summary.json"))
+                .is_ok_and(|s| s.contains("\"outcome\": \"timeout\""))
+        })
+        .collect();
+    failures.sort();
+    let params = ClfParams::default();
+    println!("trial            V̂ (V_η) | cos with ∂V_η: ∂V̂, FD of V̂ | toward cube, up (cm/s): −∂V̂ | −FD | −∂V_η");
+    for path in failures {
+        let scene = SceneSpec::from_file(path.join("scene.toml"))?;
+        let trace = std::fs::read_to_string(path.join("trace.jsonl"))?;
+        let last: serde_json::Value = serde_json::from_str(trace.lines().last().unwrap_or("{}"))?;
+        let theta = JointAngles::from(serde_json::from_value::<[f64; 6]>(last["theta"].clone())?);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path.join("summary.json"))?)?;
+        let cubes = scene.cubes_with_edge(sim.world.cube_edge);
+        let target = cubes[summary["cube"].as_u64().unwrap_or(0) as usize];
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        let index: u64 = name.rsplit('-').next().unwrap_or("0").parse().unwrap_or(0);
+        let lighting = scene.lighting.unwrap_or(clf::scene::Lighting::Day);
+        let look = Appearance::preset_seeded(lighting, seed ^ (index << 8));
+        // The frame of θ, fed with θ or with θ ± Δ eᵢ.
+        let seen = Seen {
+            theta,
+            blur_from: None,
+            cubes: cubes.clone(),
+            distractors: Vec::new(),
+        };
+        let mut at = |q: &JointAngles| {
+            let obs = Observation {
+                t: 0.0,
+                theta: q,
+                cubes: &cubes,
+                appearance: &look,
+                gripper_opening: 0.07,
+                frame: None,
+                seen: Some(&seen),
+            };
+            policy.estimate(Network::Global, &obs)
+        };
+        let est = at(&theta)?;
+        let mut fd = Vector6::zeros();
+        for i in 0..6 {
+            let (mut up, mut down) = (theta, theta);
+            up[i] += DELTA;
+            down[i] -= DELTA;
+            fd[i] = (at(&up)?.value - at(&down)?.value) / (2.0 * DELTA);
+        }
+        let exact = evaluate(&model.chain, &theta, &grasp_goals(&cubes, true), &params)
+            .ok_or_else(|| anyhow::anyhow!("{name}: no exact cLf at its last θ"))?;
+        let jac = model.chain.jacobian_base(&theta);
+        let tool = model.chain.tool_in_base(&theta).translation.vector;
+        let across = Vector3::new(
+            target.position_xy[0] - tool.x,
+            target.position_xy[1] - tool.y,
+            0.0,
+        )
+        .normalize();
+        let motion = |g: &Vector6<f64>| {
+            let v = (jac * -g).fixed_rows::<3>(3).into_owned();
+            format!("{:+6.1} {:+6.1}", 100.0 * v.dot(&across), 100.0 * v.z)
+        };
+        let cos = |g: &Vector6<f64>| g.dot(&exact.gradient) / (g.norm() * exact.gradient.norm());
+        let dv = Vector6::from(est.gradient);
+        println!(
+            "{name:16} {:5.3} ({:5.3}) | {:+5.2} {:+5.2} | {} | {} | {}",
+            est.value,
+            exact.value_weighted,
+            cos(&dv),
+            cos(&fd),
+            motion(&dv),
+            motion(&fd),
+            motion(&exact.gradient)
+        );
+    }
+    Ok(())
+}
