@@ -67,10 +67,10 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Vector3, Vector6};
 use serde::Serialize;
 
-use super::config::{BarrierMetric, ServoConfig};
+use super::config::ServoConfig;
 use super::grasp::GripperGeometry;
 use crate::robot::{Chain, JointAngles, RobotModel};
 use crate::scene::WorldConfig;
@@ -365,15 +365,6 @@ impl BarrierFilter {
                 table_clearance,
             };
         }
-        if self.cfg.metric == BarrierMetric::Tool {
-            // Kept only if it satisfies every row as the joint metric's must; otherwise (the
-            // strict QP infeasible, or the solver short of the tolerance) the joint path's
-            // closed forms, relaxation and stop follow as they would.
-            let x = self.solve_in_tool_metric(theta, &rows, &lo, &hi, wanted);
-            if let Some(x) = x.filter(|x| feasible(&rows, &lo, &hi, x)) {
-                return done(x, FilterMethod::Qp);
-            }
-        }
         // Closed forms: the joint intervals alone (a clamp), or one violated halfspace.
         let clamped = wanted.zip_zip_map(&lo, &hi, |w, l, h| w.clamp(l, h));
         let violated: Vec<&Row> = rows
@@ -400,50 +391,6 @@ impl BarrierFilter {
         done(Vector6::zeros(), FilterMethod::Stop)
     }
 }
-
-impl BarrierFilter {
-    /// The filter's QP in the tool's twist metric (`barrier.metric = "tool"`): the feasible
-    /// θ̇ that minimises (θ̇ − u)ᵀ W (θ̇ − u) with W = J_vᵀ J_v + r² J_ωᵀ J_ω + λ I (J the
-    /// base-frame Jacobian at θ, rows Ω then V; r = [`TOOL_METRIC_RADIUS`],
-    /// λ = [`TOOL_METRIC_FLOOR`]²), solved as the Euclidean QP in y = Lᵀ θ̇ (W = L Lᵀ):
-    /// ‖y − Lᵀ u‖², rows a · θ̇ ≥ b as (L⁻¹ a) · y ≥ b. The same constraints as the joint
-    /// metric, so the same guarantee; only which feasible θ̇ is chosen differs. `None` where
-    /// the strict QP has no solution.
-    fn solve_in_tool_metric(
-        &self,
-        theta: &JointAngles,
-        rows: &[Row],
-        lo: &Vector6<f64>,
-        hi: &Vector6<f64>,
-        wanted: &Vector6<f64>,
-    ) -> Option<Vector6<f64>> {
-        let j = self.chain.jacobian_base(theta);
-        let (jw, jv) = (j.fixed_rows::<3>(0), j.fixed_rows::<3>(3));
-        let r2 = TOOL_METRIC_RADIUS * TOOL_METRIC_RADIUS;
-        let w = jv.transpose() * jv
-            + jw.transpose() * jw * r2
-            + Matrix6::identity() * (TOOL_METRIC_FLOOR * TOOL_METRIC_FLOOR);
-        let l = w.cholesky()?.l();
-        let l_inv = l.try_inverse()?;
-        let all: Vec<Row> = with_intervals(rows, lo, hi)
-            .into_iter()
-            .map(|r| Row {
-                a: l_inv * r.a,
-                ..r
-            })
-            .collect();
-        let y = solve_working_set(&all, &(l.transpose() * wanted), false)?;
-        Some(l_inv.transpose() * y)
-    }
-}
-
-/// r of the tool metric (m): an angular velocity of 1 rad/s counts as much as 0.1 m/s at
-/// the tool origin, about the gripper's size.
-pub const TOOL_METRIC_RADIUS: f64 = 0.1;
-
-/// √λ of the tool metric (m per rad): 1 cm/s per rad/s of joint speed, so W stays positive
-/// definite where J is singular (the arm stretched).
-pub const TOOL_METRIC_FLOOR: f64 = 0.01;
 
 fn feasible(rows: &[Row], lo: &Vector6<f64>, hi: &Vector6<f64>, x: &Vector6<f64>) -> bool {
     (0..6).all(|k| x[k] >= lo[k] - TOL && x[k] <= hi[k] + TOL)

@@ -290,30 +290,6 @@ pub struct BarrierConfig {
     /// 1 / (deadline_s + actuation_lag_s + s / (2 max_acceleration)) at joint speed s
     /// ([`crate::servo::BarrierFilter`]).
     pub actuation_lag_s: f64,
-    /// What "nearest" means when the filter changes a command: `joint` (the Euclidean norm
-    /// of the change in θ̇, rad/s; the default) or `tool` (the change in the tool's twist:
-    /// its origin's velocity in m/s and its angular velocity times 0.1 m, plus 1 cm per rad/s
-    /// of joint speed so that the metric stays positive definite at a singularity). The
-    /// constraints, and so what the filter guarantees, are the same for both.
-    #[serde(skip_serializing_if = "BarrierMetric::is_joint")]
-    pub metric: BarrierMetric,
-}
-
-/// `barrier.metric`: the norm the filter's change of a command is least in.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BarrierMetric {
-    /// ‖θ̇* − θ̇‖ in joint space (rad/s).
-    #[default]
-    Joint,
-    /// The change in the tool's twist (see [`BarrierConfig::metric`]).
-    Tool,
-}
-
-impl BarrierMetric {
-    fn is_joint(&self) -> bool {
-        *self == BarrierMetric::Joint
-    }
 }
 
 impl Default for BarrierConfig {
@@ -327,7 +303,6 @@ impl Default for BarrierConfig {
             alpha_workspace: 5.0,
             alpha_joint: 10.0,
             actuation_lag_s: 0.03,
-            metric: BarrierMetric::Joint,
         }
     }
 }

@@ -27,9 +27,8 @@ mod world_view;
 pub use actuation::{limit_acceleration, limit_speed};
 pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered, Motion};
 pub use config::{
-    AutoPeriod, BarrierConfig, BarrierMetric, ControlConfig, GraspConfig, HotSwapConfig,
-    MonitorConfig, OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig,
-    HARDWARE_BOUNDS,
+    AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
+    OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig, HARDWARE_BOUNDS,
 };
 pub use episode::{run_episode, EpisodeSetup};
 pub use fake_arm::FakeReport;

@@ -9,6 +9,8 @@
 # are the joint metric's. Restarted from the four stalls it slides the tool toward the cube
 # (two end 6 cm from it, two pass it and end diverged): whether it helps Table II is this
 # probe's question. The shipped pair, its calibration, the same binary otherwise.
+# Ran at commit 8464d69, where the option exists; it failed its rule (seed 8: 579 against 592)
+# and was taken out of the filter after, so this script needs that commit's binary (CLF=...).
 #
 # Rule, written before any table ran: `metric = "tool"` becomes the default only if, paired
 # with the shipped pair on validation seed 8 unshifted (probe 29ai's calibrated run, this
