@@ -702,13 +702,7 @@ fn far_poses_lie_low_and_beyond_the_cube_and_leave_the_other_samples_as_they_wer
     assert!(turn <= 60.0 + 1e-9 && turn > 58.0, "{turn}°");
     // Through draw_pose: 30 % of a scene's samples far (the tool more than 10 cm from the
     // cube and low), the rest the very poses of the config without far poses.
-    let model = common::ur5();
-    let ur = UrGeometry::from_chain(&model.chain).unwrap();
-    let scene = clf::dataset::Scenario {
-        index: 0,
-        cubes: vec![cube],
-        lighting: clf::scene::Lighting::Day,
-    };
+    let (model, ur, scene) = one_cube_scene(cube);
     let (mut far, n) = (0, 400u64);
     for i in 0..n {
         let with = draw_pose(&cfg, ViewKind::Global, &model.chain, &ur, &scene, i, 0).unwrap();
@@ -746,6 +740,18 @@ fn far_poses_lie_low_and_beyond_the_cube_and_leave_the_other_samples_as_they_wer
     );
     let e = cpu_config_error_after("[local]", "far_radius = [0.0, 0.2]");
     assert!(e.contains("local.far_radius"), "{e}");
+}
+
+/// The UR5, its IK and a day scene of scenario index 0 holding only `cube`.
+fn one_cube_scene(cube: Cube) -> (clf::robot::RobotModel, UrGeometry, clf::dataset::Scenario) {
+    let model = common::ur5();
+    let ur = UrGeometry::from_chain(&model.chain).unwrap();
+    let scene = clf::dataset::Scenario {
+        index: 0,
+        cubes: vec![cube],
+        lighting: clf::scene::Lighting::Day,
+    };
+    (model, ur, scene)
 }
 
 /// The error of configs/cpu.toml with `line` added to its [dataset] section.
@@ -852,13 +858,7 @@ fn goal_poses_lie_near_a_grasp_frame_and_are_absent_from_the_paper_configs() {
     assert!((angle_sum - 16.0).abs() < 1.5, "mean angle {angle_sum}°");
     assert!(per_k.iter().all(|&c| c > n / 5), "{per_k:?}");
     // Through draw_pose and the exact cLf: most goal draws, few of the paper's, below V_η = 0.1.
-    let model = common::ur5();
-    let ur = UrGeometry::from_chain(&model.chain).unwrap();
-    let scene = clf::dataset::Scenario {
-        index: 0,
-        cubes: vec![cube],
-        lighting: clf::scene::Lighting::Day,
-    };
+    let (model, ur, scene) = one_cube_scene(cube);
     let goals = grasp_goals(&[cube], true);
     // (2 cm on each axis is 20 · 3 · 0.02² = 0.024 of V_η on average, three 10° angles
     // 4 (1 − cos 16°) ≈ 0.16.)
