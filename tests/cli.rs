@@ -456,7 +456,8 @@ fn a_table2_trial_replays_step_for_step_under_servo_trial() {
     // `clf servo --trial SEED/INDEX` draws the same, so the trial's scene run alone repeats
     // it. The oracle feels the timing and kinematic families (encoder offsets, period jitter,
     // arm lag), so a different draw moves its steps and pose error (without --trial, trial 2
-    // below takes 92 steps instead of 94).
+    // below takes 92 steps instead of 94). --trial steps at Table II's period without being
+    // told (the servo's own default is `auto`, which no replay matches).
     let dir = tempfile::tempdir().unwrap();
     let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
     let shift = "encoder_deg=1,jitter_ms=5,lag_ms=30";
@@ -509,8 +510,6 @@ fn a_table2_trial_replays_step_for_step_under_servo_trial() {
             "oracle",
             "--scene",
             &scene,
-            "--period",
-            "0.02857142857142857",
             "--shift",
             shift,
             "--trial",

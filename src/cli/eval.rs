@@ -86,7 +86,7 @@ pub struct EvalArgs {
     #[arg(long, value_enum, default_value = "paper")]
     pub starts: StartsArg,
     /// Table II: control period (s).
-    #[arg(long, default_value_t = 1.0 / 35.0)]
+    #[arg(long, default_value_t = clf::eval::TABLE2_PERIOD_S)]
     pub period: f64,
     /// Table II: servo settings (default: built in).
     #[arg(long)]

@@ -93,8 +93,9 @@ pub struct ServoArgs {
     #[arg(long, default_value_t = 0)]
     pub noise_seed: u64,
     /// Draw the camera noise and the --shift as trial INDEX of `clf eval --table2 --seed
-    /// SEED` draws them (`SEED/INDEX`): with that trial's scene (its `failures/*/scene.toml`,
-    /// or `clf scene trial`) and Table II's period, 0.02857142857142857, the trial replays
+    /// SEED` draws them (`SEED/INDEX`), at Table II's period, 0.02857142857142857 s, unless
+    /// --period says otherwise (a table run with its own `--period`: give the same): with that
+    /// trial's scene (its `failures/*/scene.toml`, or `clf scene trial`) the trial replays
     /// step for step.
     #[arg(long, value_name = "SEED/INDEX", conflicts_with_all = ["noise_seed", "robot"])]
     pub trial: Option<String>,
@@ -229,7 +230,8 @@ pub fn run(args: ServoArgs) -> Result<()> {
     Ok(())
 }
 
-/// The servo config: `--config` (or the built-in one) with `--period` and `--timeout`;
+/// The servo config: `--config` (or the built-in one) with `--period` (with `--trial` and no
+/// `--period`, Table II's) and `--timeout`;
 /// an out-of-range value is refused naming the flag or the file's field.
 fn servo_config(args: &ServoArgs) -> Result<clf::servo::ServoConfig> {
     let mut cfg = match &args.config {
@@ -244,6 +246,9 @@ fn servo_config(args: &ServoArgs) -> Result<clf::servo::ServoConfig> {
                     .with_context(|| format!("--period: '{s}' is not a number or 'auto'"))?,
             ),
         };
+    } else if args.trial.is_some() {
+        // A replay of a Table II trial steps as the table did.
+        cfg.control.period_s = clf::servo::Period::Fixed(clf::eval::TABLE2_PERIOD_S);
     }
     if let Some(t) = args.timeout {
         cfg.control.timeout_s = t;

@@ -18,7 +18,7 @@ pub use table1::{table1, table1_markdown, Table1Options, Table1Row};
 pub use table2::{
     over_distractor, table2, table2_figure, table2_markdown, trial_noise_seed, trial_setup,
     trial_setup_with, Comparison, MethodResult, PoseErrorStats, StopCounts, Table2, Table2Options,
-    TrialResult, TrialSpec, JOURNAL,
+    TrialResult, TrialSpec, JOURNAL, TABLE2_PERIOD_S,
 };
 pub use thresholds::{
     calibrate_thresholds, cube_in_local_crop, local_stall_before_goal, window_excursions,

@@ -102,6 +102,10 @@ impl TrialSpec {
     }
 }
 
+/// Table II's control period (s): the paper's 35 Hz (`clf eval --table2 --period`'s default,
+/// and the period `clf servo --trial` replays a trial at).
+pub const TABLE2_PERIOD_S: f64 = 1.0 / 35.0;
+
 /// The camera-noise seed of trial `index` of the protocol of `seed` (`clf servo --trial
 /// SEED/INDEX` draws the same).
 pub fn trial_noise_seed(seed: u64, index: usize) -> u64 {
