@@ -10,32 +10,21 @@
 
 use clf::clf::{evaluate, grasp_goals, ClfParams};
 use clf::eval::{by_distance, Placement, Stop};
-use clf::render::{Appearance, SimConfig};
-use clf::robot::{JointAngles, RobotModel};
+use clf::render::Appearance;
+use clf::robot::JointAngles;
 use clf::scene::SceneSpec;
-use clf::servo::{Network, NetworkPolicy, Observation, ServoPolicy};
+use clf::servo::{Network, Observation, ServoPolicy};
+
+mod common;
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    anyhow::ensure!(
-        args.len() == 4,
-        "usage: neighbour_probe GLOBAL LOCAL TABLE2_DIR"
-    );
-    let model = RobotModel::ur5();
-    let sim = SimConfig::default();
-    let mut policy = NetworkPolicy::load(args[1].as_ref(), args[2].as_ref(), &model, &sim, false)?;
-    let dir = std::path::Path::new(&args[3]);
-    let table: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("table2.json"))?)?;
-    let seed = table["seed"].as_u64().unwrap_or(0);
-    let mut failures: Vec<_> = std::fs::read_dir(dir.join("failures"))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("siam-"))
-        })
-        .collect();
-    failures.sort();
+    let common::FailureProbe {
+        model,
+        sim,
+        mut policy,
+        seed,
+        failures,
+    } = common::failure_probe("neighbour_probe")?;
     let params = ClfParams::default();
     let edge = sim.world.cube_edge;
     println!(

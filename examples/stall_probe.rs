@@ -9,40 +9,33 @@
 //! `cargo run --release --example stall_probe -- GLOBAL LOCAL TABLE2_DIR`
 
 use clf::clf::{evaluate, grasp_goals, ClfParams};
-use clf::render::{Appearance, SimConfig};
-use clf::robot::{JointAngles, RobotModel};
+use clf::render::Appearance;
+use clf::robot::JointAngles;
 use clf::scene::SceneSpec;
-use clf::servo::{Network, NetworkPolicy, Observation, Seen, ServoPolicy};
+use clf::servo::{Network, Observation, Seen, ServoPolicy};
 use nalgebra::{Vector3, Vector6};
+
+mod common;
 
 /// The finite difference's step (rad), ℓ_C's Δθ.
 const DELTA: f64 = 0.05;
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    anyhow::ensure!(
-        args.len() == 4,
-        "usage: stall_probe GLOBAL LOCAL TABLE2_DIR"
-    );
-    let model = RobotModel::ur5();
-    let sim = SimConfig::default();
-    let mut policy = NetworkPolicy::load(args[1].as_ref(), args[2].as_ref(), &model, &sim, false)?;
-    let dir = std::path::Path::new(&args[3]);
-    let table: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("table2.json"))?)?;
-    let seed = table["seed"].as_u64().unwrap_or(0);
-    let mut failures: Vec<_> = std::fs::read_dir(dir.join("failures"))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("siam-"))
-        })
+    let common::FailureProbe {
+        model,
+        sim,
+        mut policy,
+        seed,
+        failures,
+    } = common::failure_probe("stall_probe")?;
+    // Only the timeouts.
+    let failures: Vec<_> = failures
+        .into_iter()
         .filter(|p| {
             std::fs::read_to_string(p.join("summary.json"))
                 .is_ok_and(|s| s.contains("\"outcome\": \"timeout\""))
         })
         .collect();
-    failures.sort();
     let params = ClfParams::default();
     println!("trial            V̂ (V_η) | cos with ∂V_η: ∂V̂, FD of V̂ | toward cube, up (cm/s): −∂V̂ | −FD | −∂V_η");
     for path in failures {

@@ -1,0 +1,45 @@
+//! What the failure probes (`neighbour_probe`, `stall_probe`) share: a network pair loaded for
+//! the shipped UR5 and the default sim config, and a Table II run's seed and kept Siamese
+//! failures.
+
+use clf::render::SimConfig;
+use clf::robot::RobotModel;
+use clf::servo::NetworkPolicy;
+
+/// The probe's inputs from `GLOBAL LOCAL TABLE2_DIR` (`usage` names the probe).
+pub struct FailureProbe {
+    pub model: RobotModel,
+    pub sim: SimConfig,
+    pub policy: NetworkPolicy,
+    /// The Table II run's seed (`table2.json`).
+    pub seed: u64,
+    /// Its `failures/siam-*` folders, sorted.
+    pub failures: Vec<std::path::PathBuf>,
+}
+
+pub fn failure_probe(usage: &str) -> anyhow::Result<FailureProbe> {
+    let args: Vec<String> = std::env::args().collect();
+    anyhow::ensure!(args.len() == 4, "usage: {usage} GLOBAL LOCAL TABLE2_DIR");
+    let model = RobotModel::ur5();
+    let sim = SimConfig::default();
+    let policy = NetworkPolicy::load(args[1].as_ref(), args[2].as_ref(), &model, &sim, false)?;
+    let dir = std::path::Path::new(&args[3]);
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("table2.json"))?)?;
+    let seed = table["seed"].as_u64().unwrap_or(0);
+    let mut failures: Vec<_> = std::fs::read_dir(dir.join("failures"))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("siam-"))
+        })
+        .collect();
+    failures.sort();
+    Ok(FailureProbe {
+        model,
+        sim,
+        policy,
+        seed,
+        failures,
+    })
+}
