@@ -10,36 +10,28 @@
 
 use clf::clf::{evaluate, grasp_goals, ClfParams};
 use clf::eval::{by_distance, Placement, Stop};
-use clf::render::Appearance;
-use clf::robot::JointAngles;
-use clf::scene::SceneSpec;
 use clf::servo::{Network, Observation, ServoPolicy};
 
 mod common;
 
 fn main() -> anyhow::Result<()> {
-    let common::FailureProbe {
-        model,
-        sim,
-        mut policy,
-        seed,
-        failures,
-    } = common::failure_probe("neighbour_probe")?;
+    let mut probe = common::failure_probe("neighbour_probe")?;
+    let model = &probe.model;
     let params = ClfParams::default();
-    let edge = sim.world.cube_edge;
     println!(
         "trial                  cubes: V̂ (V_η) toward-nearest cm/s | nearest only | second only"
     );
     let mut sums = [[0.0f64; 3]; 3];
     let mut n = 0.0;
     let mut escapes = 0;
-    for path in failures {
-        let scene = SceneSpec::from_file(path.join("scene.toml"))?;
-        let trace = std::fs::read_to_string(path.join("trace.jsonl"))?;
-        let last: serde_json::Value = serde_json::from_str(trace.lines().last().unwrap_or("{}"))?;
-        let theta: [f64; 6] = serde_json::from_value(last["theta"].clone())?;
-        let theta = JointAngles::from(theta);
-        let cubes = scene.cubes_with_edge(edge);
+    for path in &probe.failures {
+        let common::Failure {
+            name,
+            cubes,
+            theta,
+            look,
+            ..
+        } = probe.failure(path)?;
         let tool = model.chain.tool_in_base(&theta).translation.vector;
         let centres: Vec<[f64; 2]> = cubes.iter().map(|c| c.position_xy).collect();
         let Some(place) = Placement::of(tool.into(), &centres) else {
@@ -53,10 +45,6 @@ fn main() -> anyhow::Result<()> {
         let toward =
             nalgebra::Vector3::new(a.position_xy[0] - tool.x, a.position_xy[1] - tool.y, 0.0)
                 .normalize();
-        let name = path.file_name().unwrap().to_string_lossy().to_string();
-        let index: u64 = name.rsplit('-').next().unwrap_or("0").parse().unwrap_or(0);
-        let lighting = scene.lighting.unwrap_or(clf::scene::Lighting::Day);
-        let look = Appearance::preset_seeded(lighting, seed ^ (index << 8));
         let jac = model.chain.jacobian_base(&theta);
         let mut line = format!("{name:22}");
         for (k, set) in [cubes.clone(), vec![a], vec![b]].iter().enumerate() {
@@ -69,7 +57,7 @@ fn main() -> anyhow::Result<()> {
                 frame: None,
                 seen: None,
             };
-            let est = policy.estimate(Network::Local, &obs)?;
+            let est = probe.policy.estimate(Network::Local, &obs)?;
             let exact = evaluate(&model.chain, &theta, &grasp_goals(set, true), &params);
             let truth = exact.as_ref().map_or(f64::NAN, |e| e.value_weighted);
             let toward_nearest = |grad: nalgebra::Vector6<f64>| {

@@ -9,9 +9,7 @@
 //! `cargo run --release --example stall_probe -- GLOBAL LOCAL TABLE2_DIR`
 
 use clf::clf::{evaluate, grasp_goals, ClfParams};
-use clf::render::Appearance;
 use clf::robot::JointAngles;
-use clf::scene::SceneSpec;
 use clf::servo::{Network, Observation, Seen, ServoPolicy};
 use nalgebra::{Vector3, Vector6};
 
@@ -21,36 +19,23 @@ mod common;
 const DELTA: f64 = 0.05;
 
 fn main() -> anyhow::Result<()> {
-    let common::FailureProbe {
-        model,
-        sim,
-        mut policy,
-        seed,
-        failures,
-    } = common::failure_probe("stall_probe")?;
-    // Only the timeouts.
-    let failures: Vec<_> = failures
-        .into_iter()
-        .filter(|p| {
-            std::fs::read_to_string(p.join("summary.json"))
-                .is_ok_and(|s| s.contains("\"outcome\": \"timeout\""))
-        })
-        .collect();
+    let mut probe = common::failure_probe("stall_probe")?;
+    let model = &probe.model;
     let params = ClfParams::default();
     println!("trial            V̂ (V_η) | cos with ∂V_η: ∂V̂, FD of V̂ | toward cube, up (cm/s): −∂V̂ | −FD | −∂V_η");
-    for path in failures {
-        let scene = SceneSpec::from_file(path.join("scene.toml"))?;
-        let trace = std::fs::read_to_string(path.join("trace.jsonl"))?;
-        let last: serde_json::Value = serde_json::from_str(trace.lines().last().unwrap_or("{}"))?;
-        let theta = JointAngles::from(serde_json::from_value::<[f64; 6]>(last["theta"].clone())?);
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(path.join("summary.json"))?)?;
-        let cubes = scene.cubes_with_edge(sim.world.cube_edge);
+    for path in &probe.failures {
+        let common::Failure {
+            name,
+            cubes,
+            theta,
+            summary,
+            look,
+            ..
+        } = probe.failure(path)?;
+        if summary["outcome"] != "timeout" {
+            continue;
+        }
         let target = cubes[summary["cube"].as_u64().unwrap_or(0) as usize];
-        let name = path.file_name().unwrap().to_string_lossy().to_string();
-        let index: u64 = name.rsplit('-').next().unwrap_or("0").parse().unwrap_or(0);
-        let lighting = scene.lighting.unwrap_or(clf::scene::Lighting::Day);
-        let look = Appearance::preset_seeded(lighting, seed ^ (index << 8));
         // The frame of θ, fed with θ or with θ ± Δ eᵢ.
         let seen = Seen {
             theta,
@@ -68,7 +53,7 @@ fn main() -> anyhow::Result<()> {
                 frame: None,
                 seen: Some(&seen),
             };
-            policy.estimate(Network::Global, &obs)
+            probe.policy.estimate(Network::Global, &obs)
         };
         let est = at(&theta)?;
         let mut fd = Vector6::zeros();

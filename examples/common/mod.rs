@@ -1,6 +1,8 @@
 //! What the failure probes (`neighbour_probe`, `stall_probe`) share: a network pair loaded for
 //! the shipped UR5 and the default sim config, and a Table II run's seed and kept Siamese
 //! failures.
+// Each probe uses part of what is here.
+#![allow(dead_code)]
 
 use clf::render::SimConfig;
 use clf::robot::RobotModel;
@@ -42,4 +44,35 @@ pub fn failure_probe(usage: &str) -> anyhow::Result<FailureProbe> {
         seed,
         failures,
     })
+}
+
+/// One kept failure as the probes read it: its folder's name, its scene's cubes (of the sim's
+/// edge), its last θ, its summary, and the appearance Table II drew for it.
+pub struct Failure {
+    pub name: String,
+    pub cubes: Vec<clf::clf::Cube>,
+    pub theta: clf::robot::JointAngles,
+    pub summary: serde_json::Value,
+    pub look: clf::render::Appearance,
+}
+
+impl FailureProbe {
+    /// The failure kept in `path` (one of [`Self::failures`]).
+    pub fn failure(&self, path: &std::path::Path) -> anyhow::Result<Failure> {
+        let scene = clf::scene::SceneSpec::from_file(path.join("scene.toml"))?;
+        let trace = std::fs::read_to_string(path.join("trace.jsonl"))?;
+        let last: serde_json::Value = serde_json::from_str(trace.lines().last().unwrap_or("{}"))?;
+        let theta: [f64; 6] = serde_json::from_value(last["theta"].clone())?;
+        let summary = serde_json::from_str(&std::fs::read_to_string(path.join("summary.json"))?)?;
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        let index: u64 = name.rsplit('-').next().unwrap_or("0").parse().unwrap_or(0);
+        let lighting = scene.lighting.unwrap_or(clf::scene::Lighting::Day);
+        Ok(Failure {
+            cubes: scene.cubes_with_edge(self.sim.world.cube_edge),
+            look: clf::render::Appearance::preset_seeded(lighting, self.seed ^ (index << 8)),
+            theta: clf::robot::JointAngles::from(theta),
+            name,
+            summary,
+        })
+    }
 }
