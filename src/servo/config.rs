@@ -94,6 +94,15 @@ pub struct HotSwapConfig {
     /// global V̂ says the cube is near and the local one that it is not, so each hands control
     /// back at once; 0: the paper's hysteresis alone (docs/servo.md "Dwell time").
     pub dwell_s: f64,
+    /// While the local network drives, the global one (run every `monitor_every` steps) takes
+    /// control back when its V̂ has averaged above this over the last `veto_s`: the global
+    /// network says the goal cube lies outside the local crop, so the local network's low V̂
+    /// is of something else (a distractor, a crop cut where a camera off its calibration
+    /// puts the tool). 0: off, the paper's rule alone (docs/servo.md "The global veto").
+    pub veto: f64,
+    /// The window of the veto's mean (s); the local network drives at least this long
+    /// before the global one can take control back.
+    pub veto_s: f64,
 }
 
 impl Default for HotSwapConfig {
@@ -112,6 +121,8 @@ impl Default for HotSwapConfig {
             monitor_every: 0,
             stall_s: 2.0,
             dwell_s: 0.0,
+            veto: 0.0,
+            veto_s: 0.5,
         }
     }
 }
@@ -400,6 +411,7 @@ impl ServoConfig {
             ("control.timeout_s", c.timeout_s),
             ("control.velocity_scale", c.velocity_scale),
             ("hotswap.zeta", h.zeta),
+            ("hotswap.veto_s", h.veto_s),
             ("termination.converge_value", t.converge_value),
             ("termination.settle_s", t.settle_s),
             ("termination.settle_mm", t.settle_mm),
@@ -428,6 +440,7 @@ impl ServoConfig {
             ("hotswap.blend_s", h.blend_s),
             ("hotswap.stall_s", h.stall_s),
             ("hotswap.dwell_s", h.dwell_s),
+            ("hotswap.veto", h.veto),
             ("termination.rest_converge_s", t.rest_converge_s),
             ("termination.diverge_margin", t.diverge_margin),
             ("termination.diverge_relative", t.diverge_relative),
@@ -466,6 +479,16 @@ impl ServoConfig {
                     format!("{p} s must be \"auto\" or in (0, 0.5]"),
                 ));
             }
+        }
+        let h = &self.hotswap;
+        if h.veto > 0.0 && h.monitor_every == 0 {
+            return Err((
+                "hotswap.veto",
+                format!(
+                    "{} needs the global network's V̂ while the local one drives: set hotswap.monitor_every > 0",
+                    h.veto
+                ),
+            ));
         }
         if c.velocity_scale > 1.0 {
             return Err((

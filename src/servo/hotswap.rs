@@ -27,6 +27,9 @@ pub struct Switch {
     /// The global network had stalled ([`HotSwapConfig::stall_s`]).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub on_stall: bool,
+    /// The global network took control back ([`HotSwapConfig::veto`]); `value` is its mean V̂.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub on_veto: bool,
 }
 
 /// A stalled global network has not lowered its V̂ below this fraction of its lowest.
@@ -48,11 +51,16 @@ pub struct HotSwap {
     pub stall_s: f64,
     /// [`HotSwapConfig::dwell_s`].
     pub dwell_s: f64,
+    /// [`HotSwapConfig::veto`], [`HotSwapConfig::veto_s`].
+    pub veto: f64,
+    pub veto_s: f64,
     active: Network,
     last_switch: Option<Switch>,
     /// The global network's lowest V̂ since it took control, and when it last fell below
     /// [`STALL_PROGRESS`] of the one before (s).
     global_best: (f64, f64),
+    /// The global network's V̂ (t, value) while the local one drives, the last `veto_s`.
+    veto_window: std::collections::VecDeque<(f64, f64)>,
 }
 
 impl HotSwap {
@@ -65,9 +73,12 @@ impl HotSwap {
             monitor_every: cfg.monitor_every,
             stall_s: cfg.stall_s,
             dwell_s: cfg.dwell_s,
+            veto: cfg.veto,
+            veto_s: cfg.veto_s,
             active: Network::Global,
             last_switch: None,
             global_best: (f64::INFINITY, 0.0),
+            veto_window: Default::default(),
         }
     }
 
@@ -104,9 +115,36 @@ impl HotSwap {
             to,
             value,
             on_stall,
+            on_veto: false,
         };
+        self.veto_window.clear();
         self.last_switch = Some(s);
         s
+    }
+
+    /// Feeds the global network's V̂ at `t` while the local one drives: the switch back to the
+    /// global network when the mean of the values fed over the last `veto_s` is above `veto`
+    /// and the local network has driven for at least `veto_s` (off at `veto` = 0, within the
+    /// dwell time, and under the global network).
+    pub fn global_veto(&mut self, t: f64, value_global: f64) -> Option<Switch> {
+        if !self.enabled || self.veto <= 0.0 || self.active != Network::Local {
+            return None;
+        }
+        let w = &mut self.veto_window;
+        while w.front().is_some_and(|&(ts, _)| t - ts >= self.veto_s) {
+            w.pop_front();
+        }
+        w.push_back((t, value_global));
+        let mean = w.iter().map(|&(_, v)| v).sum::<f64>() / w.len() as f64;
+        let since = self.last_switch.map_or(0.0, |s| s.t);
+        if t - since < self.veto_s || self.dwelling(t) || mean <= self.veto {
+            return None;
+        }
+        self.global_best = (f64::INFINITY, t);
+        let mut s = self.switch_to(t, Network::Global, mean, false);
+        s.on_veto = true;
+        self.last_switch = Some(s);
+        Some(s)
     }
 
     /// `t` is within `dwell_s` of the last switch.
@@ -203,6 +241,17 @@ pub(super) fn estimate_step(
             policy.on_switch(s.to);
             local = Some(policy.estimate(Network::Local, obs)?);
         }
+    }
+    if let Some(s) = global.and_then(|g| swap.global_veto(obs.t, g.value)) {
+        observer.note(
+            obs.t,
+            &format!(
+                "hot swap to Global on its veto: global V̂ averaged {:.4} > {:.4} over {} s while the local network drove",
+                s.value, swap.veto, swap.veto_s
+            ),
+        );
+        switches.push(s);
+        policy.on_switch(s.to);
     }
     let signal = match swap.active() {
         Network::Local => local.expect("the local network ran").value,
