@@ -23,6 +23,8 @@ fn hysteresis_switches_exactly_as_scripted() {
         monitor_every: 0,
         stall_s: 0.0,
         dwell_s: 0.0,
+        veto: 0.0,
+        veto_s: 0.5,
     });
     // V̂ of the active network at t = 0, 1, 2, …
     let script = [
@@ -67,6 +69,8 @@ fn no_switch_follows_another_within_the_dwell_time() {
         monitor_every: 0,
         stall_s: 0.0,
         dwell_s: 0.5,
+        veto: 0.0,
+        veto_s: 0.5,
     };
     // Chattering: the global V̂ just under ζ, the local one just over ζ + ρ, each step (0.1 s).
     let run = |cfg: &HotSwapConfig| {
@@ -123,6 +127,8 @@ fn blend_weights_rise_linearly_over_the_hand_over() {
         monitor_every: 0,
         stall_s: 0.0,
         dwell_s: 0.0,
+        veto: 0.0,
+        veto_s: 0.5,
     });
     assert!(swap.blend(0.0).is_none());
     swap.update(1.0, 0.05).unwrap();
@@ -142,6 +148,8 @@ fn a_stalled_global_network_hands_over_only_to_a_local_network_that_sees_a_cube(
         monitor_every: 0,
         stall_s: 2.0,
         dwell_s: 0.0,
+        veto: 0.0,
+        veto_s: 0.5,
     });
     // The global V̂ falls to 0.5 by t = 1 and then sits there, above ζ, lowering its minimum
     // by less than 5 % (0.48 > 0.95 · 0.5).
@@ -178,13 +186,81 @@ fn a_stalled_global_network_hands_over_only_to_a_local_network_that_sees_a_cube(
     assert!((0..100).all(|k| !off.global_stalled(k as f64, 0.48)));
 }
 
+#[test]
+fn the_global_veto_takes_control_back_on_the_mean_of_its_window_only() {
+    let cfg = HotSwapConfig {
+        zeta: 0.3,
+        rho: 0.02,
+        blend_s: 0.0,
+        enabled: true,
+        monitor_every: 1,
+        stall_s: 0.0,
+        dwell_s: 0.0,
+        veto: 0.4,
+        veto_s: 0.5,
+    };
+    let mut swap = HotSwap::new(&cfg);
+    swap.update(1.0, 0.2).unwrap();
+    // The global V̂ every 1/8 s while the local one drives (times and values exact in binary).
+    // Before 1.5 the local network has driven < veto_s: nothing, whatever the values; after
+    // it, the mean of the last four (0.5 s) decides, so one spike (0.875) does not.
+    let t = |k: u32| 1.0 + k as f64 / 8.0;
+    for (k, v) in [(1, 0.875), (2, 0.125), (3, 0.125)] {
+        assert!(
+            swap.global_veto(t(k), v).is_none(),
+            "k = {k}: within veto_s"
+        );
+    }
+    // Means 0.3125 (0.875, 0.125 ×3), 0.3125, 0.375: at or under 0.4.
+    for (k, v) in [(4, 0.125), (5, 0.875), (6, 0.375)] {
+        assert!(swap.global_veto(t(k), v).is_none(), "k = {k}");
+    }
+    // 0.125, 0.875, 0.375, 0.625: mean 0.5 > 0.4.
+    let s = swap.global_veto(t(7), 0.625).expect("the veto");
+    assert!(s.on_veto && !s.on_stall && s.to == Network::Global);
+    assert_eq!(s.value, 0.5);
+    assert_eq!(swap.active(), Network::Global);
+    // Under the global network it is silent; the window starts afresh after the next switch.
+    assert!(swap.global_veto(2.0, 5.0).is_none());
+    swap.update(2.0, 0.2).unwrap();
+    assert!(
+        swap.global_veto(2.25, 5.0).is_none(),
+        "0.25 s since the switch"
+    );
+    assert!(
+        swap.global_veto(2.5, 5.0).is_some(),
+        "0.5 s since the switch, mean 5"
+    );
+    // Off at veto = 0.
+    let mut off = HotSwap::new(&HotSwapConfig { veto: 0.0, ..cfg });
+    off.update(0.0, 0.2).unwrap();
+    assert!((1..50).all(|k| off.global_veto(k as f64 / 10.0, 9.0).is_none()));
+}
+
+#[test]
+fn a_veto_without_the_global_monitor_is_refused() {
+    let mut cfg = ServoConfig::default();
+    cfg.hotswap.veto = 0.4;
+    let (field, why) = cfg.check().unwrap_err();
+    assert_eq!(field, "hotswap.veto");
+    assert!(why.contains("monitor_every"), "{why}");
+    cfg.hotswap.monitor_every = 4;
+    assert!(cfg.check().is_ok());
+    cfg.hotswap.veto_s = 0.0;
+    assert_eq!(cfg.check().unwrap_err().0, "hotswap.veto_s");
+}
+
 /// The oracle, counting its calls per network and step time; the local network's V̂ raised
-/// by `bump` from `bump_from` s on (a local cLf that loses the cube: the hand-back).
+/// by `bump` from `bump_from` s on (a local cLf that loses the cube: the hand-back), the
+/// global one's by `global_bump` from `global_bump_from` on (a global network that says the
+/// cube is not under the tool: the veto).
 struct Counting {
     inner: OraclePolicy,
     calls: Vec<(Network, f64)>,
     bump_from: f64,
     bump: f64,
+    global_bump_from: f64,
+    global_bump: f64,
 }
 
 impl Counting {
@@ -194,6 +270,8 @@ impl Counting {
             calls: Vec::new(),
             bump_from,
             bump,
+            global_bump_from: f64::INFINITY,
+            global_bump: 0.0,
         }
     }
 }
@@ -207,6 +285,9 @@ impl ServoPolicy for Counting {
         let mut e = self.inner.estimate(n, obs)?;
         if n == Network::Local && obs.t >= self.bump_from {
             e.value += self.bump;
+        }
+        if n == Network::Global && obs.t >= self.global_bump_from {
+            e.value += self.global_bump;
         }
         // The global network's gradient scaled: if its estimate reached a command while the
         // local network drives, the trajectory would change.
@@ -319,4 +400,41 @@ fn the_global_network_runs_on_the_step_the_local_one_hands_control_back() {
         .calls
         .iter()
         .any(|c| c.0 == Network::Global && c.1 == back.t));
+}
+
+#[test]
+fn in_the_loop_the_veto_hands_control_back_to_a_global_network_that_disagrees() {
+    // Where the local network drives, find when it took over; then the global V̂ raised by 2
+    // from 0.3 s after that: every monitored value (every 4th step) is above the veto.
+    let mut plain = Counting::new(f64::INFINITY, 0.0);
+    let a = episode(&config(4), &mut plain);
+    let took = a.summary.switches[0];
+    assert_eq!(took.to, Network::Local);
+    let mut cfg = config(4);
+    cfg.hotswap.veto = 0.5;
+    let mut p = Counting::new(f64::INFINITY, 0.0);
+    p.global_bump_from = took.t + 0.3;
+    p.global_bump = 2.0;
+    let b = episode(&cfg, &mut p);
+    let veto = b.summary.switches[1];
+    assert!(veto.on_veto && veto.to == Network::Global, "{veto:?}");
+    // Not before the local network has driven veto_s, nor before the mean over the window
+    // passes 0.5 (the raised values fill it from 0.3 s on), and soon after.
+    assert!(veto.t >= took.t + 0.5, "{} vs {}", veto.t, took.t);
+    assert!(veto.t <= took.t + 0.6, "{} vs {}", veto.t, took.t);
+    // The arm follows the same commands as without the veto up to that step, the global
+    // network's after it.
+    let k = b.trace.iter().position(|r| r.t == veto.t).unwrap();
+    assert_eq!(a.trace[k].theta, b.trace[k].theta);
+    assert_eq!(b.trace[k].network, Network::Global);
+    // It keeps control (its V̂ stays above ζ) until the stall rule asks the local one again.
+    let next = b.summary.switches.get(2).map_or(f64::INFINITY, |s| {
+        assert!(s.on_stall, "{s:?}");
+        s.t
+    });
+    assert!(next >= veto.t + cfg.hotswap.stall_s);
+    assert!(b.trace[k..]
+        .iter()
+        .take_while(|r| r.t < next)
+        .all(|r| r.network == Network::Global));
 }

@@ -657,6 +657,11 @@ fn bad_servo_configs_and_scene_events_are_refused_naming_the_field() {
     assert!(err("[hotswap]\nzeta = -1.0\n").contains("hotswap.zeta"));
     assert!(err("[hotswap]\nstall_s = -2.0\n").contains("hotswap.stall_s"));
     assert!(err("[hotswap]\ndwell_s = -0.5\n").contains("hotswap.dwell_s"));
+    let veto = err("[hotswap]\nveto = 0.4\n");
+    assert!(
+        veto.contains("hotswap.veto") && veto.contains("monitor_every"),
+        "{veto}"
+    );
     assert!(err("[control]\nperiod_s = 0.0\n").contains("control.period_s"));
     assert!(err("[control]\nperiod_s = \"fast\"\n").contains("s.toml"));
     assert!(err("[control]\nvelocity_scale = 2.0\n").contains("velocity_scale"));

@@ -80,10 +80,11 @@ pub struct HotSwapConfig {
     /// `false`: never switch (global network only).
     pub enabled: bool,
     /// While the local network drives (after its hand-over blend), also run the global one
-    /// every this many steps, for the trace's `value_global` only; 0: never. The switching
-    /// rule reads the local V̂ alone while the local network drives, and the global network
-    /// runs again on the step that hands control back, so no value changes what the arm
-    /// does; 1 is the paper's both-networks-in-parallel, at twice the inference per step.
+    /// every this many steps, for the trace's `value_global` and for `veto`; 0: never. With
+    /// the veto off the switching rule reads the local V̂ alone while the local network
+    /// drives, and the global network runs again on the step that hands control back, so no
+    /// value changes what the arm does; 1 is the paper's both-networks-in-parallel, at twice
+    /// the inference per step.
     pub monitor_every: usize,
     /// A global network that has not lowered its V̂ by 5 % of its lowest value for this
     /// long (s) asks the local one, which takes over if its V̂ < ζ (it sees a cube); 0: the

@@ -198,8 +198,8 @@ impl HotSwap {
 /// local's if each ran). The global network runs while it drives or is being handed over
 /// from, on the step the local one hands control back, and every `hotswap.monitor_every`
 /// steps otherwise; the local one while it drives or is being handed over from. The switching
-/// rule reads the driving network's V̂ only, so skipping the other network changes nothing
-/// the arm does.
+/// rule reads the driving network's V̂ only (and, with the veto on, the monitored global V̂),
+/// so skipping the other network changes nothing the arm does.
 pub(super) fn estimate_step(
     policy: &mut dyn ServoPolicy,
     swap: &mut HotSwap,
