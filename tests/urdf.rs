@@ -35,7 +35,7 @@ fn shipped_model_structure() {
         ),
         ("base_link", "tool0", "tool_h")
     );
-    assert_relative_eq!(m.chain.tool_in_flange.translation.z, 0.225);
+    assert_relative_eq!(m.chain.tool_in_flange().translation.z, 0.225);
     // Every link can be placed, the fingers on prismatic joints with a 140 mm stroke.
     assert_eq!(m.attachments.len(), 12);
     let fingers: Vec<_> = m
@@ -192,7 +192,7 @@ fn a_requested_tool_link_must_exist() {
     );
     let m =
         RobotModel::from_urdf_str_with_tool(clf::robot::UR5_URDF, "ur5", Some("tool0")).unwrap();
-    assert_eq!(m.chain.tool_in_flange, clf::se3::Pose::identity());
+    assert_eq!(*m.chain.tool_in_flange(), clf::se3::Pose::identity());
 }
 
 #[test]
@@ -215,7 +215,7 @@ fn naive_tool_in_base(chain: &clf::robot::Chain, theta: &JointAngles) -> nalgebr
         let turn = nalgebra::Rotation3::from_axis_angle(j.axis(), theta[i]).to_homogeneous();
         x = x * j.origin().to_homogeneous() * turn;
     }
-    x * chain.flange_in_joint6.to_homogeneous() * chain.tool_in_flange.to_homogeneous()
+    x * chain.flange_in_joint6().to_homogeneous() * chain.tool_in_flange().to_homogeneous()
 }
 
 #[test]

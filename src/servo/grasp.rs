@@ -49,7 +49,7 @@ impl GripperGeometry {
     /// The finger must move along {H}'s x.
     pub fn from_model(model: &RobotModel) -> Result<Self> {
         let chain = &model.chain;
-        let tool_in_joint6 = chain.flange_in_joint6 * chain.tool_in_flange;
+        let tool_in_joint6 = chain.flange_in_joint6() * chain.tool_in_flange();
         let missing = |m: &str| Error::UrdfStructure {
             source_name: model.name.clone(),
             message: format!("gripper: {m}"),

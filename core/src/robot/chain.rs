@@ -153,9 +153,24 @@ pub struct Chain {
     pub tool_link: String,
     pub joints: [ChainJoint; 6],
     /// Flange pose relative to joint frame 6 (fixed).
-    pub flange_in_joint6: Pose,
+    pub(crate) flange_in_joint6: Pose,
     /// Tool frame {H} relative to the flange (fixed).
-    pub tool_in_flange: Pose,
+    pub(crate) tool_in_flange: Pose,
+    /// Their product, the tool frame in joint frame 6, computed once as the body Jacobian's
+    /// walk computes it (so the same bits): private, so it never goes stale.
+    pub(crate) tool_in_joint6: Pose,
+}
+
+impl Chain {
+    /// Flange pose relative to joint frame 6 (fixed).
+    pub fn flange_in_joint6(&self) -> &Pose {
+        &self.flange_in_joint6
+    }
+
+    /// Tool frame {H} relative to the flange (fixed).
+    pub fn tool_in_flange(&self) -> &Pose {
+        &self.tool_in_flange
+    }
 }
 
 /// A visual primitive, in the frame of the link it belongs to.

@@ -31,6 +31,14 @@ impl Chain {
         }
     }
 
+    /// The tool frame in joint frame 6, `flange_in_joint6 · tool_in_flange`, as the body
+    /// Jacobian's walk back starts from it ([`Chain`] keeps it).
+    pub(crate) fn fixed_tool_offset(flange_in_joint6: &Pose, tool_in_flange: &Pose) -> Pose {
+        Frame::of(flange_in_joint6)
+            .times(&Frame::of(tool_in_flange))
+            .pose()
+    }
+
     /// The tool frame X_H(θ) alone.
     pub fn tool_in_base(&self, theta: &JointAngles) -> Pose {
         self.forward_kinematics(theta).tool_in_base
@@ -121,7 +129,7 @@ impl Chain {
         (sin, cos): ([f64; 6], [f64; 6]),
         steps: [StepKind; 6],
     ) -> Matrix6<f64> {
-        let mut y = Frame::of(&self.flange_in_joint6).times(&Frame::of(&self.tool_in_flange));
+        let mut y = Frame::of(&self.tool_in_joint6);
         let mut jac = Matrix6::zeros();
         macro_rules! joint {
             ($($i:literal)*) => {$(

@@ -252,6 +252,7 @@ impl<'a> Converter<'a> {
             joints: chain_joints,
             flange_in_joint6,
             tool_in_flange,
+            tool_in_joint6: Chain::fixed_tool_offset(&flange_in_joint6, &tool_in_flange),
         };
 
         let (attachments, visuals) = self.attachments(&path)?;
