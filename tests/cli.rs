@@ -112,6 +112,8 @@ fn bench_json_names_every_hot_path() {
         "render_local_raw_pixels",
         "render_global_layered",
         "render_global_bands_layered",
+        "render_global_plain",
+        "render_global_plain_448",
         "render_global_plain_layered",
         "render_local_layered",
     ] {

@@ -40,6 +40,10 @@ impl RenderBenchInputs {
     }
 }
 
+/// The side (px) of the peer's larger image in scripts/bench-peers: the supersampled global
+/// view's 2 × 224 samples a side.
+const PEER_LARGE: usize = 448;
+
 /// Renderer benchmarks: the raw frame, the global and the local view of a three-cube scene,
 /// the global view as two bands of the workspace (`render_global_bands`,
 /// `views.global = "workspace"`, `global_bands = 2`; two crops drawn instead of one), and the
@@ -47,7 +51,9 @@ impl RenderBenchInputs {
 /// `texture=0.3`, `specular=0.4`, drawn from seed 1), what the shadow masks and the per-pixel
 /// plane pass cost, and the global view drawn as a plain renderer draws one
 /// (`render_global_plain`: one sample per pixel, no sensor noise), the work PyBullet's
-/// TinyRenderer does for a 224 × 224 image (scripts/bench-peers), and the local view cut from
+/// TinyRenderer does for a 224 × 224 image (scripts/bench-peers), and at 448 × 448
+/// (`render_global_plain_448`: the pixels the supersampled view draws, as the peer draws
+/// them at that size), and the local view cut from
 /// the camera's own pixels (`render_local_raw_pixels`, `--shift raw_pixels=1`). `*_layered`:
 /// the same views by a renderer that keeps the scene's static layer and draws the arm over it
 /// (`SceneRenderer::keep_static_layers`, the servo's renderers), what a view costs in the loop
@@ -66,7 +72,10 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
     let mut config = renderer.config.clone();
     config.views.supersample = 1;
     let single = renderer_for(config.clone());
-    let single_layered = renderer_for(config).keep_static_layers();
+    let single_layered = renderer_for(config.clone()).keep_static_layers();
+    config.views.size = PEER_LARGE;
+    config.views.global_size = None;
+    let single_large = renderer_for(config);
     let mut plain = inputs.appearance;
     plain.noise_amplitude = 0.0;
     let plain_state = SceneState {
@@ -90,6 +99,12 @@ pub fn run_render(renderer: &SceneRenderer, round: Duration) -> Vec<BenchResult>
         ("render_global", renderer, View::Global, &state),
         ("render_global_bands", &bands, View::Global, &state),
         ("render_global_plain", &single, View::Global, &plain_state),
+        (
+            "render_global_plain_448",
+            &single_large,
+            View::Global,
+            &plain_state,
+        ),
         ("render_local", renderer, View::Local, &state),
         ("render_local_raw_pixels", renderer, View::Local, &pixels),
         ("render_global_surfaces", renderer, View::Global, &surfaces),
