@@ -20,7 +20,7 @@ pub fn run_barrier(round: Duration) -> crate::Result<Vec<BenchResult>> {
     let world = crate::scene::WorldConfig::default();
     let camera = crate::render::Camera::from_config(&crate::render::CameraConfig::default());
     let mut cfg = ServoConfig::default();
-    cfg.control.period_s = Period::Fixed(1.0 / 35.0);
+    cfg.control.period_s = Period::Fixed(crate::servo::PAPER_PERIOD_S);
     let filter = BarrierFilter::new(&model, &world, &cfg)?;
     let limits = model.chain.velocity_limits();
     let opening = crate::servo::GripperGeometry::from_model(&model)?.max_opening;

@@ -134,7 +134,7 @@ pub struct ThresholdsArgs {
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
     /// Control period of the exact-cLf descent the states are taken from (s).
-    #[arg(long, default_value_t = 1.0 / 35.0)]
+    #[arg(long, default_value_t = clf::servo::PAPER_PERIOD_S)]
     pub period: f64,
     /// Query the networks at every this-many-th state.
     #[arg(long, default_value_t = 2)]

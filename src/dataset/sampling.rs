@@ -198,7 +198,8 @@ pub fn loop_command(chain: &Chain, value: f64, gradient: &Vector6<f64>) -> Vecto
     let servo = crate::servo::ServoConfig::default();
     let limits = chain.velocity_limits() * servo.control.velocity_scale;
     let command = crate::clf::velocity_command(value, gradient);
-    crate::servo::limit_speed(&command, &limits, value, gradient, &servo, 1.0 / 35.0)
+    let period = crate::servo::PAPER_PERIOD_S;
+    crate::servo::limit_speed(&command, &limits, value, gradient, &servo, period)
 }
 
 /// A tool pose around `cube`: position uniform on the upper half-sphere of a radius drawn

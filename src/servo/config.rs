@@ -319,6 +319,10 @@ impl Default for BarrierConfig {
     }
 }
 
+/// The paper's control period (s), 35 Hz: Table II's, the calibration's descents and the
+/// loop command the datasets' late frames lag behind.
+pub const PAPER_PERIOD_S: f64 = 1.0 / 35.0;
+
 /// The bounds the hardware path holds every safety-relevant setting to, on top of
 /// [`ServoConfig::validate`]: (field, lowest, highest). A setting outside them would defeat
 /// the safety layer (a barrier that reacts too late or not at all, a margin of nothing, a

@@ -29,6 +29,7 @@ pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered, Motion};
 pub use config::{
     AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
     OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig, HARDWARE_BOUNDS,
+    PAPER_PERIOD_S,
 };
 pub use episode::{run_episode, EpisodeSetup};
 pub use fake_arm::FakeReport;

@@ -104,7 +104,7 @@ impl TrialSpec {
 
 /// Table II's control period (s): the paper's 35 Hz (`clf eval --table2 --period`'s default,
 /// and the period `clf servo --trial` replays a trial at).
-pub const TABLE2_PERIOD_S: f64 = 1.0 / 35.0;
+pub const TABLE2_PERIOD_S: f64 = crate::servo::PAPER_PERIOD_S;
 
 /// The camera-noise seed of trial `index` of the protocol of `seed` (`clf servo --trial
 /// SEED/INDEX` draws the same).
