@@ -32,6 +32,14 @@ pub struct Switch {
     pub on_veto: bool,
 }
 
+/// What made a switch: section III-D's rule, a stalled global network, or the global veto.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Cause {
+    Rule,
+    Stall,
+    Veto,
+}
+
 /// A stalled global network has not lowered its V̂ below this fraction of its lowest.
 pub const STALL_PROGRESS: f64 = 0.95;
 
@@ -104,18 +112,22 @@ impl HotSwap {
             self.global_best.1 = t;
             return None;
         }
-        Some(self.switch_to(t, Network::Local, value_local, true))
+        Some(self.switch_to(t, Network::Local, value_local, Cause::Stall))
     }
 
-    /// Hands control to `to` at `t` and records the switch (`value`: the V̂ that caused it).
-    fn switch_to(&mut self, t: f64, to: Network, value: f64, on_stall: bool) -> Switch {
+    /// Hands control to `to` at `t` and records the switch (`value`: the V̂ that caused it);
+    /// the global network takes control with its progress measured afresh.
+    fn switch_to(&mut self, t: f64, to: Network, value: f64, cause: Cause) -> Switch {
         self.active = to;
+        if to == Network::Global {
+            self.global_best = (f64::INFINITY, t);
+        }
         let s = Switch {
             t,
             to,
             value,
-            on_stall,
-            on_veto: false,
+            on_stall: cause == Cause::Stall,
+            on_veto: cause == Cause::Veto,
         };
         self.veto_window.clear();
         self.last_switch = Some(s);
@@ -140,11 +152,7 @@ impl HotSwap {
         if t - since < self.veto_s || self.dwelling(t) || mean <= self.veto {
             return None;
         }
-        self.global_best = (f64::INFINITY, t);
-        let mut s = self.switch_to(t, Network::Global, mean, false);
-        s.on_veto = true;
-        self.last_switch = Some(s);
-        Some(s)
+        Some(self.switch_to(t, Network::Global, mean, Cause::Veto))
     }
 
     /// `t` is within `dwell_s` of the last switch.
@@ -168,10 +176,7 @@ impl HotSwap {
             Network::Local if value_active > self.zeta + self.rho => Network::Global,
             _ => return None,
         };
-        if to == Network::Global {
-            self.global_best = (f64::INFINITY, t);
-        }
-        Some(self.switch_to(t, to, value_active, false))
+        Some(self.switch_to(t, to, value_active, Cause::Rule))
     }
 
     /// During a hand-over, the network being left and the weight w ∈ (0, 1) of the new
