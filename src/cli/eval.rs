@@ -71,6 +71,10 @@ pub struct EvalArgs {
     /// `views.local_crop`; their calibration is `<fine stem>.thresholds.json`.
     #[arg(long, value_name = "PX")]
     pub fine_crop: Option<usize>,
+    /// Table II: below ζ_f the fine stages join the local estimate instead of taking it
+    /// over: the mean of both networks' V̂ and ∂V̂ (docs/servo.md "The fine local stage").
+    #[arg(long, requires = "fine_crop")]
+    pub fine_blend: bool,
     /// Table II: number of trials per condition (a multiple of 3; default 60).
     #[arg(long)]
     pub trials: Option<usize>,
@@ -293,9 +297,9 @@ fn table2_options(args: &EvalArgs, flag: &str) -> Result<clf::eval::Table2Option
     let pair = |g: &Option<PathBuf>, l: &Option<PathBuf>| g.clone().zip(l.clone());
     let fine = |f: &Option<PathBuf>, g: &Option<PathBuf>, flag: &str| -> Result<_> {
         match (f, g, args.fine_crop) {
-            (Some(f), Some(g), Some(crop)) => {
-                Ok(Some(clf::servo::FineSpec::resolve(f, crop, g, flag)?))
-            }
+            (Some(f), Some(g), Some(crop)) => Ok(Some(
+                clf::servo::FineSpec::resolve(f, crop, g, flag)?.blended(args.fine_blend),
+            )),
             _ => Ok(None),
         }
     };

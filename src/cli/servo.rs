@@ -61,6 +61,10 @@ pub struct ServoArgs {
     /// `views.local_crop`.
     #[arg(long, value_name = "PX", requires = "fine")]
     pub fine_crop: Option<usize>,
+    /// Below ζ_f the fine stage joins the local estimate instead of taking it over: the
+    /// mean of both networks' V̂ and ∂V̂.
+    #[arg(long, requires = "fine")]
+    pub fine_blend: bool,
     /// Scene file (TOML, may hold [[events]]).
     #[arg(long, conflicts_with = "scene_seed")]
     pub scene: Option<PathBuf>,
@@ -283,9 +287,9 @@ fn policy_choice(args: &ServoArgs) -> Result<clf::servo::PolicyChoice> {
                 .clone()
                 .context("--policy network needs --local CHECKPOINT")?,
             fine: match (&args.fine, args.fine_crop, global) {
-                (Some(f), Some(crop), Some(g)) => {
-                    Some(clf::servo::FineSpec::resolve(f, crop, g, "--fine")?)
-                }
+                (Some(f), Some(crop), Some(g)) => Some(
+                    clf::servo::FineSpec::resolve(f, crop, g, "--fine")?.blended(args.fine_blend),
+                ),
                 _ => None,
             },
         },

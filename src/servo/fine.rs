@@ -10,6 +10,16 @@
 //! network; the global ↔ local hot swap and its ζ, ρ are the pair's. The convergence value,
 //! settle tolerances and rest rule come from the fine calibration, since the arm converges
 //! under the fine network.
+//!
+//! With `blend` the fine stage does not take the estimate over but joins it: below ζ_f the
+//! estimate is the mean of both networks' (V̂ and ∂V̂), whose hand-back is the mean's
+//! V̂ > ζ_f + ρ_f (probe 29as). Both estimate the same V_η, so their mean does too, and it
+//! is a cLf where both are (the mean of two functions with a common minimum and gradients
+//! that point away from it has that minimum and such gradients); a stationary point of the
+//! mean that is not the goal needs the two gradients to cancel, where each network alone
+//! stops at its own (the coarse one between two cubes, the fine one off in depth). The
+//! convergence value is the mean of the two calibrations' (each the q95 of its network's V̂
+//! at the goal on the same validation states).
 
 use std::path::{Path, PathBuf};
 
@@ -31,6 +41,8 @@ pub struct FineSpec {
     pub thresholds: Box<Thresholds>,
     /// The file the calibration came from.
     pub thresholds_file: PathBuf,
+    /// Below ζ_f the estimate is the mean of both networks' instead of the fine one's.
+    pub blend: bool,
 }
 
 impl FineSpec {
@@ -71,27 +83,45 @@ impl FineSpec {
             crop,
             thresholds: Box::new(t),
             thresholds_file: file,
+            blend: false,
         })
     }
 
-    /// The pair's servo settings with the fine calibration's termination values (the
-    /// global ↔ local ζ and ρ stay the pair's).
+    /// The same stage, blended with the coarse network below ζ_f when `blend`.
+    pub fn blended(mut self, blend: bool) -> Self {
+        self.blend = blend;
+        self
+    }
+
+    /// The pair's servo settings (`cfg`, the pair's calibration applied) with the fine
+    /// calibration's termination values (the global ↔ local ζ and ρ stay the pair's); with
+    /// `blend` the convergence value is the mean of the pair's and the fine one's.
     pub fn apply(&self, cfg: &ServoConfig) -> ServoConfig {
         let mut c = self.thresholds.apply(cfg);
         c.hotswap.zeta = cfg.hotswap.zeta;
         c.hotswap.rho = cfg.hotswap.rho;
+        if self.blend {
+            c.termination.converge_value =
+                0.5 * (cfg.termination.converge_value + self.thresholds.converge_value);
+        }
         c
     }
 
     /// A line for reports: where the fine stage's values came from.
     pub fn describe(&self) -> String {
         format!(
-            "fine local stage {} ({} px crop): ζ_f = {:.3}, ρ_f = {:.3}, converge_value = {:.3} from {}",
+            "fine local stage {} ({} px crop{}): ζ_f = {:.3}, ρ_f = {:.3}, converge_value = {:.3}{} from {}",
             self.checkpoint.display(),
             self.crop,
+            if self.blend { ", blended" } else { "" },
             self.thresholds.zeta,
             self.thresholds.rho,
             self.thresholds.converge_value,
+            if self.blend {
+                " (the loop's: its mean with the pair's)"
+            } else {
+                ""
+            },
             self.thresholds_file.display()
         )
     }
@@ -102,14 +132,19 @@ impl FineSpec {
 pub struct FineSwitch {
     pub zeta: f64,
     pub rho: f64,
-    /// The fine network has the estimate.
+    /// The fine network has the estimate (with `blend`: a share of it).
     pub active: bool,
+    /// Below ζ_f the estimate is the mean of both networks'.
+    pub blend: bool,
 }
 
 impl FineSwitch {
     /// The switch of a fine stage, on the coarse network.
     pub fn of(spec: &FineSpec) -> Self {
-        Self::new(spec.thresholds.zeta, spec.thresholds.rho)
+        FineSwitch {
+            blend: spec.blend,
+            ..Self::new(spec.thresholds.zeta, spec.thresholds.rho)
+        }
     }
 
     pub fn new(zeta: f64, rho: f64) -> Self {
@@ -117,6 +152,7 @@ impl FineSwitch {
             zeta,
             rho,
             active: false,
+            blend: false,
         }
     }
 
@@ -141,6 +177,9 @@ pub fn staged_estimate(
     mut coarse: impl FnMut() -> Result<Estimate>,
     mut fine: impl FnMut() -> Result<Estimate>,
 ) -> Result<Estimate> {
+    if switch.blend {
+        return blended_estimate(switch, coarse, fine);
+    }
     let first = if switch.active { fine()? } else { coarse()? };
     if !switch.update(first.value) {
         return Ok(first);
@@ -150,6 +189,30 @@ pub fn staged_estimate(
     } else {
         coarse()
     }
+}
+
+/// [`staged_estimate`] with `blend`: the coarse network runs every step; below ζ_f the fine
+/// one runs too and the step's estimate is their mean, until the mean's V̂ exceeds ζ_f + ρ_f,
+/// whose step is the coarse network's alone.
+fn blended_estimate(
+    switch: &mut FineSwitch,
+    mut coarse: impl FnMut() -> Result<Estimate>,
+    mut fine: impl FnMut() -> Result<Estimate>,
+) -> Result<Estimate> {
+    let was_active = switch.active;
+    let c = coarse()?;
+    if !was_active && !switch.update(c.value) {
+        return Ok(c);
+    }
+    let f = fine()?;
+    let mean = Estimate {
+        value: 0.5 * (c.value + f.value),
+        gradient: std::array::from_fn(|i| 0.5 * (c.gradient[i] + f.gradient[i])),
+    };
+    if was_active && switch.update(mean.value) {
+        return Ok(c);
+    }
+    Ok(mean)
 }
 
 #[cfg(test)]
@@ -195,6 +258,51 @@ mod tests {
             // One network a step, both on a hand-over step.
             let handover = k == 2 || k == 5;
             assert_eq!(nc + nf, if handover { 2 } else { 1 }, "step {k}");
+        }
+    }
+
+    #[test]
+    fn a_blended_stage_averages_both_networks_below_zeta_and_hands_back_on_the_mean() {
+        let mut s = FineSwitch {
+            blend: true,
+            ..FineSwitch::new(0.2, 0.02)
+        };
+        // (coarse V̂, fine V̂, the step's V̂, networks run).
+        let steps = [
+            (0.30, 0.9, 0.30, 1),  // above ζ_f: the coarse network alone
+            (0.19, 0.05, 0.12, 2), // hand-over: the mean from this step on
+            (0.30, 0.12, 0.21, 2), // the mean within the hysteresis
+            (0.30, 0.16, 0.30, 2), // the mean 0.23 > ζ_f + ρ_f: the coarse network's
+            (0.25, 0.0, 0.25, 1),
+        ];
+        for (k, (c, f, want, runs)) in steps.into_iter().enumerate() {
+            let (mut nc, mut nf) = (0, 0);
+            let e = staged_estimate(
+                &mut s,
+                || {
+                    nc += 1;
+                    Ok(Estimate {
+                        value: c,
+                        gradient: [1.0, 0.0, 0.0, 0.0, 0.0, -2.0],
+                    })
+                },
+                || {
+                    nf += 1;
+                    Ok(Estimate {
+                        value: f,
+                        gradient: [0.0, 3.0, 0.0, 0.0, 0.0, 4.0],
+                    })
+                },
+            )
+            .unwrap();
+            assert!((e.value - want).abs() < 1e-12, "step {k}: {}", e.value);
+            assert_eq!((nc, nf), (1, runs - 1), "step {k}");
+            let g = if runs == 2 && want != c {
+                [0.5, 1.5, 0.0, 0.0, 0.0, 1.0]
+            } else {
+                [1.0, 0.0, 0.0, 0.0, 0.0, -2.0]
+            };
+            assert_eq!(e.gradient, g, "step {k}");
         }
     }
 

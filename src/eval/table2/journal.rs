@@ -52,6 +52,9 @@ pub(super) fn protocol_key(opts: &Table2Options, set: &MethodSet) -> Result<Stri
                 let sha = crate::io::file_sha256(&f.checkpoint)?;
                 let t = &f.thresholds;
                 text += &format!("|fine {sha} {} {} {}", f.crop, t.zeta, t.rho);
+                if f.blend {
+                    text += " blend";
+                }
             }
         }
     }
