@@ -37,6 +37,7 @@ fn fine_spec(zeta: f64) -> FineSpec {
         crop: 96,
         thresholds: Box::new(thresholds),
         thresholds_file: file,
+        blend: false,
     }
 }
 
@@ -143,6 +144,54 @@ fn below_zeta_f_the_local_estimate_is_the_fine_networks_from_its_own_crop() {
         bits(&plain.estimate(Network::Local, &obs).unwrap())
     );
     assert!(!p.fine_active());
+}
+
+#[test]
+fn a_blended_stage_gives_the_mean_of_both_networks_each_from_its_own_crop() {
+    let model = RobotModel::ur5();
+    let sim = cpu_views();
+    let demo = Demo::new(Appearance::preset_seeded(Lighting::Night, 4));
+    let (state, obs, theta) = (demo.state(), demo.obs(None), demo.theta);
+    let (coarse, fine) = (direct(130, &state, &theta), direct(96, &state, &theta));
+    let load = || NetworkPolicy::load(&shipped("global"), &shipped("local"), &model, &sim, false);
+    let mut p = load()
+        .unwrap()
+        .with_fine(&fine_spec(1e9).blended(true), &model, &sim, false)
+        .unwrap();
+    for step in 0..2 {
+        let e = p.estimate(Network::Local, &obs).unwrap();
+        assert_eq!(e.value, 0.5 * (coarse.value + fine.value), "step {step}");
+        for i in 0..6 {
+            assert_eq!(e.gradient[i], 0.5 * (coarse.gradient[i] + fine.gradient[i]));
+        }
+        assert!(p.fine_active());
+        assert_eq!(
+            p.timing().unwrap()[1].calls,
+            2 * (step + 1),
+            "both, each step"
+        );
+    }
+    // ζ_f below any V̂: the coarse network alone, as without the stage.
+    let mut p = load()
+        .unwrap()
+        .with_fine(&fine_spec(-1.0).blended(true), &model, &sim, false)
+        .unwrap();
+    let e = p.estimate(Network::Local, &obs).unwrap();
+    assert_eq!((e.value, e.gradient), (coarse.value, coarse.gradient));
+    assert_eq!(p.timing().unwrap()[1].calls, 1);
+}
+
+#[test]
+fn a_blended_stage_converges_at_the_mean_of_the_two_calibrations_values() {
+    let mut spec = fine_spec(0.2).blended(true);
+    spec.thresholds.converge_value = 0.02;
+    let mut cfg = clf::servo::ServoConfig::default();
+    cfg.termination.converge_value = 0.03;
+    cfg.hotswap.zeta = 0.33;
+    let c = spec.apply(&cfg);
+    assert!((c.termination.converge_value - 0.025).abs() < 1e-15);
+    assert_eq!(c.hotswap.zeta, 0.33);
+    assert!(spec.describe().contains("blended"), "{}", spec.describe());
 }
 
 #[test]
