@@ -9,8 +9,8 @@ use clf::render::{SceneRenderer, SimConfig};
 use clf::robot::{RobotModel, UrGeometry};
 use clf::se3::Pose;
 use clf::servo::{
-    resolve_thresholds, thresholds_path, CheckpointRef, Quantiles, RestMotion, ServoConfig,
-    ThresholdChoice, Thresholds, THRESHOLDS_FORMAT,
+    resolve_thresholds, thresholds_path, CheckpointRef, FineSpec, Quantiles, RestMotion,
+    ServoConfig, ThresholdChoice, Thresholds, THRESHOLDS_FORMAT,
 };
 use nalgebra::{Rotation3, Translation3, Vector3};
 
@@ -27,6 +27,7 @@ fn options(global: &std::path::Path, local: &std::path::Path, seed: u64) -> Cali
         goal_band: 0.02,
         rest_s: 4.0,
         servo: ServoConfig::default(),
+        fine: None,
         progress: false,
     }
 }
@@ -204,6 +205,42 @@ fn a_cube_under_the_tool_is_in_the_local_crop_and_a_far_one_is_not() {
         ..cube
     };
     assert!(!cube_in_local_crop(&renderer, &theta, &far));
+}
+
+#[test]
+fn a_fine_stage_in_the_calibration_gives_every_state_the_staged_local_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let (global, local) = common::tiny_checkpoints(dir.path(), true);
+    let mut opts = options(&global, &local, 7);
+    opts.rest_s = 0.0;
+    let plain = calibrate_thresholds(&opts).unwrap();
+    // The same network on a 96 px crop as the stage, ζ_f above any V̂: every state is in it.
+    let mut t = plain.clone();
+    (t.zeta, t.rho) = (1e9, 0.0);
+    let run = |blend: bool| {
+        let mut o = opts.clone();
+        o.fine = Some(FineSpec {
+            checkpoint: local.clone(),
+            crop: 96,
+            thresholds: Box::new(t.clone()),
+            thresholds_file: dir.path().join("fine.thresholds.json"),
+            blend,
+        });
+        calibrate_thresholds(&o).unwrap()
+    };
+    let (fine, blended) = (run(false), run(true));
+    for c in [&fine, &blended] {
+        // The global network's evidence and ζ are the pair's; the local V̂ is the stage's.
+        assert_eq!(c.evidence.global_at_goal, plain.evidence.global_at_goal);
+        assert_eq!(c.zeta, plain.zeta);
+        let (a, b) = (&c.evidence.local_at_goal, &plain.evidence.local_at_goal);
+        assert_eq!(a.samples, b.samples);
+        assert_ne!(a, b, "the staged local V̂ is not the local network's alone");
+    }
+    assert_ne!(
+        blended.evidence.local_at_goal, fine.evidence.local_at_goal,
+        "the blend is not the fine network's alone"
+    );
 }
 
 #[test]

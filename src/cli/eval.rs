@@ -162,6 +162,16 @@ pub struct ThresholdsArgs {
     /// Where to write (default: beside the local checkpoint).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Calibrate the local network with a fine local stage below it (its own calibration
+    /// beside it, as for `clf servo --fine`): every state's local V̂ is the staged one.
+    #[arg(long, requires_all = ["fine_crop", "out"])]
+    pub fine: Option<PathBuf>,
+    /// The fine stage's crop (raw pixels).
+    #[arg(long, value_name = "PX", requires = "fine")]
+    pub fine_crop: Option<usize>,
+    /// The fine stage blended with the local network (`--fine-blend` of `clf servo`).
+    #[arg(long, requires = "fine")]
+    pub fine_blend: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -368,6 +378,9 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         config,
         sim_config,
         out,
+        fine,
+        fine_crop,
+        fine_blend,
     } = args;
     anyhow::ensure!(episodes >= 3, "--episodes {episodes}: at least 3");
     anyhow::ensure!(
@@ -382,6 +395,12 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         Some(p) => clf::servo::ServoConfig::from_file(p)?,
         None => clf::servo::ServoConfig::default(),
     };
+    let fine = match (&fine, fine_crop) {
+        (Some(f), Some(crop)) => {
+            Some(clf::servo::FineSpec::resolve(f, crop, &global, "--fine")?.blended(fine_blend))
+        }
+        _ => None,
+    };
     let opts = clf::eval::CalibrateOptions {
         global,
         local: local.clone(),
@@ -394,6 +413,7 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         goal_band,
         rest_s,
         servo,
+        fine,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
     let t = clf::eval::calibrate_thresholds(&opts)?;

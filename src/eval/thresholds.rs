@@ -38,9 +38,9 @@ use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{Lighting, SceneSpec};
 use crate::se3::Pose;
 use crate::servo::{
-    file_sha256, run_episode, tool_excursion, CheckpointRef, EpisodeSetup, GripperGeometry,
-    Network, NetworkPolicy, Observation, Period, Quantiles, RestMotion, ServoConfig, ServoPolicy,
-    ThresholdEvidence, Thresholds, TraceRow, THRESHOLDS_FORMAT,
+    file_sha256, run_episode, tool_excursion, CheckpointRef, EpisodeSetup, FineSpec,
+    GripperGeometry, Network, NetworkPolicy, Observation, Period, Quantiles, RestMotion,
+    ServoConfig, ServoPolicy, ThresholdEvidence, Thresholds, TraceRow, THRESHOLDS_FORMAT,
 };
 use crate::{Error, Result};
 
@@ -71,6 +71,10 @@ pub struct CalibrateOptions {
     /// The servo settings the closed-loop episodes run with (their settle window and
     /// tolerances are the floor of the calibrated ones).
     pub servo: ServoConfig,
+    /// A fine local stage below the local network ([`crate::servo::FineSpec`]): the local
+    /// V̂ of every state is then the staged one (the fine network's, or with `blend` the
+    /// mean), so the file measures the pair and its stage as one local estimator.
+    pub fine: Option<FineSpec>,
     pub progress: bool,
 }
 
@@ -103,6 +107,9 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
         &opts.sim,
         opts.sim_views_binding,
     )?;
+    if let Some(spec) = &opts.fine {
+        policy = policy.with_fine(spec, &model, &opts.sim, opts.sim_views_binding)?;
+    }
     let opening = GripperGeometry::from_model(&model)?.max_opening;
     let params = ClfParams::default();
     let descent = DescentOptions {
@@ -122,6 +129,8 @@ pub fn calibrate_thresholds(opts: &CalibrateOptions) -> Result<Thresholds> {
         let cubes = spec.scene.cubes_with_edge(opts.sim.world.cube_edge);
         let goals = grasp_goals(&cubes, true);
         let path = descend(&model.chain, &goals, &params, &spec.start, &descent);
+        // Each descent starts the local stages afresh, as a hot swap does.
+        policy.on_switch(Network::Global);
         // The approach, and 1.5 s at the goal (the descent then only creeps closer).
         let settled = path
             .iter()
