@@ -305,13 +305,14 @@ fn table2_options(args: &EvalArgs, flag: &str) -> Result<clf::eval::Table2Option
         args.trials.unwrap_or(60)
     };
     let pair = |g: &Option<PathBuf>, l: &Option<PathBuf>| g.clone().zip(l.clone());
-    let fine = |f: &Option<PathBuf>, g: &Option<PathBuf>, flag: &str| -> Result<_> {
-        match (f, g, args.fine_crop) {
-            (Some(f), Some(g), Some(crop)) => Ok(Some(
-                clf::servo::FineSpec::resolve(f, crop, g, flag)?.blended(args.fine_blend),
-            )),
-            _ => Ok(None),
-        }
+    let fine = |f: &Option<PathBuf>, g: &Option<PathBuf>, flag: &str| {
+        clf::servo::FineSpec::from_flags(
+            f.as_deref(),
+            args.fine_crop,
+            g.as_deref(),
+            flag,
+            args.fine_blend,
+        )
     };
     Ok(clf::eval::Table2Options {
         siamese: pair(&args.siamese_global, &args.siamese_local),
@@ -395,12 +396,13 @@ pub fn thresholds(args: ThresholdsArgs) -> Result<()> {
         Some(p) => clf::servo::ServoConfig::from_file(p)?,
         None => clf::servo::ServoConfig::default(),
     };
-    let fine = match (&fine, fine_crop) {
-        (Some(f), Some(crop)) => {
-            Some(clf::servo::FineSpec::resolve(f, crop, &global, "--fine")?.blended(fine_blend))
-        }
-        _ => None,
-    };
+    let fine = clf::servo::FineSpec::from_flags(
+        fine.as_deref(),
+        fine_crop,
+        Some(&global),
+        "--fine",
+        fine_blend,
+    )?;
     let opts = clf::eval::CalibrateOptions {
         global,
         local: local.clone(),

@@ -286,12 +286,13 @@ fn policy_choice(args: &ServoArgs) -> Result<clf::servo::PolicyChoice> {
             local: local
                 .clone()
                 .context("--policy network needs --local CHECKPOINT")?,
-            fine: match (&args.fine, args.fine_crop, global) {
-                (Some(f), Some(crop), Some(g)) => Some(
-                    clf::servo::FineSpec::resolve(f, crop, g, "--fine")?.blended(args.fine_blend),
-                ),
-                _ => None,
-            },
+            fine: clf::servo::FineSpec::from_flags(
+                args.fine.as_deref(),
+                args.fine_crop,
+                global.as_deref(),
+                "--fine",
+                args.fine_blend,
+            )?,
         },
     })
 }

@@ -87,6 +87,24 @@ impl FineSpec {
         })
     }
 
+    /// The stage a command line names: `fine` (given by the flag `flag`) with its `crop`
+    /// (`--fine-crop`) for the global network `global`, blended when `blend`; `None` unless
+    /// all three are given ([`FineSpec::resolve`] checks them).
+    pub fn from_flags(
+        fine: Option<&Path>,
+        crop: Option<usize>,
+        global: Option<&Path>,
+        flag: &str,
+        blend: bool,
+    ) -> Result<Option<Self>> {
+        match (fine, crop, global) {
+            (Some(f), Some(crop), Some(g)) => {
+                Ok(Some(Self::resolve(f, crop, g, flag)?.blended(blend)))
+            }
+            _ => Ok(None),
+        }
+    }
+
     /// The same stage, blended with the coarse network below ζ_f when `blend`.
     pub fn blended(mut self, blend: bool) -> Self {
         self.blend = blend;
