@@ -130,23 +130,59 @@ pub fn add_noise(data: &mut [u8], amplitude: f32, seed: u64) {
     if amplitude <= 0.0 {
         return;
     }
-    noise_in_blocks(data, amplitude, seed, noise_block);
+    let whole_pixels = data.len() / 3 * 3;
+    noise_in_blocks(&mut data[..whole_pixels], 0, amplitude, seed, noise_block);
 }
 
-/// Runs `block_fn` on each block of whole pixels with its first pixel's index, the hash key
-/// and the fixed-point amplitude (offsets in 1/256 units; amplitudes above 64 are clamped,
-/// the i32 range).
+/// [`add_noise`] on the pixels of `[x0, y0, x1, y1)` of a `width`-pixel-wide image only
+/// (clamped to the image): each of them gets the bytes `add_noise` gives it, since a pixel's
+/// noise is a hash of its index alone; the others are left as they are.
+pub fn add_noise_in(data: &mut [u8], width: usize, region: [usize; 4], amplitude: f32, seed: u64) {
+    if amplitude <= 0.0 {
+        return;
+    }
+    for_region_rows(data, width, region, |row, first| {
+        noise_in_blocks(row, first, amplitude, seed, noise_block)
+    });
+}
+
+/// Calls `f` with each row's run of pixels inside `[x0, y0, x1, y1)` (clamped to the
+/// `width`-pixel-wide RGB8 image in `data`) and the index of the run's first pixel.
+pub(crate) fn for_region_rows(
+    data: &mut [u8],
+    width: usize,
+    [x0, y0, x1, y1]: [usize; 4],
+    mut f: impl FnMut(&mut [u8], u64),
+) {
+    let height = if width == 0 {
+        0
+    } else {
+        data.len() / (3 * width)
+    };
+    let (x1, y1) = (x1.min(width), y1.min(height));
+    if x0 >= x1 {
+        return;
+    }
+    for y in y0..y1 {
+        let first = y * width + x0;
+        f(&mut data[3 * first..3 * (y * width + x1)], first as u64);
+    }
+}
+
+/// Runs `block_fn` on each block of the whole pixels in `data`, whose first is pixel `first`
+/// of the image, with its first pixel's index, the hash key and the fixed-point amplitude
+/// (offsets in 1/256 units; amplitudes above 64 are clamped, the i32 range).
 fn noise_in_blocks(
     data: &mut [u8],
+    first: u64,
     amplitude: f32,
     seed: u64,
     block_fn: impl Fn(&mut [u8], u64, u64, i32),
 ) {
     let amp = (amplitude.min(64.0) * 256.0) as i32;
     let key = splitmix64(seed);
-    let whole_pixels = data.len() / 3 * 3;
-    for (b, block) in data[..whole_pixels].chunks_mut(3 * NOISE_BLOCK).enumerate() {
-        block_fn(block, (b * NOISE_BLOCK) as u64, key, amp);
+    for (b, block) in data.chunks_mut(3 * NOISE_BLOCK).enumerate() {
+        block_fn(block, first + (b * NOISE_BLOCK) as u64, key, amp);
     }
 }
 
@@ -235,9 +271,45 @@ mod tests {
                 let mut got = input.clone();
                 add_noise(&mut got, amplitude, seed);
                 assert_eq!(got, want, "len {len}, amplitude {amplitude}");
-                let mut portable = input.clone();
-                noise_in_blocks(&mut portable, amplitude, seed, noise_block_portable);
-                assert_eq!(portable, want, "portable path, len {len}");
+                for (path, block_fn) in paths() {
+                    let mut got = input.clone();
+                    noise_in_blocks(&mut got[..len / 3 * 3], 0, amplitude, seed, block_fn);
+                    assert_eq!(got, want, "{path} path, len {len}, amplitude {amplitude}");
+                }
+            }
+        }
+    }
+
+    type BlockFn = fn(&mut [u8], u64, u64, i32);
+
+    /// Every block kernel this CPU can run.
+    fn paths() -> Vec<(&'static str, BlockFn)> {
+        let mut paths: Vec<(&'static str, BlockFn)> = vec![("portable", noise_block_portable)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: called only where AVX2 was detected, on the line above.
+                paths.push(("avx2", |b, f, k, a| unsafe { noise_block_avx2(b, f, k, a) }));
+            }
+        }
+        paths
+    }
+
+    #[test]
+    fn noise_in_a_region_is_the_whole_images_noise_there_and_nothing_outside() {
+        let (w, h) = (37, 11);
+        let input: Vec<u8> = (0..3 * w * h).map(|i| (i * 53 % 256) as u8).collect();
+        let mut whole = input.clone();
+        add_noise(&mut whole, 6.0, 7);
+        // Inside, a region whose rows start mid-block, one past the image, an empty one.
+        for region in [[3, 2, 30, 9], [0, 0, w, h], [20, 5, 99, 99], [5, 5, 5, 9]] {
+            let mut part = input.clone();
+            add_noise_in(&mut part, w, region, 6.0, 7);
+            let [x0, y0, x1, y1] = region;
+            for (i, (&p, (&a, &b))) in part.iter().zip(whole.iter().zip(&input)).enumerate() {
+                let (x, y) = (i / 3 % w, i / 3 / w);
+                let inside = (x0..x1).contains(&x) && (y0..y1).contains(&y);
+                assert_eq!(p, if inside { a } else { b }, "{region:?}: byte {i}");
             }
         }
     }

@@ -76,24 +76,38 @@ impl RgbImage {
 
     /// Averages `factor × factor` blocks (supersampling resolve). Dimensions must divide.
     pub fn downsample_box(&self, factor: usize) -> RgbImage {
-        assert!(factor >= 1 && self.width % factor == 0 && self.height % factor == 0);
-        if factor == 1 {
+        self.downsample_box_in(factor, [0, 0, usize::MAX, usize::MAX])
+    }
+
+    /// [`Self::downsample_box`]'s pixels in `[x0, y0, x1, y1)` of the output (clamped to it),
+    /// the rest black: what a view drawn only in a region needs.
+    pub fn downsample_box_in(&self, factor: usize, [x0, y0, x1, y1]: [usize; 4]) -> RgbImage {
+        assert!(
+            factor >= 1 && self.width.is_multiple_of(factor) && self.height.is_multiple_of(factor)
+        );
+        if factor == 1 && x0 == 0 && y0 == 0 && x1 >= self.width && y1 >= self.height {
             return self.clone();
         }
         let (w, h) = (self.width / factor, self.height / factor);
+        let (x1, y1) = (x1.min(w), y1.min(h));
         let mut out = RgbImage::new(w, h);
+        if x0 >= x1 || y0 >= y1 {
+            return out;
+        }
         if factor == 2 {
             // The common case: each pair of rows summed into one row of u16 (a loop the
             // compiler vectorises), then each pair of pixels of that row; integer sums, so the
             // same bytes as the general case.
             let stride = 3 * self.width;
-            let mut sums = vec![0u16; stride];
-            for (y, orow) in out.data.chunks_exact_mut(3 * w).enumerate() {
-                let r0 = &self.data[2 * y * stride..(2 * y + 1) * stride];
-                let r1 = &self.data[(2 * y + 1) * stride..(2 * y + 2) * stride];
+            let (a, e) = (6 * x0, 6 * x1);
+            let mut sums = vec![0u16; e - a];
+            for y in y0..y1 {
+                let r0 = &self.data[2 * y * stride + a..2 * y * stride + e];
+                let r1 = &self.data[(2 * y + 1) * stride + a..(2 * y + 1) * stride + e];
                 for ((s, &a), &b) in sums.iter_mut().zip(r0).zip(r1) {
                     *s = a as u16 + b as u16;
                 }
+                let orow = &mut out.data[3 * (y * w + x0)..3 * (y * w + x1)];
                 for (o, p) in orow.chunks_exact_mut(3).zip(sums.chunks_exact(6)) {
                     for c in 0..3 {
                         o[c] = ((p[c] + p[c + 3] + 2) >> 2) as u8;
@@ -103,8 +117,8 @@ impl RgbImage {
             return out;
         }
         let norm = (factor * factor) as u32;
-        for y in 0..h {
-            for x in 0..w {
+        for y in y0..y1 {
+            for x in x0..x1 {
                 let mut acc = [0u32; 3];
                 for dy in 0..factor {
                     let row = (y * factor + dy) * self.width;
@@ -357,6 +371,30 @@ mod tests {
                         &[0, 0, 0][..]
                     };
                     assert_eq!(&img.data[i..i + 3], want, "{origin:?} x {x} y {y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_region_of_a_downsampling_is_the_whole_ones_there_and_black_outside() {
+        let (w, h) = (24, 18);
+        let data = (0..w * h * 3).map(|i| (i * 7919 % 251 + 3) as u8).collect();
+        let img = RgbImage {
+            width: w,
+            height: h,
+            data,
+        };
+        for f in [1, 2, 3] {
+            let whole = img.downsample_box(f);
+            for region in [[1, 2, 5, 4], [0, 0, 99, 99], [3, 1, 3, 5]] {
+                let part = img.downsample_box_in(f, region);
+                assert_eq!((part.width, part.height), (w / f, h / f));
+                let [x0, y0, x1, y1] = region;
+                for (i, (&p, &a)) in part.data.iter().zip(&whole.data).enumerate() {
+                    let (x, y) = (i / 3 % (w / f), i / 3 / (w / f));
+                    let inside = (x0..x1).contains(&x) && (y0..y1).contains(&y);
+                    assert_eq!(p, if inside { a } else { 0 }, "f {f} {region:?} byte {i}");
                 }
             }
         }

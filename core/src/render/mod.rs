@@ -14,7 +14,7 @@ mod surface;
 mod views;
 mod world;
 
-pub use appearance::{add_noise, Appearance, CUBE_COLOUR};
+pub use appearance::{add_noise, add_noise_in, Appearance, CUBE_COLOUR};
 pub use camera::{Camera, CameraConfig};
 pub use image::RgbImage;
 pub use mesh::{Mesh, ROUND_SEGMENTS};

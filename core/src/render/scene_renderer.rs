@@ -3,7 +3,7 @@
 
 use nalgebra::{Point3, Translation3};
 
-use super::appearance::{add_noise, Appearance};
+use super::appearance::{add_noise_in, Appearance};
 use super::camera::Camera;
 use super::image::RgbImage;
 use super::layer::{LayerKey, StaticLayers};
@@ -339,11 +339,12 @@ impl SceneRenderer {
 
     /// The view as [`Self::render_placed`] (or, with `exposure = (from, samples)`,
     /// [`Self::render_blurred`]), with only the view's pixels in `region` (`[x0, y0, x1, y1)`)
-    /// drawn where it can: those are the bytes of the whole view, the rest the background
-    /// (then the sensor and noise, as always, over the whole image). What a network that
-    /// reads a centre crop of its view needs: it sees the same input. Views through a
-    /// distorting lens, `from_raw` views and views the sensor JPEG-compresses (its 8 × 8
-    /// blocks mix pixels across the region's border) are drawn whole.
+    /// drawn where it can: those are the bytes of the whole view; the rest is not a view's
+    /// (drawn views leave it black; the supersampling's box filter, the sensor's gains and the
+    /// noise act on the region only). What a network that reads a centre crop of its view
+    /// needs: it sees the same input. Views through a distorting lens, `from_raw` views and
+    /// views the sensor JPEG-compresses (its 8 × 8 blocks mix pixels across the region's
+    /// border) are drawn whole.
     pub fn render_view(
         &self,
         state: &SceneState,
@@ -369,7 +370,7 @@ impl SceneRenderer {
         }
         let region = region.filter(|_| state.appearance.sensor.jpeg_quality.is_none());
         let mut r = self.render_clean(state, view, place, &poses, region);
-        self.finish(&mut r.image, state.appearance);
+        self.finish_in(&mut r.image, state.appearance, region);
         r
     }
 
@@ -426,8 +427,17 @@ impl SceneRenderer {
 
     /// The sensor's gains, then the noise, then the JPEG round trip.
     fn finish(&self, image: &mut RgbImage, a: &Appearance) {
-        a.sensor.apply_gain(image);
-        add_noise(&mut image.data, a.noise_amplitude, a.noise_seed);
+        self.finish_in(image, a, None);
+    }
+
+    /// [`Self::finish`] of the pixels in `region` only, where there is one (the gains and the
+    /// noise act pixel by pixel, so those get the bytes of the whole image; a JPEG round trip
+    /// mixes pixels, so views it compresses are drawn whole and come with no region).
+    fn finish_in(&self, image: &mut RgbImage, a: &Appearance, region: Option<[usize; 4]>) {
+        let whole = [0, 0, image.width, image.height];
+        a.sensor.apply_gain_in(image, region.unwrap_or(whole));
+        let (w, r) = (image.width, region.unwrap_or(whole));
+        add_noise_in(&mut image.data, w, r, a.noise_amplitude, a.noise_seed);
         a.sensor.compress(image);
     }
 
@@ -479,7 +489,7 @@ impl SceneRenderer {
             Post::None => image,
             Post::MaskDownsample(origin, scale) => {
                 image.mask_outside_frame(origin, scale, cam.width, cam.height);
-                image.downsample_box(s)
+                image.downsample_box_in(s, region.unwrap_or([0, 0, n, n]))
             }
             Post::ResizeArea(n) => global_view_of_frame(&image, &self.global_bands(), n),
             Post::CropUpscale(o) => image.crop_upscale(o[0], o[1], v.local_crop, n),
@@ -632,7 +642,8 @@ impl SceneRenderer {
                 let (img, band_ids, c) = self.draw_rect(state, cam, rect, size, poses, clip);
                 ids.extend(band_ids);
                 first.get_or_insert(c);
-                img.downsample_box(s)
+                let whole = [0, 0, n, b.rows[1] - b.rows[0]];
+                img.downsample_box_in(s, clip.map_or(whole, |c| c.map(|v| v / s)))
             })
             .collect();
         Rendered {

@@ -105,14 +105,21 @@ impl Default for Sensor {
 impl Sensor {
     /// Applies the gains in place (rounded, clamped to 0..255).
     pub fn apply_gain(&self, img: &mut RgbImage) {
+        self.apply_gain_in(img, [0, 0, img.width, img.height]);
+    }
+
+    /// [`Self::apply_gain`] on the pixels of `[x0, y0, x1, y1)` only (clamped to the image).
+    pub fn apply_gain_in(&self, img: &mut RgbImage, region: [usize; 4]) {
         if self.gain == [1.0; 3] {
             return;
         }
-        for px in img.data.chunks_exact_mut(3) {
-            for (v, g) in px.iter_mut().zip(self.gain) {
-                *v = (*v as f32 * g).round().clamp(0.0, 255.0) as u8;
+        super::appearance::for_region_rows(&mut img.data, img.width, region, |row, _| {
+            for px in row.chunks_exact_mut(3) {
+                for (v, g) in px.iter_mut().zip(self.gain) {
+                    *v = (*v as f32 * g).round().clamp(0.0, 255.0) as u8;
+                }
             }
-        }
+        });
     }
 
     /// The JPEG round trip, if any (baseline, 4:2:0 as `image`'s encoder writes it).
