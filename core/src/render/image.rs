@@ -82,9 +82,7 @@ impl RgbImage {
     /// [`Self::downsample_box`]'s pixels in `[x0, y0, x1, y1)` of the output (clamped to it),
     /// the rest black: what a view drawn only in a region needs.
     pub fn downsample_box_in(&self, factor: usize, [x0, y0, x1, y1]: [usize; 4]) -> RgbImage {
-        assert!(
-            factor >= 1 && self.width.is_multiple_of(factor) && self.height.is_multiple_of(factor)
-        );
+        assert!(factor >= 1 && self.width % factor == 0 && self.height % factor == 0);
         if factor == 1 && x0 == 0 && y0 == 0 && x1 >= self.width && y1 >= self.height {
             return self.clone();
         }
