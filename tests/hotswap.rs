@@ -25,6 +25,7 @@ fn hysteresis_switches_exactly_as_scripted() {
         dwell_s: 0.0,
         veto: 0.0,
         veto_s: 0.5,
+        ..Default::default()
     });
     // V̂ of the active network at t = 0, 1, 2, …
     let script = [
@@ -71,6 +72,7 @@ fn no_switch_follows_another_within_the_dwell_time() {
         dwell_s: 0.5,
         veto: 0.0,
         veto_s: 0.5,
+        ..Default::default()
     };
     // Chattering: the global V̂ just under ζ, the local one just over ζ + ρ, each step (0.1 s).
     let run = |cfg: &HotSwapConfig| {
@@ -129,6 +131,7 @@ fn blend_weights_rise_linearly_over_the_hand_over() {
         dwell_s: 0.0,
         veto: 0.0,
         veto_s: 0.5,
+        ..Default::default()
     });
     assert!(swap.blend(0.0).is_none());
     swap.update(1.0, 0.05).unwrap();
@@ -150,6 +153,7 @@ fn a_stalled_global_network_hands_over_only_to_a_local_network_that_sees_a_cube(
         dwell_s: 0.0,
         veto: 0.0,
         veto_s: 0.5,
+        ..Default::default()
     });
     // The global V̂ falls to 0.5 by t = 1 and then sits there, above ζ, lowering its minimum
     // by less than 5 % (0.48 > 0.95 · 0.5).
@@ -198,6 +202,7 @@ fn the_global_veto_takes_control_back_on_the_mean_of_its_window_only() {
         dwell_s: 0.0,
         veto: 0.4,
         veto_s: 0.5,
+        ..Default::default()
     };
     let mut swap = HotSwap::new(&cfg);
     swap.update(1.0, 0.2).unwrap();

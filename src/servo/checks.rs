@@ -13,16 +13,17 @@ use crate::robot::{JointAngles, RobotModel};
 use crate::scene::WorldConfig;
 
 /// The checks before a step: θ unsafe (→ diverged, see [`safety_violation`]) or the time
-/// limit passed (→ timeout).
+/// limit passed (→ timeout). `in_view`: whether the tool must be in the camera's view (not
+/// while a retreat runs, which reads no camera: [`super::retreat`]).
 pub(super) fn unsafe_or_late(
     workspace: &Workspace,
     geometry: &GripperGeometry,
-    theta: &JointAngles,
-    opening: f64,
+    (theta, opening): (&JointAngles, f64),
+    in_view: bool,
     t: f64,
     cfg: &ServoConfig,
 ) -> Option<(Outcome, String)> {
-    if let Some(why) = safety_violation(workspace, geometry, theta, opening) {
+    if let Some(why) = safety_violation(workspace, geometry, theta, opening, in_view) {
         return Some((Outcome::Diverged, why));
     }
     late(t, cfg)
@@ -54,6 +55,7 @@ fn safety_violation(
     geometry: &GripperGeometry,
     theta: &JointAngles,
     opening: f64,
+    in_view: bool,
 ) -> Option<String> {
     let chain = &setup.model.chain;
     if let Err(e) = chain.check_limits(theta) {
@@ -83,6 +85,7 @@ fn safety_violation(
         ));
     }
     match setup.camera.project(&Point3::from(p)) {
+        _ if !in_view => None,
         Some(uv) if setup.camera.contains(uv) => None,
         _ => Some("tool left the camera view".into()),
     }

@@ -104,6 +104,12 @@ pub struct HotSwapConfig {
     /// The window of the veto's mean (s); the local network drives at least this long
     /// before the global one can take control back.
     pub veto_s: f64,
+    /// A global network whose V̂ has not fallen below 95 % of its lowest for this long (s),
+    /// with the local one not taking over, sends the arm back to the home configuration and
+    /// starts the reach again (`super::retreat`, docs/servo.md "Retreat and retry"); 0: off.
+    pub retreat_s: f64,
+    /// At most this many retreats an episode.
+    pub retreats: usize,
 }
 
 impl Default for HotSwapConfig {
@@ -124,6 +130,8 @@ impl Default for HotSwapConfig {
             dwell_s: 0.0,
             veto: 0.0,
             veto_s: 0.5,
+            retreat_s: 0.0,
+            retreats: 1,
         }
     }
 }
@@ -444,6 +452,7 @@ impl ServoConfig {
             ("hotswap.rho", h.rho),
             ("hotswap.blend_s", h.blend_s),
             ("hotswap.stall_s", h.stall_s),
+            ("hotswap.retreat_s", h.retreat_s),
             ("hotswap.dwell_s", h.dwell_s),
             ("hotswap.veto", h.veto),
             ("termination.rest_converge_s", t.rest_converge_s),

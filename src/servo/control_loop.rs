@@ -24,12 +24,14 @@ pub(super) use super::checks::Workspace;
 use super::checks::{late, unsafe_or_late};
 use super::config::ServoConfig;
 use super::grasp::GripperGeometry;
-use super::hotswap::{estimate_step, HotSwap, Network, Switch};
+use super::hotswap::{blended_command, estimate_step, HotSwap, Network, Switch};
 use super::monitor::{Convergence, Monitor};
-use super::policy::{command, Observation, PolicyTiming, ServoPolicy};
+use super::policy::{Observation, ServoPolicy};
 use super::record::{
-    BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
+    timing_report, BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary,
+    TraceRow,
 };
+use super::retreat::Retreat;
 use super::world_view::WorldView;
 use crate::clf::{evaluate, grasp_goals, mu, ClfParams, Cube, PoseError};
 use crate::estimator::Estimate;
@@ -182,6 +184,8 @@ struct Run<'s, 'a> {
     at_rest: bool,
     /// What the simulated camera shows, when it is not θ and the cubes (`--shift`).
     world: Option<WorldView>,
+    /// Retreat and retry on a stalled global network ([`super::retreat`]).
+    retreat: Retreat,
 }
 
 /// Runs the loop until convergence, divergence, a safety stop, the time limit or the end of
@@ -217,6 +221,7 @@ pub(super) fn run_loop(
         filtering: false,
         at_rest: false,
         world,
+        retreat: Retreat::new(&spec.config.hotswap),
     };
     let mut io = Io {
         robot,
@@ -275,20 +280,63 @@ impl Run<'_, '_> {
         if let Some(ending) = self.checks(t, &state.theta) {
             return Ok(Some(ending));
         }
-        let est = match self.estimate(t, &state.theta, &now.0, io)? {
+        let retreat = self.retreat_velocity(t, &state.theta, io);
+        let est = match self.estimate(t, &state.theta, &now.0, retreat.is_some(), io)? {
             Continue(est) => est,
             Break(ending) => return Ok(Some(ending)),
         };
-        let sent = match self.command(t, state, &est, step_start, io)? {
+        let sent = match self.command(t, state, &est, retreat, step_start, io)? {
             Continue(sent) => sent,
             Break(ending) => return Ok(Some(ending)),
         };
+        let phase = if retreat.is_some() {
+            Phase::Retreat
+        } else {
+            Phase::Reach
+        };
         let fine = io.policy.fine_active();
-        self.record(t, &state.theta, now, (&est, fine), &sent, io.observer);
-        if self.spec.actuation.dry_run {
+        self.record(
+            t,
+            &state.theta,
+            now,
+            (&est, fine, phase),
+            &sent,
+            io.observer,
+        );
+        if self.spec.actuation.dry_run || retreat.is_some() {
             return Ok(None);
         }
-        Ok(self.monitors(t, est.active.value, io.observer))
+        let ending = self.monitors(t, est.active.value, io.observer);
+        let stalled_for = self.swap.global_stalled_for(t);
+        if ending.is_none() && self.retreat.begin(t, stalled_for) {
+            let why = format!(
+                "retreat: the global network has made no progress for {stalled_for:.1} s; back to the home configuration, then the reach again"
+            );
+            io.observer.note(t, &why);
+        }
+        Ok(ending)
+    }
+
+    /// While a retreat is under way, its joint velocity at `t`; when it ends here, the reach
+    /// starts again (the monitors, the hot swap and the policy's stages afresh).
+    fn retreat_velocity(
+        &mut self,
+        t: f64,
+        theta: &JointAngles,
+        io: &mut Io,
+    ) -> Option<Vector6<f64>> {
+        let was = self.retreat.active();
+        let v = self.retreat.velocity(t, theta);
+        if was && v.is_none() {
+            self.monitor.restart();
+            self.swap.restart(t);
+            io.policy.on_switch(Network::Global);
+            io.observer.note(
+                t,
+                "retreat over: the reach starts again under the global network",
+            );
+        }
+        v
     }
 
     /// The checks before a step: θ unsafe or the time limit passed. A dry run checks only
@@ -298,7 +346,9 @@ impl Run<'_, '_> {
         let check = if spec.actuation.dry_run {
             late(t, cfg)
         } else {
-            unsafe_or_late(&spec.workspace, &self.geometry, theta, spec.opening, t, cfg)
+            let in_view = !self.retreat.active();
+            let arm = (theta, spec.opening);
+            unsafe_or_late(&spec.workspace, &self.geometry, arm, in_view, t, cfg)
         };
         check.map(|(outcome, why)| Ending::new(outcome, why))
     }
@@ -310,6 +360,7 @@ impl Run<'_, '_> {
         t: f64,
         theta: &JointAngles,
         cubes: &[Cube],
+        retreating: bool,
         io: &mut Io,
     ) -> Result<ControlFlow<Ending, Estimates>> {
         let spec = self.spec;
@@ -342,18 +393,26 @@ impl Run<'_, '_> {
             seen: seen.as_ref(),
         };
         let step = self.monitor.rows.len();
-        match estimate_step(
-            io.policy,
-            &mut self.swap,
-            (&obs, step),
-            &mut self.switches,
-            io.observer,
-        ) {
+        // During a retreat the global network runs for the trace only: no switch is made.
+        let estimates = if retreating {
+            io.policy
+                .estimate(Network::Global, &obs)
+                .map(|g| (g, Some(g), None))
+        } else {
+            estimate_step(
+                io.policy,
+                &mut self.swap,
+                (&obs, step),
+                &mut self.switches,
+                io.observer,
+            )
+        };
+        match estimates {
             Ok((active, global, local)) => Ok(Continue(Estimates {
                 active,
                 global,
                 local,
-                blend: self.swap.blend(t),
+                blend: self.swap.blend(t).filter(|_| !retreating),
             })),
             Err(e @ Error::NonFinite { .. }) => Ok(Break(Ending::fault(
                 Outcome::Stopped,
@@ -366,18 +425,21 @@ impl Run<'_, '_> {
     /// θ̇ = −μ∂V̂ (eq. 3), blended during a hand-over → the speed clamp → the stopping-distance
     /// limit (`control.stopping`, on the driving network's V̂ and ∂V̂) → on hardware the
     /// acceleration clamp → the safety filter → on hardware the joint-limit look-ahead → the
-    /// deadline; then sent to the arm, unless a dry run.
+    /// deadline; then sent to the arm, unless a dry run. During a retreat its velocity
+    /// `retreat` takes the place of eq. (3)'s, through the same clamps and filter.
     fn command(
         &mut self,
         t: f64,
         state: &JointState,
         est: &Estimates,
+        retreat: Option<Vector6<f64>>,
         step_start: Instant,
         io: &mut Io,
     ) -> Result<ControlFlow<Ending, Sent>> {
         let spec = self.spec;
         let (cfg, act, theta) = (spec.config, &spec.actuation, &state.theta);
-        let blended = blended_command(est.blend, &est.active, est.global, est.local);
+        let blended = retreat
+            .unwrap_or_else(|| blended_command(est.blend, &est.active, est.global, est.local));
         let period = io.robot.period_s();
         let dt = self
             .last_command
@@ -432,7 +494,7 @@ impl Run<'_, '_> {
         t: f64,
         theta: &JointAngles,
         (cubes, ids): &(Vec<Cube>, Vec<usize>),
-        (est, fine): (&Estimates, bool),
+        (est, fine, phase): (&Estimates, bool, Phase),
         sent: &Sent,
         observer: &mut dyn Observer,
     ) {
@@ -442,14 +504,15 @@ impl Run<'_, '_> {
         let goals = grasp_goals(cubes, true);
         let truth = evaluate(chain, theta, &goals, &ClfParams::default());
         let predicted_dv = Vector6::from(active.gradient).dot(&theta_dot) * sent.dt;
-        let stalled = self
-            .monitor
-            .stalled(active.value, t, sent.dt, self.swap.active(), observer);
+        let stalled = phase == Phase::Reach
+            && self
+                .monitor
+                .stalled(active.value, t, sent.dt, self.swap.active(), observer);
         let tool = chain.tool_in_base(theta);
         let row = TraceRow {
             t,
             wall_s: self.wall0.elapsed().as_secs_f64(),
-            phase: Phase::Reach,
+            phase,
             theta: (*theta).into(),
             theta_dot: theta_dot.into(),
             value_hat: active.value,
@@ -625,36 +688,5 @@ impl Run<'_, '_> {
             trace: rows,
             summary,
         }
-    }
-}
-
-/// θ̇ = −μ∂V̂ (eq. 3) of the active network, blended linearly with the previous network's
-/// during a hand-over (`blend` = (previous network, weight of the new one)).
-fn blended_command(
-    blend: Option<(Network, f64)>,
-    active: &Estimate,
-    global: Option<Estimate>,
-    local: Option<Estimate>,
-) -> Vector6<f64> {
-    let theta_dot = command(active);
-    let old = blend.and_then(|(from, w)| match from {
-        Network::Global => global.map(|g| (g, w)),
-        Network::Local => local.map(|l| (l, w)),
-    });
-    match old {
-        Some((old, w)) => (1.0 - w) * command(&old) + w * theta_dot,
-        None => theta_dot,
-    }
-}
-
-/// Mean time per call of each network's rendering and inference (ms).
-fn timing_report(t: [PolicyTiming; 2]) -> TimingReport {
-    let per = |d: std::time::Duration, n: usize| d.as_secs_f64() * 1e3 / n.max(1) as f64;
-    TimingReport {
-        global_render_ms: per(t[0].render, t[0].calls),
-        global_infer_ms: per(t[0].infer, t[0].calls),
-        local_render_ms: per(t[1].render, t[1].calls),
-        local_infer_ms: per(t[1].infer, t[1].calls),
-        local_steps: t[1].calls,
     }
 }

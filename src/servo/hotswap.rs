@@ -1,9 +1,10 @@
 //! The global → local hot swap of section III-D, with hysteresis and a blended hand-over.
 
+use nalgebra::Vector6;
 use serde::Serialize;
 
 use super::config::HotSwapConfig;
-use super::policy::{Observation, ServoPolicy};
+use super::policy::{command, Observation, ServoPolicy};
 use super::record::Observer;
 use crate::estimator::Estimate;
 use crate::Result;
@@ -67,6 +68,9 @@ pub struct HotSwap {
     /// The global network's lowest V̂ since it took control, and when it last fell below
     /// [`STALL_PROGRESS`] of the one before (s).
     global_best: (f64, f64),
+    /// When the driving global network's V̂ last fell below [`STALL_PROGRESS`] of its lowest
+    /// (s; unlike `global_best.1` not moved by the stalled-global check).
+    global_progress_t: f64,
     /// The global network's V̂ (t, value) while the local one drives, the last `veto_s`.
     veto_window: std::collections::VecDeque<(f64, f64)>,
 }
@@ -86,6 +90,7 @@ impl HotSwap {
             active: Network::Global,
             last_switch: None,
             global_best: (f64::INFINITY, 0.0),
+            global_progress_t: 0.0,
             veto_window: Default::default(),
         }
     }
@@ -99,9 +104,29 @@ impl HotSwap {
         let (best, since) = &mut self.global_best;
         if value_global < STALL_PROGRESS * *best {
             (*best, *since) = (value_global, t);
+            self.global_progress_t = t;
             return false;
         }
         t - *since >= self.stall_s
+    }
+
+    /// How long (s) the driving global network's V̂ has gone at `t` without falling below
+    /// [`STALL_PROGRESS`] of its lowest (0 under the local network, and with the stalled-global
+    /// check off: `stall_s` = 0 feeds no values).
+    pub fn global_stalled_for(&self, t: f64) -> f64 {
+        if self.active != Network::Global || !self.enabled || self.stall_s <= 0.0 {
+            return 0.0;
+        }
+        t - self.global_progress_t
+    }
+
+    /// The reach starts again at `t` (after a retreat): the global network drives, its
+    /// progress measured afresh.
+    pub fn restart(&mut self, t: f64) {
+        self.active = Network::Global;
+        self.global_best = (f64::INFINITY, t);
+        self.global_progress_t = t;
+        self.veto_window.clear();
     }
 
     /// On a stalled global network, the local network's V̂ at `t`: it takes over if that is
@@ -121,6 +146,7 @@ impl HotSwap {
         self.active = to;
         if to == Network::Global {
             self.global_best = (f64::INFINITY, t);
+            self.global_progress_t = t;
         }
         let s = Switch {
             t,
@@ -284,4 +310,23 @@ pub(super) fn estimate_step(
         Network::Local => local.expect("the local network ran"),
     };
     Ok((active, global, local))
+}
+
+/// θ̇ = −μ∂V̂ (eq. 3) of the active network, blended linearly with the previous network's
+/// during a hand-over (`blend` = (previous network, weight of the new one)).
+pub(super) fn blended_command(
+    blend: Option<(Network, f64)>,
+    active: &Estimate,
+    global: Option<Estimate>,
+    local: Option<Estimate>,
+) -> Vector6<f64> {
+    let theta_dot = command(active);
+    let old = blend.and_then(|(from, w)| match from {
+        Network::Global => global.map(|g| (g, w)),
+        Network::Local => local.map(|l| (l, w)),
+    });
+    match old {
+        Some((old, w)) => (1.0 - w) * command(&old) + w * theta_dot,
+        None => theta_dot,
+    }
 }

@@ -18,6 +18,7 @@ mod monitor;
 mod output;
 mod policy;
 mod record;
+mod retreat;
 mod robot_loop;
 mod session;
 mod shift;

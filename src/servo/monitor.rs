@@ -19,6 +19,8 @@ pub(super) struct Monitor<'a> {
     pub no_progress_s: f64,
     /// Of it, the time since the local network last took over (0 while the global one acts).
     local_no_progress_s: f64,
+    /// The windows look at rows from this one on ([`Self::restart`]).
+    start: usize,
 }
 
 /// How an episode converged.
@@ -41,7 +43,17 @@ impl<'a> Monitor<'a> {
             was_stalled: false,
             no_progress_s: 0.0,
             local_no_progress_s: 0.0,
+            start: 0,
         }
+    }
+
+    /// The reach starts again (after a retreat): the progress, divergence and settle windows
+    /// look only at the rows from the next one on.
+    pub fn restart(&mut self) {
+        self.start = self.rows.len();
+        self.rising_since = None;
+        self.was_stalled = false;
+        self.local_no_progress_s = 0.0;
     }
 
     /// Whether V̂ is short of the progress eq. (3) predicts at `t`; notes the moment it
@@ -54,7 +66,7 @@ impl<'a> Monitor<'a> {
         active: Network,
         observer: &mut dyn Observer,
     ) -> bool {
-        let stalled = no_progress(&self.rows, value_hat, t, self.cfg);
+        let stalled = no_progress(&self.rows[self.start..], value_hat, t, self.cfg);
         if stalled && !self.was_stalled {
             observer.note(t, "no progress: V̂ is not decreasing as eq. (3) predicts");
         }
@@ -80,7 +92,7 @@ impl<'a> Monitor<'a> {
     /// After [`Self::push`]: why the episode diverged, if V̂ has risen long enough.
     pub fn diverged(&mut self, value_hat: f64, t: f64) -> Option<String> {
         rising(
-            &self.rows,
+            &self.rows[self.start..],
             value_hat,
             t,
             &self.cfg.termination,
@@ -92,7 +104,8 @@ impl<'a> Monitor<'a> {
     /// local network without progress for `termination.rest_converge_s` (when above 0).
     pub fn converged(&self, value_hat: f64, t: f64) -> Option<Convergence> {
         let term = &self.cfg.termination;
-        if value_hat < term.converge_value && settled(&self.rows, &self.tools, t, self.cfg) {
+        let (rows, tools) = (&self.rows[self.start..], &self.tools[self.start..]);
+        if value_hat < term.converge_value && settled(rows, tools, t, self.cfg) {
             return Some(Convergence::Settled);
         }
         (term.rest_converge_s > 0.0 && self.local_no_progress_s >= term.rest_converge_s).then_some(

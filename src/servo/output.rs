@@ -235,6 +235,7 @@ fn overlay(
                 Network::Local => "local",
             }
         ),
+        Phase::Retreat => format!("t {:5.2} s  retreat to home", r.t),
         Phase::Grasp => format!("t {:5.2} s  closing gripper", r.t),
     };
     draw_text(img, 6, 6, &status, 1, [255, 255, 255]);

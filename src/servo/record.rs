@@ -33,6 +33,8 @@ pub enum Outcome {
 #[serde(rename_all = "lowercase")]
 pub enum Phase {
     Reach,
+    /// Back to the home configuration after a stalled global stage ([`super::retreat`]).
+    Retreat,
     Grasp,
 }
 
@@ -176,3 +178,15 @@ pub trait Observer {
 
 /// An observer that ignores everything.
 impl Observer for () {}
+
+/// Mean time per call of each network's rendering and inference (ms).
+pub(super) fn timing_report(t: [super::policy::PolicyTiming; 2]) -> TimingReport {
+    let per = |d: std::time::Duration, n: usize| d.as_secs_f64() * 1e3 / n.max(1) as f64;
+    TimingReport {
+        global_render_ms: per(t[0].render, t[0].calls),
+        global_infer_ms: per(t[0].infer, t[0].calls),
+        local_render_ms: per(t[1].render, t[1].calls),
+        local_infer_ms: per(t[1].infer, t[1].calls),
+        local_steps: t[1].calls,
+    }
+}
