@@ -39,7 +39,7 @@ impl ServoPolicy for StuckUntilHome {
     }
 }
 
-fn run(cfg: &ServoConfig) -> clf::servo::Episode {
+fn run(cfg: &ServoConfig, policy: &mut dyn ServoPolicy) -> clf::servo::Episode {
     let model = RobotModel::ur5();
     let world = WorldConfig::default();
     let camera = Camera::from_config(&CameraConfig::default());
@@ -57,11 +57,14 @@ fn run(cfg: &ServoConfig) -> clf::servo::Episode {
         config: cfg,
         shift: None,
     };
-    let mut policy = StuckUntilHome {
+    run_episode(&setup, policy, &mut ()).unwrap()
+}
+
+fn stuck_until_home() -> StuckUntilHome {
+    StuckUntilHome {
         oracle: OraclePolicy::ur5(),
         been_home: false,
-    };
-    run_episode(&setup, &mut policy, &mut ()).unwrap()
+    }
 }
 
 fn config(retreat_s: f64) -> ServoConfig {
@@ -74,7 +77,7 @@ fn config(retreat_s: f64) -> ServoConfig {
 
 #[test]
 fn without_the_retreat_a_stalled_global_stage_times_out() {
-    let ep = run(&config(0.0));
+    let ep = run(&config(0.0), &mut stuck_until_home());
     assert_eq!(
         ep.summary.outcome,
         Outcome::Timeout,
@@ -87,7 +90,7 @@ fn without_the_retreat_a_stalled_global_stage_times_out() {
 #[test]
 fn the_retreat_goes_home_above_the_table_and_the_reach_then_grasps() {
     let retreat_s = 3.0;
-    let ep = run(&config(retreat_s));
+    let ep = run(&config(retreat_s), &mut stuck_until_home());
     let s = &ep.summary;
     assert_eq!(s.outcome, Outcome::Grasped, "{}", s.reason);
     let retreat: Vec<_> = ep
@@ -137,25 +140,7 @@ fn at_most_the_configured_number_of_retreats() {
     let mut cfg = config(2.0);
     cfg.control.timeout_s = 30.0;
     cfg.hotswap.retreats = 2;
-    let model = RobotModel::ur5();
-    let world = WorldConfig::default();
-    let camera = Camera::from_config(&CameraConfig::default());
-    let scene = SceneSpec::from_toml_str(
-        "[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 20\n",
-        Path::new("test.toml"),
-    )
-    .unwrap();
-    let setup = EpisodeSetup {
-        model: &model,
-        world: &world,
-        camera: &camera,
-        scene: &scene,
-        start: JointAngles::new(0.3, -1.3, 1.6, -1.9, -1.57, 0.0),
-        appearance: Appearance::preset(Lighting::Day),
-        config: &cfg,
-        shift: None,
-    };
-    let ep = run_episode(&setup, &mut AlwaysStuck, &mut ()).unwrap();
+    let ep = run(&cfg, &mut AlwaysStuck);
     assert_eq!(
         ep.summary.outcome,
         Outcome::Timeout,

@@ -662,6 +662,11 @@ fn bad_servo_configs_and_scene_events_are_refused_naming_the_field() {
         veto.contains("hotswap.veto") && veto.contains("monitor_every"),
         "{veto}"
     );
+    let retreat = err("[hotswap]\nretreat_s = 4.0\nstall_s = 0.0\n");
+    assert!(
+        retreat.contains("hotswap.retreat_s") && retreat.contains("stall_s"),
+        "{retreat}"
+    );
     assert!(err("[control]\nperiod_s = 0.0\n").contains("control.period_s"));
     assert!(err("[control]\nperiod_s = \"fast\"\n").contains("s.toml"));
     assert!(err("[control]\nvelocity_scale = 2.0\n").contains("velocity_scale"));

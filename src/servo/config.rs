@@ -130,7 +130,7 @@ impl Default for HotSwapConfig {
             dwell_s: 0.0,
             veto: 0.0,
             veto_s: 0.5,
-            retreat_s: 0.0,
+            retreat_s: 4.0,
             retreats: 1,
         }
     }
@@ -501,6 +501,15 @@ impl ServoConfig {
                 format!(
                     "{} needs the global network's V̂ while the local one drives: set hotswap.monitor_every > 0",
                     h.veto
+                ),
+            ));
+        }
+        if h.retreat_s > 0.0 && h.stall_s <= 0.0 {
+            return Err((
+                "hotswap.retreat_s",
+                format!(
+                    "{} needs the stalled-stage test it follows: set hotswap.stall_s > 0, or retreat_s = 0 to turn the retreat off",
+                    h.retreat_s
                 ),
             ));
         }

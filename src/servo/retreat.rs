@@ -1,6 +1,7 @@
 //! Retreat and retry: a global stage that has made no progress for `hotswap.retreat_s` takes
 //! the tool back to where the home configuration holds it and starts the reach again
-//! (docs/servo.md "Retreat and retry"). Off by default (`retreat_s = 0`).
+//! (docs/servo.md "Retreat and retry"). On by default since probe 29at (`retreat_s = 4`;
+//! 0 turns it off).
 //!
 //! Why: on the validation seeds the one failure that recurs in both lightings is the global
 //! network's stall with the tool pressed on the table 10–30 cm beyond the cube (the safety

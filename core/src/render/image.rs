@@ -387,15 +387,19 @@ mod tests {
         }
     }
 
+    /// A `w` × `h` image whose byte `i` is `byte(i)`.
+    fn patterned(w: usize, h: usize, byte: impl Fn(usize) -> u8) -> RgbImage {
+        RgbImage {
+            width: w,
+            height: h,
+            data: (0..w * h * 3).map(byte).collect(),
+        }
+    }
+
     #[test]
     fn a_region_of_a_downsampling_is_the_whole_ones_there_and_black_outside() {
         let (w, h) = (24, 18);
-        let data = (0..w * h * 3).map(|i| (i * 7919 % 251 + 3) as u8).collect();
-        let img = RgbImage {
-            width: w,
-            height: h,
-            data,
-        };
+        let img = patterned(w, h, |i| (i * 7919 % 251 + 3) as u8);
         for f in [1, 2, 3] {
             let whole = img.downsample_box(f);
             for region in [[1, 2, 5, 4], [0, 0, 99, 99], [3, 1, 3, 5]] {
@@ -414,12 +418,7 @@ mod tests {
     #[test]
     fn box_downsampling_is_the_rounded_mean_of_each_block() {
         let (w, h) = (18, 12);
-        let data = (0..w * h * 3).map(|i| (i * 7919 % 256) as u8).collect();
-        let img = RgbImage {
-            width: w,
-            height: h,
-            data,
-        };
+        let img = patterned(w, h, |i| (i * 7919 % 256) as u8);
         for f in [1, 2, 3] {
             let out = img.downsample_box(f);
             assert_eq!((out.width, out.height), (w / f, h / f));
