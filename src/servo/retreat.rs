@@ -96,9 +96,10 @@ mod tests {
     }
 
     #[test]
-    fn off_by_default_and_at_zero() {
+    fn on_by_default_after_four_seconds_and_off_at_zero() {
         let mut r = Retreat::new(&HotSwapConfig::default());
-        assert!(!r.begin(10.0, 100.0));
+        assert!(!r.begin(10.0, 3.99));
+        assert!(r.begin(10.0, 4.0));
         let mut r = Retreat::new(&config(0.0, 3));
         assert!(!r.begin(10.0, 100.0));
     }
