@@ -534,6 +534,9 @@ fn the_safety_filter_acts_on_the_fake_controller_and_cannot_be_switched_off() {
     // barriers' α is ≈ 0.6/s (1/(e D)): 5 s bring the fingertips from ≈ 6 cm to within a
     // few mm of the margin.
     cfg.control.timeout_s = 5.0;
+    // A policy that presses down stalls; the retreat (after 4 s) would lift the arm before
+    // the end, and this test is about the filter holding it at the margin.
+    cfg.hotswap.retreat_s = 0.0;
     let (fake, mut ur, mut cam) = rig.fake_controller(start, &cfg);
     let e = rig
         .run(
@@ -606,6 +609,8 @@ fn stalls_of_the_state_stream_inside_and_past_the_deadline_and_the_watchdog_keep
     // controller stops the program, and the filter is built for that (Δ = 1/watchdog_hz).
     let mut cfg = shared_machine_config();
     cfg.control.timeout_s = 5.0;
+    // The fingertips near the table throughout: no retreat home from the push-down stall.
+    cfg.hotswap.retreat_s = 0.0;
     // A stall inside the deadline (the run goes on), one past the deadline but inside the
     // watchdog (clf stops the arm when it returns), one past the watchdog (the controller
     // stops the program while clf waits). Each comes when the push-down policy has brought
