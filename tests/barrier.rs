@@ -11,8 +11,8 @@ use clf::robot::{JointAngles, RobotModel};
 use clf::scene::{Lighting, SceneSpec, WorldConfig};
 use clf::servo::{
     fingertip_height, run_episode, BarrierFilter, Episode, EpisodeSetup, FilterMethod,
-    GripperGeometry, Network, Observation, OraclePolicy, Outcome, Period, ServoConfig, ServoPolicy,
-    StartDistribution,
+    GripperGeometry, Network, Observation, OraclePolicy, Outcome, Period, Phase, ServoConfig,
+    ServoPolicy, StartDistribution,
 };
 use nalgebra::Vector6;
 use rand::SeedableRng;
@@ -324,7 +324,7 @@ fn with_the_arms_lag_acceleration_limit_and_the_longest_steps_no_fingertip_goes_
     for period in [1.0 / 35.0, ServoConfig::default().safety.deadline_s] {
         let mut cfg = config(true);
         cfg.control.period_s = Period::Fixed(period);
-        let (mut lowest, mut grasped) = (f64::INFINITY, 0);
+        let (mut lowest, mut grasped, mut retreated) = (f64::INFINITY, 0, 0);
         for k in 0..60 {
             let (scene, start) = low_trial(&rig, k as u64);
             let shift = lagging_arm(&cfg, k);
@@ -334,6 +334,9 @@ fn with_the_arms_lag_acceleration_limit_and_the_longest_steps_no_fingertip_goes_
             let e = run(&mut OraclePolicy::ur5());
             grasped += usize::from(e.summary.outcome == Outcome::Grasped);
             let p = run(&mut PushDown(rig.model.clone()));
+            // The push-down policy stalls, so it retreats home (docs/servo.md "Retreat and
+            // retry"): that move is under the same lag and the same filter.
+            retreated += usize::from(p.trace.iter().any(|r| r.phase == Phase::Retreat));
             for ep in [&e, &p] {
                 assert!(
                     !ep.summary.reason.contains("hit the table"),
@@ -344,13 +347,14 @@ fn with_the_arms_lag_acceleration_limit_and_the_longest_steps_no_fingertip_goes_
             }
         }
         eprintln!(
-            "period {period} s: lowest fingertip {:.2} mm, oracle grasped {grasped}/60",
+            "period {period} s: lowest fingertip {:.2} mm, oracle grasped {grasped}/60, push-down retreated {retreated}/60",
             lowest * 1e3
         );
         assert!(
             lowest >= 0.0,
             "period {period}: lowest fingertip {lowest} m"
         );
+        assert!(retreated >= 30, "period {period}: {retreated}/60 retreated");
         // At 35 Hz the oracle still grasps; at 10 Hz (every step as long as the deadline)
         // only the safety is asked for.
         if period < 0.05 {
