@@ -2,15 +2,13 @@
 //! weights rise linearly, and in the loop the network that does not drive is not run (the
 //! global one only every `hotswap.monitor_every` steps) without changing what the arm does.
 
-use std::path::Path;
+mod common;
 
 use clf::estimator::Estimate;
-use clf::render::{Appearance, Camera, CameraConfig};
-use clf::robot::{JointAngles, RobotModel};
-use clf::scene::{Lighting, SceneSpec, WorldConfig};
+use clf::robot::JointAngles;
 use clf::servo::{
-    run_episode, Episode, EpisodeSetup, HotSwap, HotSwapConfig, Network, Observation, OraclePolicy,
-    Period, Phase, ServoConfig, ServoPolicy,
+    Episode, HotSwap, HotSwapConfig, Network, Observation, OraclePolicy, Period, Phase,
+    ServoConfig, ServoPolicy,
 };
 
 #[test]
@@ -304,25 +302,7 @@ impl ServoPolicy for Counting {
 }
 
 fn episode(cfg: &ServoConfig, policy: &mut Counting) -> Episode {
-    let model = RobotModel::ur5();
-    let world = WorldConfig::default();
-    let camera = Camera::from_config(&CameraConfig::default());
-    let scene = SceneSpec::from_toml_str(
-        "[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 20.0\n",
-        Path::new("test.toml"),
-    )
-    .unwrap();
-    let setup = EpisodeSetup {
-        model: &model,
-        world: &world,
-        camera: &camera,
-        scene: &scene,
-        start: JointAngles::from(clf::HOME_THETA),
-        appearance: Appearance::preset(Lighting::Day),
-        config: cfg,
-        shift: None,
-    };
-    run_episode(&setup, policy, &mut ()).unwrap()
+    common::one_cube_episode(cfg, JointAngles::from(clf::HOME_THETA), policy)
 }
 
 fn config(monitor_every: usize) -> ServoConfig {

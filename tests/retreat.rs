@@ -1,15 +1,12 @@
 //! Retreat and retry (`hotswap.retreat_s`, src/servo/retreat.rs): a global stage without
 //! progress sends the arm home through the safety filter, then the reach starts again.
 
-use std::path::Path;
+mod common;
 
 use clf::estimator::Estimate;
-use clf::render::{Appearance, Camera, CameraConfig};
-use clf::robot::{JointAngles, RobotModel};
-use clf::scene::{Lighting, SceneSpec, WorldConfig};
+use clf::robot::JointAngles;
 use clf::servo::{
-    run_episode, EpisodeSetup, Network, Observation, OraclePolicy, Outcome, Period, Phase,
-    ServoConfig, ServoPolicy,
+    Network, Observation, OraclePolicy, Outcome, Period, Phase, ServoConfig, ServoPolicy,
 };
 
 /// A global network stuck where it starts: V̂ = 1 and a gradient that presses the tool
@@ -40,24 +37,9 @@ impl ServoPolicy for StuckUntilHome {
 }
 
 fn run(cfg: &ServoConfig, policy: &mut dyn ServoPolicy) -> clf::servo::Episode {
-    let model = RobotModel::ur5();
-    let world = WorldConfig::default();
-    let camera = Camera::from_config(&CameraConfig::default());
-    let text = "[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 20\n";
-    let scene = SceneSpec::from_toml_str(text, Path::new("test.toml")).unwrap();
     // Away from home, the tool over the table.
     let start = JointAngles::new(0.3, -1.3, 1.6, -1.9, -1.57, 0.0);
-    let setup = EpisodeSetup {
-        model: &model,
-        world: &world,
-        camera: &camera,
-        scene: &scene,
-        start,
-        appearance: Appearance::preset(Lighting::Day),
-        config: cfg,
-        shift: None,
-    };
-    run_episode(&setup, policy, &mut ()).unwrap()
+    common::one_cube_episode(cfg, start, policy)
 }
 
 fn stuck_until_home() -> StuckUntilHome {

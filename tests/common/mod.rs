@@ -172,3 +172,30 @@ pub fn ffmpeg_available() {
         "ffmpeg is not installed: scripts/setup installs it (Debian: apt-get install ffmpeg)"
     );
 }
+
+/// One simulated episode on a one-cube scene (the cube at (0.45, 0.1) m on the table, yaw
+/// 20°), the default world and camera, by day, unshifted, from `start`.
+pub fn one_cube_episode(
+    cfg: &clf::servo::ServoConfig,
+    start: JointAngles,
+    policy: &mut dyn clf::servo::ServoPolicy,
+) -> clf::servo::Episode {
+    use clf::render::{Appearance, Camera, CameraConfig};
+    use clf::scene::{Lighting, SceneSpec, WorldConfig};
+    let model = ur5();
+    let world = WorldConfig::default();
+    let camera = Camera::from_config(&CameraConfig::default());
+    let text = "[[cubes]]\nposition = [0.45, 0.1]\nyaw_deg = 20\n";
+    let scene = SceneSpec::from_toml_str(text, std::path::Path::new("test.toml")).unwrap();
+    let setup = clf::servo::EpisodeSetup {
+        model: &model,
+        world: &world,
+        camera: &camera,
+        scene: &scene,
+        start,
+        appearance: Appearance::preset(Lighting::Day),
+        config: cfg,
+        shift: None,
+    };
+    clf::servo::run_episode(&setup, policy, &mut ()).unwrap()
+}

@@ -434,10 +434,15 @@ impl SceneRenderer {
     /// noise act pixel by pixel, so those get the bytes of the whole image; a JPEG round trip
     /// mixes pixels, so views it compresses are drawn whole and come with no region).
     fn finish_in(&self, image: &mut RgbImage, a: &Appearance, region: Option<[usize; 4]>) {
-        let whole = [0, 0, image.width, image.height];
-        a.sensor.apply_gain_in(image, region.unwrap_or(whole));
-        let (w, r) = (image.width, region.unwrap_or(whole));
-        add_noise_in(&mut image.data, w, r, a.noise_amplitude, a.noise_seed);
+        let r = region.unwrap_or([0, 0, image.width, image.height]);
+        a.sensor.apply_gain_in(image, r);
+        add_noise_in(
+            &mut image.data,
+            image.width,
+            r,
+            a.noise_amplitude,
+            a.noise_seed,
+        );
         a.sensor.compress(image);
     }
 
