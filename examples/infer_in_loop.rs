@@ -24,6 +24,21 @@ fn spin(d: Duration) -> f64 {
     x
 }
 
+/// The centre crop into the planar input alone, the mean of 200 calls.
+fn time_centre_crop(net: &ClfEstimator, image: &clf::render::RgbImage) {
+    if let Some(f) = net.center_crop() {
+        let crop = clf::net::CenterCrop::new(net.input_size, f);
+        let norm = clf::net::Normaliser::default();
+        let mut x = vec![0f32; image.data.len()];
+        let t0 = Instant::now();
+        for _ in 0..200 {
+            crop.apply_planar(std::hint::black_box(&image.data), &norm, &mut x);
+        }
+        let ms = t0.elapsed().as_secs_f64() * 1e3 / 200.0;
+        println!("the centre crop into the planar input: {ms:.3} ms (crop {f})");
+    }
+}
+
 fn main() {
     clf::alloc::keep_frame_buffers();
     let path = std::env::args()
@@ -59,17 +74,7 @@ fn main() {
         })
         .collect();
     println!("the first calls (ms): {}", first.join(", "));
-    if let Some(f) = net.center_crop() {
-        let crop = clf::net::CenterCrop::new(net.input_size, f);
-        let norm = clf::net::Normaliser::default();
-        let mut x = vec![0f32; image.data.len()];
-        let t0 = Instant::now();
-        for _ in 0..200 {
-            crop.apply_planar(std::hint::black_box(&image.data), &norm, &mut x);
-        }
-        let ms = t0.elapsed().as_secs_f64() * 1e3 / 200.0;
-        println!("the centre crop into the planar input: {ms:.3} ms (crop {f})");
-    }
+    time_centre_crop(&net, &image);
     let names = [
         "back to back",
         "after a render",

@@ -10,7 +10,7 @@ use common::cli::{clf, fails_with, ok_json, scene_file, HOME};
 use serde_json::Value;
 
 #[test]
-fn bad_input_gives_clear_errors_and_a_failing_exit() {
+fn bad_kinematics_and_label_input_gives_clear_errors_and_a_failing_exit() {
     fails_with(
         &["kin", "fk", "--theta", "0,0,0"],
         "--theta: got 3 values, need 6",
@@ -83,6 +83,10 @@ fn bad_input_gives_clear_errors_and_a_failing_exit() {
         &["kin", "fk", "--theta", "0,0,0,0,0,1e300"],
         "at 1.000e300 rad is outside its limits [-6.2832, 6.2832]",
     );
+}
+
+#[test]
+fn a_checkpoint_of_the_other_view_and_flags_that_cannot_apply_are_refused() {
     // A checkpoint of the other view names both views and the flag.
     let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models/cpu");
     let local = format!("{models}/local-siamese.safetensors");

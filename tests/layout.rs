@@ -1,5 +1,6 @@
 //! The layout rules of the developers' guide, checked on the source tree itself: no file in
-//! `src/` over 700 lines, no function over 100 lines, no `too_many_arguments` allowance, and
+//! `src/`, `core/src/`, `tests/`, `benches/` or `examples/` over 700 lines, no function there
+//! over 100 lines, no `too_many_arguments` allowance, and
 //! the inference side (`estimator`, `checkpoint`, `servo`) does not import the training code.
 //!
 //! The function lengths come from a small Rust lexer (comments, strings, raw strings, char
@@ -23,15 +24,24 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 fn src_files() -> Vec<PathBuf> {
+    files_under(&["src", "core/src"])
+}
+
+/// The tests, benchmarks and examples, held to the same rules as the library.
+fn test_files() -> Vec<PathBuf> {
+    files_under(&["tests", "benches", "examples"])
+}
+
+fn files_under(dirs: &[&str]) -> Vec<PathBuf> {
     let mut files = Vec::new();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for dir in ["src", "core/src"] {
+    for dir in dirs {
         rust_files(&root.join(dir), &mut files);
     }
     files.sort();
     assert!(
         files.len() > 20,
-        "found only {} files under src/",
+        "found only {} files under {dirs:?}",
         files.len()
     );
     files
@@ -71,30 +81,11 @@ fn code_only(src: &str) -> String {
                     i += 1;
                 }
             }
-        } else if c == 'r' && (next == Some('"') || next == Some('#')) && !ident_before(&b, i) {
-            let mut j = i + 1;
-            let mut hashes = 0;
-            while b.get(j) == Some(&'#') {
-                hashes += 1;
-                j += 1;
-            }
-            if b.get(j) != Some(&'"') {
-                out.push(c);
-                i += 1;
-                continue;
-            }
-            j += 1;
-            loop {
-                if j >= b.len() {
-                    break;
-                }
-                if b[j] == '"' && (0..hashes).all(|k| b.get(j + 1 + k) == Some(&'#')) {
-                    j += 1 + hashes;
-                    break;
-                }
-                j += 1;
-            }
-            for &ch in &b[i..j.min(b.len())] {
+        } else if let Some(j) = (c == 'r' && !ident_before(&b, i))
+            .then(|| raw_string_end(&b, i))
+            .flatten()
+        {
+            for &ch in &b[i..j] {
                 out.push(blank(ch));
             }
             i = j;
@@ -140,6 +131,28 @@ fn code_only(src: &str) -> String {
         }
     }
     out
+}
+
+/// Where the raw string literal that starts at `b[i]` (`r"…"`, `r#"…"#`) ends (one past its last
+/// character), or `None` when no raw string starts there.
+fn raw_string_end(b: &[char], i: usize) -> Option<usize> {
+    let mut j = i + 1;
+    let mut hashes = 0;
+    while b.get(j) == Some(&'#') {
+        hashes += 1;
+        j += 1;
+    }
+    if b.get(j) != Some(&'"') {
+        return None;
+    }
+    j += 1;
+    while j < b.len() {
+        if b[j] == '"' && (0..hashes).all(|k| b.get(j + 1 + k) == Some(&'#')) {
+            return Some(j + 1 + hashes);
+        }
+        j += 1;
+    }
+    Some(b.len())
 }
 
 fn ident_before(b: &[char], i: usize) -> bool {
@@ -220,6 +233,7 @@ fn the_lexer_measures_known_functions() {
 fn no_source_file_is_over_700_lines() {
     let long: Vec<String> = src_files()
         .iter()
+        .chain(test_files().iter())
         .filter_map(|p| {
             let n = std::fs::read_to_string(p).unwrap().lines().count();
             (n > MAX_FILE_LINES).then(|| format!("{} ({n} lines)", rel(p)))
@@ -231,7 +245,7 @@ fn no_source_file_is_over_700_lines() {
 #[test]
 fn no_function_is_over_100_lines() {
     let mut long = Vec::new();
-    for p in src_files() {
+    for p in src_files().into_iter().chain(test_files()) {
         let src = std::fs::read_to_string(&p).unwrap();
         for (name, line, n) in functions(&src) {
             if n > MAX_FN_LINES {

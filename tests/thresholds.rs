@@ -58,10 +58,9 @@ fn window_excursions_are_the_largest_distance_and_rotation_over_the_trailing_win
     assert!(mm.iter().chain(&deg).all(|&x| x.abs() < 1e-9));
 }
 
-#[test]
-fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
-    let cfg = ServoConfig::default();
-    let rest = |mm: f64, deg: f64, n: usize| RestMotion {
+/// A rest stage of `n` episodes at rest whose q95 excursions are `mm` and `deg`.
+fn rest(cfg: &ServoConfig, mm: f64, deg: f64, n: usize) -> RestMotion {
+    RestMotion {
         rest_s: 10.0,
         episodes_at_rest: n,
         settle_s: cfg.termination.settle_s,
@@ -89,8 +88,12 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
             q50: 0.5,
             q95: 2.5,
         },
-    };
-    let base = || Thresholds {
+    }
+}
+
+/// Thresholds of a pair, before any rest stage.
+fn base() -> Thresholds {
+    Thresholds {
         format: THRESHOLDS_FORMAT.into(),
         global: CheckpointRef {
             path: "g".into(),
@@ -115,10 +118,15 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
         rest_converge_s: None,
         evidence: Default::default(),
         warnings: Vec::new(),
-    };
+    }
+}
+
+#[test]
+fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
+    let cfg = ServoConfig::default();
     // Creeping at the goal: the measured q95.
     let mut t = base();
-    t.apply_rest(&cfg, rest(6.5, 2.5, 5));
+    t.apply_rest(&cfg, rest(&cfg, 6.5, 2.5, 5));
     assert_eq!((t.settle_mm, t.settle_deg), (Some(6.5), Some(2.5)));
     assert_eq!(
         t.converge_value, 0.08,
@@ -135,14 +143,14 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
     assert_eq!(t.rest_converge_s, Some(2.5));
     assert_eq!(c.termination.rest_converge_s, 2.5);
     let mut quick = base();
-    let mut r = rest(6.5, 2.5, 5);
+    let mut r = rest(&cfg, 6.5, 2.5, 5);
     r.local_stall_before_goal_s.q95 = 0.1;
     quick.apply_rest(&cfg, r);
     assert_eq!(quick.rest_converge_s, Some(2.0 * cfg.monitor.window_s));
     // Stiller than the config asks: the config's; a lower V̂ at rest keeps the value.
     let mut t = base();
     t.converge_value = 0.1;
-    t.apply_rest(&cfg, rest(0.5, 0.2, 5));
+    t.apply_rest(&cfg, rest(&cfg, 0.5, 0.2, 5));
     assert_eq!(t.converge_value, 0.1);
     assert_eq!(
         (t.settle_mm, t.settle_deg),
@@ -153,7 +161,7 @@ fn the_settle_tolerances_come_from_the_rest_stage_never_below_the_config() {
     );
     // No episode at rest: unchanged, and said.
     let mut t = base();
-    let mut r = rest(6.5, 2.5, 0);
+    let mut r = rest(&cfg, 6.5, 2.5, 0);
     r.excursion_mm = Quantiles::of(&[]);
     r.excursion_deg = Quantiles::of(&[]);
     r.local_value = Quantiles::of(&[]);

@@ -3,6 +3,10 @@
 #![allow(dead_code)]
 
 pub mod cli;
+pub mod dataset;
+pub mod hw_rig;
+pub mod sim_rig;
+pub mod train;
 
 use clf::robot::{JointAngles, RobotModel};
 use nalgebra::Matrix4;
