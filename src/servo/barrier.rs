@@ -41,7 +41,7 @@
 //! ([`BarrierFilter::with_command_hold`]). (Δ = 0.1 s, τ = 30 ms, a = 4 rad/s², s = 0.5
 //! rad/s: α ≤ 1.9/s, 1.9 cm/s at 1 cm above the margin; on hardware, Δ = 0.2 s: α ≤ 1.3/s.)
 //! `tests/barrier.rs` holds it against an arm with that lag and limit, at 35 Hz and with
-//! every step as long as Δ; `tests/hardware.rs` on the fake controller with its state
+//! every step as long as Δ; `tests/hardware_table.rs` on the fake controller with its state
 //! stream stalled past the deadline and past the watchdog.
 //!
 //! The barriers, on what a real cell knows too (base frame {B}, z up, the table top at
