@@ -240,6 +240,48 @@ fn distractor_poses_are_drawn_around_a_distractor_as_around_a_cube() {
 }
 
 #[test]
+fn hard_negative_colours_are_drawn_only_when_asked_and_refused_without_distractors() {
+    let cpu = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml");
+    let mut cfg = DatasetConfig::from_file(cpu).unwrap();
+    assert!(!serde_json::to_string(&cfg).unwrap().contains("hue_gap"));
+    cfg.dataset.max_distractors = 2;
+    let colours = |cfg: &DatasetConfig| -> Vec<[f32; 3]> {
+        (0..40)
+            .flat_map(|s| {
+                let sc = scenario(cfg, ViewKind::Global, s);
+                scene_distractors(cfg, ViewKind::Global, sc.index, &sc.cubes)
+            })
+            .map(|d| d.albedo)
+            .collect()
+    };
+    let plain = colours(&cfg);
+    assert!(plain
+        .iter()
+        .all(|c| clf::scene::DISTRACTOR_COLOURS.contains(c)));
+    cfg.dataset.distractor_hue_gap_deg = 30.0;
+    assert!(serde_json::to_string(&cfg).unwrap().contains("hue_gap"));
+    let hard = colours(&cfg);
+    // The same scenes, the same count of distractors; about half of them off the palette.
+    assert_eq!(hard.len(), plain.len());
+    let off = hard
+        .iter()
+        .filter(|c| !clf::scene::DISTRACTOR_COLOURS.contains(c))
+        .count();
+    assert!(
+        off * 4 >= hard.len() && off * 4 <= 3 * hard.len(),
+        "{off} of {}",
+        hard.len()
+    );
+    let e = cpu_config_error("distractor_hue_gap_deg = 200");
+    assert!(
+        e.contains("distractor_hue_gap_deg") && e.contains("[0, 150]"),
+        "{e}"
+    );
+    let e = cpu_config_error("distractor_hue_gap_deg = 30");
+    assert!(e.contains("max_distractors is 0"), "{e}");
+}
+
+#[test]
 fn far_poses_lie_low_and_beyond_the_cube_and_leave_the_other_samples_as_they_were() {
     let cpu = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/cpu.toml");
     let plain = DatasetConfig::from_file(cpu).unwrap();

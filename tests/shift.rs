@@ -10,7 +10,10 @@ use clf::clf::Cube;
 use clf::estimator::Estimate;
 use clf::render::{ids, Appearance, Camera, Lens, SceneRenderer, SceneState, View};
 use clf::robot::{JointAngles, RobotModel};
-use clf::scene::{place_distractors, Lighting, SceneSpec, WorldConfig, DISTRACTOR_COLOURS};
+use clf::scene::{
+    hsv_to_rgb, hue_deg, place_distractors, place_distractors_in, DistractorColours, Lighting,
+    SceneSpec, WorldConfig, DISTRACTOR_COLOURS,
+};
 use clf::servo::{
     run_episode, EpisodeSetup, Network, Observation, OraclePolicy, Period, Seen, ServoConfig,
     ServoPolicy, ShiftSpec, TrialShift,
@@ -374,6 +377,75 @@ fn distractors_keep_clear_of_the_cubes_are_not_red_and_are_drawn() {
             .count();
         assert!(n > 20, "distractor {i}: {n} pixels");
     }
+}
+
+#[test]
+fn distractor_hues_match_an_independent_hsv_and_hard_negatives_keep_their_gap() {
+    // Python's colorsys: hsv_to_rgb(280/360, 0.71, 0.62), (45/360, 0.4, 0.9), (200/360, 0.9, 0.3).
+    let cases = [
+        ((280.0, 0.71, 0.62), [0.473267, 0.1798, 0.62]),
+        ((45.0, 0.4, 0.9), [0.9, 0.81, 0.54]),
+        ((200.0, 0.9, 0.3), [0.03, 0.21, 0.3]),
+    ];
+    for ((h, s, v), want) in cases {
+        let got = hsv_to_rgb(h, s, v);
+        for k in 0..3 {
+            assert!((got[k] - want[k]).abs() < 1e-5, "{h} {s} {v}: {got:?}");
+        }
+        assert!((hue_deg(got) - h).abs() < 1e-3, "{h}: {}", hue_deg(got));
+    }
+    // colorsys.rgb_to_hsv: purple 283.64°, the cubes' red 1.60°, green 127.5°; a grey has none.
+    assert!((hue_deg(DISTRACTOR_COLOURS[5]) - 283.636).abs() < 1e-2);
+    assert!((hue_deg(clf::render::CUBE_COLOUR) - 1.6).abs() < 1e-2);
+    assert!((hue_deg(DISTRACTOR_COLOURS[1]) - 127.5).abs() < 1e-2);
+    assert_eq!(hue_deg([0.5, 0.5, 0.5]), 0.0);
+    assert!((hue_deg(hsv_to_rgb(-20.0, 0.5, 0.5)) - 340.0).abs() < 1e-3);
+
+    let world = WorldConfig::default();
+    let mut rng: rand_chacha::ChaCha8Rng = rand::SeedableRng::seed_from_u64(3);
+    let cubes = world.place_cubes(&mut rng, 2);
+    let cube = hue_deg(clf::render::CUBE_COLOUR);
+    let (mut palette, mut drawn, mut nearest) = (0, 0, 180.0f64);
+    for seed in 0..60u64 {
+        let rng = |s| -> rand_chacha::ChaCha8Rng { rand::SeedableRng::seed_from_u64(s) };
+        // The palette mode is place_distractors, draw for draw.
+        let plain = place_distractors(&world, &cubes, 3, &mut rng(seed));
+        let same = place_distractors_in(
+            &world,
+            &cubes,
+            3,
+            DistractorColours::Palette,
+            &mut rng(seed),
+        );
+        assert_eq!(plain, same);
+        let hard = DistractorColours::Hues { min_gap_deg: 30.0 };
+        for d in place_distractors_in(&world, &cubes, 3, hard, &mut rng(seed)) {
+            if DISTRACTOR_COLOURS.contains(&d.albedo) {
+                palette += 1;
+                continue;
+            }
+            drawn += 1;
+            let h = hue_deg(d.albedo);
+            let gap = (h - cube).rem_euclid(360.0);
+            nearest = nearest.min(gap.min(360.0 - gap));
+            let max = d.albedo.iter().fold(0.0f32, |m, &x| m.max(x));
+            assert!(
+                (0.3..=0.9001).contains(&max),
+                "value {max} of {:?}",
+                d.albedo
+            );
+        }
+    }
+    assert!(nearest >= 30.0 - 1e-6, "a hue {nearest}° from the cube's");
+    assert!(
+        nearest < 40.0,
+        "the band's edge is reached: nearest {nearest}°"
+    );
+    let share = drawn as f64 / (drawn + palette) as f64;
+    assert!(
+        (share - 0.5).abs() < 0.1,
+        "{drawn} drawn, {palette} from the palette"
+    );
 }
 
 #[test]

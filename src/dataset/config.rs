@@ -179,6 +179,12 @@ pub struct DatasetSection {
     /// left out of the file and of the config hash): none.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub distractor_pose_fraction: f64,
+    /// When > 0, the distractors' colours are hard negatives
+    /// ([`crate::scene::DistractorColours::Hues`]): at even odds a palette colour, else any
+    /// hue at least this many degrees (at most 150) from the cubes' red. 0 (the default;
+    /// left out of the file and of the config hash): the evaluation's palette only.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub distractor_hue_gap_deg: f64,
     /// A folder of servo episodes (each a folder with `scene.toml` and `trace.jsonl`, at any
     /// depth: what `clf servo --sim --out` and `clf eval --table2`'s `failures/` write) whose
     /// visited states become a fraction `visit_fraction` of the poses, each drawn uniformly
@@ -429,6 +435,22 @@ impl DatasetSection {
                     "is {} while dataset.max_distractors is 0: there is no distractor to draw \
                      poses around (set max_distractors, e.g. 2, or the fraction to 0)",
                     d.distractor_pose_fraction
+                ),
+            ));
+        }
+        if !(0.0..=150.0).contains(&d.distractor_hue_gap_deg) {
+            return Err((
+                "dataset.distractor_hue_gap_deg".into(),
+                format!("{} is outside [0, 150] degrees", d.distractor_hue_gap_deg),
+            ));
+        }
+        if d.distractor_hue_gap_deg > 0.0 && d.max_distractors == 0 {
+            return Err((
+                "dataset.distractor_hue_gap_deg".into(),
+                format!(
+                    "is {} while dataset.max_distractors is 0: there is no distractor to \
+                     colour (set max_distractors, e.g. 2, or the gap to 0)",
+                    d.distractor_hue_gap_deg
                 ),
             ));
         }

@@ -72,7 +72,13 @@ pub fn scene_distractors(
     }
     let mut rng = stream_rng(cfg.dataset.seed, DISTRACTOR_STREAM | view_tag(view), s);
     let n = rng.random_range(0..=max);
-    crate::scene::place_distractors(&cfg.world, cubes, n, &mut rng)
+    let gap = cfg.dataset.distractor_hue_gap_deg;
+    let colours = if gap > 0.0 {
+        crate::scene::DistractorColours::Hues { min_gap_deg: gap }
+    } else {
+        crate::scene::DistractorColours::Palette
+    };
+    crate::scene::place_distractors_in(&cfg.world, cubes, n, colours, &mut rng)
 }
 
 fn view_tag(view: ViewKind) -> u64 {

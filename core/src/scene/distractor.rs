@@ -51,6 +51,77 @@ pub const DISTRACTOR_COLOURS: [[f32; 3]; 6] = [
     [0.50, 0.18, 0.62],
 ];
 
+/// How a distractor's colour is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DistractorColours {
+    /// One of [`DISTRACTOR_COLOURS`], uniform: the evaluation's distractors
+    /// (`--shift distractors=N`) and the training data's by default.
+    Palette,
+    /// Training data's hard negatives: at even odds a palette colour, else a colour of any
+    /// hue at least `min_gap_deg` (degrees on the colour circle, of the albedo) from the
+    /// cubes' ([`crate::render::CUBE_COLOUR`]), saturation uniform in [0.4, 0.9] and value
+    /// in [0.3, 0.9]. The networks take an object within about 55° of the cube's rendered
+    /// hue for a cube (reports/cpu/reality-gap/probes/README.md, "Which colours the networks
+    /// take for a cube"); the palette holds one colour there, purple under the night light.
+    Hues { min_gap_deg: f64 },
+}
+
+impl DistractorColours {
+    fn draw(self, rng: &mut impl Rng) -> [f32; 3] {
+        let palette = DISTRACTOR_COLOURS[rng.random_range(0..DISTRACTOR_COLOURS.len())];
+        match self {
+            DistractorColours::Palette => palette,
+            DistractorColours::Hues { min_gap_deg } => {
+                if rng.random_bool(0.5) {
+                    return palette;
+                }
+                let cube = hue_deg(crate::render::CUBE_COLOUR);
+                let gap = min_gap_deg.clamp(0.0, 180.0);
+                let hue = cube + gap + rng.random_range(0.0..=1.0) * (360.0 - 2.0 * gap);
+                let s = rng.random_range(0.4..=0.9);
+                let v = rng.random_range(0.3..=0.9);
+                hsv_to_rgb(hue, s, v)
+            }
+        }
+    }
+}
+
+/// The hue (degrees in [0, 360)) of a linear RGB colour, as HSV defines it; 0 for a grey.
+pub fn hue_deg(rgb: [f32; 3]) -> f64 {
+    let [r, g, b] = rgb.map(f64::from);
+    let max = r.max(g).max(b);
+    let span = max - r.min(g).min(b);
+    if span <= 0.0 {
+        return 0.0;
+    }
+    let h = if max == r {
+        (g - b) / span
+    } else if max == g {
+        2.0 + (b - r) / span
+    } else {
+        4.0 + (r - g) / span
+    };
+    (60.0 * h).rem_euclid(360.0)
+}
+
+/// The RGB colour of hue `hue_deg` (any real, taken modulo 360), saturation `s` and value `v`
+/// (both in [0, 1]), as HSV defines it.
+pub fn hsv_to_rgb(hue_deg: f64, s: f64, v: f64) -> [f32; 3] {
+    let h = hue_deg.rem_euclid(360.0) / 60.0;
+    let c = v * s;
+    let x = c * (1.0 - (h % 2.0 - 1.0).abs());
+    let (r, g, b) = match h as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    [(r + m) as f32, (g + m) as f32, (b + m) as f32]
+}
+
 /// `count` distractors over `world`'s workspace, each at least 2 cm (footprint to footprint,
 /// as circles) from every cube and from each other: boxes 3–8 cm a side and 2–10 cm tall, or
 /// cylinders of radius 1.5–4 cm and 3–12 cm tall, in [`DISTRACTOR_COLOURS`].
@@ -58,6 +129,18 @@ pub fn place_distractors(
     world: &WorldConfig,
     cubes: &[Cube],
     count: usize,
+    rng: &mut impl Rng,
+) -> Vec<Distractor> {
+    place_distractors_in(world, cubes, count, DistractorColours::Palette, rng)
+}
+
+/// [`place_distractors`] with the colours drawn as `colours` says (the same draws as it with
+/// [`DistractorColours::Palette`]).
+pub fn place_distractors_in(
+    world: &WorldConfig,
+    cubes: &[Cube],
+    count: usize,
+    colours: DistractorColours,
     rng: &mut impl Rng,
 ) -> Vec<Distractor> {
     let mut out: Vec<Distractor> = Vec::with_capacity(count);
@@ -86,7 +169,7 @@ pub fn place_distractors(
             ],
             yaw: rng.random_range(-PI..PI),
             shape,
-            albedo: DISTRACTOR_COLOURS[rng.random_range(0..DISTRACTOR_COLOURS.len())],
+            albedo: colours.draw(rng),
         };
         let gap = |p: [f64; 2], r: f64| {
             (p[0] - d.position_xy[0]).hypot(p[1] - d.position_xy[1]) - r - d.footprint_radius()

@@ -28,7 +28,10 @@ use crate::clf::Cube;
 use crate::robot::JointAngles;
 use crate::{Error, Result};
 
-pub use distractor::{place_distractors, Distractor, DistractorShape, DISTRACTOR_COLOURS};
+pub use distractor::{
+    hsv_to_rgb, hue_deg, place_distractors, place_distractors_in, Distractor, DistractorColours,
+    DistractorShape, DISTRACTOR_COLOURS,
+};
 pub use events::{event_order, AppliedEvent, DynamicScene, EventAction, SceneEvent};
 pub use world::{cubes_overlap, WorldConfig};
 
