@@ -60,9 +60,10 @@ pub enum DistractorColours {
     /// Training data's hard negatives: at even odds a palette colour, else a colour of any
     /// hue at least `min_gap_deg` (degrees on the colour circle, of the albedo) from the
     /// cubes' ([`crate::render::CUBE_COLOUR`]), saturation uniform in [0.4, 0.9] and value
-    /// in [0.3, 0.9]. The networks take an object within about 55° of the cube's rendered
-    /// hue for a cube (reports/cpu/reality-gap/probes/README.md, "Which colours the networks
-    /// take for a cube"); the palette holds one colour there, purple under the night light.
+    /// in [0.3, 0.9]. The shipped networks take an object within about 55° (toward magenta)
+    /// or 30° (toward orange) of the cube's rendered hue for a cube
+    /// (reports/cpu/reality-gap/probes/README.md, "Which colours the networks take for a
+    /// cube"); the palette holds one colour there, purple under the night light.
     Hues { min_gap_deg: f64 },
 }
 
