@@ -392,12 +392,7 @@ impl DatasetSection {
                 format!("{} m is not in [0, 0.07]", d.gripper_opening),
             ));
         }
-        if d.max_distractors > 8 {
-            return Err((
-                "dataset.max_distractors".into(),
-                format!("{} is more than 8", d.max_distractors),
-            ));
-        }
+        d.check_distractors()?;
         fraction("dataset.shift_fraction", d.shift_fraction)?;
         let spec = crate::servo::ShiftSpec::parse(&d.shift, "dataset.shift").map_err(|e| {
             let message = match e {
@@ -424,36 +419,6 @@ impl DatasetSection {
             ));
         }
         fraction("dataset.between_fraction", d.between_fraction)?;
-        fraction(
-            "dataset.distractor_pose_fraction",
-            d.distractor_pose_fraction,
-        )?;
-        if d.distractor_pose_fraction > 0.0 && d.max_distractors == 0 {
-            return Err((
-                "dataset.distractor_pose_fraction".into(),
-                format!(
-                    "is {} while dataset.max_distractors is 0: there is no distractor to draw \
-                     poses around (set max_distractors, e.g. 2, or the fraction to 0)",
-                    d.distractor_pose_fraction
-                ),
-            ));
-        }
-        if !(0.0..=150.0).contains(&d.distractor_hue_gap_deg) {
-            return Err((
-                "dataset.distractor_hue_gap_deg".into(),
-                format!("{} is outside [0, 150] degrees", d.distractor_hue_gap_deg),
-            ));
-        }
-        if d.distractor_hue_gap_deg > 0.0 && d.max_distractors == 0 {
-            return Err((
-                "dataset.distractor_hue_gap_deg".into(),
-                format!(
-                    "is {} while dataset.max_distractors is 0: there is no distractor to \
-                     colour (set max_distractors, e.g. 2, or the gap to 0)",
-                    d.distractor_hue_gap_deg
-                ),
-            ));
-        }
         d.check_added_states()?;
         let [r0, r1] = d.close_pair_radius;
         if !(r0 > 0.0 && r1 >= r0 && r1.is_finite()) {
@@ -470,6 +435,48 @@ impl DatasetSection {
 }
 
 impl DatasetSection {
+    /// The distractors' count, pose fraction and hue gap in range and consistent.
+    fn check_distractors(&self) -> std::result::Result<(), Invalid> {
+        let d = self;
+        if d.max_distractors > 8 {
+            return Err((
+                "dataset.max_distractors".into(),
+                format!("{} is more than 8", d.max_distractors),
+            ));
+        }
+        fraction(
+            "dataset.distractor_pose_fraction",
+            d.distractor_pose_fraction,
+        )?;
+        if d.distractor_pose_fraction > 0.0 && d.max_distractors == 0 {
+            return Err((
+                "dataset.distractor_pose_fraction".into(),
+                format!(
+                    "is {} while dataset.max_distractors is 0: there is no distractor to draw \
+                         poses around (set max_distractors, e.g. 2, or the fraction to 0)",
+                    d.distractor_pose_fraction
+                ),
+            ));
+        }
+        if !(0.0..=150.0).contains(&d.distractor_hue_gap_deg) {
+            return Err((
+                "dataset.distractor_hue_gap_deg".into(),
+                format!("{} is outside [0, 150] degrees", d.distractor_hue_gap_deg),
+            ));
+        }
+        if d.distractor_hue_gap_deg > 0.0 && d.max_distractors == 0 {
+            return Err((
+                "dataset.distractor_hue_gap_deg".into(),
+                format!(
+                    "is {} while dataset.max_distractors is 0: there is no distractor to \
+                         colour (set max_distractors, e.g. 2, or the gap to 0)",
+                    d.distractor_hue_gap_deg
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// The visited states' and the late frames' settings in range ([`Self::check`]'s tail).
     fn check_added_states(&self) -> std::result::Result<(), Invalid> {
         let d = self;
