@@ -279,6 +279,20 @@ fn hard_negative_colours_are_drawn_only_when_asked_and_refused_without_distracto
     );
     let e = cpu_config_error("distractor_hue_gap_deg = 30");
     assert!(e.contains("max_distractors is 0"), "{e}");
+    // The band beyond the gap: within 180° with it, and only with a gap.
+    cfg.dataset.distractor_hue_band_deg = 45.0;
+    let banded = colours(&cfg);
+    assert_eq!(banded.len(), hard.len());
+    assert_ne!(banded, hard);
+    let e = cpu_config_error(
+        "max_distractors = 2\ndistractor_hue_gap_deg = 150\ndistractor_hue_band_deg = 40",
+    );
+    assert!(
+        e.contains("distractor_hue_band_deg") && e.contains("[0, 30]"),
+        "{e}"
+    );
+    let e = cpu_config_error("max_distractors = 2\ndistractor_hue_band_deg = 40");
+    assert!(e.contains("distractor_hue_gap_deg is 0"), "{e}");
 }
 
 #[test]

@@ -418,7 +418,10 @@ fn distractor_hues_match_an_independent_hsv_and_hard_negatives_keep_their_gap() 
             &mut rng(seed),
         );
         assert_eq!(plain, same);
-        let hard = DistractorColours::Hues { min_gap_deg: 30.0 };
+        let hard = DistractorColours::Hues {
+            min_gap_deg: 30.0,
+            band_deg: 0.0,
+        };
         for d in place_distractors_in(&world, &cubes, 3, hard, &mut rng(seed)) {
             if DISTRACTOR_COLOURS.contains(&d.albedo) {
                 palette += 1;
@@ -446,6 +449,50 @@ fn distractor_hues_match_an_independent_hsv_and_hard_negatives_keep_their_gap() 
         (share - 0.5).abs() < 0.1,
         "{drawn} drawn, {palette} from the palette"
     );
+}
+
+#[test]
+fn banded_hard_negatives_stay_within_their_band_on_both_sides_of_the_cubes_hue() {
+    let world = WorldConfig::default();
+    let mut rng: rand_chacha::ChaCha8Rng = rand::SeedableRng::seed_from_u64(5);
+    let cubes = world.place_cubes(&mut rng, 2);
+    let cube = hue_deg(clf::render::CUBE_COLOUR);
+    let band = DistractorColours::Hues {
+        min_gap_deg: 30.0,
+        band_deg: 45.0,
+    };
+    let (mut above, mut below, mut widest) = (0, 0, 0.0f64);
+    for seed in 0..200u64 {
+        let mut r: rand_chacha::ChaCha8Rng = rand::SeedableRng::seed_from_u64(seed);
+        for d in place_distractors_in(&world, &cubes, 3, band, &mut r) {
+            if DISTRACTOR_COLOURS.contains(&d.albedo) {
+                continue;
+            }
+            // The signed hue difference in (-180, 180], against the independent hue_deg.
+            let mut diff = (hue_deg(d.albedo) - cube).rem_euclid(360.0);
+            if diff > 180.0 {
+                diff -= 360.0;
+            }
+            assert!(
+                (30.0 - 1e-3..=75.0 + 1e-3).contains(&diff.abs()),
+                "a hue {diff}° from the cube's"
+            );
+            widest = widest.max(diff.abs());
+            if diff > 0.0 {
+                above += 1;
+            } else {
+                below += 1;
+            }
+        }
+    }
+    // Both sides at even odds, and the band's far edge reached.
+    let n = above + below;
+    assert!(n > 100, "{n} drawn");
+    assert!(
+        (above as f64 / n as f64 - 0.5).abs() < 0.1,
+        "{above} above, {below} below"
+    );
+    assert!(widest > 70.0, "widest {widest}°");
 }
 
 #[test]

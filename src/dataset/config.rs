@@ -185,6 +185,12 @@ pub struct DatasetSection {
     /// left out of the file and of the config hash): the evaluation's palette only.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub distractor_hue_gap_deg: f64,
+    /// When > 0 (with `distractor_hue_gap_deg` > 0), the drawn hues lie within the gap plus
+    /// this many degrees of the cubes' red, on either side at even odds: the band where the
+    /// networks take an object for a cube (at most 180° with the gap). 0 (the default; left
+    /// out of the file and of the config hash): any hue beyond the gap.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub distractor_hue_band_deg: f64,
     /// A folder of servo episodes (each a folder with `scene.toml` and `trace.jsonl`, at any
     /// depth: what `clf servo --sim --out` and `clf eval --table2`'s `failures/` write) whose
     /// visited states become a fraction `visit_fraction` of the poses, each drawn uniformly
@@ -471,6 +477,25 @@ impl DatasetSection {
                     "is {} while dataset.max_distractors is 0: there is no distractor to \
                          colour (set max_distractors, e.g. 2, or the gap to 0)",
                     d.distractor_hue_gap_deg
+                ),
+            ));
+        }
+        let band = d.distractor_hue_band_deg;
+        if band < 0.0 || (band > 0.0 && d.distractor_hue_gap_deg + band > 180.0) || band.is_nan() {
+            return Err((
+                "dataset.distractor_hue_band_deg".into(),
+                format!(
+                    "{band} is outside [0, {}] degrees (180 less dataset.distractor_hue_gap_deg)",
+                    180.0 - d.distractor_hue_gap_deg
+                ),
+            ));
+        }
+        if band > 0.0 && d.distractor_hue_gap_deg == 0.0 {
+            return Err((
+                "dataset.distractor_hue_band_deg".into(),
+                format!(
+                    "is {band} while dataset.distractor_hue_gap_deg is 0: the band lies beyond \
+                         the gap (set the gap, e.g. 30, or the band to 0)"
                 ),
             ));
         }

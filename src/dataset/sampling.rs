@@ -74,7 +74,10 @@ pub fn scene_distractors(
     let n = rng.random_range(0..=max);
     let gap = cfg.dataset.distractor_hue_gap_deg;
     let colours = if gap > 0.0 {
-        crate::scene::DistractorColours::Hues { min_gap_deg: gap }
+        crate::scene::DistractorColours::Hues {
+            min_gap_deg: gap,
+            band_deg: cfg.dataset.distractor_hue_band_deg,
+        }
     } else {
         crate::scene::DistractorColours::Palette
     };

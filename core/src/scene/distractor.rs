@@ -64,7 +64,10 @@ pub enum DistractorColours {
     /// or 30° (toward orange) of the cube's rendered hue for a cube
     /// (reports/cpu/reality-gap/probes/README.md, "Which colours the networks take for a
     /// cube"); the palette holds one colour there, purple under the night light.
-    Hues { min_gap_deg: f64 },
+    /// `band_deg` > 0 keeps the drawn hues within `min_gap_deg + band_deg` of the cubes' (the
+    /// band next to the cube's hue on either side, at even odds, uniform within it: the
+    /// hardest of the negatives); 0 draws them from the whole circle beyond the gap.
+    Hues { min_gap_deg: f64, band_deg: f64 },
 }
 
 impl DistractorColours {
@@ -72,13 +75,29 @@ impl DistractorColours {
         let palette = DISTRACTOR_COLOURS[rng.random_range(0..DISTRACTOR_COLOURS.len())];
         match self {
             DistractorColours::Palette => palette,
-            DistractorColours::Hues { min_gap_deg } => {
+            DistractorColours::Hues {
+                min_gap_deg,
+                band_deg,
+            } => {
                 if rng.random_bool(0.5) {
                     return palette;
                 }
                 let cube = hue_deg(crate::render::CUBE_COLOUR);
                 let gap = min_gap_deg.clamp(0.0, 180.0);
-                let hue = cube + gap + rng.random_range(0.0..=1.0) * (360.0 - 2.0 * gap);
+                let u = rng.random_range(0.0..=1.0);
+                let hue = if band_deg > 0.0 {
+                    // One draw over both bands laid end to end: [gap, gap + band] above the
+                    // cube's hue, then the same below it.
+                    let band = band_deg.min(180.0 - gap);
+                    let t = u * 2.0 * band;
+                    if t <= band {
+                        cube + gap + t
+                    } else {
+                        cube - gap - (t - band)
+                    }
+                } else {
+                    cube + gap + u * (360.0 - 2.0 * gap)
+                };
                 let s = rng.random_range(0.4..=0.9);
                 let v = rng.random_range(0.3..=0.9);
                 hsv_to_rgb(hue, s, v)
