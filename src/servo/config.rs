@@ -110,6 +110,25 @@ pub struct HotSwapConfig {
     pub retreat_s: f64,
     /// At most this many retreats an episode.
     pub retreats: usize,
+    /// The global network's word on the local network's convergence (docs/servo.md "The
+    /// convergence check"): off, record its V̂ there, or refuse a convergence where it is
+    /// above ζ + ρ (a retreat follows while one is left, else a safe stop).
+    pub converge_check: ConvergeCheck,
+}
+
+/// `hotswap.converge_check`: what the global network's V̂, run once on the frame where the
+/// local network converges, does. Section III-D's rule hands back to the global network above
+/// ζ + ρ; the check asks the same level of the global V̂ at the one moment the grasp depends on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ConvergeCheck {
+    /// No global pass (the paper's rule).
+    #[default]
+    Off,
+    /// Run it and record its V̂ (summary.json `converge_checks`), never refuse.
+    Record,
+    /// Refuse the convergence when the global V̂ is above ζ + ρ.
+    Refuse,
 }
 
 impl Default for HotSwapConfig {
@@ -132,6 +151,7 @@ impl Default for HotSwapConfig {
             veto_s: 0.5,
             retreat_s: 4.0,
             retreats: 1,
+            converge_check: ConvergeCheck::Off,
         }
     }
 }

@@ -159,6 +159,21 @@ pub struct Summary {
     /// Converged by the rest rule (`termination.rest_converge_s`: no progress under the local
     /// network), not by the settle test below the convergence value.
     pub at_rest: bool,
+    /// The convergence checks (`hotswap.converge_check`), in order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub converge_checks: Vec<ConvergeCheckRecord>,
+}
+
+/// One convergence check: the global network's V̂ on the frame after the local network
+/// converged, against ζ + ρ.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ConvergeCheckRecord {
+    /// Simulated time (s).
+    pub t: f64,
+    pub value_global: f64,
+    /// ζ + ρ.
+    pub threshold: f64,
+    pub refused: bool,
 }
 
 /// A finished episode.

@@ -69,6 +69,12 @@ impl Retreat {
         true
     }
 
+    /// At `t`, whatever the stall: `true` when a retreat begins now (one is left, none is
+    /// under way, and retreats are on). The convergence check's refusal asks for it.
+    pub fn begin_now(&mut self, t: f64) -> bool {
+        self.begin(t, f64::INFINITY)
+    }
+
     /// The retreat's joint velocity at `t` from `theta` (rad/s, before the clamps and the
     /// safety filter), or `None` when it has ended (home reached, or `RETREAT_MAX_S` passed;
     /// also when none is under way).

@@ -181,6 +181,16 @@ pub struct TrialResult {
     /// The run ended with the tool over a distractor (`--shift distractors=N`): nearer to one
     /// than to any cube, within its footprint plus 2 cm.
     pub at_distractor: bool,
+    /// The convergence checks' global V̂ (`hotswap.converge_check`), in order, and how many
+    /// of them refused the convergence.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub converge_checks: Vec<f64>,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub refusals: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// Mean and sample standard deviation of each pose-error component over converged trials

@@ -339,6 +339,8 @@ fn run_trial(
             }
             _ => false,
         },
+        converge_checks: s.converge_checks.iter().map(|c| c.value_global).collect(),
+        refusals: s.converge_checks.iter().filter(|c| c.refused).count(),
     })
 }
 

@@ -28,18 +28,20 @@ use super::hotswap::{blended_command, estimate_step, HotSwap, Network, Switch};
 use super::monitor::{Convergence, Monitor};
 use super::policy::{Observation, ServoPolicy};
 use super::record::{
-    timing_report, BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary,
-    TraceRow,
+    BarrierStep, Episode, Observer, Outcome, Phase, TraceRow,
 };
 use super::retreat::Retreat;
 use super::world_view::WorldView;
-use crate::clf::{evaluate, grasp_goals, mu, ClfParams, Cube, PoseError};
+use crate::clf::{evaluate, grasp_goals, mu, ClfParams, Cube};
 use crate::estimator::Estimate;
 use crate::hw::{FrameSource, JointState, Robot};
 use crate::render::Appearance;
 use crate::robot::{JointAngles, RobotModel};
 use crate::scene::{AppliedEvent, DynamicScene};
 use crate::{Error, Result};
+
+mod finish;
+mod gate;
 
 /// What the loop knows of the cubes.
 pub(super) enum Cubes<'a> {
@@ -186,6 +188,8 @@ struct Run<'s, 'a> {
     world: Option<WorldView>,
     /// Retreat and retry on a stalled global network ([`super::retreat`]).
     retreat: Retreat,
+    /// The convergence check ([`gate`]).
+    gate: gate::Gate,
 }
 
 /// Runs the loop until convergence, divergence, a safety stop, the time limit or the end of
@@ -222,6 +226,7 @@ pub(super) fn run_loop(
         at_rest: false,
         world,
         retreat: Retreat::new(&spec.config.hotswap),
+        gate: gate::Gate::default(),
     };
     let mut io = Io {
         robot,
@@ -307,6 +312,7 @@ impl Run<'_, '_> {
             return Ok(None);
         }
         let ending = self.monitors(t, est.active.value, io.observer);
+        let ending = self.gate(t, ending, &est, io.observer);
         let stalled_for = self.swap.global_stalled_for(t);
         if ending.is_none() && self.retreat.begin(t, stalled_for) {
             let why = format!(
@@ -402,7 +408,7 @@ impl Run<'_, '_> {
             estimate_step(
                 io.policy,
                 &mut self.swap,
-                (&obs, step),
+                (&obs, step, self.gate.wants_global()),
                 &mut self.switches,
                 io.observer,
             )
@@ -624,69 +630,6 @@ impl Run<'_, '_> {
                 None
             }
             Deadline::Ignore => None,
-        }
-    }
-
-    /// The summary of the run that ended with `ending` at θ, `t`.
-    fn finish(
-        self,
-        Ending {
-            outcome,
-            reason,
-            error,
-        }: Ending,
-        theta: &JointAngles,
-        t: f64,
-        (cubes, ids): &(Vec<Cube>, Vec<usize>),
-        policy: &dyn ServoPolicy,
-    ) -> Episode {
-        let chain = &self.spec.model.chain;
-        let no_progress_s = self.monitor.no_progress_s;
-        let rows = self.monitor.rows;
-        let steps = rows.len();
-        let wall = self.wall0.elapsed().as_secs_f64();
-        let goals = grasp_goals(cubes, true);
-        let truth = evaluate(chain, theta, &goals, &ClfParams::default());
-        let barrier = BarrierSummary {
-            enabled: self.filter.enabled(),
-            steps: rows.iter().filter(|r| r.barrier.is_some()).count(),
-            max_change: rows
-                .iter()
-                .filter_map(|r| r.barrier.map(|b| b.change))
-                .fold(0.0, f64::max),
-            min_table_clearance_m: rows
-                .iter()
-                .map(|r| r.table_clearance_m)
-                .fold(f64::INFINITY, f64::min),
-        };
-        let summary = Summary {
-            outcome,
-            reason,
-            policy: policy.name().into(),
-            goal: truth.as_ref().map(|e| e.goal),
-            cube: truth.as_ref().map(|e| ids[goals[e.goal].cube]),
-            pose_error: truth
-                .as_ref()
-                .map(|e| PoseError::from_tool_in_goal(&e.goal_in_tool.inverse())),
-            grasp: None,
-            steps,
-            sim_time_s: t,
-            wall_time_s: wall,
-            rate_hz: if wall > 0.0 { steps as f64 / wall } else { 0.0 },
-            switches: self.switches,
-            events: self.events,
-            no_progress_s,
-            final_value_hat: rows.last().map(|r| r.value_hat),
-            final_value_true: truth.map(|e| e.value),
-            timing: policy.timing().map(timing_report),
-            error,
-            barrier,
-            late_steps: self.late_steps,
-            at_rest: self.at_rest,
-        };
-        Episode {
-            trace: rows,
-            summary,
         }
     }
 }
