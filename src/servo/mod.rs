@@ -28,9 +28,9 @@ mod world_view;
 pub use actuation::{limit_acceleration, limit_speed};
 pub use barrier::{BarrierFilter, BarrierKind, FilterMethod, Filtered, Motion};
 pub use config::{
-    AutoPeriod, BarrierConfig, ControlConfig, GraspConfig, HotSwapConfig, MonitorConfig,
-    OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig, HARDWARE_BOUNDS,
-    PAPER_PERIOD_S,
+    AutoPeriod, BarrierConfig, ControlConfig, ConvergeCheck, GraspConfig, HotSwapConfig,
+    MonitorConfig, OutputConfig, Period, SafetyConfig, ServoConfig, TerminationConfig,
+    HARDWARE_BOUNDS, PAPER_PERIOD_S,
 };
 pub use episode::{run_episode, EpisodeSetup};
 pub use fake_arm::FakeReport;
@@ -44,7 +44,8 @@ pub use output::{
 };
 pub use policy::{command, NetworkPolicy, Observation, OraclePolicy, PolicyTiming, ServoPolicy};
 pub use record::{
-    BarrierStep, BarrierSummary, Episode, Observer, Outcome, Phase, Summary, TimingReport, TraceRow,
+    BarrierStep, BarrierSummary, ConvergeCheckRecord, Episode, Observer, Outcome, Phase, Summary,
+    TimingReport, TraceRow,
 };
 pub use robot_loop::{run_robot, warm_up, RobotRun};
 pub use session::{

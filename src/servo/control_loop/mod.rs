@@ -27,9 +27,7 @@ use super::grasp::GripperGeometry;
 use super::hotswap::{blended_command, estimate_step, HotSwap, Network, Switch};
 use super::monitor::{Convergence, Monitor};
 use super::policy::{Observation, ServoPolicy};
-use super::record::{
-    BarrierStep, Episode, Observer, Outcome, Phase, TraceRow,
-};
+use super::record::{BarrierStep, Episode, Observer, Outcome, Phase, TraceRow};
 use super::retreat::Retreat;
 use super::world_view::WorldView;
 use crate::clf::{evaluate, grasp_goals, mu, ClfParams, Cube};
