@@ -19,6 +19,8 @@ struct Disagreeing {
     global: Option<f64>,
     local_seen: bool,
     home_since: bool,
+    /// The global V̂ stays set after a retreat too.
+    forever: bool,
     global_calls_after_local: usize,
 }
 
@@ -29,6 +31,7 @@ impl Disagreeing {
             global,
             local_seen: false,
             home_since: false,
+            forever: false,
             global_calls_after_local: 0,
         }
     }
@@ -40,7 +43,7 @@ impl ServoPolicy for Disagreeing {
     }
     fn estimate(&mut self, n: Network, obs: &Observation) -> clf::Result<Estimate> {
         let home = JointAngles::from(clf::HOME_THETA);
-        self.home_since |= self.local_seen && (home - obs.theta).amax() < 0.05;
+        self.home_since |= !self.forever && self.local_seen && (home - obs.theta).amax() < 0.05;
         let mut e = self.oracle.estimate(n, obs)?;
         match n {
             Network::Local => self.local_seen = true,
@@ -151,7 +154,40 @@ fn without_a_retreat_left_a_refusal_is_a_safe_stop() {
         );
         assert!(s.grasp.is_none(), "nothing is grasped");
         assert!(ep.trace.iter().all(|r| r.phase != Phase::Retreat));
+        // "retry" lets the same convergence stand: the grasp follows, the check recorded.
+        cfg.hotswap.converge_check = ConvergeCheck::Retry;
+        let ep = run(&cfg, &mut Disagreeing::new(Some(1.0)));
+        let s = &ep.summary;
+        assert_eq!(s.outcome, Outcome::Grasped, "{}", s.reason);
+        assert_eq!(s.converge_checks.len(), 1);
+        assert!(!s.converge_checks[0].refused && s.converge_checks[0].value_global == 1.0);
     }
+}
+
+#[test]
+fn retry_refuses_once_and_then_lets_the_convergence_stand() {
+    // A global network that disagrees at every convergence (its V̂ set also after the
+    // retreat): "refuse" retreats once and then stops; "retry" retreats once and then grasps.
+    let mut cfg = config(ConvergeCheck::Retry);
+    let mut always = Disagreeing::new(Some(1.0));
+    always.forever = true;
+    let ep = run(&cfg, &mut always);
+    let s = &ep.summary;
+    assert_eq!(s.outcome, Outcome::Grasped, "{}", s.reason);
+    let refused: Vec<bool> = s.converge_checks.iter().map(|c| c.refused).collect();
+    assert_eq!(refused, [true, false]);
+    assert!(ep.trace.iter().any(|r| r.phase == Phase::Retreat));
+    cfg.hotswap.converge_check = ConvergeCheck::Refuse;
+    let mut always = Disagreeing::new(Some(1.0));
+    always.forever = true;
+    let ep = run(&cfg, &mut always);
+    assert_eq!(
+        ep.summary.outcome,
+        Outcome::Stopped,
+        "{}",
+        ep.summary.reason
+    );
+    assert_eq!(ep.summary.converge_checks.len(), 2);
 }
 
 #[test]

@@ -112,7 +112,8 @@ pub struct HotSwapConfig {
     pub retreats: usize,
     /// The global network's word on the local network's convergence (docs/servo.md "The
     /// convergence check"): off, record its V̂ there, or refuse a convergence where it is
-    /// above ζ + ρ (a retreat follows while one is left, else a safe stop).
+    /// above ζ + ρ (a retreat follows while one is left; else a safe stop, or with `retry`
+    /// the convergence stands).
     pub converge_check: ConvergeCheck,
 }
 
@@ -127,8 +128,12 @@ pub enum ConvergeCheck {
     Off,
     /// Run it and record its V̂ (summary.json `converge_checks`), never refuse.
     Record,
-    /// Refuse the convergence when the global V̂ is above ζ + ρ.
+    /// Refuse the convergence when the global V̂ is above ζ + ρ: a retreat follows while one
+    /// is left, else a safe stop.
     Refuse,
+    /// As `refuse` while a retreat is left; with none left the convergence stands (one more
+    /// reach, never a stop).
+    Retry,
 }
 
 impl Default for HotSwapConfig {

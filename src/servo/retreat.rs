@@ -61,7 +61,7 @@ impl Retreat {
     /// After a step under the global network at `t`, `stalled_for` (s) since its V̂ last made
     /// progress ([`super::HotSwap::global_stalled_for`]): `true` when a retreat begins now.
     pub fn begin(&mut self, t: f64, stalled_for: f64) -> bool {
-        if self.after_s <= 0.0 || self.left == 0 || self.active() || stalled_for < self.after_s {
+        if !self.can_begin() || stalled_for < self.after_s {
             return false;
         }
         self.left -= 1;
@@ -69,8 +69,14 @@ impl Retreat {
         true
     }
 
-    /// At `t`, whatever the stall: `true` when a retreat begins now (one is left, none is
-    /// under way, and retreats are on). The convergence check's refusal asks for it.
+    /// Whether a retreat could begin now, whatever the stall: retreats are on, one is left and
+    /// none is under way.
+    pub fn can_begin(&self) -> bool {
+        self.after_s > 0.0 && self.left > 0 && !self.active()
+    }
+
+    /// At `t`, whatever the stall: `true` when a retreat begins now ([`Self::can_begin`]).
+    /// The convergence check's refusal asks for it.
     pub fn begin_now(&mut self, t: f64) -> bool {
         self.begin(t, f64::INFINITY)
     }

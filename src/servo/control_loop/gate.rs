@@ -6,8 +6,9 @@
 //! section III-D's rule hands control back to it when the local V̂ rises above ζ + ρ. The check
 //! asks the global network, once, on the frame after the local network converges, whether its
 //! V̂ is at or below that same ζ + ρ: a convergence it puts above is refused, and the arm
-//! retreats home and reaches again while a retreat is left (`super::super::retreat`), else the
-//! run ends in a safe stop. Nothing is grasped on a refusal.
+//! retreats home and reaches again while a retreat is left (`super::super::retreat`); with
+//! none left, "refuse" ends the run in a safe stop and "retry" lets the convergence stand.
+//! Nothing is grasped on a refusal.
 //!
 //! The global pass runs on the step after the convergence (the global network does not run
 //! while the local one drives), so a convergence is decided one step late; the local network
@@ -73,8 +74,13 @@ impl Run<'_, '_> {
         observer: &mut dyn Observer,
     ) -> Option<Ending> {
         let threshold = self.swap.zeta + self.swap.rho;
-        let refused = self.spec.config.hotswap.converge_check == ConvergeCheck::Refuse
-            && (value.is_nan() || value > threshold);
+        let above = value.is_nan() || value > threshold;
+        let refused = match self.spec.config.hotswap.converge_check {
+            ConvergeCheck::Refuse => above,
+            // A second reach only: with no retreat left the convergence stands.
+            ConvergeCheck::Retry => above && self.retreat.can_begin(),
+            ConvergeCheck::Off | ConvergeCheck::Record => false,
+        };
         self.gate.records.push(ConvergeCheckRecord {
             t,
             value_global: value,
