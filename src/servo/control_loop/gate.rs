@@ -46,14 +46,22 @@ impl Run<'_, '_> {
         observer: &mut dyn Observer,
     ) -> Option<Ending> {
         let global = est.global.map(|g| g.value);
+        let on_converge = self.spec.actuation.on_converge;
+        let ending = match ending {
+            // A divergence ends the run whatever convergence was held.
+            Some(other) if other.outcome != on_converge => {
+                self.gate.pending = None;
+                return Some(other);
+            }
+            converged => converged,
+        };
         if let Some(held) = self.gate.pending.take() {
             let value = global.expect("a held convergence runs the global network");
             return self.decide(t, held, value, observer);
         }
         let ending = ending?;
         let mode = self.spec.config.hotswap.converge_check;
-        let converging = ending.outcome == self.spec.actuation.on_converge;
-        if mode == ConvergeCheck::Off || !converging || self.swap.active() != Network::Local {
+        if mode == ConvergeCheck::Off || self.swap.active() != Network::Local {
             return Some(ending);
         }
         match global {
