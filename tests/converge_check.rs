@@ -79,7 +79,7 @@ fn reach_rows(ep: &Episode) -> usize {
 }
 
 #[test]
-fn off_runs_no_global_pass_and_record_changes_nothing_but_one_step() {
+fn off_runs_no_global_pass_and_record_changes_nothing() {
     let mut off = Disagreeing::new(None);
     let a = run(&config(ConvergeCheck::Off), &mut off);
     assert_eq!(a.summary.outcome, Outcome::Grasped, "{}", a.summary.reason);
@@ -103,18 +103,27 @@ fn off_runs_no_global_pass_and_record_changes_nothing_but_one_step() {
     let mut rec = Disagreeing::new(None);
     let b = run(&config(ConvergeCheck::Record), &mut rec);
     assert_eq!(b.summary.outcome, Outcome::Grasped, "{}", b.summary.reason);
-    // The same commands step for step, and one step more: the one the global network ran on.
-    assert_eq!(reach_rows(&b), reach_rows(&a) + 1);
-    for (x, y) in a.trace.iter().zip(&b.trace).take(reach_rows(&a)) {
+    // The same commands step for step, and the run ends on the same step: the global
+    // network ran once more, on the converging step's frame.
+    assert_eq!(a.trace.len(), b.trace.len());
+    for (x, y) in a.trace.iter().zip(&b.trace) {
         assert_eq!((x.theta, x.theta_dot), (y.theta, y.theta_dot), "t {}", x.t);
     }
+    assert_eq!(a.summary.pose_error, b.summary.pose_error);
     assert_eq!(rec.global_calls_after_local, blend_rows);
     let checks = &b.summary.converge_checks;
     assert_eq!(checks.len(), 1);
     let c = checks[0];
     assert!(!c.refused, "record never refuses");
+    // On the converging step's own frame: the oracle's global V̂ there is the true V_η of the
+    // last reaching row.
     let last = &b.trace[reach_rows(&b) - 1];
-    assert_eq!((c.t, Some(c.value_global)), (last.t, last.value_global));
+    assert_eq!(c.t, last.t);
+    assert!(
+        (c.value_global - last.value_true_eta).abs() < 1e-9,
+        "{c:?} {}",
+        last.value_true_eta
+    );
     assert_eq!(c.threshold, ZETA + config(ConvergeCheck::Off).hotswap.rho);
 }
 
@@ -217,6 +226,10 @@ fn with_the_global_monitor_running_the_check_decides_on_the_convergence_step() {
     cfg.hotswap.converge_check = ConvergeCheck::Record;
     let b = run(&cfg, &mut Disagreeing::new(None));
     assert_eq!(reach_rows(&a), reach_rows(&b), "no step more");
+    let c = b.summary.converge_checks[0];
+    // The monitor's own pass of that step is the one read: its row carries the same value.
+    let last = &b.trace[reach_rows(&b) - 1];
+    assert_eq!(Some(c.value_global), last.value_global);
     assert_eq!(b.summary.converge_checks.len(), 1);
 }
 

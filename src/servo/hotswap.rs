@@ -228,22 +228,19 @@ impl HotSwap {
 /// The estimates of one step (number `step`): (the active network's, the global's and the
 /// local's if each ran). The global network runs while it drives or is being handed over
 /// from, on the step the local one hands control back, and every `hotswap.monitor_every`
-/// steps otherwise, and when `force_global` asks (a convergence waiting for the global
-/// network's word: `hotswap.converge_check`); the local one while it drives or is being
-/// handed over from. The switching
+/// steps otherwise; the local one while it drives or is being handed over from. The switching
 /// rule reads the driving network's V̂ only (and, with the veto on, the monitored global V̂),
 /// so skipping the other network changes nothing the arm does.
 pub(super) fn estimate_step(
     policy: &mut dyn ServoPolicy,
     swap: &mut HotSwap,
-    (obs, step, force_global): (&Observation, usize, bool),
+    (obs, step): (&Observation, usize),
     switches: &mut Vec<Switch>,
     observer: &mut dyn Observer,
 ) -> Result<(Estimate, Option<Estimate>, Option<Estimate>)> {
     let blending_from = swap.blend(obs.t).map(|(from, _)| from);
     let every = swap.monitor_every;
-    let needs_global = force_global
-        || swap.active() == Network::Global
+    let needs_global = swap.active() == Network::Global
         || blending_from == Some(Network::Global)
         || (every > 0 && step % every == 0);
     let needs_local = swap.active() == Network::Local || blending_from == Some(Network::Local);

@@ -63,7 +63,7 @@ impl Run<'_, '_> {
             barrier,
             late_steps: self.late_steps,
             at_rest: self.at_rest,
-            converge_checks: self.gate.records,
+            converge_checks: self.checks,
         };
         Episode {
             trace: rows,

@@ -4,73 +4,65 @@
 //! the tool: on the validation seeds a night-lit box beside the goal cube draws it there and
 //! the episode grasps the box (probes 29aw, 29ax). The global network sees the whole table;
 //! section III-D's rule hands control back to it when the local V̂ rises above ζ + ρ. The check
-//! asks the global network, once, on the frame after the local network converges, whether its
-//! V̂ is at or below that same ζ + ρ: a convergence it puts above is refused, and the arm
-//! retreats home and reaches again while a retreat is left (`super::super::retreat`); with
-//! none left, "refuse" ends the run in a safe stop and "retry" lets the convergence stand.
-//! Nothing is grasped on a refusal.
+//! asks the global network, once, on the frame the local network converged on, whether its V̂
+//! is at or below that same ζ + ρ: a convergence it puts above is refused, and the arm retreats
+//! home and reaches again while a retreat is left (`super::super::retreat`); with none left,
+//! "refuse" ends the run in a safe stop and "retry" lets the convergence stand. Nothing is
+//! grasped on a refusal.
 //!
-//! The global pass runs on the step after the convergence (the global network does not run
-//! while the local one drives), so a convergence is decided one step late; the local network
-//! drives that step as any other. With the check off no pass runs and nothing changes.
+//! The global pass runs on the converging step's own frame (the global network does not run
+//! while the local one drives), after the step's command, as the monitors do: a convergence
+//! the check accepts ends the run exactly where it ends without the check.
 
-use super::{Ending, Estimates, Run};
+use super::{safe_stop, Ending, Estimates, Io, Run};
+use crate::clf::Cube;
+use crate::robot::JointAngles;
 use crate::servo::config::ConvergeCheck;
 use crate::servo::hotswap::Network;
+use crate::servo::policy::Observation;
 use crate::servo::record::{ConvergeCheckRecord, Observer, Outcome};
-
-/// The check's state over a run.
-#[derive(Default)]
-pub(super) struct Gate {
-    /// A convergence waiting for the global network's V̂ on the next step.
-    pending: Option<Ending>,
-    pub records: Vec<ConvergeCheckRecord>,
-}
-
-impl Gate {
-    /// The next step must run the global network: a convergence waits for it.
-    pub fn wants_global(&self) -> bool {
-        self.pending.is_some()
-    }
-}
+use crate::Result;
 
 impl Run<'_, '_> {
-    /// After the monitors, with their `ending`: a convergence under the local network waits
-    /// for the global network's V̂ (decided now when it ran this step, else on the next one),
-    /// and the one held from the previous step is decided on this step's global V̂.
+    /// After the monitors, with their `ending` for the step at `t` in `(θ, cubes)`: a
+    /// convergence under the local network stands only if the global network's V̂ on the same
+    /// frame (`est.sight`; run now unless it ran this step) is at or below ζ + ρ.
     pub(super) fn gate(
         &mut self,
         t: f64,
         ending: Option<Ending>,
         est: &Estimates,
-        observer: &mut dyn Observer,
-    ) -> Option<Ending> {
-        let global = est.global.map(|g| g.value);
-        let on_converge = self.spec.actuation.on_converge;
-        let ending = match ending {
-            // A divergence ends the run whatever convergence was held.
-            Some(other) if other.outcome != on_converge => {
-                self.gate.pending = None;
-                return Some(other);
-            }
-            converged => converged,
+        (theta, cubes): (&JointAngles, &[Cube]),
+        io: &mut Io,
+    ) -> Result<Option<Ending>> {
+        let Some(ending) = ending else {
+            return Ok(None);
         };
-        if let Some(held) = self.gate.pending.take() {
-            let value = global.expect("a held convergence runs the global network");
-            return self.decide(t, held, value, observer);
-        }
-        let ending = ending?;
         let mode = self.spec.config.hotswap.converge_check;
-        if mode == ConvergeCheck::Off || self.swap.active() != Network::Local {
-            return Some(ending);
+        let converging = ending.outcome == self.spec.actuation.on_converge;
+        if mode == ConvergeCheck::Off || !converging || self.swap.active() != Network::Local {
+            return Ok(Some(ending));
         }
-        match global {
-            Some(value) => self.decide(t, ending, value, observer),
+        let value = match est.global {
+            Some(g) => g.value,
             None => {
-                self.gate.pending = Some(ending);
-                None
+                let sight = &est.sight;
+                let obs = Observation {
+                    t,
+                    theta,
+                    cubes,
+                    appearance: &sight.appearance,
+                    gripper_opening: self.spec.opening,
+                    frame: sight.frame.as_ref(),
+                    seen: sight.seen.as_ref(),
+                };
+                match io.policy.estimate(Network::Global, &obs) {
+                    Ok(g) => g.value,
+                    Err(e) => return safe_stop(e).map(Some),
+                }
             }
-        }
+        };
+        Ok(self.decide(t, ending, value, io.observer))
     }
 
     /// The convergence `held`, against the global network's V̂ `value` at `t`.
@@ -89,7 +81,7 @@ impl Run<'_, '_> {
             ConvergeCheck::Retry => above && self.retreat.can_begin(),
             ConvergeCheck::Off | ConvergeCheck::Record => false,
         };
-        self.gate.records.push(ConvergeCheckRecord {
+        self.checks.push(ConvergeCheckRecord {
             t,
             value_global: value,
             threshold,

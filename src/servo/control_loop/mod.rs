@@ -159,6 +159,25 @@ struct Estimates {
     global: Option<Estimate>,
     local: Option<Estimate>,
     blend: Option<(Network, f64)>,
+    sight: Sight,
+}
+
+/// What the step's networks saw, kept to run another network on the same frame (the
+/// convergence check, [`gate`]).
+struct Sight {
+    frame: Option<crate::render::RgbImage>,
+    seen: Option<super::world_view::Seen>,
+    appearance: Appearance,
+}
+
+/// A non-finite network output is a safe stop; any other error is returned.
+fn safe_stop(e: Error) -> Result<Ending> {
+    match e {
+        e @ Error::NonFinite { .. } => {
+            Ok(Ending::fault(Outcome::Stopped, format!("safe stop: {e}")))
+        }
+        e => Err(e),
+    }
 }
 
 /// What a step commanded: the filtered θ̇ with what the filter did, over `dt` (s).
@@ -186,8 +205,8 @@ struct Run<'s, 'a> {
     world: Option<WorldView>,
     /// Retreat and retry on a stalled global network ([`super::retreat`]).
     retreat: Retreat,
-    /// The convergence check ([`gate`]).
-    gate: gate::Gate,
+    /// The convergence checks so far ([`gate`]).
+    checks: Vec<super::record::ConvergeCheckRecord>,
 }
 
 /// Runs the loop until convergence, divergence, a safety stop, the time limit or the end of
@@ -224,7 +243,7 @@ pub(super) fn run_loop(
         at_rest: false,
         world,
         retreat: Retreat::new(&spec.config.hotswap),
-        gate: gate::Gate::default(),
+        checks: Vec::new(),
     };
     let mut io = Io {
         robot,
@@ -310,7 +329,7 @@ impl Run<'_, '_> {
             return Ok(None);
         }
         let ending = self.monitors(t, est.active.value, io.observer);
-        let ending = self.gate(t, ending, &est, io.observer);
+        let ending = self.gate(t, ending, &est, (&state.theta, &now.0), io)?;
         let stalled_for = self.swap.global_stalled_for(t);
         if ending.is_none() && self.retreat.begin(t, stalled_for) {
             let why = format!(
@@ -406,7 +425,7 @@ impl Run<'_, '_> {
             estimate_step(
                 io.policy,
                 &mut self.swap,
-                (&obs, step, self.gate.wants_global()),
+                (&obs, step),
                 &mut self.switches,
                 io.observer,
             )
@@ -417,12 +436,13 @@ impl Run<'_, '_> {
                 global,
                 local,
                 blend: self.swap.blend(t).filter(|_| !retreating),
+                sight: Sight {
+                    frame,
+                    seen,
+                    appearance,
+                },
             })),
-            Err(e @ Error::NonFinite { .. }) => Ok(Break(Ending::fault(
-                Outcome::Stopped,
-                format!("safe stop: {e}"),
-            ))),
-            Err(e) => Err(e),
+            Err(e) => safe_stop(e).map(Break),
         }
     }
 
