@@ -164,8 +164,8 @@ pub struct Summary {
     pub converge_checks: Vec<ConvergeCheckRecord>,
 }
 
-/// One convergence check: the global network's V̂ on the frame after the local network
-/// converged, against ζ + ρ.
+/// One convergence check: the global network's V̂ on the frame the local network converged
+/// on, against ζ + ρ.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ConvergeCheckRecord {
     /// Simulated time (s).
