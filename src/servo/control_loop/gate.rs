@@ -19,7 +19,6 @@ use crate::clf::Cube;
 use crate::robot::JointAngles;
 use crate::servo::config::ConvergeCheck;
 use crate::servo::hotswap::Network;
-use crate::servo::policy::Observation;
 use crate::servo::record::{ConvergeCheckRecord, Observer, Outcome};
 use crate::Result;
 
@@ -46,16 +45,7 @@ impl Run<'_, '_> {
         let value = match est.global {
             Some(g) => g.value,
             None => {
-                let sight = &est.sight;
-                let obs = Observation {
-                    t,
-                    theta,
-                    cubes,
-                    appearance: &sight.appearance,
-                    gripper_opening: self.spec.opening,
-                    frame: sight.frame.as_ref(),
-                    seen: sight.seen.as_ref(),
-                };
+                let obs = est.sight.observation(t, (theta, cubes), self.spec.opening);
                 match io.policy.estimate(Network::Global, &obs) {
                     Ok(g) => g.value,
                     Err(e) => return safe_stop(e).map(Some),

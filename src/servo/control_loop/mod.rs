@@ -170,6 +170,26 @@ struct Sight {
     appearance: Appearance,
 }
 
+impl Sight {
+    /// The networks' observation of this sight at `t` in `(θ, cubes)`.
+    fn observation<'a>(
+        &'a self,
+        t: f64,
+        (theta, cubes): (&'a JointAngles, &'a [Cube]),
+        gripper_opening: f64,
+    ) -> Observation<'a> {
+        Observation {
+            t,
+            theta,
+            cubes,
+            appearance: &self.appearance,
+            gripper_opening,
+            frame: self.frame.as_ref(),
+            seen: self.seen.as_ref(),
+        }
+    }
+}
+
 /// A non-finite network output is a safe stop; any other error is returned.
 fn safe_stop(e: Error) -> Result<Ending> {
     match e {
@@ -405,16 +425,12 @@ impl Run<'_, '_> {
                 .noise_seed
                 .wrapping_add(self.monitor.rows.len() as u64);
         }
-        let seen = self.world.as_mut().map(|w| w.seen(t, cubes));
-        let obs = Observation {
-            t,
-            theta,
-            cubes,
-            appearance: &appearance,
-            gripper_opening: spec.opening,
-            frame: frame.as_ref(),
-            seen: seen.as_ref(),
+        let sight = Sight {
+            frame,
+            seen: self.world.as_mut().map(|w| w.seen(t, cubes)),
+            appearance,
         };
+        let obs = sight.observation(t, (theta, cubes), spec.opening);
         let step = self.monitor.rows.len();
         // During a retreat the global network runs for the trace only: no switch is made.
         let estimates = if retreating {
@@ -436,11 +452,7 @@ impl Run<'_, '_> {
                 global,
                 local,
                 blend: self.swap.blend(t).filter(|_| !retreating),
-                sight: Sight {
-                    frame,
-                    seen,
-                    appearance,
-                },
+                sight,
             })),
             Err(e) => safe_stop(e).map(Break),
         }
